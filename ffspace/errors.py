@@ -1,0 +1,96 @@
+"""One exception hierarchy for ffspace.
+
+Every error that bad input can cause is an :class:`FFSpaceError`, so that the
+command line can print one clear line instead of a traceback.  Messages name
+the file, the element and the problem; where the user picked from a fixed set
+of options, they list the valid choices.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from pathlib import Path
+
+__all__ = [
+    "FFSpaceError",
+    "UrdfError",
+    "ModelError",
+    "ChoiceError",
+    "ProblemDefinitionError",
+    "ProblemFileError",
+    "SolverError",
+    "TrajectoryError",
+]
+
+
+class FFSpaceError(Exception):
+    """Base class of every error raised by ffspace on bad input or failure."""
+
+
+class UrdfError(FFSpaceError):
+    """A URDF file that cannot be turned into a valid free-floating model.
+
+    Parameters
+    ----------
+    path
+        The URDF file.
+    element
+        The offending element, e.g. ``"link 'arm_1'"`` or ``"joint 'elbow'"``.
+    problem
+        What is wrong with it, in words a user can act on.
+    """
+
+    def __init__(self, path: str | Path | None, element: str | None, problem: str):
+        self.path = None if path is None else str(path)
+        self.element = element
+        self.problem = problem
+        where = [p for p in (self.path, element) if p]
+        super().__init__(": ".join(where + [problem]))
+
+
+class ModelError(FFSpaceError):
+    """A model that loaded but cannot be used as asked (unknown frame, ...)."""
+
+
+class ChoiceError(FFSpaceError, ValueError):
+    """A value outside a fixed set of options; the message lists the options.
+
+    Parameters
+    ----------
+    what
+        The name of the option, e.g. ``"objective"``.
+    value
+        The value that was given.
+    choices
+        The valid values.
+    """
+
+    def __init__(self, what: str, value: object, choices: Iterable[object]):
+        self.what = what
+        self.value = value
+        self.choices = list(choices)
+        listed = ", ".join(repr(c) for c in self.choices)
+        super().__init__(f"unknown {what} {value!r}; valid choices: {listed}")
+
+
+class ProblemDefinitionError(FFSpaceError, ValueError):
+    """An optimal-control problem that is inconsistent before any solve."""
+
+
+class ProblemFileError(FFSpaceError):
+    """A problem file (TOML) that is malformed or refers to things that do not exist."""
+
+    def __init__(self, path: str | Path | None, key: str | None, problem: str):
+        self.path = None if path is None else str(path)
+        self.key = key
+        self.problem = problem
+        where = [p for p in (self.path, key) if p]
+        super().__init__(": ".join(where + [problem]))
+
+
+class SolverError(FFSpaceError):
+    """A solver that could not be run at all (missing plugin, bad option)."""
+
+
+class TrajectoryError(FFSpaceError):
+    """A trajectory file that does not match the model it is played on."""

@@ -1,0 +1,1 @@
+"""ffspace.space."""
