@@ -1,0 +1,76 @@
+"""The ``ffspace`` command line: thin by design.
+
+Each subcommand lives in its own module under :mod:`ffspace.commands`, which
+adds its parser and calls the library; no logic lives here that the Python
+API lacks.  An :class:`~ffspace.errors.FFSpaceError` is printed as one line on
+stderr with exit status 2, never as a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from .errors import FFSpaceError
+
+__all__ = ["main", "build_parser"]
+
+# (name, module under ffspace.commands); the module defines
+# ``add_parser(subparsers)`` and ``run(args) -> int``.
+_COMMANDS: tuple[tuple[str, str], ...] = (
+    ("check", "check"),
+    ("eval", "eval_state"),
+    ("solve", "solve"),
+    ("reproduce", "reproduce"),
+    ("play", "play"),
+    ("mount", "mount"),
+)
+
+
+def _load_command_modules() -> list:
+    modules = []
+    for _name, module_name in _COMMANDS:
+        try:
+            modules.append(importlib.import_module(f"ffspace.commands.{module_name}"))
+        except ModuleNotFoundError as exc:
+            # A command whose module is not there yet is simply absent; any
+            # other missing module is a real error and must surface.
+            if exc.name != f"ffspace.commands.{module_name}":
+                raise
+    return modules
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the top-level parser with every available subcommand."""
+    parser = argparse.ArgumentParser(
+        prog="ffspace",
+        description="Optimal motion planning for free-floating space manipulators.",
+    )
+    from . import __version__
+
+    parser.add_argument("--version", action="version", version=f"ffspace {__version__}")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    subparsers.required = True
+    for module in _load_command_modules():
+        module.add_parser(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; return the process exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except FFSpaceError as exc:
+        print(f"ffspace {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Subcommands of the ``ffspace`` command line, one module each."""
