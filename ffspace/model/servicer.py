@@ -1,0 +1,399 @@
+"""A servicer spacecraft with its arm, as one free-floating Pinocchio model.
+
+A *servicer URDF* carries its own floating joint: a massless root link (the
+inertial frame) and a ``planar`` or ``floating`` joint to the base body.  A
+plain arm URDF (fixed to its root link) gets one when ``base=`` is asked for,
+as Pinocchio's ``JointModelPlanar`` or ``JointModelFreeFlyer``.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import ChoiceError, ModelError, UrdfError
+from .urdf import _parse_tree, _Tree, validate_urdf
+
+__all__ = ["BASE_KINDS", "ServicerModel", "load_servicer"]
+
+#: Kinds of floating base: motion in the x-y plane, or in space.
+BASE_KINDS: tuple[str, ...] = ("planar", "spatial")
+
+_URDF_JOINT_OF_KIND = {"planar": "planar", "spatial": "floating"}
+
+# Leaf links whose names say "end effector", best first; matched as
+# substrings of the lower-cased link name.
+_EE_NAME_HINTS: tuple[str, ...] = (
+    "end_effector",
+    "endeffector",
+    "tool0",
+    "ee_link",
+    "tcp",
+    "eef",
+)
+
+# How far a joint axis may lean out of the plane (sine of the angle); real
+# files round their rpy angles to a few digits.
+_PLANAR_AXIS_TOL = 1e-4
+
+_BASE_Q_NAMES = {
+    "planar": ("base_x", "base_y", "base_cos", "base_sin"),
+    "spatial": ("base_x", "base_y", "base_z", "base_qx", "base_qy", "base_qz", "base_qw"),
+}
+_BASE_V_NAMES = {
+    "planar": ("base_vx", "base_vy", "base_wz"),
+    "spatial": ("base_vx", "base_vy", "base_vz", "base_wx", "base_wy", "base_wz"),
+}
+
+
+@dataclass(frozen=True, eq=False)
+class ServicerModel:
+    """A free-floating servicer: a Pinocchio model whose joint 1 is the base.
+
+    Attributes
+    ----------
+    urdf_path
+        The URDF file it was loaded from.
+    model
+        The Pinocchio model, gravity zero; joint 1 is the floating base
+        (``JointModelPlanar`` or ``JointModelFreeFlyer``), joints 2.. the arm.
+    base_kind
+        ``"planar"`` or ``"spatial"``.
+    base_link
+        The URDF link carried by the floating joint (the base body; links
+        fixed to it are lumped into it by Pinocchio).
+    arm_joint_names
+        The arm's movable joints, in Pinocchio order.
+    ee_frame
+        The Pinocchio frame of the end effector.
+    package_dirs
+        Folders that resolve ``package://`` mesh names, for the viewer.
+    """
+
+    urdf_path: Path
+    model: pin.Model
+    base_kind: str
+    base_link: str
+    arm_joint_names: tuple[str, ...]
+    ee_frame: str
+    package_dirs: tuple[str, ...] = ()
+
+    @property
+    def nq(self) -> int:
+        """Size of Pinocchio's configuration vector."""
+        return self.model.nq
+
+    @property
+    def nv(self) -> int:
+        """Size of Pinocchio's velocity vector."""
+        return self.model.nv
+
+    @property
+    def n_arm(self) -> int:
+        """Number of arm degrees of freedom (velocity entries after the base)."""
+        return self.model.nv - len(_BASE_V_NAMES[self.base_kind])
+
+    @property
+    def base_joint_id(self) -> int:
+        """Pinocchio id of the floating-base joint (always 1)."""
+        return 1
+
+    @property
+    def base_frame(self) -> str:
+        """Pinocchio frame of the base body (same name as :attr:`base_link`)."""
+        return self.base_link
+
+    @property
+    def ee_frame_id(self) -> int:
+        """Pinocchio id of :attr:`ee_frame`."""
+        return self.model.getFrameId(self.ee_frame)
+
+    @property
+    def arm_joint_ids(self) -> tuple[int, ...]:
+        """Pinocchio ids of the arm joints (2, 3, ...)."""
+        return tuple(range(2, self.model.njoints))
+
+    @property
+    def shoulder_joint_ids(self) -> tuple[int, ...]:
+        """Pinocchio ids of the joints attached to the base body."""
+        return tuple(j for j in self.arm_joint_ids if self.model.parents[j] == 1)
+
+    @property
+    def q_names(self) -> tuple[str, ...]:
+        """Names of Pinocchio's configuration entries.
+
+        Base coordinates first (``base_x, base_y, base_cos, base_sin`` planar;
+        ``base_x..base_z, base_qx..base_qw`` spatial), then one entry per
+        joint coordinate; a continuous joint has ``<name>_cos, <name>_sin``.
+        """
+        names = list(_BASE_Q_NAMES[self.base_kind])
+        for j in self.arm_joint_ids:
+            joint, name = self.model.joints[j], self.model.names[j]
+            if joint.nq == 1:
+                names.append(name)
+            elif joint.nq == 2 and joint.nv == 1:
+                names += [f"{name}_cos", f"{name}_sin"]
+            else:
+                names += [f"{name}_{k}" for k in range(joint.nq)]
+        return tuple(names)
+
+    @property
+    def v_names(self) -> tuple[str, ...]:
+        """Names of Pinocchio's velocity entries (base, then joints)."""
+        names = list(_BASE_V_NAMES[self.base_kind])
+        for j in self.arm_joint_ids:
+            joint, name = self.model.joints[j], self.model.names[j]
+            names += [name] if joint.nv == 1 else [f"{name}_{k}" for k in range(joint.nv)]
+        return tuple(names)
+
+    def q_neutral(self) -> np.ndarray:
+        """Pinocchio's neutral configuration: base at the origin, joints at 0."""
+        return pin.neutral(self.model)
+
+    @property
+    def position_limits_arm(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) joint position limits, one per arm velocity entry.
+
+        Continuous joints have no position limit: ``-inf, inf``.
+        """
+        lower, upper = [], []
+        for j in self.arm_joint_ids:
+            joint = self.model.joints[j]
+            if joint.nq == joint.nv:
+                sl = slice(joint.idx_q, joint.idx_q + joint.nq)
+                lower += list(self.model.lowerPositionLimit[sl])
+                upper += list(self.model.upperPositionLimit[sl])
+            else:
+                lower += [-np.inf] * joint.nv
+                upper += [np.inf] * joint.nv
+        return np.array(lower), np.array(upper)
+
+    @property
+    def effort_limits_arm(self) -> np.ndarray:
+        """Joint effort limits (N m or N), one per arm velocity entry."""
+        nv_base = len(_BASE_V_NAMES[self.base_kind])
+        return np.array(self.model.effortLimit[nv_base:])
+
+
+def _base_joint_of_file(tree: _Tree) -> tuple[str | None, str | None]:
+    """(kind, base link) of the file's own floating joint, or (None, None)."""
+    floating = [j for j in tree.joints if j.type in ("planar", "floating")]
+    if not floating:
+        return None, None
+    if len(floating) > 1:
+        names = ", ".join(repr(j.name) for j in floating)
+        raise UrdfError(
+            tree.path, f"joint {floating[1].name!r}", f"several floating joints ({names}); "
+            "a servicer has exactly one, from the massless root link"
+        )
+    joint = floating[0]
+    if joint.parent != tree.root_link:
+        raise UrdfError(
+            tree.path,
+            f"joint {joint.name!r}",
+            f"{joint.type} joint must connect the root link {tree.root_link!r} "
+            f"to the base, not {joint.parent!r} to {joint.child!r}",
+        )
+    root_inertial = tree.inertials[tree.root_link]
+    if root_inertial is not None and not root_inertial.is_massless_frame:
+        raise UrdfError(
+            tree.path,
+            f"link {tree.root_link!r}",
+            f"the root link of a {joint.type} joint is the inertial frame and must be massless",
+        )
+    if len(tree.children.get(tree.root_link, [])) > 1:
+        raise UrdfError(
+            tree.path,
+            f"link {tree.root_link!r}",
+            f"the root link carries the {joint.type} joint {joint.name!r} and nothing else",
+        )
+    if joint.type == "planar" and not np.allclose(
+        joint.axis / np.linalg.norm(joint.axis), [0, 0, 1]
+    ) or joint.type == "planar" and np.any(joint.origin_rpy):
+        raise UrdfError(
+            tree.path,
+            f"joint {joint.name!r}",
+            "a planar base joint must have axis '0 0 1' and no rotation in its origin "
+            "(the plane of motion is the world x-y plane)",
+        )
+    kind = "planar" if joint.type == "planar" else "spatial"
+    return kind, joint.child
+
+
+def _package_dirs(urdf_path: Path) -> tuple[str, ...]:
+    # package://NAME/... resolves against any ancestor folder holding NAME,
+    # which covers example-robot-data and ROS-style layouts alike.
+    dirs = [str(p) for p in urdf_path.resolve().parents]
+    return tuple(dirs)
+
+
+def _check_planar(model: pin.Model, path: Path) -> None:
+    data = model.createData()
+    pin.forwardKinematics(model, data, pin.neutral(model))
+    z = np.array([0.0, 0.0, 1.0])
+    for j in range(2, model.njoints):
+        joint = model.joints[j]
+        rotation = data.oMi[j].rotation
+        # Motion subspace of the joint, in its own frame: [linear; angular].
+        subspace = np.asarray(data.joints[j].S).reshape(6, -1)
+        for k in range(joint.nv):
+            linear = rotation @ subspace[:3, k]
+            angular = rotation @ subspace[3:, k]
+            if np.linalg.norm(angular) > 1e-12:
+                axis = angular / np.linalg.norm(angular)
+                ok = np.linalg.norm(np.cross(axis, z)) < _PLANAR_AXIS_TOL
+                what = f"rotates about world axis {np.round(axis, 6).tolist()}"
+                need = "a planar base needs every revolute joint about the plane normal z"
+            else:
+                axis = linear / np.linalg.norm(linear)
+                ok = abs(axis @ z) < _PLANAR_AXIS_TOL
+                what = f"slides along world axis {np.round(axis, 6).tolist()}"
+                need = "a planar base needs every prismatic joint in the x-y plane"
+            if not ok:
+                raise ModelError(
+                    f"{path}: joint {model.names[j]!r} {what} at the neutral "
+                    f"configuration; {need} (use base='spatial')"
+                )
+
+
+def _default_ee_link(tree: _Tree, candidates: set[str]) -> str:
+    leaves = [name for name in tree.link_names if not tree.children.get(name)]
+    leaves = [name for name in leaves if name in candidates] or leaves
+
+    def depth(link: str) -> tuple[int, int]:
+        movable = total = 0
+        while link in tree.joint_of_child:
+            joint = tree.joint_of_child[link]
+            movable += joint.type != "fixed"
+            total += 1
+            link = joint.parent
+        return movable, total
+
+    for hint in _EE_NAME_HINTS:
+        named = [leaf for leaf in leaves if hint in leaf.lower()]
+        if named:
+            return max(named, key=depth)
+    return max(leaves, key=depth)
+
+
+def load_servicer(
+    path: str | Path,
+    base: str | None = None,
+    ee_frame: str | None = None,
+) -> ServicerModel:
+    """Load a servicer (spacecraft base + arm) as a free-floating model.
+
+    Parameters
+    ----------
+    path
+        A servicer URDF (massless root link with a ``planar`` or ``floating``
+        joint to the base) or a plain arm URDF.
+    base
+        ``"planar"`` or ``"spatial"``: the floating base to add to a plain
+        arm URDF (the arm's root link becomes the base body).  For a servicer
+        URDF, ``None`` or the kind its file already has.
+    ee_frame
+        The end-effector frame.  Default: a leaf link named like an end
+        effector (``end_effector``, ``tool0``, ``ee_link``, ``tcp``, ...),
+        else the last link of the longest kinematic chain.
+
+    Returns
+    -------
+    ServicerModel
+        With gravity set to zero.
+
+    Raises
+    ------
+    UrdfError
+        If the file does not validate (see :func:`validate_urdf`) or its
+        floating joint is not from a massless root link.
+    ChoiceError
+        If ``base`` is not one of :data:`BASE_KINDS`, or is missing for a
+        plain arm URDF.
+    ModelError
+        If ``base`` contradicts the file, a joint leaves the plane of a
+        planar base, the file has no arm joint, the mass matrix is singular,
+        or ``ee_frame`` is not a frame of the model.
+    """
+    path = Path(path)
+    validate_urdf(path)
+    tree = _parse_tree(path)
+    if base is not None and base not in BASE_KINDS:
+        raise ChoiceError("base kind", base, BASE_KINDS)
+    file_kind, file_base_link = _base_joint_of_file(tree)
+    if file_kind is not None:
+        if base is not None and base != file_kind:
+            raise ModelError(
+                f"{path}: base={base!r} contradicts the file, whose root joint is "
+                f"{_URDF_JOINT_OF_KIND[file_kind]!r} (base kind {file_kind!r}); "
+                "leave base unset or ask for that kind"
+            )
+        kind, base_link = file_kind, file_base_link
+        try:
+            model = pin.buildModelFromUrdf(str(path))
+        except Exception as exc:
+            raise UrdfError(path, None, f"Pinocchio cannot build a model: {exc}") from None
+    else:
+        if base is None:
+            raise ChoiceError(
+                f"base kind for {path} (an arm without a floating joint; pass base=)",
+                base,
+                BASE_KINDS,
+            )
+        kind, base_link = base, tree.root_link
+        root_joint = pin.JointModelPlanar() if kind == "planar" else pin.JointModelFreeFlyer()
+        try:
+            model = pin.buildModelFromUrdf(str(path), root_joint, "base_float")
+        except Exception as exc:
+            raise UrdfError(path, None, f"Pinocchio cannot build a model: {exc}") from None
+    model.gravity = pin.Motion.Zero()
+
+    if model.njoints < 3:
+        raise ModelError(f"{path}: no movable arm joint after the floating base")
+    if kind == "planar":
+        _check_planar(model, path)
+    _check_mass_matrix(model, path)
+
+    body_frames = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
+    if ee_frame is None:
+        ee_frame = _default_ee_link(tree, set(body_frames))
+    elif not model.existFrame(ee_frame):
+        listed = ", ".join(repr(n) for n in body_frames)
+        raise ModelError(
+            f"{path}: unknown end-effector frame {ee_frame!r}; link frames: {listed}"
+        )
+
+    arm_joint_names = tuple(model.names[j] for j in range(2, model.njoints))
+    return ServicerModel(
+        urdf_path=path,
+        model=model,
+        base_kind=kind,
+        base_link=base_link,
+        arm_joint_names=arm_joint_names,
+        ee_frame=ee_frame,
+        package_dirs=_package_dirs(path),
+    )
+
+
+def _check_mass_matrix(model: pin.Model, path: Path) -> None:
+    # validate_urdf catches a massless moving subtree; a massless base body
+    # can still leave M singular (too few massive bodies for the base's
+    # degrees of freedom), which only the matrix itself shows.  Two
+    # configurations, so that a singular neutral pose alone does not hide it.
+    data = model.createData()
+    rng = np.random.default_rng(0)
+    q_neutral = pin.neutral(model)
+    q_other = pin.integrate(model, q_neutral, rng.uniform(-1.0, 1.0, model.nv))
+    for q in (q_neutral, q_other):
+        mass_matrix = pin.crba(model, data, q)
+        mass_matrix = np.triu(mass_matrix) + np.triu(mass_matrix, 1).T
+        eig = np.linalg.eigvalsh(mass_matrix)
+        if eig[0] <= 1e-12 * max(eig[-1], 1e-300):
+            raise ModelError(
+                f"{path}: the mass matrix is singular (smallest eigenvalue {eig[0]:.3g}); "
+                "is the base body massless?"
+            )

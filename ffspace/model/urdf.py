@@ -1,0 +1,433 @@
+"""URDF validation: catch what would make a free-floating model wrong or singular.
+
+yourdfpy and Pinocchio both accept files that are structurally broken (a joint
+naming a link that does not exist, two root links) or physically impossible
+(negative mass, an inertia tensor no rigid body can have), and fail later with
+a deep traceback or, worse, a silently singular mass matrix.  This module makes
+its own pass over the XML first, so each problem is reported as one
+:class:`~ffspace.errors.UrdfError` naming the file, the element and the problem,
+and only then lets yourdfpy load the file.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+import xml.etree.ElementTree as ET
+from xml.parsers import expat
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import UrdfError
+
+__all__ = [
+    "JOINT_TYPES",
+    "MOVABLE_JOINT_TYPES",
+    "TRIANGLE_RTOL",
+    "validate_urdf",
+]
+
+#: Joint types defined by the URDF specification.
+JOINT_TYPES: tuple[str, ...] = (
+    "revolute",
+    "continuous",
+    "prismatic",
+    "fixed",
+    "floating",
+    "planar",
+)
+
+#: Joint types that add degrees of freedom.
+MOVABLE_JOINT_TYPES: tuple[str, ...] = tuple(t for t in JOINT_TYPES if t != "fixed")
+
+#: Relative tolerance on the triangle inequality I1 + I2 >= I3 of principal
+#: moments.  Real files round their inertias to a few digits and thin links
+#: (rods, plates) sit on the boundary, so an exact test would reject them.
+TRIANGLE_RTOL: float = 1e-2
+
+# Relative tolerance under which the smallest principal moment counts as zero
+# (a tensor that is only positive semi-definite is not a rigid body's).
+_PD_RTOL: float = 1e-12
+
+
+@dataclass
+class _Inertial:
+    mass_kg: float
+    com_xyz: np.ndarray
+    com_rpy: np.ndarray
+    inertia: np.ndarray  # 3x3 about the CM, in the inertial frame
+
+    @property
+    def is_massless_frame(self) -> bool:
+        # UR, Panda and Kinova files write massless frames as an <inertial>
+        # whose mass and inertia are all exactly zero: same as no <inertial>.
+        return self.mass_kg == 0.0 and not np.any(self.inertia)
+
+
+@dataclass
+class _Joint:
+    name: str
+    type: str
+    parent: str
+    child: str
+    origin_xyz: np.ndarray
+    origin_rpy: np.ndarray
+    axis: np.ndarray
+    line: int | None = None
+
+
+@dataclass
+class _Tree:
+    """The kinematic tree of a URDF file, as read by :func:`_parse_tree`."""
+
+    path: Path
+    robot_name: str
+    root: ET.Element
+    link_names: list[str]
+    inertials: dict[str, _Inertial | None]
+    joints: list[_Joint]
+    joint_of_child: dict[str, _Joint] = field(default_factory=dict)
+    children: dict[str, list[_Joint]] = field(default_factory=dict)
+    root_link: str = ""
+
+    def subtree_links(self, link: str) -> list[str]:
+        """Links below and including ``link``."""
+        out, stack = [], [link]
+        while stack:
+            name = stack.pop()
+            out.append(name)
+            stack.extend(j.child for j in self.children.get(name, []))
+        return out
+
+    def subtree_mass_kg(self, link: str) -> float:
+        total = 0.0
+        for name in self.subtree_links(link):
+            inertial = self.inertials.get(name)
+            if inertial is not None:
+                total += inertial.mass_kg
+        return total
+
+
+# Source line of each parsed element, keyed by the element itself (C elements
+# take no extra attributes).  Entries die with their trees.
+_LINES: "weakref.WeakKeyDictionary[ET.Element, int]" = weakref.WeakKeyDictionary()
+
+
+def _element_line(elem: ET.Element | None) -> int | None:
+    return None if elem is None else _LINES.get(elem)
+
+
+def _parse_xml(path: Path) -> ET.Element:
+    try:
+        text = path.read_bytes()
+    except OSError as exc:
+        raise UrdfError(path, None, f"cannot read the file ({exc.strerror})") from None
+    # expat directly, because ElementTree's parser does not report the line
+    # of each element, and error messages should point into the file.
+    builder = ET.TreeBuilder()
+    parser = expat.ParserCreate()
+
+    def start(tag, attrs):
+        _LINES[builder.start(tag, attrs)] = parser.CurrentLineNumber
+
+    parser.StartElementHandler = start
+    parser.EndElementHandler = builder.end
+    parser.CharacterDataHandler = builder.data
+    try:
+        parser.Parse(text, True)
+    except expat.ExpatError as exc:
+        raise UrdfError(
+            path,
+            f"line {exc.lineno}, column {exc.offset + 1}",
+            f"malformed XML ({expat.ErrorString(exc.code)})",
+        ) from None
+    return builder.close()
+
+
+def _where(kind: str, name: str | None, elem: ET.Element) -> str:
+    line = _element_line(elem)
+    label = f"{kind} {name!r}" if name else f"<{kind}>"
+    return f"{label} (line {line})" if line else label
+
+
+def _floats(path: Path, where: str, attr: str, text: str | None, n: int, default) -> np.ndarray:
+    if text is None:
+        return np.array(default, dtype=float)
+    parts = text.split()
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        values = []
+    if len(values) != n or not all(math.isfinite(v) for v in values):
+        raise UrdfError(path, where, f"{attr}={text!r} must be {n} finite numbers")
+    return np.array(values, dtype=float)
+
+
+def _number(path: Path, where: str, attr: str, text: str | None) -> float:
+    if text is None:
+        raise UrdfError(path, where, f"missing attribute {attr!r}")
+    try:
+        value = float(text)
+    except ValueError:
+        raise UrdfError(path, where, f"{attr}={text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise UrdfError(path, where, f"{attr}={text!r} is not finite")
+    return value
+
+
+def _origin(path: Path, where: str, parent: ET.Element) -> tuple[np.ndarray, np.ndarray]:
+    origin = parent.find("origin")
+    if origin is None:
+        return np.zeros(3), np.zeros(3)
+    xyz = _floats(path, where, "origin xyz", origin.get("xyz"), 3, [0.0, 0.0, 0.0])
+    rpy = _floats(path, where, "origin rpy", origin.get("rpy"), 3, [0.0, 0.0, 0.0])
+    return xyz, rpy
+
+
+def _read_inertial(path: Path, link_name: str, link: ET.Element) -> _Inertial | None:
+    inertial = link.find("inertial")
+    if inertial is None:
+        return None
+    where = _where("link", link_name, inertial)
+    mass = inertial.find("mass")
+    if mass is None:
+        raise UrdfError(path, where, "<inertial> has no <mass>")
+    mass_kg = _number(path, where, "mass value", mass.get("value"))
+    inertia = inertial.find("inertia")
+    if inertia is None:
+        raise UrdfError(path, where, "<inertial> has no <inertia>")
+    keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+    ixx, ixy, ixz, iyy, iyz, izz = (
+        _number(path, where, f"inertia {k}", inertia.get(k)) for k in keys
+    )
+    tensor = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    com_xyz, com_rpy = _origin(path, where, inertial)
+    return _Inertial(mass_kg, com_xyz, com_rpy, tensor)
+
+
+def _check_inertial(path: Path, where: str, inertial: _Inertial) -> None:
+    if inertial.is_massless_frame:
+        return
+    if inertial.mass_kg <= 0.0:
+        raise UrdfError(
+            path,
+            where,
+            f"mass {inertial.mass_kg:g} kg must be positive "
+            "(a massless frame has no <inertial>, or all-zero mass and inertia)",
+        )
+    moments = np.linalg.eigvalsh(inertial.inertia)  # ascending
+    largest = max(abs(moments[-1]), np.finfo(float).tiny)
+    if moments[0] <= _PD_RTOL * largest:
+        raise UrdfError(
+            path,
+            where,
+            "inertia tensor is not positive definite "
+            f"(principal moments {_fmt(moments)} kg m^2)",
+        )
+    i1, i2, i3 = moments
+    if i1 + i2 < i3 * (1.0 - TRIANGLE_RTOL):
+        raise UrdfError(
+            path,
+            where,
+            "principal moments of inertia "
+            f"{_fmt(moments)} kg m^2 break the triangle inequality "
+            f"I1 + I2 >= I3 ({i1 + i2:.6g} < {i3:.6g}): no rigid body has them",
+        )
+
+
+def _fmt(values: np.ndarray) -> str:
+    return "(" + ", ".join(f"{v:.6g}" for v in values) + ")"
+
+
+def _parse_tree(path: str | Path) -> _Tree:
+    """Read and check the structure of a URDF file; raise :class:`UrdfError`."""
+    path = Path(path)
+    if not path.exists():
+        raise UrdfError(path, None, "file not found")
+    if not path.is_file():
+        raise UrdfError(path, None, "not a file")
+    root = _parse_xml(path)
+    if root.tag != "robot":
+        raise UrdfError(path, f"<{root.tag}>", "the root element must be <robot>")
+
+    link_names: list[str] = []
+    inertials: dict[str, _Inertial | None] = {}
+    for link in root.findall("link"):
+        name = link.get("name")
+        if not name:
+            raise UrdfError(path, _where("link", None, link), "link without a name")
+        if name in inertials:
+            raise UrdfError(path, _where("link", name, link), "link defined twice")
+        link_names.append(name)
+        inertials[name] = _read_inertial(path, name, link)
+    if not link_names:
+        raise UrdfError(path, "<robot>", "no <link> defined")
+
+    joints: list[_Joint] = []
+    seen_joints: set[str] = set()
+    for elem in root.findall("joint"):
+        name = elem.get("name")
+        where = _where("joint", name, elem)
+        if not name:
+            raise UrdfError(path, where, "joint without a name")
+        if name in seen_joints:
+            raise UrdfError(path, where, "joint defined twice")
+        seen_joints.add(name)
+        jtype = elem.get("type")
+        if jtype not in JOINT_TYPES:
+            raise UrdfError(
+                path,
+                where,
+                f"unknown joint type {jtype!r}; valid types: {', '.join(JOINT_TYPES)}",
+            )
+        ends = {}
+        for tag in ("parent", "child"):
+            sub = elem.find(tag)
+            link = None if sub is None else sub.get("link")
+            if not link:
+                raise UrdfError(path, where, f"missing <{tag} link=...>")
+            if link not in inertials:
+                raise UrdfError(
+                    path, where, f"{tag} link {link!r} is not defined in the file"
+                )
+            ends[tag] = link
+        if ends["parent"] == ends["child"]:
+            raise UrdfError(path, where, f"link {ends['child']!r} is its own parent")
+        xyz, rpy = _origin(path, where, elem)
+        axis_elem = elem.find("axis")
+        axis = _floats(
+            path,
+            where,
+            "axis xyz",
+            None if axis_elem is None else axis_elem.get("xyz"),
+            3,
+            [1.0, 0.0, 0.0],
+        )
+        if jtype in ("revolute", "continuous", "prismatic", "planar"):
+            if np.linalg.norm(axis) < 1e-9:
+                raise UrdfError(path, where, "joint axis is the zero vector")
+        _check_limits(path, where, jtype, elem)
+        joints.append(
+            _Joint(name, jtype, ends["parent"], ends["child"], xyz, rpy, axis, _element_line(elem))
+        )
+
+    tree = _Tree(path, root.get("name", ""), root, link_names, inertials, joints)
+    for joint in joints:
+        previous = tree.joint_of_child.get(joint.child)
+        if previous is not None:
+            raise UrdfError(
+                path,
+                f"link {joint.child!r}",
+                f"has two parent joints ({previous.name!r} and {joint.name!r}): "
+                "closed kinematic loops are not supported, a URDF must be a tree",
+            )
+        tree.joint_of_child[joint.child] = joint
+        tree.children.setdefault(joint.parent, []).append(joint)
+
+    roots = [name for name in link_names if name not in tree.joint_of_child]
+    if len(roots) > 1:
+        raise UrdfError(
+            path,
+            "<robot>",
+            f"several root links ({', '.join(repr(r) for r in roots)}); "
+            "a URDF must be one tree with a single root link",
+        )
+    if not roots:
+        raise UrdfError(
+            path, "<robot>", "no root link: every link has a parent (closed kinematic loop)"
+        )
+    tree.root_link = roots[0]
+    reached = set(tree.subtree_links(tree.root_link))
+    unreached = [name for name in link_names if name not in reached]
+    if unreached:
+        raise UrdfError(
+            path,
+            f"link {unreached[0]!r}",
+            "is on a closed kinematic loop, not connected to the root link "
+            f"{tree.root_link!r} (links on the loop: {', '.join(map(repr, unreached))})",
+        )
+    return tree
+
+
+def _check_limits(path: Path, where: str, jtype: str, elem: ET.Element) -> None:
+    limit = elem.find("limit")
+    if limit is None:
+        return
+    values = {}
+    for attr in ("lower", "upper", "effort", "velocity"):
+        text = limit.get(attr)
+        if text is not None:
+            values[attr] = _number(path, where, f"limit {attr}", text)
+    if jtype in ("revolute", "prismatic") and "lower" in values and "upper" in values:
+        if values["lower"] > values["upper"]:
+            raise UrdfError(
+                path,
+                where,
+                f"limit lower={values['lower']:g} is above upper={values['upper']:g}",
+            )
+    for attr in ("effort", "velocity"):
+        if values.get(attr, 0.0) < 0.0:
+            raise UrdfError(path, where, f"limit {attr}={values[attr]:g} is negative")
+
+
+def _check_physics(tree: _Tree) -> None:
+    path = tree.path
+    for link in tree.root.findall("link"):
+        name = link.get("name")
+        inertial = tree.inertials[name]
+        if inertial is not None:
+            _check_inertial(path, _where("link", name, link.find("inertial")), inertial)
+    for joint in tree.joints:
+        if joint.type == "fixed":
+            continue
+        if tree.subtree_mass_kg(joint.child) <= 0.0:
+            where = f"joint {joint.name!r}" + (f" (line {joint.line})" if joint.line else "")
+            raise UrdfError(
+                path,
+                where,
+                f"{joint.type} joint moves no mass: link {joint.child!r} and every link "
+                "below it are massless, so the mass matrix would be singular",
+            )
+
+
+def validate_urdf(path: str | Path):
+    """Check a URDF file for a usable free-floating model and load it.
+
+    The checks are structural (well-formed XML, joints naming defined links,
+    a single root link, a tree without closed loops, known joint types,
+    numeric attributes) and physical (positive masses, positive definite
+    inertia tensors obeying the triangle inequality of principal moments
+    within :data:`TRIANGLE_RTOL`, no movable joint whose moving subtree is
+    massless).  A link without ``<inertial>`` or with all-zero mass and
+    inertia is a massless frame, which is fine wherever a massive link moves
+    with it.
+
+    Parameters
+    ----------
+    path
+        The URDF file.
+
+    Returns
+    -------
+    yourdfpy.URDF
+        The loaded robot, without its scene graph or meshes (load those
+        where they are needed, e.g. in the viewer).
+
+    Raises
+    ------
+    UrdfError
+        On the first problem found, naming the file, the element (with its
+        line in the file) and the problem.
+    """
+    tree = _parse_tree(path)
+    _check_physics(tree)
+    import yourdfpy
+
+    try:
+        return yourdfpy.URDF.load(
+            str(tree.path), build_scene_graph=False, load_meshes=False
+        )
+    except Exception as exc:  # yourdfpy raises bare library errors
+        raise UrdfError(tree.path, None, f"yourdfpy cannot load the file: {exc}") from None
