@@ -1,0 +1,95 @@
+"""``ffspace check URDF [--paper]``: is the model right?
+
+Without ``--paper``: every symbolic function against numeric Pinocchio, and
+the physical invariants (M symmetric positive definite, dM/dt - 2C skew,
+momentum conserved along a torque-driven free motion).  With ``--paper``: the
+Appendix A matrices of Crain & Ulrich entry by entry, then the errata.
+Exit status 1 when a check fails (for ``--paper``: a disagreement no erratum
+explains, or an independent reference that does not match the model).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from ._common import add_base_argument, print_json
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "check",
+        help="cross-check a URDF's dynamics against Pinocchio, the invariants, or the paper",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("urdf", help="servicer URDF (or an arm URDF with --base)")
+    add_base_argument(parser)
+    parser.add_argument("--paper", action="store_true",
+                        help="compare with the paper's Appendix A (planar 2-link servicer)")
+    parser.add_argument("--samples", type=int, default=None,
+                        help="random states (default 200 with --paper, 20 otherwise)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the random states")
+    parser.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.paper:
+        return _run_paper(args)
+    return _run_numeric(args)
+
+
+def _run_paper(args: argparse.Namespace) -> int:
+    from ..checks.paper_appendix import run_appendix_check
+
+    report = run_appendix_check(args.urdf, samples=args.samples or 200, seed=args.seed)
+    if args.json:
+        print_json(report.to_dict())
+    else:
+        print(report.format_table())
+    return 0 if not report.unexplained and report.references_agree else 1
+
+
+def _run_numeric(args: argparse.Namespace) -> int:
+    from ..checks.invariants import check_invariants
+    from ..checks.pinocchio_reference import compare_with_pinocchio
+    from ..dynamics import SymbolicDynamics
+    from ..model import load_servicer
+
+    servicer = load_servicer(args.urdf, base=args.base)
+    dynamics = SymbolicDynamics(servicer.model)
+    samples = args.samples or 20
+    results = list(compare_with_pinocchio(servicer.model, dynamics, samples=samples, seed=args.seed))
+    results += list(check_invariants(servicer.model, dynamics, samples=samples, seed=args.seed))
+    passed = all(r.passed for r in results)
+    if args.json:
+        print_json({
+            "urdf": str(args.urdf),
+            "base": servicer.base_kind,
+            "backend": dynamics.backend,
+            "nq": servicer.nq,
+            "nv": servicer.nv,
+            "samples": samples,
+            "passed": passed,
+            "checks": [
+                {"name": r.name, "max_abs_err": r.max_abs_err, "max_rel_err": r.max_rel_err,
+                 "tolerance": r.tolerance, "passed": r.passed}
+                for r in results
+            ],
+        })
+    else:
+        print(f"ffspace check: {args.urdf}")
+        print(f"base {servicer.base_kind}, nq = {servicer.nq}, nv = {servicer.nv}, "
+              f"backend {dynamics.backend}, {samples} random states")
+        print()
+        width = max(len(r.name) for r in results)
+        print(f"{'check':<{width}}  {'max abs err':>12}  {'max rel err':>12}  {'tol':>8}  result")
+        for r in results:
+            print(f"{r.name:<{width}}  {r.max_abs_err:12.3e}  {r.max_rel_err:12.3e}  "
+                  f"{r.tolerance:8.1e}  {'ok' if r.passed else 'FAIL'}")
+        print()
+        print("all checks passed" if passed else
+              f"{sum(not r.passed for r in results)} check(s) FAILED")
+    return 0 if passed else 1

@@ -1,0 +1,138 @@
+"""``ffspace eval URDF --q Q... --v V... [--tau T...]``: the dynamics at one state.
+
+For a planar base, q and v are the paper's minimal coordinates (base x, base y,
+base attitude, joints; inertial velocities); for a spatial base Pinocchio's
+configuration (with the base quaternion) and velocity.  ``--tau`` gives the
+arm joint torques (N m); the base is free floating (no force or torque on it).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from ..errors import ModelError
+from ._common import add_base_argument, print_json
+
+__all__ = ["add_parser", "run", "evaluate_state"]
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "eval",
+        help="mass matrix, Coriolis, nle, accelerations and reaction wrench at one state",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("urdf")
+    add_base_argument(parser)
+    parser.add_argument("--q", type=float, nargs="+", required=True, metavar="Q")
+    parser.add_argument("--v", type=float, nargs="+", default=None, metavar="V",
+                        help="velocity (default zero)")
+    parser.add_argument("--tau", type=float, nargs="+", default=None, metavar="T",
+                        help="arm joint torques; adds ddq and the reaction of that motion")
+    parser.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    parser.set_defaults(func=run)
+
+
+def evaluate_state(servicer, q, v=None, tau=None) -> dict:
+    """Evaluate the dynamics of a servicer at one state.
+
+    Parameters
+    ----------
+    servicer
+        A loaded :class:`~ffspace.model.ServicerModel`.
+    q, v
+        Configuration and velocity: the paper's minimal coordinates for a
+        planar base, Pinocchio's for a spatial one.  ``v`` defaults to zero.
+    tau
+        Arm joint torques, or None (then the reaction is that of the motion
+        under zero joint torques).
+
+    Returns
+    -------
+    dict
+        ``coordinates``, ``M``, ``C``, ``nle``, ``ddq`` (only with ``tau``),
+        ``reaction`` with ``shoulder`` and ``base_com`` force/moment.
+
+    Raises
+    ------
+    ModelError
+        If a vector has the wrong length (the message lists the coordinates).
+    """
+    from ..dynamics import SymbolicDynamics
+    from ..model.coordinates import PlanarCoordinates
+
+    dynamics = SymbolicDynamics(servicer.model)
+    n_arm = servicer.n_arm
+    if servicer.base_kind == "planar":
+        coords = PlanarCoordinates(servicer, dynamics)
+        names, nq, nv = list(coords.names), coords.n, coords.n
+    else:
+        coords = None
+        names, nq, nv = list(servicer.q_names), servicer.nq, servicer.nv
+    q = np.asarray(q, dtype=float)
+    v = np.zeros(nv) if v is None else np.asarray(v, dtype=float)
+    tau_arm = np.zeros(n_arm) if tau is None else np.asarray(tau, dtype=float)
+    for label, vec, size, labels in (("q", q, nq, names),
+                                     ("v", v, nv, names if coords else list(servicer.v_names)),
+                                     ("tau", tau_arm, n_arm, list(servicer.arm_joint_names))):
+        if vec.size != size:
+            raise ModelError(
+                f"{servicer.urdf_path}: --{label} needs {size} values ({', '.join(labels)}), "
+                f"got {vec.size}"
+            )
+    if coords is not None:
+        mass = np.array(coords.mass_matrix(q))
+        coriolis = np.array(coords.coriolis_matrix(q, v))
+        nle = np.array(coords.nonlinear_effects(q, v)).reshape(-1)
+        ddq = np.array(coords.forward_dynamics(q, v, tau_arm)).reshape(-1)
+        w_shoulder, w_com = coords.reaction_wrench(q, v, ddq)
+    else:
+        norm = np.linalg.norm(q[3:7])
+        if abs(norm - 1.0) > 1e-6:
+            raise ModelError(f"--q: the base quaternion (qx, qy, qz, qw) has norm {norm:.6g}, not 1")
+        mass = np.array(dynamics.mass_matrix(q))
+        coriolis = np.array(dynamics.coriolis_matrix(q, v))
+        nle = np.array(dynamics.nonlinear_effects(q, v)).reshape(-1)
+        tau_full = np.concatenate([np.zeros(6), tau_arm])
+        ddq = np.array(dynamics.forward_dynamics(q, v, tau_full)).reshape(-1)
+        w_shoulder, w_com = dynamics.reaction_wrench(q, v, ddq)
+    w_shoulder = np.array(w_shoulder).reshape(-1)
+    w_com = np.array(w_com).reshape(-1)
+    result = {
+        "coordinates": names,
+        "M": mass,
+        "C": coriolis,
+        "nle": nle,
+        "reaction": {
+            "frame": "base body axes; wrench the arm exerts on the base",
+            "shoulder": {"force": w_shoulder[:3], "moment": w_shoulder[3:]},
+            "base_com": {"force": w_com[:3], "moment": w_com[3:]},
+        },
+    }
+    if tau is not None:
+        result["ddq"] = ddq
+    return result
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..model import load_servicer
+
+    servicer = load_servicer(args.urdf, base=args.base)
+    result = evaluate_state(servicer, args.q, args.v, args.tau)
+    if args.json:
+        print_json(result)
+        return 0
+    np.set_printoptions(precision=6, suppress=True, linewidth=120)
+    print("coordinates:", ", ".join(result["coordinates"]))
+    print("M =\n", result["M"])
+    print("C =\n", result["C"])
+    print("nle =", result["nle"])
+    if "ddq" in result:
+        print("ddq =", result["ddq"])
+    for where in ("shoulder", "base_com"):
+        w = result["reaction"][where]
+        print(f"reaction on the base at {where}: force {w['force']} N, moment {w['moment']} N m")
+    return 0
