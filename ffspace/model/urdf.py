@@ -412,8 +412,8 @@ def validate_urdf(path: str | Path):
     Returns
     -------
     yourdfpy.URDF
-        The loaded robot, without its scene graph or meshes (load those
-        where they are needed, e.g. in the viewer).
+        The loaded robot with its kinematic scene graph but without meshes
+        (load those where they are needed, e.g. in the viewer).
 
     Raises
     ------
@@ -427,7 +427,7 @@ def validate_urdf(path: str | Path):
 
     try:
         return yourdfpy.URDF.load(
-            str(tree.path), build_scene_graph=False, load_meshes=False
+            str(tree.path), build_scene_graph=True, load_meshes=False
         )
     except Exception as exc:  # yourdfpy raises bare library errors
         raise UrdfError(tree.path, None, f"yourdfpy cannot load the file: {exc}") from None
