@@ -1,0 +1,154 @@
+"""The non-optimal baseline: a closed-loop transpose-Jacobian PD controller.
+
+The paper's Figures 6-7 compare the optimal motion with a "closed-loop
+transpose Jacobian non-optimal feedback controller".  Ours drives the end
+effector to the position that the problem's final joint angles put it at,
+measured in the base frame (so that, once settled, the arm is in the same
+final configuration as the optimal motion's, whatever the base did)::
+
+    e      = p_target_base - p_ee_base(q_arm)             (m, base axes)
+    tau    = sat( J_arm(q_arm)^T (kp e - kd J_arm(q_arm) q_arm_dot) )
+
+``J_arm`` is the Jacobian of the end-effector position in the base frame with
+respect to the joint angles, and ``sat`` clips each torque to the problem's
+box bound.  The closed loop runs on the same free-floating dynamics as the
+optimiser (:attr:`PlanarCoordinates.forward_dynamics`: base unactuated), from
+the same initial state, integrated with an adaptive Runge-Kutta method.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import casadi as ca
+import numpy as np
+
+from .motion import SampledMotion, evaluate_motion
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..model.coordinates import PlanarCoordinates
+
+__all__ = ["BaselineResult", "simulate_transpose_jacobian"]
+
+
+@dataclass
+class BaselineResult:
+    """The baseline's closed-loop motion.
+
+    Attributes
+    ----------
+    motion
+        The sampled motion (label ``"baseline"``).
+    kp, kd
+        The gains used, N/m and N s/m.
+    ee_error
+        End-effector position error norm at every sample, m.
+    settle_time
+        First time after which the error stays below ``settle_tolerance``
+        until the end of the simulation, s; ``None`` if it never settles.
+    settle_tolerance
+        m.
+    settled
+        Whether it settled within the horizon.
+    """
+
+    motion: SampledMotion
+    kp: float
+    kd: float
+    ee_error: np.ndarray
+    settle_time: float | None
+    settle_tolerance: float
+
+    @property
+    def settled(self) -> bool:
+        """Whether the end effector settled within the simulated horizon."""
+        return self.settle_time is not None
+
+
+def _closed_loop(coords: "PlanarCoordinates", ee_frame: str, q_arm_target: np.ndarray,
+                 tau_max: np.ndarray, kp: float, kd: float):
+    """CasADi functions ``x -> xdot`` and ``x -> (tau, error)`` of the closed loop."""
+    n, n_arm = coords.n, coords.n_arm
+    q = ca.SX.sym("q", n)
+    v = ca.SX.sym("v", n)
+    q_arm = q[3:]
+    # End effector in the base frame: the minimal coordinates with the base
+    # CM at the origin and zero attitude.
+    position = coords.frame_position(ee_frame)
+    q_rel = ca.vertcat(0, 0, 0, q_arm)
+    p_rel = position(q_rel)[0:2]
+    jac = ca.jacobian(p_rel, q_arm)
+    p_target = ca.substitute(p_rel, q_arm, ca.DM(q_arm_target))
+    error = p_target - p_rel
+    tau_pd = jac.T @ (kp * error - kd * (jac @ v[3:]))
+    tau = ca.fmin(ca.fmax(tau_pd, -ca.DM(tau_max)), ca.DM(tau_max))
+    a = coords.forward_dynamics(q, v, tau)
+    x = ca.vertcat(q, v)
+    xdot = ca.Function("baseline_xdot", [x], [ca.vertcat(v, a)])
+    law = ca.Function("baseline_law", [x], [tau, ca.norm_2(error)])
+    assert tau.numel() == n_arm
+    return xdot, law
+
+
+def simulate_transpose_jacobian(coords: "PlanarCoordinates", ee_frame: str, q0: np.ndarray,
+                                v0: np.ndarray, q_arm_target: np.ndarray, tau_max: np.ndarray,
+                                t0: float, tf: float, kp: float = 20.0, kd: float = 40.0,
+                                settle_tolerance: float = 0.01, n_samples: int = 2001,
+                                ) -> BaselineResult:
+    """Simulate the transpose-Jacobian PD baseline on the free-floating dynamics.
+
+    Parameters
+    ----------
+    coords
+        The servicer's minimal coordinates.
+    ee_frame
+        End-effector frame.
+    q0, v0
+        Initial minimal coordinates and inertial velocities.
+    q_arm_target
+        Joint angles whose end-effector position (base frame) is the target.
+    tau_max
+        Torque bound per joint, N m; the PD torque is clipped to it.
+    t0, tf
+        Simulated horizon, s.
+    kp, kd
+        Cartesian stiffness (N/m) and damping (N s/m).
+    settle_tolerance
+        End-effector error below which it counts as settled, m.
+    n_samples
+        Uniform samples of the output.
+
+    Returns
+    -------
+    BaselineResult
+        The closed-loop motion and its settling.
+    """
+    from scipy.integrate import solve_ivp
+
+    xdot, law = _closed_loop(coords, ee_frame, np.asarray(q_arm_target, float),
+                             np.asarray(tau_max, float), float(kp), float(kd))
+    x0 = np.concatenate([np.asarray(q0, float), np.asarray(v0, float)])
+    t = np.linspace(t0, tf, n_samples)
+    # The saturation makes the right-hand side only piecewise smooth; a
+    # capped step keeps the corners resolved.
+    sol = solve_ivp(lambda _t, x: np.array(xdot(x)).ravel(), (t0, tf), x0, method="RK45",
+                    t_eval=t, rtol=1e-9, atol=1e-11, max_step=(tf - t0) / 400)
+    if not sol.success:  # pragma: no cover - the closed loop is smooth enough
+        raise RuntimeError(f"baseline simulation failed: {sol.message}")
+    x = sol.y.T
+    n = coords.n
+    tau_err = law.map(len(t))(x.T)
+    tau = np.array(tau_err[0]).T
+    ee_error = np.array(tau_err[1]).ravel()
+    motion = evaluate_motion(coords, ee_frame, t, x[:, :n], x[:, n:], tau, label="baseline")
+    above = np.flatnonzero(ee_error >= settle_tolerance)
+    if above.size == 0:
+        settle = float(t[0])
+    elif above[-1] == len(t) - 1:
+        settle = None
+    else:
+        settle = float(t[above[-1] + 1])
+    motion.info.update({"kp": kp, "kd": kd, "settle_time": settle, "final_ee_error": float(ee_error[-1])})
+    return BaselineResult(motion=motion, kp=float(kp), kd=float(kd), ee_error=ee_error,
+                          settle_time=settle, settle_tolerance=float(settle_tolerance))

@@ -1,0 +1,251 @@
+"""From a space problem to an optimal control problem, full or reduced.
+
+Full formulation
+    States ``x = [q; v]`` in the paper's minimal coordinates (base CM
+    position, base attitude, joints) with inertial velocities; controls the
+    joint torques; ``x' = [v; a(q, v, tau)]`` with the base unactuated.
+
+Reduced formulation
+    No external force acts on a free-floating servicer, so its linear
+    momentum ``p = M_bb v_b + M_br v_r`` (``b`` = base translation, ``r`` =
+    attitude and joints) is constant, and the base translation is cyclic (the
+    mass matrix does not depend on it).  On the invariant set ``p = p0`` the
+    base velocity is ``v_b = M_bb^-1 (p0 - M_br v_r)`` and the rows ``r`` of
+    the full dynamics close on themselves: the states are
+    ``[theta, joints, omega, joint rates]`` only, four fewer for a planar
+    base.  The base position is recovered afterwards from the system centre
+    of mass, which moves uniformly (it stays put when ``p0 = 0``): nothing is
+    approximated, so both formulations have the same optimum.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Callable
+
+import casadi as ca
+import numpy as np
+
+from ..errors import ProblemFileError
+from .objectives import running_cost
+from .problem_file import PLANAR_BASE_POSE_KEYS, PLANAR_BASE_TWIST_KEYS, SpaceProblem
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..model.coordinates import PlanarCoordinates
+
+__all__ = ["PlanarTranscription", "build_planar_ocp", "initial_full_state"]
+
+
+@dataclass
+class PlanarTranscription:
+    """An optimal control problem built from a space problem.
+
+    Attributes
+    ----------
+    ocp
+        The :class:`ffspace.ocp.OptimalControlProblem`.
+    formulation
+        ``"full"`` or ``"reduced"``.
+    to_full
+        ``(t[N], x[N, nx]) -> (q[N, n], v[N, n])``: the minimal coordinates
+        and inertial velocities of the whole servicer at the given states.
+    guess
+        ``t -> (x[N, nx], u[N, nu])``: the initial guess (joints move
+        linearly from the initial to the final angles, base at rest).
+    x0_full
+        The full initial state ``[q0; v0]``.
+    """
+
+    ocp: object
+    formulation: str
+    to_full: Callable
+    guess: Callable
+    x0_full: np.ndarray
+
+
+def initial_full_state(problem: SpaceProblem, coords: "PlanarCoordinates") -> tuple[np.ndarray, np.ndarray]:
+    """The full initial state ``(q0, v0)`` of a planar problem.
+
+    What the file leaves out of ``[initial]`` defaults to rest at the origin:
+    base pose ``(0, 0, 0)``, base twist ``0``, joint rates ``0``.
+
+    Parameters
+    ----------
+    problem
+        The space problem (already bound to the servicer).
+    coords
+        The minimal coordinates.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``q0`` and ``v0``, shape ``(n,)`` each.
+    """
+    joints = coords.names[3:]
+    init = problem.initial
+    pose = init.get("base_pose", {})
+    twist = init.get("base_twist", {})
+    rates = init.get("joint_rates", {})
+    q0 = np.array([pose.get(k, 0.0) for k in PLANAR_BASE_POSE_KEYS] + [init["joints"][j] for j in joints])
+    v0 = np.array([twist.get(k, 0.0) for k in PLANAR_BASE_TWIST_KEYS] + [rates.get(j, 0.0) for j in joints])
+    return q0, v0
+
+
+def _final_full(problem: SpaceProblem, coords: "PlanarCoordinates") -> np.ndarray:
+    """Final ``[q; v]`` with NaN where free."""
+    joints = coords.names[3:]
+    fin = problem.final
+    pose = fin.get("base_pose", {})
+    twist = fin.get("base_twist", {})
+    rates = fin.get("joint_rates", {})
+    qf = [pose.get(k, math.nan) for k in PLANAR_BASE_POSE_KEYS] + [fin["joints"][j] for j in joints]
+    vf = [twist.get(k, math.nan) for k in PLANAR_BASE_TWIST_KEYS] + [rates.get(j, math.nan) for j in joints]
+    return np.array(qf + vf, dtype=float)
+
+
+def build_planar_ocp(problem: SpaceProblem, coords: "PlanarCoordinates",
+                     joint_names: tuple[str, ...], position_limits=None, effort_limits=None,
+                     formulation: str | None = None) -> PlanarTranscription:
+    """Transcribe a planar space problem into an optimal control problem.
+
+    Parameters
+    ----------
+    problem
+        The space problem, bound to the servicer.
+    coords
+        The servicer's minimal coordinates.
+    joint_names
+        Arm joints, Pinocchio order.
+    position_limits, effort_limits
+        URDF limits used where the file gives no bound.
+    formulation
+        ``"full"`` or ``"reduced"``; default the problem's.
+
+    Returns
+    -------
+    PlanarTranscription
+        The OCP and the maps back to the servicer's coordinates.
+
+    Raises
+    ------
+    ProblemFileError
+        If the reduced formulation is asked for a problem that fixes the
+        final base position (the reduced states do not contain it).
+    """
+    from ..ocp import OptimalControlProblem
+
+    formulation = formulation or problem.solver.formulation
+    n, n_arm = coords.n, coords.n_arm
+    names = coords.names
+    q0, v0 = initial_full_state(problem, coords)
+    xf_full = _final_full(problem, coords)
+    pos = problem.effective_position_bounds(joint_names, position_limits)
+    tau_max = problem.effective_torque_bounds(joint_names, effort_limits)
+    rate = problem.rate_bounds
+    q_lb = np.array([-np.inf] * 3 + [pos[j][0] for j in joint_names])
+    q_ub = np.array([np.inf] * 3 + [pos[j][1] for j in joint_names])
+    v_ub = np.array([np.inf] * 3 + [rate.get(j, np.inf) for j in joint_names])
+    u_ub = np.array([tau_max[j] for j in joint_names])
+
+    q_sym = ca.SX.sym("q", n)
+    v_sym = ca.SX.sym("v", n)
+    tau = ca.SX.sym("tau", n_arm)
+
+    if formulation == "full":
+        x = ca.vertcat(q_sym, v_sym)
+        q_full, v_full = q_sym, v_sym
+        state_names = [f"q:{c}" for c in names] + [f"v:{c}" for c in names]
+        x_lb = np.concatenate([q_lb, -v_ub])
+        x_ub = np.concatenate([q_ub, v_ub])
+        x0 = np.concatenate([q0, v0])
+        xf = xf_full
+        keep = slice(0, n)
+    elif formulation == "reduced":
+        if not (np.isnan(xf_full[0:2]).all() and np.isnan(xf_full[n:n + 2]).all()):
+            raise ProblemFileError(problem.path, "final.base_pose",
+                                   "the reduced formulation leaves the base translation free at tf; "
+                                   "use solver.formulation = 'full' to fix it")
+        # Linear momentum at t0, conserved throughout.
+        m0 = np.array(coords.mass_matrix(q0))
+        p0 = m0[0:2, :] @ v0
+        q_r = ca.SX.sym("q_r", n - 2)
+        v_r = ca.SX.sym("v_r", n - 2)
+        m_full = coords.mass_matrix(ca.vertcat(0, 0, q_r))
+        v_b = ca.solve(m_full[0:2, 0:2], ca.DM(p0) - m_full[0:2, 2:] @ v_r)
+        x = ca.vertcat(q_r, v_r)
+        q_full = ca.vertcat(0, 0, q_r)  # base translation does not enter M, nle, reactions
+        v_full = ca.vertcat(v_b, v_r)
+        state_names = [f"q:{c}" for c in names[2:]] + [f"v:{c}" for c in names[2:]]
+        x_lb = np.concatenate([q_lb[2:], -v_ub[2:]])
+        x_ub = np.concatenate([q_ub[2:], v_ub[2:]])
+        x0 = np.concatenate([q0[2:], v0[2:]])
+        xf = np.concatenate([xf_full[2:n], xf_full[n + 2:]])
+        keep = slice(2, n)
+    else:
+        from ..errors import ChoiceError
+
+        raise ChoiceError("formulation", formulation, ["reduced", "full"])
+
+    a_full = coords.forward_dynamics(q_full, v_full, tau)
+    w_shoulder, w_com = coords.reaction_wrench(q_full, v_full, a_full)
+    xdot = ca.vertcat(v_full[keep], a_full[keep])
+    lagrange = running_cost(problem.objective, {
+        "tau_r": w_shoulder[5], "tau_r_com": w_com[5], "omega_base": v_full[2], "tau": tau,
+    })
+    f_dyn = ca.Function("space_dynamics", [x, tau], [xdot], ["x", "u"], ["xdot"])
+    f_cost = ca.Function("space_cost", [x, tau], [lagrange], ["x", "u"], ["L"])
+    ocp = OptimalControlProblem(
+        dynamics=f_dyn, states=state_names, controls=[f"tau:{j}" for j in joint_names],
+        lagrange=f_cost, x_lb=x_lb, x_ub=x_ub, u_lb=-u_ub, u_ub=u_ub,
+        t0=problem.t0, tf=problem.tf, x0=x0, xf=xf, name=problem.objective.name,
+    )
+
+    if formulation == "full":
+        def to_full(t, xs):
+            xs = np.atleast_2d(xs)
+            return xs[:, :n].copy(), xs[:, n:].copy()
+    else:
+        com = ca.Function("com_offset", [q_sym, v_sym],
+                          [coords.dynamics.com(coords.to_pinocchio_function(q_sym, v_sym)[0])[0:2]])
+        vb_fun = ca.Function("v_base", [q_r, v_r], [v_b])
+        zero_v = np.zeros(n)
+        c0 = np.array(com(q0, zero_v)).ravel()
+        m_total = float(m0[0, 0])
+        v_com = p0 / m_total
+
+        def to_full(t, xs):
+            xs = np.atleast_2d(xs)
+            t = np.asarray(t, dtype=float).reshape(-1)
+            n_s = xs.shape[0]
+            q_r_s, v_r_s = xs[:, :n - 2], xs[:, n - 2:]
+            q_rel = np.column_stack([np.zeros((n_s, 2)), q_r_s])
+            # System CM moves uniformly; the base CM sits at CM - offset(q).
+            offset = np.array(com.map(n_s)(q_rel.T, np.zeros((n, n_s)))).T
+            c_t = c0[None, :] + (t - problem.t0)[:, None] * v_com[None, :]
+            q_out = np.column_stack([c_t - offset, q_r_s])
+            vb = np.array(vb_fun.map(n_s)(q_r_s.T, v_r_s.T)).T
+            v_out = np.column_stack([vb, v_r_s])
+            return q_out, v_out
+
+    qa0 = q0[3:]
+    qaf = np.array([problem.final["joints"][j] for j in joint_names])
+    duration = problem.tf - problem.t0
+
+    def guess(t):
+        t = np.asarray(t, dtype=float).reshape(-1)
+        s = (t - problem.t0) / duration
+        # Smooth rest-to-rest blend keeps the guess inside the bounds.
+        blend = 3 * s**2 - 2 * s**3
+        blend_dot = (6 * s - 6 * s**2) / duration
+        q_arm = qa0[None, :] + blend[:, None] * (qaf - qa0)[None, :]
+        v_arm = blend_dot[:, None] * (qaf - qa0)[None, :]
+        base_q = np.tile(q0[:3], (len(t), 1))
+        base_v = np.zeros((len(t), 3))
+        q_g = np.column_stack([base_q, q_arm])
+        v_g = np.column_stack([base_v, v_arm])
+        xs = np.column_stack([q_g[:, keep], v_g[:, keep]])
+        return xs, np.zeros((len(t), n_arm))
+
+    return PlanarTranscription(ocp=ocp, formulation=formulation, to_full=to_full, guess=guess,
+                               x0_full=np.concatenate([q0, v0]))

@@ -1,0 +1,181 @@
+"""Objectives of the free-floating manipulation problem.
+
+Each named term is a running cost (a Lagrange integrand) of the state, the
+joint torques and what the dynamics give from them:
+
+``shoulder``
+    tau_r^T tau_r, tau_r the moment the arm exerts on the base about the
+    shoulder (the paper's eq. 37, with the reaction computed from the joint
+    force rather than the paper's eq. 36).  N^2 m^2.
+``base_com``
+    The same moment about the base centre of mass: this is what turns the
+    base (it equals I_0 times the base angular acceleration for a planar
+    base), so it penalises the base's angular acceleration.  N^2 m^2.
+``attitude``
+    omega_0^2, the squared base angular rate: the attitude disturbance
+    itself.  Its integral bounds the attitude excursion (by Cauchy-Schwarz
+    |theta(t) - theta(0)| <= sqrt(t * integral)).  rad^2/s.
+``effort``
+    tau^T tau, the joint effort.  N^2 m^2.
+
+An objective is a weighted sum of terms, written ``"shoulder"``,
+``"shoulder + 0.01*effort"`` or ``{shoulder = 1, effort = 0.01}``.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+from ..errors import ChoiceError
+
+__all__ = ["OBJECTIVE_TERMS", "ObjectiveSpec", "parse_objective", "running_cost"]
+
+#: The named objective terms and what each integrand is.
+OBJECTIVE_TERMS: dict[str, str] = {
+    "shoulder": "integral of tau_r^2, reaction moment of the arm on the base about the shoulder (the paper's)",
+    "base_com": "integral of tau_r_com^2, reaction moment about the base centre of mass",
+    "attitude": "integral of omega_base^2, squared base angular rate",
+    "effort": "integral of tau^T tau, joint effort",
+}
+
+_TERM_RE = re.compile(r"^\s*(?:([0-9]*\.?[0-9]+(?:[eE][+-]?[0-9]+)?)\s*\*\s*)?([A-Za-z_]+)\s*$")
+
+
+@dataclass(frozen=True)
+class ObjectiveSpec:
+    """A weighted sum of named objective terms.
+
+    Attributes
+    ----------
+    terms
+        ``((name, weight), ...)`` in the order given; weights positive.
+    """
+
+    terms: tuple[tuple[str, float], ...]
+
+    @classmethod
+    def from_weights(cls, weights: Mapping[str, float]) -> "ObjectiveSpec":
+        """Build from ``{term: weight}``.
+
+        Parameters
+        ----------
+        weights
+            Term names and their positive weights.
+
+        Returns
+        -------
+        ObjectiveSpec
+            The weighted sum.
+
+        Raises
+        ------
+        ChoiceError
+            On an unknown term.
+        ValueError
+            On an empty sum or a weight that is not positive.
+        """
+        terms = []
+        for name, weight in weights.items():
+            if name not in OBJECTIVE_TERMS:
+                raise ChoiceError("objective", name, OBJECTIVE_TERMS)
+            weight = float(weight)
+            if not weight > 0.0:
+                raise ChoiceError("objective weight", weight, ["a positive number"])
+            terms.append((name, weight))
+        if not terms:
+            raise ChoiceError("objective", "", OBJECTIVE_TERMS)
+        return cls(tuple(terms))
+
+    @property
+    def name(self) -> str:
+        """Canonical text, e.g. ``"shoulder"`` or ``"shoulder+0.01*effort"``."""
+        parts = [n if w == 1.0 else f"{w:g}*{n}" for n, w in self.terms]
+        return "+".join(parts)
+
+    @property
+    def weights(self) -> dict[str, float]:
+        """``{term: weight}``."""
+        return dict(self.terms)
+
+
+def parse_objective(text: str) -> ObjectiveSpec:
+    """Parse ``"shoulder"``, ``"attitude + 0.001*effort"`` and the like.
+
+    Parameters
+    ----------
+    text
+        A term name, or a sum of ``[weight*]name`` terms.
+
+    Returns
+    -------
+    ObjectiveSpec
+        The weighted sum.
+
+    Raises
+    ------
+    ChoiceError
+        If a term is unknown or malformed; the message lists the terms.
+    """
+    if not isinstance(text, str) or not text.strip():
+        raise ChoiceError("objective", text, OBJECTIVE_TERMS)
+    weights: dict[str, float] = {}
+    for part in text.split("+"):
+        match = _TERM_RE.match(part)
+        if not match or match.group(2) not in OBJECTIVE_TERMS:
+            raise ChoiceError("objective", part.strip() if match is None else match.group(2), OBJECTIVE_TERMS)
+        weight = float(match.group(1)) if match.group(1) else 1.0
+        if not weight > 0.0:
+            raise ChoiceError("objective weight", weight, ["a positive number"])
+        weights[match.group(2)] = weights.get(match.group(2), 0.0) + weight
+    return ObjectiveSpec.from_weights(weights)
+
+
+def running_cost(spec: ObjectiveSpec, quantities: Mapping[str, object]):
+    """The objective's integrand from named per-time quantities.
+
+    Works on CasADi expressions and on numpy arrays alike (the integrand is a
+    polynomial of the quantities).
+
+    Parameters
+    ----------
+    spec
+        The objective.
+    quantities
+        ``tau_r`` (shoulder reaction moment about the plane normal, N m),
+        ``tau_r_com`` (about the base CM, N m), ``omega_base`` (rad/s) and
+        ``tau`` (joint torques, a vector or an ``(N, n)`` array).
+
+    Returns
+    -------
+    object
+        The weighted integrand, same kind as the inputs.
+    """
+    total = 0
+    for name, weight in spec.terms:
+        if name == "shoulder":
+            term = quantities["tau_r"] ** 2
+        elif name == "base_com":
+            term = quantities["tau_r_com"] ** 2
+        elif name == "attitude":
+            term = quantities["omega_base"] ** 2
+        else:
+            tau = quantities["tau"]
+            term = _sum_squares(tau)
+        total = total + weight * term
+    return total
+
+
+def _sum_squares(tau):
+    try:
+        import casadi
+
+        if isinstance(tau, (casadi.SX, casadi.MX, casadi.DM)):
+            return casadi.sumsqr(tau)
+    except ImportError:  # pragma: no cover - casadi is a dependency
+        pass
+    import numpy as np
+
+    tau = np.asarray(tau, dtype=float)
+    return np.sum(tau**2, axis=-1)

@@ -1,0 +1,288 @@
+"""Matplotlib figures of the paper (Figures 2-7) and an attitude overlay.
+
+Every function takes sampled motions (:class:`ffspace.space.motion.SampledMotion`
+or anything with the same attributes: ``t``, ``q``, ``tau``, ``tau_r``,
+``tau_r_com``, ``ee_xy``, ``attitude``, ``label``) and writes one PNG.
+Matplotlib is imported only here and only when a figure is drawn, with the
+non-interactive Agg backend, so the solver's command stays quick to start.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+__all__ = [
+    "FIGURE_FILES",
+    "plot_joint_torques",
+    "plot_end_effector_path",
+    "plot_reaction_torque",
+    "plot_base_attitude",
+    "plot_baseline_attitude",
+    "plot_baseline_reaction_torque",
+    "plot_attitude_overlay",
+    "write_paper_figures",
+]
+
+#: File names of the figures, keyed by what they show.
+FIGURE_FILES = {
+    "fig2": "fig2_joint_torques.png",
+    "fig3": "fig3_end_effector_path.png",
+    "fig4": "fig4_reaction_torque.png",
+    "fig5": "fig5_base_attitude.png",
+    "fig6": "fig6_baseline_attitude.png",
+    "fig7": "fig7_baseline_reaction_torque.png",
+    "overlay": "attitude_all_objectives.png",
+}
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _finish(fig, ax, path: str | Path, title: str) -> Path:
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend()
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    return path
+
+
+def plot_joint_torques(motion: Any, path: str | Path, joint_names: Sequence[str] | None = None,
+                       tau_max: Sequence[float] | None = None) -> Path:
+    """Figure 2: the joint torques over time.
+
+    Parameters
+    ----------
+    motion
+        The sampled motion.
+    path
+        PNG file to write.
+    joint_names
+        Legend labels, one per joint.
+    tau_max
+        Torque bounds to draw as dashed lines, N m.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    names = joint_names or [f"joint {i + 1}" for i in range(motion.tau.shape[1])]
+    for i, name in enumerate(names):
+        ax.plot(motion.t, motion.tau[:, i], label=f"tau_{i + 1} ({name})")
+    if tau_max is not None:
+        for bound in sorted(set(float(b) for b in tau_max)):
+            ax.axhline(bound, color="grey", ls="--", lw=0.8)
+            ax.axhline(-bound, color="grey", ls="--", lw=0.8)
+    ax.set_xlabel("time t (s)")
+    ax.set_ylabel("joint torque (N m)")
+    return _finish(fig, ax, path, f"Joint control torques ({motion.label})")
+
+
+def plot_end_effector_path(motions: Any | Sequence[Any], path: str | Path) -> Path:
+    """Figure 3: the end-effector path in the inertial plane.
+
+    Parameters
+    ----------
+    motions
+        One motion or several (overlaid).
+    path
+        PNG file to write.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
+    plt = _pyplot()
+    motions = motions if isinstance(motions, (list, tuple)) else [motions]
+    fig, ax = plt.subplots(figsize=(5.6, 5.0))
+    for m in motions:
+        line, = ax.plot(m.ee_xy[:, 0], m.ee_xy[:, 1], label=m.label)
+        ax.plot(m.ee_xy[0, 0], m.ee_xy[0, 1], "o", color=line.get_color())
+        ax.plot(m.ee_xy[-1, 0], m.ee_xy[-1, 1], "s", color=line.get_color())
+    ax.set_xlabel("end-effector x, inertial (m)")
+    ax.set_ylabel("end-effector y, inertial (m)")
+    ax.set_aspect("equal", adjustable="datalim")
+    return _finish(fig, ax, path, "End-effector path (o start, s end)")
+
+
+def plot_reaction_torque(motion: Any, path: str | Path) -> Path:
+    """Figure 4: the reaction moment of the arm on the base.
+
+    Both the paper's quantity (about the shoulder) and the moment about the
+    base centre of mass (what turns the base) are drawn.
+
+    Parameters
+    ----------
+    motion
+        The sampled motion.
+    path
+        PNG file to write.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    ax.plot(motion.t, motion.tau_r, label="tau_r, about the shoulder")
+    ax.plot(motion.t, motion.tau_r_com, ls="--", label="tau_r_com, about the base CM")
+    ax.set_xlabel("time t (s)")
+    ax.set_ylabel("reaction moment on the base (N m)")
+    return _finish(fig, ax, path, f"Reaction torque on the base ({motion.label})")
+
+
+def plot_base_attitude(motion: Any, path: str | Path) -> Path:
+    """Figure 5: the base attitude displacement.
+
+    Parameters
+    ----------
+    motion
+        The sampled motion.
+    path
+        PNG file to write.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    ax.plot(motion.t, motion.attitude, label=motion.label)
+    ax.set_xlabel("time t (s)")
+    ax.set_ylabel("base attitude displacement q0 - q0(t0) (rad)")
+    return _finish(fig, ax, path, "Base attitude displacement")
+
+
+def plot_baseline_attitude(optimal: Any, baseline: Any, path: str | Path) -> Path:
+    """Figure 6: base attitude, optimal motion vs the transpose-Jacobian baseline.
+
+    Parameters
+    ----------
+    optimal, baseline
+        The two sampled motions.
+    path
+        PNG file to write.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    ax.plot(optimal.t, optimal.attitude, label=optimal.label)
+    ax.plot(baseline.t, baseline.attitude, ls="--", label=baseline.label)
+    ax.set_xlabel("time t (s)")
+    ax.set_ylabel("base attitude displacement (rad)")
+    return _finish(fig, ax, path, "Base attitude: optimal vs non-optimal controller")
+
+
+def plot_baseline_reaction_torque(baseline: Any, path: str | Path, optimal: Any | None = None) -> Path:
+    """Figure 7: the baseline's reaction moment on the base (optimal one for scale).
+
+    Parameters
+    ----------
+    baseline
+        The baseline motion.
+    path
+        PNG file to write.
+    optimal
+        The optimal motion, overlaid if given.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    ax.plot(baseline.t, baseline.tau_r, label=f"tau_r, {baseline.label}")
+    if optimal is not None:
+        ax.plot(optimal.t, optimal.tau_r, ls="--", label=f"tau_r, {optimal.label}")
+    ax.set_xlabel("time t (s)")
+    ax.set_ylabel("reaction moment about the shoulder (N m)")
+    return _finish(fig, ax, path, "Reaction torque of the non-optimal controller")
+
+
+def plot_attitude_overlay(motions: Sequence[Any], path: str | Path) -> Path:
+    """The base attitude under every objective and the baseline, on one axis.
+
+    Parameters
+    ----------
+    motions
+        The sampled motions, each with its ``label``.
+    path
+        PNG file to write.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7.0, 4.4))
+    for m in motions:
+        ax.plot(m.t, m.attitude, ls="--" if m.label == "baseline" else "-", label=m.label)
+    ax.set_xlabel("time t (s)")
+    ax.set_ylabel("base attitude displacement (rad)")
+    return _finish(fig, ax, path, "Base attitude under each objective and the baseline")
+
+
+def write_paper_figures(out_dir: str | Path, optimal: Any, baseline: Any | None = None,
+                        others: Sequence[Any] = (), joint_names: Sequence[str] | None = None,
+                        tau_max: Sequence[float] | None = None) -> dict[str, Path]:
+    """Write Figures 2-7 (6-7 need the baseline) and the overlay (if ``others``).
+
+    Parameters
+    ----------
+    out_dir
+        Existing directory.
+    optimal
+        The optimal motion.
+    baseline
+        The baseline motion, or ``None`` to skip Figures 6-7.
+    others
+        Further motions (other objectives) for the overlay; the overlay is
+        drawn when there is something to overlay.
+    joint_names, tau_max
+        For Figure 2.
+
+    Returns
+    -------
+    dict
+        Figure key -> written path (keys of :data:`FIGURE_FILES`).
+    """
+    out_dir = Path(out_dir)
+    written = {
+        "fig2": plot_joint_torques(optimal, out_dir / FIGURE_FILES["fig2"], joint_names, tau_max),
+        "fig3": plot_end_effector_path([optimal] + ([baseline] if baseline is not None else []),
+                                       out_dir / FIGURE_FILES["fig3"]),
+        "fig4": plot_reaction_torque(optimal, out_dir / FIGURE_FILES["fig4"]),
+        "fig5": plot_base_attitude(optimal, out_dir / FIGURE_FILES["fig5"]),
+    }
+    if baseline is not None:
+        written["fig6"] = plot_baseline_attitude(optimal, baseline, out_dir / FIGURE_FILES["fig6"])
+        written["fig7"] = plot_baseline_reaction_torque(baseline, out_dir / FIGURE_FILES["fig7"], optimal)
+    overlay = [optimal, *others] + ([baseline] if baseline is not None else [])
+    if len(overlay) > 1:
+        written["overlay"] = plot_attitude_overlay(overlay, out_dir / FIGURE_FILES["overlay"])
+    return written
