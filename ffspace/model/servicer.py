@@ -211,15 +211,17 @@ def _base_joint_of_file(tree: _Tree) -> tuple[str | None, str | None]:
             f"link {tree.root_link!r}",
             f"the root link carries the {joint.type} joint {joint.name!r} and nothing else",
         )
-    if joint.type == "planar" and not np.allclose(
-        joint.axis / np.linalg.norm(joint.axis), [0, 0, 1]
-    ) or joint.type == "planar" and np.any(joint.origin_rpy):
-        raise UrdfError(
-            tree.path,
-            f"joint {joint.name!r}",
-            "a planar base joint must have axis '0 0 1' and no rotation in its origin "
-            "(the plane of motion is the world x-y plane)",
-        )
+    if joint.type == "planar":
+        axis_is_z = np.allclose(joint.axis / np.linalg.norm(joint.axis), [0.0, 0.0, 1.0])
+        # Pinocchio's planar joint moves in its frame's x-y plane whatever the
+        # axis says; only axis z in an unrotated frame means the world plane.
+        if not axis_is_z or np.any(joint.origin_rpy):
+            raise UrdfError(
+                tree.path,
+                f"joint {joint.name!r}",
+                "a planar base joint must have axis '0 0 1' and no rotation in its origin "
+                "(the plane of motion is the world x-y plane)",
+            )
     kind = "planar" if joint.type == "planar" else "spatial"
     return kind, joint.child
 
@@ -312,10 +314,9 @@ def load_servicer(
         If the file does not validate (see :func:`validate_urdf`) or its
         floating joint is not from a massless root link.
     ChoiceError
-        If ``base`` is not one of :data:`BASE_KINDS`, or is missing for a
-        plain arm URDF.
+        If ``base`` is not one of :data:`BASE_KINDS`.
     ModelError
-        If ``base`` contradicts the file, a joint leaves the plane of a
+        If ``base`` is missing for a plain arm URDF or contradicts the file, a joint leaves the plane of a
         planar base, the file has no arm joint, the mass matrix is singular,
         or ``ee_frame`` is not a frame of the model.
     """
@@ -339,10 +340,9 @@ def load_servicer(
             raise UrdfError(path, None, f"Pinocchio cannot build a model: {exc}") from None
     else:
         if base is None:
-            raise ChoiceError(
-                f"base kind for {path} (an arm without a floating joint; pass base=)",
-                base,
-                BASE_KINDS,
+            raise ModelError(
+                f"{path}: the file has no planar or floating root joint, so the base "
+                f"kind must be given: base= one of {', '.join(map(repr, BASE_KINDS))}"
             )
         kind, base_link = base, tree.root_link
         root_joint = pin.JointModelPlanar() if kind == "planar" else pin.JointModelFreeFlyer()
