@@ -1,1 +1,33 @@
-"""ffspace.ocp."""
+"""ffspace.ocp: a problem-agnostic Gauss pseudospectral optimal control solver.
+
+Define an :class:`OptimalControlProblem`, call :func:`solve`, get a
+:class:`Solution` with interpolants of states, controls and costates, the mesh
+history and an independent re-simulation check.  See ``docs/ocp.md``.
+"""
+
+from .mesh import Mesh, MeshRefinement
+from .nodes import differentiation_matrix, gauss_matrices, interpolation_matrix, legendre_gauss
+from .problem import OptimalControlProblem
+from .scaling import Scaling
+from .solution import MeshRecord, Solution, Verification
+from .solve import solve
+from .solvers import available_solvers
+from .verify import VerifyOptions, verify_solution
+
+__all__ = [
+    "OptimalControlProblem",
+    "Mesh",
+    "MeshRefinement",
+    "Scaling",
+    "Solution",
+    "MeshRecord",
+    "Verification",
+    "VerifyOptions",
+    "solve",
+    "verify_solution",
+    "available_solvers",
+    "legendre_gauss",
+    "gauss_matrices",
+    "interpolation_matrix",
+    "differentiation_matrix",
+]

@@ -1,0 +1,205 @@
+"""Meshes of Gauss pseudospectral intervals and hp-adaptive refinement.
+
+A :class:`Mesh` splits the normalised horizon ``s = (t - t0) / (tf - t0)`` in
+``[0, 1]`` into intervals, each with its own number of Legendre–Gauss points
+(its *degree*).  :func:`refine_mesh` turns an error estimate per interval into
+the next mesh, in the spirit of the ph method of Patterson, Hager & Rao
+(2015, Optimal Control Appl. Methods 36(4)) and Liu, Hager & Rao (2015,
+J. Franklin Inst. 352(10)):
+
+* where the error is above tolerance and the solution is *smooth* on the
+  interval, raise the degree by the number of points the exponential
+  convergence rate predicts;
+* where it is *not smooth* (a control that saturates on part of the interval,
+  a state bound active on part of it, or a degree that would exceed the
+  maximum), split the interval, at the detected switch when there is one.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ProblemDefinitionError
+
+__all__ = ["Mesh", "MeshRefinement", "IntervalError", "refine_mesh"]
+
+
+@dataclass(frozen=True)
+class Mesh:
+    """Interval fractions and Legendre–Gauss points per interval.
+
+    Parameters
+    ----------
+    fractions
+        Positive interval lengths as fractions of the horizon; normalised to sum to one.
+    degrees
+        Number of LG (collocation) points in each interval (``>= 1``).
+
+    Raises
+    ------
+    ProblemDefinitionError
+        If the lengths do not match, a fraction is not positive or a degree is < 1.
+    """
+
+    fractions: tuple[float, ...]
+    degrees: tuple[int, ...]
+
+    def __post_init__(self) -> None:
+        fr = np.asarray(self.fractions, dtype=float).ravel()
+        deg = tuple(int(d) for d in self.degrees)
+        if fr.size == 0 or fr.size != len(deg):
+            raise ProblemDefinitionError(
+                f"mesh: {fr.size} interval fractions but {len(deg)} degrees"
+            )
+        if not np.all(np.isfinite(fr)) or np.any(fr <= 0):
+            raise ProblemDefinitionError(f"mesh: interval fractions must be positive, got {fr.tolist()}")
+        if min(deg) < 1:
+            raise ProblemDefinitionError(f"mesh: every interval needs >= 1 LG point, got {list(deg)}")
+        object.__setattr__(self, "fractions", tuple((fr / fr.sum()).tolist()))
+        object.__setattr__(self, "degrees", deg)
+
+    @classmethod
+    def uniform(cls, intervals: int = 1, degree: int = 10) -> "Mesh":
+        """``intervals`` equal intervals with ``degree`` LG points each.
+
+        Parameters
+        ----------
+        intervals
+            Number of intervals.
+        degree
+            LG points per interval.
+
+        Returns
+        -------
+        Mesh
+        """
+        if int(intervals) < 1:
+            raise ProblemDefinitionError(f"mesh: need >= 1 interval, got {intervals}")
+        return cls((1.0,) * int(intervals), (int(degree),) * int(intervals))
+
+    @property
+    def intervals(self) -> int:
+        """Number of intervals."""
+        return len(self.degrees)
+
+    @property
+    def breaks(self) -> np.ndarray:
+        """Interval boundaries in ``[0, 1]`` (``intervals + 1`` values)."""
+        # pin the last break at exactly 1 so that no rounding leaks past tf
+        return np.concatenate(([0.0], np.cumsum(self.fractions)[:-1], [1.0]))
+
+    @property
+    def n_collocation(self) -> int:
+        """Total number of LG (collocation) points."""
+        return int(sum(self.degrees))
+
+    def __str__(self) -> str:
+        return f"Mesh({self.intervals} intervals, degrees {list(self.degrees)})"
+
+
+@dataclass(frozen=True)
+class MeshRefinement:
+    """Settings of the hp-adaptive mesh refinement.
+
+    Parameters
+    ----------
+    tol
+        Requested relative error of the collocated dynamics (max over intervals).
+    max_iterations
+        Largest number of meshes solved after the first one.
+    min_degree, max_degree
+        Range of LG points per interval; a degree that would exceed
+        ``max_degree`` splits the interval instead.
+    max_intervals
+        Safety cap on the number of intervals.
+    """
+
+    tol: float = 1e-6
+    max_iterations: int = 10
+    min_degree: int = 4
+    max_degree: int = 14
+    max_intervals: int = 200
+
+    def __post_init__(self) -> None:
+        if not (self.tol > 0):
+            raise ProblemDefinitionError(f"MeshRefinement.tol must be positive, got {self.tol}")
+        if self.min_degree < 2 or self.max_degree < self.min_degree:
+            raise ProblemDefinitionError(
+                f"MeshRefinement: need 2 <= min_degree <= max_degree, got "
+                f"{self.min_degree}, {self.max_degree}"
+            )
+
+
+@dataclass(frozen=True)
+class IntervalError:
+    """Error estimate of one interval, used to choose the next mesh.
+
+    Attributes
+    ----------
+    error
+        Max relative mismatch between the state polynomial and the integral of
+        the dynamics along it, at points between the collocation points.
+    smooth
+        False when a control bound or a state bound is active on part of the interval.
+    switch
+        Normalised position in ``(0, 1)`` within the interval of the first
+        change of activity (where to split), or None.
+    """
+
+    error: float
+    smooth: bool = True
+    switch: float | None = None
+
+
+def refine_mesh(mesh: Mesh, errors: Sequence[IntervalError], settings: MeshRefinement) -> Mesh:
+    """The next mesh from the error estimate of each interval.
+
+    Parameters
+    ----------
+    mesh
+        The current mesh.
+    errors
+        One :class:`IntervalError` per interval.
+    settings
+        Tolerance and degree limits.
+
+    Returns
+    -------
+    Mesh
+        The refined mesh (equal to ``mesh`` when every interval meets the tolerance).
+    """
+    if len(errors) != mesh.intervals:
+        raise ValueError(f"{len(errors)} error estimates for {mesh.intervals} intervals")
+    fractions: list[float] = []
+    degrees: list[int] = []
+    for frac, deg, est in zip(mesh.fractions, mesh.degrees, errors):
+        e = est.error
+        if not np.isfinite(e):
+            e = 1.0
+        if e <= settings.tol:
+            fractions.append(frac)
+            degrees.append(deg)
+            continue
+        # Exponential convergence, error ~ N^(-P): the number of extra points
+        # that should bring the error under tolerance (Patterson et al. 2015).
+        extra = max(1, math.ceil(math.log(e / settings.tol) / math.log(max(deg, 2))))
+        if est.smooth and deg + extra <= settings.max_degree:
+            fractions.append(frac)
+            degrees.append(deg + extra)
+            continue
+        if est.switch is not None and 0.05 < est.switch < 0.95:
+            parts = [est.switch, 1.0 - est.switch]
+        else:
+            n_parts = max(2, math.ceil((deg + extra) / settings.min_degree)) if est.smooth else 2
+            n_parts = min(n_parts, 4)
+            parts = [1.0 / n_parts] * n_parts
+        for part in parts:
+            fractions.append(frac * part)
+            degrees.append(settings.min_degree)
+    if len(degrees) > settings.max_intervals:
+        return mesh
+    return Mesh(tuple(fractions), tuple(degrees))

@@ -1,0 +1,257 @@
+"""The result of :func:`ffspace.ocp.solve`: node values, interpolants and diagnostics."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .mesh import Mesh
+from .nodes import gauss_matrices, interpolation_matrix
+from .transcription import NodeValues
+
+__all__ = ["Solution", "MeshRecord", "Verification"]
+
+
+@dataclass(frozen=True)
+class MeshRecord:
+    """One solved mesh of a (possibly refined) solve.
+
+    Attributes
+    ----------
+    iteration : int
+    intervals : int
+    degrees : tuple of int
+    error : float
+        Max estimated relative error over intervals (see
+        :meth:`~ffspace.ocp.transcription.Transcription.interval_errors`).
+    n_variables, n_constraints : int
+        NLP size.
+    status : str
+    success : bool
+    nlp_iterations : int
+    build_s, solve_s : float
+        Wall-clock seconds.
+    objective : float
+    """
+
+    iteration: int
+    intervals: int
+    degrees: tuple[int, ...]
+    error: float
+    n_variables: int
+    n_constraints: int
+    status: str
+    success: bool
+    nlp_iterations: int
+    build_s: float
+    solve_s: float
+    objective: float
+
+
+@dataclass(frozen=True)
+class Verification:
+    """Re-simulation check of a solution (see :mod:`ffspace.ocp.verify`).
+
+    Attributes
+    ----------
+    max_state_error : float
+        Max over time and states of ``|x_sim - x_interp| / max(1, max|x|)``.
+    final_state_error : float
+        The same at ``tf``.
+    max_path_violation : float
+        Largest path-constraint or box-bound violation on a dense sampling,
+        relative to ``max(1, |bound|)``.
+    max_boundary_violation : float
+        Largest boundary-condition violation (end-point boxes and ``boundary``).
+    tolerances : dict
+        ``state``, ``path``, ``boundary``, ``rtol``, ``atol`` used.
+    verified : bool
+        All three below their tolerances.
+    integrator : str
+    n_samples : int
+    """
+
+    max_state_error: float
+    final_state_error: float
+    max_path_violation: float
+    max_boundary_violation: float
+    tolerances: dict
+    verified: bool
+    integrator: str = ""
+    n_samples: int = 0
+
+
+def _locate(mesh: Mesh, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Interval index and local tau in [-1, 1] of normalised times s."""
+    breaks = mesh.breaks
+    k = np.clip(np.searchsorted(breaks, s, side="right") - 1, 0, mesh.intervals - 1)
+    frac = np.asarray(mesh.fractions)[k]
+    tau = 2.0 * (s - breaks[k]) / frac - 1.0
+    return k, tau
+
+
+@dataclass
+class Solution:
+    """Solution of an optimal control problem on its final mesh.
+
+    The state is the piecewise Lagrange polynomial of the Gauss pseudospectral
+    method (through each interval's start and its LG points); controls are the
+    Lagrange polynomial through the LG points of each interval, clipped to the
+    control bounds; costates the polynomial through the interval start, the LG
+    points and the interval end.  Outside ``[t0, tf]`` the end intervals are
+    extrapolated.
+
+    Attributes
+    ----------
+    status : str
+        The solver's own return status.
+    success : bool
+        The NLP solver converged on the final mesh.
+    objective : float
+    t0, tf : float
+    p : numpy.ndarray
+    nodes : NodeValues
+        Raw values at the mesh points.
+    mesh : Mesh
+        The final mesh.
+    iterations : int
+        NLP iterations summed over meshes.
+    timing : dict
+        ``build_s``, ``solve_s``, ``verify_s`` (seconds, summed over meshes).
+    mesh_history : list of MeshRecord
+    verification : Verification or None
+    violations : list of dict
+        Constraints violated at the returned point (empty when feasible).
+    stats : dict
+        The solver's statistics of the final mesh.
+    costate_nodes : dict
+        ``lambda_lg``, ``lambda_start``, ``lambda_end``, ``mu_lg``, ``nu_boundary``.
+    """
+
+    problem: Any
+    mesh: Mesh
+    nodes: NodeValues
+    status: str
+    success: bool
+    objective: float
+    iterations: int
+    costate_nodes: dict
+    timing: dict = field(default_factory=dict)
+    mesh_history: list = field(default_factory=list)
+    verification: Verification | None = None
+    violations: list = field(default_factory=list)
+    stats: dict = field(default_factory=dict)
+    solver: str = "ipopt"
+
+    # ---- summary flags ---------------------------------------------------------------
+    @property
+    def verified(self) -> bool:
+        """True when the re-simulation check passed (False if it was not run)."""
+        return bool(self.verification is not None and self.verification.verified)
+
+    @property
+    def optimal(self) -> bool:
+        """Solver converged *and* the solution verified."""
+        return bool(self.success and self.verified)
+
+    @property
+    def t0(self) -> float:
+        return self.nodes.t0
+
+    @property
+    def tf(self) -> float:
+        return self.nodes.tf
+
+    @property
+    def p(self) -> np.ndarray:
+        return self.nodes.p
+
+    def __repr__(self) -> str:
+        flag = "optimal" if self.optimal else ("converged, NOT verified" if self.success else "NOT converged")
+        return (f"Solution({flag}, status={self.status!r}, objective={self.objective:.10g}, "
+                f"tf={self.tf:.6g}, {self.mesh})")
+
+    # ---- interpolation --------------------------------------------------------------
+    def _eval(self, t, which: str) -> np.ndarray:
+        t_arr = np.asarray(t, dtype=float)
+        scalar = t_arr.ndim == 0
+        t_arr = np.atleast_1d(t_arr).ravel()
+        T = self.tf - self.t0
+        s = (t_arr - self.t0) / T
+        k_of, tau = _locate(self.mesh, s)
+        n_out = {"x": self.problem.nx, "u": self.problem.nu, "costate": self.problem.nx,
+                 "mu": self.problem.nc}[which]
+        out = np.zeros((t_arr.size, n_out))
+        start = 0
+        x_off = 0
+        for k, n in enumerate(self.mesh.degrees):
+            g = gauss_matrices(n)
+            sel = k_of == k
+            if sel.any() and n_out:
+                if which == "x":
+                    pts, vals = g.support, self.nodes.X[:, x_off:x_off + n + 1]
+                elif which == "u":
+                    pts, vals = g.tau, self.nodes.U[:, start:start + n]
+                elif which == "costate":
+                    c = self.costate_nodes
+                    pts = np.concatenate(([-1.0], g.tau, [1.0]))
+                    vals = np.hstack([c["lambda_start"][:, [k]], c["lambda_lg"][:, start:start + n],
+                                      c["lambda_end"][:, [k]]])
+                else:
+                    pts, vals = g.tau, self.costate_nodes["mu_lg"][:, start:start + n]
+                out[sel] = interpolation_matrix(pts, tau[sel]) @ vals.T
+            start += n
+            x_off += n + 1
+        if which == "u":
+            out = np.clip(out, self.problem.u_lb, self.problem.u_ub)
+        return out[0] if scalar else out
+
+    def x(self, t) -> np.ndarray:
+        """States at time(s) ``t``: ``(nx,)`` for a scalar, else ``(len(t), nx)``."""
+        return self._eval(t, "x")
+
+    def u(self, t) -> np.ndarray:
+        """Controls at time(s) ``t`` (clipped to their bounds): ``(nu,)`` or ``(len(t), nu)``."""
+        return self._eval(t, "u")
+
+    def costate(self, t) -> np.ndarray:
+        """Costates at time(s) ``t``: ``(nx,)`` or ``(len(t), nx)``.
+
+        Convention: ``H = L + lambda^T f + mu^T c``, ``lambda' = -dH/dx``,
+        ``lambda(tf) = dPhi/dxf + (boundary multipliers)``.
+        """
+        return self._eval(t, "costate")
+
+    def path_multipliers(self, t) -> np.ndarray:
+        """Path-constraint multipliers ``mu(t)``: ``(nc,)`` or ``(len(t), nc)``.
+
+        Positive where the upper bound is active, negative at the lower bound.
+        """
+        return self._eval(t, "mu")
+
+    def sample(self, n: int = 200) -> dict[str, np.ndarray]:
+        """Dense, uniform sampling of the solution.
+
+        Parameters
+        ----------
+        n
+            Number of time samples (``>= 2``), including ``t0`` and ``tf``.
+
+        Returns
+        -------
+        dict
+            ``t (n,)``, ``x (n, nx)``, ``u (n, nu)``, ``costate (n, nx)``,
+            ``path_multipliers (n, nc)``.
+        """
+        t = np.linspace(self.t0, self.tf, max(int(n), 2))
+        return {"t": t, "x": self.x(t), "u": self.u(t), "costate": self.costate(t),
+                "path_multipliers": self.path_multipliers(t)}
+
+    @property
+    def t_collocation(self) -> np.ndarray:
+        """Times of the LG (collocation) points."""
+        from .transcription import _Layout
+        lay = _Layout(self.mesh)
+        return self.t0 + (self.tf - self.t0) * lay.s_lg

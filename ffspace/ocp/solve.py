@@ -1,0 +1,153 @@
+"""``solve``: transcribe, solve, refine the mesh, verify."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from ..errors import ChoiceError, ProblemDefinitionError
+from .mesh import Mesh, MeshRefinement, refine_mesh
+from .problem import OptimalControlProblem
+from .scaling import Scaling
+from .solution import MeshRecord, Solution
+from .solvers import available_solvers, make_solver, solver_outcome
+from .transcription import Transcription, check_guess, guess_nodes
+from .verify import VerifyOptions, verify_solution
+
+__all__ = ["solve"]
+
+
+def _solve_mesh(problem, mesh, nodes0, solver, scaling, solver_options, expand, verbose):
+    t_start = time.perf_counter()
+    tr = Transcription(problem, mesh, nodes0, scaling=scaling, expand=expand)
+    nlp = dict(tr.nlp)
+    nlp["expand"] = tr.expand
+    fn = make_solver(solver, nlp, solver_options, verbose)
+    build_s = time.perf_counter() - t_start
+    lbz, ubz = tr.bounds_scaled()
+    t_start = time.perf_counter()
+    res = fn(x0=tr.z0, lbx=lbz, ubx=ubz, lbg=tr.lbg, ubg=tr.ubg)
+    solve_s = time.perf_counter() - t_start
+    success, status, iters = solver_outcome(fn)
+    zs = np.array(res["x"]).ravel()
+    nodes = tr.unpack(zs)
+    objective = float(res["f"]) * tr.obj_scale
+    lam = np.array(res["lam_g"]).ravel()
+    return tr, fn, zs, nodes, objective, lam, success, status, iters, build_s, solve_s
+
+
+def solve(
+    problem: OptimalControlProblem,
+    mesh: Mesh | None = None,
+    solver: str = "ipopt",
+    refine: bool | MeshRefinement = False,
+    guess: Any = None,
+    scaling: str | Scaling = "auto",
+    solver_options: dict | None = None,
+    verify: bool | VerifyOptions = True,
+    expand: bool | str = "auto",
+    verbose: bool = False,
+    callback: Callable[[MeshRecord], None] | None = None,
+) -> Solution:
+    """Solve an optimal control problem with the Gauss pseudospectral method.
+
+    Parameters
+    ----------
+    problem
+        The problem.
+    mesh
+        The (first) mesh; default one interval of 10 LG points, or with
+        refinement 4 intervals of ``refine.min_degree`` points.
+    solver
+        ``"ipopt"`` (default), ``"sqp-proxqp"`` or ``"snopt"`` (if installed).
+    refine
+        False, True (default :class:`MeshRefinement`) or a :class:`MeshRefinement`.
+    guess
+        None (from bounds and boundary conditions), a previous :class:`Solution`
+        (on any mesh) or a dict ``{"t", "x", "u", "p", "t0", "tf"}``.
+    scaling
+        ``"auto"``, ``"none"`` or a :class:`Scaling`.
+    solver_options
+        Options merged over the back end's defaults (e.g. ``{"ipopt": {"max_iter": 50}}``).
+    verify
+        True (default tolerances), False, or :class:`VerifyOptions`.
+    expand
+        Expand the NLP to SX (``"auto"``: when the graph stays small).
+    verbose
+        Print the solver's log.
+    callback
+        Called with the :class:`MeshRecord` after each mesh.
+
+    Returns
+    -------
+    Solution
+        Check ``success`` (solver converged), ``verified`` and ``optimal``; a
+        non-converged result carries the last iterate and ``violations``.
+
+    Raises
+    ------
+    ChoiceError
+        Unknown solver or scaling name.
+    ProblemDefinitionError
+        Bad guess, a guess outside the bounds, NaN/inf in a function at the guess.
+    """
+    if not isinstance(problem, OptimalControlProblem):
+        raise ProblemDefinitionError(
+            f"solve: expected an OptimalControlProblem, got {type(problem).__name__}"
+        )
+    if solver not in available_solvers():
+        raise ChoiceError("solver", solver, available_solvers())
+    if isinstance(scaling, str) and scaling not in ("auto", "none"):
+        raise ChoiceError("scaling", scaling, ["auto", "none", "Scaling(...)"])
+    settings = MeshRefinement() if refine is True else (refine or None)
+    if mesh is None:
+        mesh = Mesh.uniform(4, settings.min_degree) if settings else Mesh.uniform(1, 10)
+    if not isinstance(mesh, Mesh):
+        raise ProblemDefinitionError(f"solve: mesh must be a Mesh, got {type(mesh).__name__}")
+    verify_opts = VerifyOptions() if verify is True else (verify or None)
+
+    nodes0, from_user = guess_nodes(problem, mesh, guess)
+    check_guess(problem, mesh, nodes0, from_user)
+
+    history: list[MeshRecord] = []
+    totals = {"build_s": 0.0, "solve_s": 0.0, "verify_s": 0.0}
+    total_iters = 0
+    iteration = 0
+    while True:
+        (tr, fn, zs, nodes, objective, lam, success, status, iters,
+         build_s, solve_s) = _solve_mesh(problem, mesh, nodes0, solver, scaling, solver_options,
+                                         expand, verbose)
+        totals["build_s"] += build_s
+        totals["solve_s"] += solve_s
+        total_iters += max(iters, 0)
+        errors = tr.interval_errors(nodes)
+        max_err = float(max(e.error for e in errors))
+        record = MeshRecord(iteration, mesh.intervals, mesh.degrees, max_err, tr.nz, tr.n_constraints,
+                            status, success, iters, build_s, solve_s, objective)
+        history.append(record)
+        if callback is not None:
+            callback(record)
+        sol = Solution(problem=problem, mesh=mesh, nodes=nodes, status=status, success=success,
+                       objective=objective, iterations=total_iters,
+                       costate_nodes=tr.costates(lam, nodes), timing=dict(totals),
+                       mesh_history=history, stats=fn.stats(), solver=solver)
+        if not settings or not success or max_err <= settings.tol or iteration >= settings.max_iterations:
+            break
+        new_mesh = refine_mesh(mesh, errors, settings)
+        if new_mesh == mesh:
+            break
+        mesh = new_mesh
+        nodes0, _ = guess_nodes(problem, mesh, sol)  # warm start from the last mesh
+        iteration += 1
+
+    if not success:
+        sol.violations = tr.violations(zs)
+    if verify_opts is not None:
+        t_start = time.perf_counter()
+        sol.verification = verify_solution(sol, verify_opts)
+        totals["verify_s"] = time.perf_counter() - t_start
+    sol.timing = dict(totals)
+    return sol

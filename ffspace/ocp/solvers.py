@@ -1,0 +1,178 @@
+"""NLP solver back ends, all through CasADi's ``nlpsol``.
+
+Each back end is one function with the uniform signature
+``backend(nlp, options, verbose) -> casadi.Function``; :data:`SOLVERS` is the
+registry and :func:`available_solvers` lists the ones that can run here (SNOPT
+only when CasADi can load its plugin, which needs the user's SNOPT library).
+
+Multiplier convention: CasADi returns ``lam_g`` with the Lagrangian
+``f + lam_g^T g``, so a multiplier is positive when the upper bound of a row is
+active and negative at the lower bound; IPOPT, sqpmethod and SNOPT results are
+all mapped to this one convention by CasADi.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import casadi as ca
+
+from ..errors import ChoiceError, SolverError
+
+__all__ = ["SOLVERS", "available_solvers", "make_solver", "solver_outcome"]
+
+Backend = Callable[[dict, dict | None, bool], ca.Function]
+
+
+def _merge(base: dict, extra: dict | None) -> dict:
+    out = dict(base)
+    for key, value in (extra or {}).items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def _ipopt(nlp: dict, options: dict | None, verbose: bool) -> ca.Function:
+    """IPOPT (interior point), exact Hessian, MUMPS."""
+    base: dict[str, Any] = {
+        "print_time": bool(verbose),
+        "ipopt": {"print_level": 5 if verbose else 0, "sb": "yes", "tol": 1e-10,
+                  "max_iter": 1000, "acceptable_tol": 1e-8},
+    }
+    opts = dict(options or {})
+    # accept both {"ipopt": {...}} and flat "ipopt.max_iter" style keys
+    flat = {k: opts.pop(k) for k in list(opts) if k.startswith("ipopt.")}
+    merged = _merge(base, opts)
+    for k, v in flat.items():
+        merged["ipopt"][k.split(".", 1)[1]] = v
+    if "expand" in nlp:
+        merged["expand"] = nlp.pop("expand")
+    return ca.nlpsol("gpm_ipopt", "ipopt", nlp, merged)
+
+
+def _sqp_proxqp(nlp: dict, options: dict | None, verbose: bool) -> ca.Function:
+    """CasADi ``sqpmethod`` with ProxQP for the QP subproblems.
+
+    The exact Lagrangian Hessian of a non-convex problem can be indefinite,
+    which ProxQP (a convex QP solver) rejects; ``convexify_strategy =
+    "regularize"`` shifts it to positive definite where needed.
+    """
+    base: dict[str, Any] = {
+        "qpsol": "proxqp",
+        "hessian_approximation": "exact",
+        "convexify_strategy": "regularize",
+        "max_iter": 300,
+        "tol_pr": 1e-10,
+        "tol_du": 1e-9,
+        "min_step_size": 1e-14,
+        "print_time": bool(verbose),
+        "print_header": bool(verbose),
+        "print_iteration": bool(verbose),
+        "print_status": bool(verbose),
+        "qpsol_options": {
+            "error_on_fail": False,
+            "proxqp": {"eps_abs": 1e-11, "eps_rel": 0.0, "max_iter": 10000, "verbose": False},
+        },
+    }
+    merged = _merge(base, options)
+    if "expand" in nlp:
+        merged["expand"] = nlp.pop("expand")
+    return ca.nlpsol("gpm_sqp_proxqp", "sqpmethod", nlp, merged)
+
+
+def _snopt(nlp: dict, options: dict | None, verbose: bool) -> ca.Function:
+    """SNOPT, if the user has it (CasADi plugin + SNOPT library)."""
+    if not _snopt_loads():
+        raise SolverError("solver 'snopt': CasADi cannot load its SNOPT plugin on this machine")
+    base: dict[str, Any] = {"print_time": bool(verbose),
+                            "snopt": {"Major optimality tolerance": 1e-10,
+                                      "Major feasibility tolerance": 1e-10}}
+    merged = _merge(base, options)
+    if "expand" in nlp:
+        merged["expand"] = nlp.pop("expand")
+    return ca.nlpsol("gpm_snopt", "snopt", nlp, merged)
+
+
+def _snopt_loads() -> bool:
+    try:
+        if not ca.has_nlpsol("snopt"):
+            return False
+        ca.load_nlpsol("snopt")
+        return True
+    except Exception:  # noqa: BLE001 - any failure means "not available"
+        return False
+
+
+SOLVERS: dict[str, Backend] = {
+    "ipopt": _ipopt,
+    "sqp-proxqp": _sqp_proxqp,
+    "snopt": _snopt,
+}
+
+
+def available_solvers() -> list[str]:
+    """Names of the back ends that can run on this machine.
+
+    Returns
+    -------
+    list of str
+    """
+    names = ["ipopt", "sqp-proxqp"]
+    if _snopt_loads():
+        names.append("snopt")
+    return names
+
+
+def make_solver(name: str, nlp: dict, options: dict | None = None, verbose: bool = False) -> ca.Function:
+    """Build the CasADi solver ``name`` for the NLP ``{x, f, g}``.
+
+    Parameters
+    ----------
+    name
+        One of :func:`available_solvers`.
+    nlp
+        CasADi NLP dict; an extra key ``"expand"`` is passed on as the option.
+    options
+        Back-end options merged over the defaults (nested dicts merge).
+    verbose
+        Print the solver's iteration log.
+
+    Returns
+    -------
+    casadi.Function
+
+    Raises
+    ------
+    ChoiceError
+        Unknown or unavailable solver name; the message lists the available ones.
+    SolverError
+        The back end rejected the options.
+    """
+    if name not in available_solvers():
+        raise ChoiceError("solver", name, available_solvers())
+    try:
+        return SOLVERS[name](dict(nlp), options, verbose)
+    except RuntimeError as exc:
+        raise SolverError(f"solver {name!r} could not be created: {exc}") from exc
+
+
+def solver_outcome(solver: ca.Function) -> tuple[bool, str, int]:
+    """``(success, status, iterations)`` of the last call of a CasADi solver.
+
+    Parameters
+    ----------
+    solver
+        A solver created by :func:`make_solver` that has been called.
+
+    Returns
+    -------
+    tuple
+    """
+    stats = solver.stats()
+    status = str(stats.get("return_status", "unknown"))
+    success = bool(stats.get("success", False))
+    iterations = int(stats.get("iter_count", -1))
+    return success, status, iterations

@@ -1,0 +1,134 @@
+"""Independent check of a solution by re-simulation.
+
+The dynamics are integrated from the solution's ``x(t0)`` with SciPy's adaptive
+``DOP853`` (an explicit Runge–Kutta method of order 8 with error control) under
+the *interpolated* controls, one mesh interval at a time so that the integrator
+never steps across a control discontinuity, while the state carries over.  The
+simulated states are compared with the solution's state polynomial on a dense
+sampling; path constraints and box bounds are evaluated on the same sampling,
+boundary conditions at the end points.  Nothing here reuses the collocation
+equations, so a transcription error shows up as a mismatch.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .solution import Solution, Verification
+
+__all__ = ["VerifyOptions", "verify_solution"]
+
+
+@dataclass(frozen=True)
+class VerifyOptions:
+    """Tolerances of :func:`verify_solution`.
+
+    Parameters
+    ----------
+    state_tol
+        Max accepted ``|x_sim - x| / max(1, max_t |x_i|)`` (per state) along the trajectory.
+    path_tol
+        Max accepted path/box violation relative to ``max(1, |bound|)``.
+    boundary_tol
+        Max accepted boundary violation relative to ``max(1, |bound|)``.
+    rtol, atol
+        Integrator tolerances.
+    samples_per_interval
+        Dense samples per mesh interval (at least 2 LG-degrees' worth are used).
+    """
+
+    state_tol: float = 1e-5
+    path_tol: float = 1e-5
+    boundary_tol: float = 1e-6
+    rtol: float = 1e-10
+    atol: float = 1e-11
+    samples_per_interval: int = 25
+
+
+def _viol(value: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> np.ndarray:
+    """Relative violation of ``lb <= value <= ub`` (0 where satisfied)."""
+    with np.errstate(invalid="ignore"):
+        lo = np.where(np.isfinite(lb), (lb - value) / np.maximum(1.0, np.abs(lb)), 0.0)
+        hi = np.where(np.isfinite(ub), (value - ub) / np.maximum(1.0, np.abs(ub)), 0.0)
+    v = np.maximum(np.maximum(lo, hi), 0.0)
+    return np.where(np.isnan(v), np.inf, v)
+
+
+def verify_solution(sol: Solution, options: VerifyOptions | None = None) -> Verification:
+    """Re-simulate a solution and measure its mismatch and violations.
+
+    Parameters
+    ----------
+    sol
+        A solution from :func:`ffspace.ocp.solve`.
+    options
+        Tolerances; defaults of :class:`VerifyOptions`.
+
+    Returns
+    -------
+    Verification
+    """
+    opt = options or VerifyOptions()
+    pr = sol.problem
+    f = pr.f_dynamics
+    p = sol.p
+    T = sol.tf - sol.t0
+    breaks = sol.t0 + T * sol.mesh.breaks
+    x = np.asarray(sol.x(sol.t0), dtype=float)
+    t_all, xs_all = [], []
+
+    def rhs(t, y):
+        return np.asarray(f(y, sol.u(t), p, t), dtype=float).ravel()
+
+    ok = True
+    for k in range(sol.mesh.intervals):
+        a, b = breaks[k], breaks[k + 1]
+        n = max(opt.samples_per_interval, 2 * sol.mesh.degrees[k])
+        t_eval = np.linspace(a, b, n)
+        res = solve_ivp(rhs, (a, b), x, method="DOP853", t_eval=t_eval, rtol=opt.rtol, atol=opt.atol)
+        if not res.success or res.y.shape[1] != t_eval.size:
+            ok = False
+            break
+        t_all.append(t_eval)
+        xs_all.append(res.y.T)
+        x = res.y[:, -1]
+    if ok:
+        t = np.concatenate(t_all)
+        x_sim = np.vstack(xs_all)
+        x_int = sol.x(t)
+        scale = np.maximum(1.0, np.max(np.abs(x_int), axis=0))
+        err = np.abs(x_sim - x_int) / scale
+        max_state = float(err.max())
+        final_state = float(err[-1].max())
+    else:
+        t = np.linspace(sol.t0, sol.tf, 200)
+        max_state = final_state = float("inf")
+    xs = sol.x(t)
+    us = sol.u(t)
+    path_v = [_viol(xs, pr.x_lb, pr.x_ub).max(initial=0.0)]
+    if pr.nu:
+        # controls are clipped when interpolated, so check the raw LG values
+        path_v.append(_viol(sol.nodes.U.T, pr.u_lb, pr.u_ub).max(initial=0.0))
+    if pr.nc:
+        P = np.repeat(p.reshape(-1, 1), t.size, axis=1)
+        C = np.asarray(pr.f_path.map(t.size)(xs.T, us.T, P, t.reshape(1, -1)), dtype=float).T
+        path_v.append(_viol(C, pr.path_lb, pr.path_ub).max(initial=0.0))
+    if pr.np:
+        path_v.append(_viol(p, pr.p_lb, pr.p_ub).max(initial=0.0))
+    max_path = float(max(path_v))
+    x0, xf = sol.nodes.X[:, 0], sol.nodes.X[:, -1]
+    bnd_v = [_viol(x0, pr.x0_lb, pr.x0_ub).max(initial=0.0), _viol(xf, pr.xf_lb, pr.xf_ub).max(initial=0.0),
+             _viol(np.array([sol.t0]), np.array([pr.t0_box[0]]), np.array([pr.t0_box[1]])).max(),
+             _viol(np.array([sol.tf]), np.array([pr.tf_box[0]]), np.array([pr.tf_box[1]])).max()]
+    if pr.nb:
+        B = np.asarray(pr.f_boundary(x0, sol.t0, xf, sol.tf, p), dtype=float).ravel()
+        bnd_v.append(_viol(B, pr.boundary_lb, pr.boundary_ub).max(initial=0.0))
+    max_bnd = float(max(bnd_v))
+    tolerances = {"state": opt.state_tol, "path": opt.path_tol, "boundary": opt.boundary_tol,
+                  "rtol": opt.rtol, "atol": opt.atol}
+    verified = bool(max_state <= opt.state_tol and max_path <= opt.path_tol and max_bnd <= opt.boundary_tol)
+    return Verification(max_state, final_state, max_path, max_bnd, tolerances, verified,
+                        integrator="scipy DOP853", n_samples=int(t.size))
