@@ -1,0 +1,422 @@
+"""Meshcat playback of a trajectory: animation, live viewer, offline HTML.
+
+:func:`animate` turns a :class:`~ffspace.trajectory.Trajectory` into a
+meshcat animation that runs at real time (frame ``k`` is shown at
+``k / fps`` seconds after the first sample).  :func:`populate` draws the
+whole scene (robot, base and inertial triads, end-effector trace, camera)
+into a visualizer and loads the animation; :func:`play_live` does that on a
+local meshcat server and waits for Ctrl-C, and :func:`export_html` writes the
+same scene as one self-contained HTML file that plays without a server.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+import pinocchio as pin
+from meshcat.animation import Animation
+from meshcat.path import Path as MeshcatPath
+
+from ..errors import FFSpaceError, TrajectoryError
+from ..trajectory import Trajectory, _atomic_write_text
+from .scene import ROOT_PATH, RobotScene, build_robot_scene, ee_trace_object, triad_object
+
+__all__ = [
+    "DEFAULT_FPS",
+    "sample_configurations",
+    "ee_positions",
+    "animate",
+    "populate",
+    "play_live",
+    "export_html",
+    "start_visualizer",
+]
+
+#: Default animation frame rate in frames per second.
+DEFAULT_FPS = 30.0
+
+
+class _PathOnly:
+    """What ``Animation.at_frame`` needs of a visualizer: its root path."""
+
+    path = MeshcatPath(("meshcat",))
+
+
+def sample_configurations(
+    servicer: Any, trajectory: Trajectory, fps: float = DEFAULT_FPS
+) -> tuple[np.ndarray, np.ndarray]:
+    """Resample a trajectory at ``fps`` and map it to Pinocchio configurations.
+
+    The trajectory's own coordinates are interpolated linearly between
+    samples (the files hold thousands of samples, so this is far below the
+    drawing accuracy), then mapped with :meth:`Trajectory.to_pinocchio`.
+
+    Parameters
+    ----------
+    servicer
+        The :class:`ffspace.model.ServicerModel`.
+    trajectory
+        The motion.
+    fps
+        Frames per second, > 0.
+
+    Returns
+    -------
+    times_s : numpy.ndarray
+        Frame times relative to the first sample, ``k / fps``, shape ``(K,)``
+        with ``K = floor(duration * fps) + 1`` plus one frame at the very end
+        when the duration is not a whole number of frames.
+    q_pin : numpy.ndarray
+        Shape ``(K, nq)``.
+
+    Raises
+    ------
+    TrajectoryError
+        If ``fps`` is not positive or the trajectory does not match the servicer.
+    """
+    if not (fps > 0 and np.isfinite(fps)):
+        raise TrajectoryError(f"fps must be a positive number, got {fps!r}")
+    trajectory.check_matches(servicer, parts=("q",))
+    duration = trajectory.duration
+    n_frames = int(np.floor(duration * fps + 1e-9)) + 1
+    times_s = np.arange(n_frames) / fps
+    if duration - times_s[-1] > 1e-9:
+        # Show the final pose, even if it falls between two frames.
+        times_s = np.append(times_s, duration)
+    t_rel = trajectory.t - trajectory.t[0]
+    q = np.column_stack(
+        [np.interp(times_s, t_rel, trajectory.q[:, i]) for i in range(trajectory.q.shape[1])]
+    )
+    resampled = Trajectory(t=times_s, q=q, q_names=trajectory.q_names, source=trajectory.source)
+    return times_s, resampled.to_pinocchio(servicer)
+
+
+def ee_positions(servicer: Any, q_pin: np.ndarray) -> np.ndarray:
+    """End-effector positions in the inertial frame, shape ``(N, 3)``.
+
+    Parameters
+    ----------
+    servicer
+        The :class:`ffspace.model.ServicerModel` (its ``ee_frame`` is used).
+    q_pin
+        Pinocchio configurations, shape ``(N, nq)``.
+
+    Returns
+    -------
+    numpy.ndarray
+    """
+    model = servicer.model
+    data = model.createData()
+    fid = model.getFrameId(servicer.ee_frame)
+    out = np.empty((len(q_pin), 3))
+    for k, q in enumerate(q_pin):
+        pin.framesForwardKinematics(model, data, q)
+        out[k] = data.oMf[fid].translation
+    return out
+
+
+def animate(
+    servicer: Any,
+    trajectory: Trajectory,
+    fps: float = DEFAULT_FPS,
+    scene: RobotScene | None = None,
+) -> Animation:
+    """Build the meshcat animation of a trajectory, at real-time rate.
+
+    Parameters
+    ----------
+    servicer
+        The :class:`ffspace.model.ServicerModel`.
+    trajectory
+        The motion.
+    fps
+        Frames per second.
+    scene
+        The robot scene (built from the servicer's URDF if not given).
+
+    Returns
+    -------
+    meshcat.animation.Animation
+        One clip per link node of the scene; frame ``k`` is at ``k / fps`` s.
+
+    Raises
+    ------
+    TrajectoryError
+        If the trajectory does not match the servicer.
+    """
+    scene = build_robot_scene(servicer) if scene is None else scene
+    times_s, q_pin = sample_configurations(servicer, trajectory, fps)
+    animation = Animation(default_framerate=fps)
+    model = servicer.model
+    data = model.createData()
+    for k, (time_s, q) in enumerate(zip(times_s, q_pin)):
+        # meshcat keys are frame numbers; the last one may be fractional.
+        frame = k if abs(time_s * fps - k) < 1e-9 else float(time_s * fps)
+        with animation.at_frame(_PathOnly(), frame) as frame_vis:
+            for link, world_T_link in scene.link_placements(q, data).items():
+                frame_vis[scene.link_path(link)].set_transform(world_T_link)
+    return animation
+
+
+def _characteristic_length(servicer: Any, scene: RobotScene, q_pin: np.ndarray) -> float:
+    """Distance from the base link to the farthest drawn link origin or the EE."""
+    model = servicer.model
+    data = model.createData()
+    base_fid = scene.link_frames[scene.base_link]
+    ee_fid = model.getFrameId(servicer.ee_frame)
+    length = 0.0
+    for q in q_pin[:: max(1, len(q_pin) // 20)]:
+        pin.framesForwardKinematics(model, data, q)
+        base = data.oMf[base_fid].translation
+        points = [data.oMf[f].translation for f in scene.link_frames.values()]
+        points.append(data.oMf[ee_fid].translation)
+        length = max(length, max(float(np.linalg.norm(p - base)) for p in points))
+    return length if length > 1e-6 else 1.0
+
+
+def _set_camera(vis: Any, servicer: Any, points_world: np.ndarray, length_m: float) -> None:
+    """Aim the default camera at the motion so that all of it is in view."""
+    lower, upper = points_world.min(axis=0), points_world.max(axis=0)
+    target = 0.5 * (lower + upper)
+    radius = max(0.5 * float(np.linalg.norm(upper - lower)), length_m, 0.5)
+    # Field of view 75 deg (meshcat's default): 1.6 radii keeps a margin.
+    distance = 1.6 * radius
+    if servicer.base_kind == "planar":
+        # Mostly from above, tilted so the depth of the bodies shows.
+        offset_world = distance * np.array([0.0, -0.45, 1.0])
+    else:
+        offset_world = distance * np.array([1.0, -0.8, 0.7])
+    # meshcat 0.3.2 keeps the orbit target at the world origin, so the camera
+    # looks at the origin (where the base starts) from beside the motion.
+    position_world = target + offset_world
+    # The camera node lives in meshcat's y-up frame: (x, y, z)_world -> (x, z, -y).
+    vis["/Cameras/default/rotated/<object>"].set_property(
+        "position", [float(position_world[0]), float(position_world[2]), float(-position_world[1])]
+    )
+
+
+def populate(
+    vis: Any,
+    servicer: Any,
+    trajectory: Trajectory,
+    fps: float = DEFAULT_FPS,
+    play: bool = True,
+    repetitions: int = 1,
+    scene: RobotScene | None = None,
+) -> Animation:
+    """Draw a trajectory's scene into a visualizer and load its animation.
+
+    Draws the robot, a body-fixed triad on the base link, the inertial triad
+    at the origin and the end-effector trace, aims the camera at the motion
+    and sets the animation.
+
+    Parameters
+    ----------
+    vis
+        A ``meshcat.Visualizer``.
+    servicer
+        The :class:`ffspace.model.ServicerModel`.
+    trajectory
+        The motion.
+    fps
+        Animation frame rate.
+    play
+        Start playing as soon as the page loads.
+    repetitions
+        How many times the animation plays.
+    scene
+        The robot scene (built from the servicer's URDF if not given).
+
+    Returns
+    -------
+    meshcat.animation.Animation
+        The animation that was set.
+
+    Raises
+    ------
+    TrajectoryError
+        If the trajectory does not match the servicer.
+    """
+    scene = build_robot_scene(servicer) if scene is None else scene
+    trajectory.check_matches(servicer, parts=("q",))
+    q_samples = trajectory.to_pinocchio(servicer)
+    ee_world = ee_positions(servicer, q_samples)
+    length = _characteristic_length(servicer, scene, q_samples)
+    vis[ROOT_PATH].delete()
+    scene.draw(vis)
+    scene.set_configuration(vis, q_samples[0])
+    vis[f"{scene.link_path(scene.base_link)}/base_triad"].set_object(triad_object(0.6 * length))
+    vis[f"{ROOT_PATH}/inertial_triad"].set_object(triad_object(0.4 * length))
+    if len(ee_world) >= 2:
+        vis[f"{ROOT_PATH}/ee_trace"].set_object(ee_trace_object(ee_world))
+    link_origins = np.array(
+        [T[:3, 3] for q in q_samples[:: max(1, len(q_samples) // 20)]
+         for T in scene.link_placements(q).values()]
+    )
+    _set_camera(vis, servicer, np.vstack([ee_world, link_origins]), length)
+    animation = animate(servicer, trajectory, fps=fps, scene=scene)
+    vis.set_animation(animation, play=play, repetitions=repetitions)
+    return animation
+
+
+def start_visualizer() -> Any:
+    """Start a meshcat server on loopback and connect to it.
+
+    meshcat 0.3.2 binds its ZMQ socket from port 6000 and its web server
+    from port 7000 upwards, taking the first free port of each, so a busy
+    port is skipped rather than fatal.
+
+    Returns
+    -------
+    meshcat.Visualizer
+
+    Raises
+    ------
+    FFSpaceError
+        If the server process cannot be started.
+    """
+    import contextlib
+    import io
+
+    import meshcat
+
+    # meshcat prints its URL itself; the callers print it their own way.
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):
+            return meshcat.Visualizer()
+    except Exception as exc:  # the server subprocess failed; say why
+        raise FFSpaceError(f"cannot start the meshcat server: {exc}") from None
+
+
+def _stop_visualizer(vis: Any) -> None:
+    proc = getattr(vis.window, "server_proc", None)
+    if proc is not None and proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(timeout=5)
+        except Exception:
+            proc.kill()
+            proc.wait()
+
+
+def export_html(
+    servicer: Any,
+    trajectory: Trajectory,
+    path: str | os.PathLike[str],
+    fps: float = DEFAULT_FPS,
+    play: bool = True,
+) -> Path:
+    """Write the playback as one self-contained HTML file, atomically.
+
+    The page embeds the meshcat viewer's JavaScript and the whole scene, so it
+    plays offline without a server.
+
+    Parameters
+    ----------
+    servicer
+        The :class:`ffspace.model.ServicerModel`.
+    trajectory
+        The motion.
+    path
+        The output ``.html`` file; its folder must exist.
+    fps
+        Animation frame rate.
+    play
+        Start playing when the page loads.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+
+    Raises
+    ------
+    TrajectoryError
+        If the trajectory does not match the servicer.
+    FFSpaceError
+        If the meshcat server cannot be started or the file cannot be written.
+    """
+    path = Path(path)
+    scene = build_robot_scene(servicer)
+    trajectory.check_matches(servicer, parts=("q",))
+    vis = start_visualizer()
+    try:
+        populate(vis, servicer, trajectory, fps=fps, play=play, scene=scene)
+        html = vis.static_html()
+    finally:
+        _stop_visualizer(vis)
+    try:
+        _atomic_write_text(path, lambda stream: stream.write(html))
+    except OSError as exc:
+        raise FFSpaceError(f"{path}: cannot write the HTML file: {exc}") from None
+    return path
+
+
+def play_live(
+    servicer: Any,
+    trajectory: Trajectory,
+    fps: float = DEFAULT_FPS,
+    open_browser: bool = True,
+    out: TextIO | None = None,
+    wait: Callable[[], None] | None = None,
+) -> str:
+    """Serve the playback on a local meshcat server until Ctrl-C.
+
+    Parameters
+    ----------
+    servicer
+        The :class:`ffspace.model.ServicerModel`.
+    trajectory
+        The motion.
+    fps
+        Animation frame rate.
+    open_browser
+        Open the viewer URL in the default web browser.
+    out
+        Where to print the URL (standard output by default).
+    wait
+        Called once the scene is up, returns when the viewer should stop;
+        by default sleeps until Ctrl-C.  Tests pass a function that returns.
+
+    Returns
+    -------
+    str
+        The viewer URL that was served.
+
+    Raises
+    ------
+    TrajectoryError
+        If the trajectory does not match the servicer.
+    FFSpaceError
+        If the meshcat server cannot be started.
+    """
+    out = sys.stdout if out is None else out
+    scene = build_robot_scene(servicer)
+    trajectory.check_matches(servicer, parts=("q",))
+    vis = start_visualizer()
+    try:
+        url = vis.url()
+        populate(vis, servicer, trajectory, fps=fps, scene=scene)
+        print(f"meshcat viewer: {url}", file=out)
+        print("press Ctrl-C to stop", file=out, flush=True)
+        if open_browser:
+            import webbrowser
+
+            webbrowser.open(url, new=2)
+        if wait is None:
+            try:
+                while True:
+                    time.sleep(3600)
+            except KeyboardInterrupt:
+                print("stopped", file=out)
+        else:
+            wait()
+    finally:
+        _stop_visualizer(vis)
+    return url

@@ -1,0 +1,383 @@
+"""A servicer's URDF visual geometry as meshcat objects.
+
+The scene is a tree under ``/ffspace``:
+
+``/ffspace/robot/<link>``             one node per URDF link, placed at the
+                                      link frame (animated during playback)
+``/ffspace/robot/<link>/visual_<i>``  the link's visuals at their URDF origin
+``/ffspace/base_triad``               body-fixed axes on the base link
+``/ffspace/inertial_triad``           inertial axes at the origin
+``/ffspace/ee_trace``                 the end-effector path over the motion
+
+Boxes, cylinders, spheres and .stl/.dae/.obj meshes are drawn with their URDF
+colours.  A mesh that cannot be found, or whose format meshcat cannot read,
+gives a :func:`warnings.warn` naming the file and the link and a small
+magenta stand-in sphere, so one missing file never stops the playback.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import meshcat.geometry as mg
+import numpy as np
+import pinocchio as pin
+
+from ..errors import ModelError
+
+__all__ = [
+    "VisualGeometry",
+    "RobotScene",
+    "build_robot_scene",
+    "resolve_mesh_path",
+    "ee_trace_object",
+    "triad_object",
+    "ROOT_PATH",
+    "STAND_IN_RADIUS",
+]
+
+#: Root of every object ffspace puts in a meshcat scene.
+ROOT_PATH = "ffspace"
+
+#: Radius in metres of the sphere drawn in place of a missing mesh.
+STAND_IN_RADIUS = 0.05
+
+_DEFAULT_RGBA = (0.75, 0.75, 0.78, 1.0)
+_STAND_IN_RGBA = (1.0, 0.0, 1.0, 1.0)
+_EE_TRACE_RGB = 0xE0301E
+_MESH_LOADERS = {
+    ".stl": mg.StlMeshGeometry,
+    ".dae": mg.DaeMeshGeometry,
+    ".obj": mg.ObjMeshGeometry,
+}
+
+# meshcat's cylinder axis is y; a URDF cylinder's axis is z.
+_Y_TO_Z = np.array(
+    [[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, -1.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
+)
+
+
+@dataclass(frozen=True)
+class VisualGeometry:
+    """One visual element of a link, ready for meshcat.
+
+    Attributes
+    ----------
+    link
+        URDF link name.
+    name
+        Node name under the link (``visual_<i>``).
+    geometry
+        The meshcat geometry.
+    rgba
+        Colour and opacity in [0, 1].
+    link_T_visual
+        4x4 placement (and mesh scale) of the geometry in the link frame.
+    stand_in
+        True when this is the stand-in for a mesh that could not be loaded.
+    """
+
+    link: str
+    name: str
+    geometry: Any
+    rgba: tuple[float, float, float, float]
+    link_T_visual: np.ndarray
+    stand_in: bool = False
+
+
+def _node_name(name: str) -> str:
+    # A "/" would split the meshcat path.
+    return name.replace("/", "_")
+
+
+def _rgb_int(rgba: Sequence[float]) -> int:
+    r, g, b = (int(round(255 * min(max(c, 0.0), 1.0))) for c in rgba[:3])
+    return (r << 16) | (g << 8) | b
+
+
+def _material(rgba: Sequence[float]) -> mg.MeshPhongMaterial:
+    opacity = float(rgba[3])
+    return mg.MeshPhongMaterial(
+        color=_rgb_int(rgba), opacity=opacity, transparent=opacity < 1.0
+    )
+
+
+def resolve_mesh_path(
+    filename: str, urdf_path: str | os.PathLike[str], package_dirs: Iterable[str | os.PathLike[str]] = ()
+) -> Path | None:
+    """Find the file a URDF mesh ``filename`` refers to.
+
+    ``package://<pkg>/<rest>`` is looked up as ``<dir>/<pkg>/<rest>`` for each
+    of ``package_dirs`` and the ``ROS_PACKAGE_PATH`` entries, then in the URDF's
+    ancestor folders (a folder named ``<pkg>``, or one holding ``<pkg>/``).
+    ``file://`` and absolute paths are used as they are; relative paths are
+    relative to the URDF's folder.
+
+    Parameters
+    ----------
+    filename
+        The ``<mesh filename=...>`` attribute.
+    urdf_path
+        The URDF file the name comes from.
+    package_dirs
+        Folders that hold packages.
+
+    Returns
+    -------
+    pathlib.Path or None
+        The existing file, or None if none was found.
+    """
+    urdf_dir = Path(urdf_path).resolve().parent
+    if filename.startswith("package://"):
+        package, _, rest = filename[len("package://"):].partition("/")
+        roots = [Path(d) for d in package_dirs]
+        roots += [Path(d) for d in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if d]
+        candidates = [root / package / rest for root in roots]
+        candidates += [root / rest for root in roots if root.name == package]
+        for ancestor in [urdf_dir, *urdf_dir.parents]:
+            if ancestor.name == package:
+                candidates.append(ancestor / rest)
+            candidates.append(ancestor / package / rest)
+    elif filename.startswith("file://"):
+        candidates = [Path(filename[len("file://"):])]
+    else:
+        path = Path(filename)
+        candidates = [path if path.is_absolute() else urdf_dir / path]
+    for candidate in candidates:
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def _visual_rgba(visual: Any, materials: dict[str, Any]) -> tuple[float, float, float, float]:
+    material = visual.material
+    if material is None:
+        return _DEFAULT_RGBA
+    color = material.color
+    if color is None and material.name in materials:
+        color = materials[material.name].color
+    if color is None or color.rgba is None:
+        return _DEFAULT_RGBA
+    return tuple(float(c) for c in color.rgba)  # type: ignore[return-value]
+
+
+def _stand_in(link: str, name: str, origin: np.ndarray, why: str) -> VisualGeometry:
+    warnings.warn(f"{why}; drawing a stand-in sphere for it", stacklevel=3)
+    return VisualGeometry(
+        link=link,
+        name=name,
+        geometry=mg.Sphere(STAND_IN_RADIUS),
+        rgba=_STAND_IN_RGBA,
+        link_T_visual=origin,
+        stand_in=True,
+    )
+
+
+def _load_visual(
+    link: str, index: int, visual: Any, materials: dict[str, Any], urdf_path: Path, package_dirs: Sequence[str]
+) -> VisualGeometry | None:
+    name = f"visual_{index}"
+    origin = np.eye(4) if visual.origin is None else np.array(visual.origin, dtype=float)
+    rgba = _visual_rgba(visual, materials)
+    geometry = visual.geometry
+    if geometry is None:
+        return None
+    if geometry.box is not None:
+        return VisualGeometry(link, name, mg.Box(list(map(float, geometry.box.size))), rgba, origin)
+    if geometry.cylinder is not None:
+        cyl = geometry.cylinder
+        return VisualGeometry(
+            link, name, mg.Cylinder(float(cyl.length), float(cyl.radius)), rgba, origin @ _Y_TO_Z
+        )
+    if geometry.sphere is not None:
+        return VisualGeometry(link, name, mg.Sphere(float(geometry.sphere.radius)), rgba, origin)
+    if geometry.mesh is not None:
+        filename = geometry.mesh.filename
+        path = resolve_mesh_path(filename, urdf_path, package_dirs)
+        if path is None:
+            return _stand_in(
+                link, name, origin,
+                f"{urdf_path}: link {link!r}: mesh file {filename!r} not found",
+            )
+        loader = _MESH_LOADERS.get(path.suffix.lower())
+        if loader is None:
+            return _stand_in(
+                link, name, origin,
+                f"{urdf_path}: link {link!r}: mesh file {str(path)!r} has a format meshcat "
+                f"cannot draw (valid: {', '.join(sorted(_MESH_LOADERS))})",
+            )
+        try:
+            mesh = loader.from_file(str(path))
+        except (OSError, UnicodeDecodeError, ValueError) as exc:
+            return _stand_in(
+                link, name, origin,
+                f"{urdf_path}: link {link!r}: cannot read mesh file {str(path)!r}: {exc}",
+            )
+        scale = np.ones(3) if geometry.mesh.scale is None else np.broadcast_to(
+            np.asarray(geometry.mesh.scale, dtype=float), (3,)
+        )
+        return VisualGeometry(link, name, mesh, rgba, origin @ np.diag([*scale, 1.0]))
+    return None
+
+
+@dataclass
+class RobotScene:
+    """The visual geometry of a servicer, attached to Pinocchio frames.
+
+    Build it with :func:`build_robot_scene`.
+
+    Attributes
+    ----------
+    servicer
+        The :class:`ffspace.model.ServicerModel` it draws.
+    visuals
+        Every visual element, stand-ins included.
+    link_frames
+        URDF link name -> Pinocchio frame id, for every link with a visual
+        (and the base link, which carries the body-fixed triad).
+    base_link
+        The link that carries the body-fixed triad.
+    """
+
+    servicer: Any
+    visuals: list[VisualGeometry]
+    link_frames: dict[str, int]
+    base_link: str
+
+    def link_path(self, link: str) -> str:
+        """The meshcat path of a link node."""
+        return f"{ROOT_PATH}/robot/{_node_name(link)}"
+
+    def draw(self, vis: Any) -> None:
+        """Put the robot's objects into a meshcat visualizer (neutral pose).
+
+        Parameters
+        ----------
+        vis
+            A ``meshcat.Visualizer``.
+        """
+        for item in self.visuals:
+            node = vis[self.link_path(item.link)][item.name]
+            node.set_object(item.geometry, _material(item.rgba))
+            node.set_transform(item.link_T_visual)
+        self.set_configuration(vis, self.servicer.q_neutral())
+
+    def link_placements(self, q_pin: np.ndarray, data: Any | None = None) -> dict[str, np.ndarray]:
+        """World placement (4x4) of every drawn link at one configuration.
+
+        Parameters
+        ----------
+        q_pin
+            Pinocchio configuration, shape ``(nq,)``.
+        data
+            Optional ``pin.Data`` to reuse.
+
+        Returns
+        -------
+        dict
+            link name -> homogeneous transform world_T_link.
+        """
+        model = self.servicer.model
+        data = model.createData() if data is None else data
+        pin.framesForwardKinematics(model, data, np.asarray(q_pin, dtype=float))
+        return {link: data.oMf[fid].homogeneous for link, fid in self.link_frames.items()}
+
+    def set_configuration(self, vis: Any, q_pin: np.ndarray) -> None:
+        """Place the links of a drawn robot at one configuration.
+
+        Parameters
+        ----------
+        vis
+            A ``meshcat.Visualizer`` or an animation frame.
+        q_pin
+            Pinocchio configuration, shape ``(nq,)``.
+        """
+        for link, world_T_link in self.link_placements(q_pin).items():
+            vis[self.link_path(link)].set_transform(world_T_link)
+
+
+def _frame_id(model: Any, link: str) -> int | None:
+    if model.existFrame(link, pin.FrameType.BODY):
+        return int(model.getFrameId(link, pin.FrameType.BODY))
+    if model.existFrame(link):
+        return int(model.getFrameId(link))
+    return None
+
+
+def build_robot_scene(
+    servicer: Any, package_dirs: Sequence[str | os.PathLike[str]] | None = None
+) -> RobotScene:
+    """Read a servicer's URDF visuals into a :class:`RobotScene`.
+
+    Parameters
+    ----------
+    servicer
+        A :class:`ffspace.model.ServicerModel` (``urdf_path``, ``model``,
+        ``base_link``; ``package_dirs`` is used when present).
+    package_dirs
+        Extra folders to resolve ``package://`` mesh names in.
+
+    Returns
+    -------
+    RobotScene
+
+    Raises
+    ------
+    ModelError
+        If the URDF cannot be parsed or a link with visuals has no frame in
+        the Pinocchio model.
+
+    Warns
+    -----
+    UserWarning
+        For each mesh that cannot be found or read (a stand-in is drawn).
+    """
+    import yourdfpy
+
+    urdf_path = Path(servicer.urdf_path)
+    dirs = [str(d) for d in (package_dirs or ())]
+    dirs += [str(d) for d in getattr(servicer, "package_dirs", ()) or ()]
+    try:
+        urdf = yourdfpy.URDF.load(str(urdf_path), load_meshes=False, build_scene_graph=False)
+    except Exception as exc:  # yourdfpy raises a variety of parser errors
+        raise ModelError(f"{urdf_path}: cannot read the URDF visuals: {exc}") from None
+    materials = {m.name: m for m in (urdf.robot.materials or []) if m.name}
+    model = servicer.model
+    visuals: list[VisualGeometry] = []
+    link_frames: dict[str, int] = {}
+    for link in urdf.robot.links:
+        items = [
+            v
+            for i, visual in enumerate(link.visuals or [])
+            if (v := _load_visual(link.name, i, visual, materials, urdf_path, dirs)) is not None
+        ]
+        if not items:
+            continue
+        fid = _frame_id(model, link.name)
+        if fid is None:
+            raise ModelError(f"{urdf_path}: link {link.name!r} has visuals but no frame in the model")
+        link_frames[link.name] = fid
+        visuals.extend(items)
+    base_link = servicer.base_link
+    if base_link not in link_frames:
+        fid = _frame_id(model, base_link)
+        if fid is None:
+            raise ModelError(f"{urdf_path}: base link {base_link!r} has no frame in the model")
+        link_frames[base_link] = fid
+    return RobotScene(servicer=servicer, visuals=visuals, link_frames=link_frames, base_link=base_link)
+
+
+def ee_trace_object(points_world: np.ndarray) -> Any:
+    """A line through the end-effector positions, shape ``(N, 3)``."""
+    positions = np.asarray(points_world, dtype=np.float32).T
+    return mg.Line(mg.PointsGeometry(positions), mg.LineBasicMaterial(color=_EE_TRACE_RGB, linewidth=3))
+
+
+def triad_object(scale_m: float) -> Any:
+    """Red/green/blue x/y/z axes of length ``scale_m``."""
+    return mg.triad(scale_m)
