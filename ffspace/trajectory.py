@@ -168,14 +168,14 @@ class Trajectory:
             if bad.size:
                 raise TrajectoryError(
                     f"{self._where(f'column {name!r}')}: non-finite value "
-                    f"{column[bad[0]]!r} at sample {bad[0]} (t index)"
+                    f"{float(column[bad[0]])!r} at sample {int(bad[0])}"
                 )
         steps = np.diff(self.t)
         if steps.size and not np.all(steps > 0.0):
             k = int(np.flatnonzero(steps <= 0.0)[0])
             raise TrajectoryError(
                 f"{self._where('column t')}: times must be strictly increasing, "
-                f"but t[{k + 1}] = {self.t[k + 1]!r} follows t[{k}] = {self.t[k]!r}"
+                f"but t[{k + 1}] = {float(self.t[k + 1])!r} follows t[{k}] = {float(self.t[k])!r}"
             )
 
     # -- helpers -----------------------------------------------------------------

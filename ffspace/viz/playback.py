@@ -358,6 +358,33 @@ def export_html(
     return path
 
 
+def _wait_for_interrupt() -> None:
+    """Sleep until Ctrl-C or SIGTERM.
+
+    A process started in the background of a non-interactive shell inherits
+    SIGINT ignored, and a SIGTERM would skip the cleanup of the meshcat server
+    subprocess; both signals are routed to KeyboardInterrupt while we wait.
+    """
+    import signal
+    import threading
+
+    def interrupt(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    previous = {}
+    if threading.current_thread() is threading.main_thread():
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            previous[signum] = signal.signal(signum, interrupt)
+    try:
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+
 def play_live(
     servicer: Any,
     trajectory: Trajectory,
@@ -410,11 +437,8 @@ def play_live(
 
             webbrowser.open(url, new=2)
         if wait is None:
-            try:
-                while True:
-                    time.sleep(3600)
-            except KeyboardInterrupt:
-                print("stopped", file=out)
+            _wait_for_interrupt()
+            print("stopped", file=out)
         else:
             wait()
     finally:
