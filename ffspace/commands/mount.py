@@ -1,0 +1,70 @@
+"""``ffspace mount ARM.urdf ... -o SERVICER.urdf``: put an arm on a spacecraft base.
+
+Writes a servicer URDF: a massless root link ``world``, a planar or floating
+joint to a new ``servicer_base`` link with the given mass and inertia, and the
+arm fixed to that base at the mount pose.  The result is checked by loading
+it before it is written.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "mount",
+        help="mount a fixed-base arm URDF on a free-floating servicer base",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("arm_urdf", metavar="ARM.urdf", help="the arm, fixed to its root link")
+    parser.add_argument("--base-mass", type=float, required=True, metavar="KG",
+                        help="mass of the spacecraft base, kg")
+    parser.add_argument("--base-inertia", type=float, nargs=3, required=True,
+                        metavar=("IXX", "IYY", "IZZ"),
+                        help="principal moments of the base about its CM, kg m^2")
+    parser.add_argument("--base-size", type=float, nargs=3, default=None,
+                        metavar=("X", "Y", "Z"),
+                        help="sides of the base's box visual, m (default: the uniform box "
+                             "with that mass and inertia)")
+    parser.add_argument("--mount-xyz", type=float, nargs=3, required=True,
+                        metavar=("X", "Y", "Z"),
+                        help="arm root position in the base frame, from the base CM, m")
+    parser.add_argument("--mount-rpy", type=float, nargs=3, default=(0.0, 0.0, 0.0),
+                        metavar=("R", "P", "Y"),
+                        help="arm root orientation in the base frame (roll pitch yaw), rad")
+    kind = parser.add_mutually_exclusive_group(required=True)
+    kind.add_argument("--planar", dest="base_kind", action="store_const", const="planar",
+                      help="planar base: motion in the world x-y plane")
+    kind.add_argument("--spatial", dest="base_kind", action="store_const", const="spatial",
+                      help="spatial (free-flying) base")
+    parser.add_argument("-o", "--output", required=True, metavar="SERVICER.urdf",
+                        help="the servicer URDF to write")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..model import load_servicer
+    from ..model.mount import mount_arm
+
+    out_path = mount_arm(
+        args.arm_urdf,
+        args.base_mass,
+        args.base_inertia,
+        args.mount_xyz,
+        out_path=args.output,
+        mount_rpy=args.mount_rpy,
+        base_kind=args.base_kind,
+        base_size=args.base_size,
+    )
+    servicer = load_servicer(out_path)
+    print(
+        f"wrote {out_path}: {servicer.base_kind} base {servicer.base_link!r} "
+        f"({args.base_mass:g} kg), {servicer.n_arm} arm joints "
+        f"({', '.join(servicer.arm_joint_names)}), nq={servicer.nq}, nv={servicer.nv}, "
+        f"end effector {servicer.ee_frame!r}"
+    )
+    return 0

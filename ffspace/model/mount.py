@@ -1,0 +1,341 @@
+"""Mount an arm URDF on a servicer spacecraft: write a servicer URDF.
+
+The servicer file has a massless root link ``world`` (the inertial frame), a
+``planar`` or ``floating`` joint to a new ``servicer_base`` link (the
+spacecraft bus: given mass and inertia, CM at its origin, a box visual), and
+a fixed joint from ``servicer_base`` to the arm's root link at the mount pose.
+Everything else of the arm file is copied as it is, except relative mesh
+paths, rewritten so they still resolve from the output file's folder.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+import tempfile
+import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import ChoiceError, FFSpaceError, ModelError, UrdfError
+from .servicer import BASE_KINDS, load_servicer
+from .urdf import _parse_tree, validate_urdf
+
+__all__ = [
+    "ROOT_LINK",
+    "BASE_LINK",
+    "BASE_JOINT",
+    "MOUNT_JOINT",
+    "mount_arm",
+]
+
+#: Names that the mounted servicer adds; arm links and joints must not use them.
+ROOT_LINK = "world"
+BASE_LINK = "servicer_base"
+BASE_JOINT = "servicer_float"
+MOUNT_JOINT = "servicer_mount"
+
+_URDF_BASE_JOINT = {"planar": "planar", "spatial": "floating"}
+
+# Smallest box side written for a derived visual, so a flat bus still shows.
+_MIN_BOX_SIDE_M = 0.01
+
+
+def _vector(name: str, values: Sequence[float], n: int) -> np.ndarray:
+    try:
+        array = np.asarray(values, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ModelError(f"servicer {name} must be {n} numbers, got {values!r}") from None
+    if array.shape != (n,) or not np.all(np.isfinite(array)):
+        raise ModelError(f"servicer {name} must be {n} finite numbers, got {values!r}")
+    return array
+
+
+def _check_base_body(mass_kg: float, inertia_diag: np.ndarray) -> None:
+    if not (math.isfinite(mass_kg) and mass_kg > 0.0):
+        raise ModelError(f"servicer base mass {mass_kg!r} kg must be positive")
+    if np.any(inertia_diag <= 0.0):
+        raise ModelError(
+            f"servicer base inertia {inertia_diag.tolist()} kg m^2: "
+            "every principal moment must be positive"
+        )
+    i1, i2, i3 = np.sort(inertia_diag)
+    if i1 + i2 < i3:
+        raise ModelError(
+            f"servicer base inertia {inertia_diag.tolist()} kg m^2 breaks the "
+            f"triangle inequality ({i1:g} + {i2:g} < {i3:g}): no rigid body has it"
+        )
+
+
+def _equivalent_box(mass_kg: float, inertia_diag: np.ndarray) -> np.ndarray:
+    # The homogeneous box with these principal moments:
+    # Ixx = m (y^2 + z^2) / 12 and so on, solved for the squared sides.
+    ixx, iyy, izz = inertia_diag
+    squares = 6.0 / mass_kg * np.array([iyy + izz - ixx, ixx + izz - iyy, ixx + iyy - izz])
+    return np.maximum(np.sqrt(np.maximum(squares, 0.0)), _MIN_BOX_SIDE_M)
+
+
+def _num(value: float) -> str:
+    return repr(float(value))
+
+
+def _triple(values: Sequence[float]) -> str:
+    return " ".join(_num(v) for v in values)
+
+
+def _compose(
+    xyz_a: np.ndarray, rpy_a: np.ndarray, xyz_b: np.ndarray, rpy_b: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Origin of B expressed after A: returns (xyz, rpy) of A * B."""
+    pose_a = pin.SE3(pin.rpy.rpyToMatrix(*rpy_a), xyz_a)
+    pose_b = pin.SE3(pin.rpy.rpyToMatrix(*rpy_b), xyz_b)
+    pose = pose_a * pose_b
+    return np.array(pose.translation), np.array(pin.rpy.matrixToRpy(pose.rotation))
+
+
+def _rewrite_mesh_paths(robot: ET.Element, arm_dir: Path, out_dir: Path) -> None:
+    for mesh in robot.iter("mesh"):
+        filename = mesh.get("filename")
+        if not filename or "://" in filename or os.path.isabs(filename):
+            continue  # package://, file://, absolute: resolve the same anywhere
+        target = (arm_dir / filename).resolve()
+        mesh.set("filename", os.path.relpath(target, out_dir.resolve()))
+
+
+def _base_link_element(
+    mass_kg: float, inertia_diag: np.ndarray, size_m: np.ndarray
+) -> ET.Element:
+    link = ET.Element("link", name=BASE_LINK)
+    inertial = ET.SubElement(link, "inertial")
+    ET.SubElement(inertial, "origin", xyz="0 0 0", rpy="0 0 0")
+    ET.SubElement(inertial, "mass", value=_num(mass_kg))
+    ET.SubElement(
+        inertial,
+        "inertia",
+        ixx=_num(inertia_diag[0]),
+        ixy="0",
+        ixz="0",
+        iyy=_num(inertia_diag[1]),
+        iyz="0",
+        izz=_num(inertia_diag[2]),
+    )
+    visual = ET.SubElement(link, "visual")
+    ET.SubElement(visual, "origin", xyz="0 0 0", rpy="0 0 0")
+    geometry = ET.SubElement(visual, "geometry")
+    ET.SubElement(geometry, "box", size=_triple(size_m))
+    material = ET.SubElement(visual, "material", name="servicer_bus")
+    ET.SubElement(material, "color", rgba="0.85 0.7 0.25 1")
+    return link
+
+
+def _joint_element(name: str, jtype: str, parent: str, child: str, xyz, rpy) -> ET.Element:
+    joint = ET.Element("joint", name=name, type=jtype)
+    ET.SubElement(joint, "parent", link=parent)
+    ET.SubElement(joint, "child", link=child)
+    ET.SubElement(joint, "origin", xyz=_triple(xyz), rpy=_triple(rpy))
+    if jtype == "planar":
+        ET.SubElement(joint, "axis", xyz="0 0 1")
+    return joint
+
+
+def mount_arm(
+    arm_urdf: str | Path,
+    base_mass_kg: float,
+    base_inertia_diag: Sequence[float],
+    mount_xyz: Sequence[float],
+    *,
+    out_path: str | Path,
+    mount_rpy: Sequence[float] = (0.0, 0.0, 0.0),
+    base_kind: str = "planar",
+    base_size: Sequence[float] | None = None,
+) -> Path:
+    """Write a servicer URDF: the arm mounted on a free-floating spacecraft base.
+
+    The arm's root link is fixed to ``servicer_base`` at the mount pose.  An
+    arm whose root is a massless link named ``world`` (the ROS convention for
+    "bolted to the ground", as in the UR, xArm and Z1 files) has that link
+    replaced by ``servicer_base``: its joints hang from the base at the mount
+    pose composed with their own origins.
+
+    Parameters
+    ----------
+    arm_urdf
+        The arm URDF, fixed to its root link (no floating or planar joint).
+    base_mass_kg
+        Mass of the spacecraft base, kg.
+    base_inertia_diag
+        Principal moments (Ixx, Iyy, Izz) of the base about its CM, in the
+        base frame, kg m^2.
+    mount_xyz
+        Position of the arm's root frame in the base frame (from the base
+        CM), m.
+    out_path
+        The servicer URDF to write (atomically: a temporary file in the same
+        folder, then a rename).
+    mount_rpy
+        Orientation of the arm's root frame in the base frame (URDF
+        roll-pitch-yaw), rad.
+    base_kind
+        ``"planar"`` (a URDF ``planar`` joint, motion in the world x-y plane)
+        or ``"spatial"`` (a ``floating`` joint).
+    base_size
+        Sides (x, y, z) of the base's box visual, m.  Default: the
+        homogeneous box with the given mass and inertia.
+
+    Returns
+    -------
+    Path
+        ``out_path``.
+
+    Raises
+    ------
+    UrdfError
+        If the arm URDF does not validate, already has a floating or planar
+        joint, has no movable joint, or uses a link or joint name the
+        servicer adds (``world``, ``servicer_base``, ``servicer_float``,
+        ``servicer_mount``).
+    ChoiceError
+        If ``base_kind`` is not ``"planar"`` or ``"spatial"``.
+    ModelError
+        If the base mass, inertia, size or mount pose is not physical, the
+        output folder does not exist, ``out_path`` is the arm file itself, or
+        the mounted servicer does not load (e.g. an arm joint leaving the
+        plane of a planar base).
+    """
+    arm_urdf = Path(arm_urdf)
+    out_path = Path(out_path)
+    if base_kind not in BASE_KINDS:
+        raise ChoiceError("base kind", base_kind, BASE_KINDS)
+    inertia_diag = _vector("base inertia", base_inertia_diag, 3)
+    _check_base_body(float(base_mass_kg), inertia_diag)
+    xyz = _vector("mount xyz", mount_xyz, 3)
+    rpy = _vector("mount rpy", mount_rpy, 3)
+    if base_size is None:
+        size = _equivalent_box(float(base_mass_kg), inertia_diag)
+    else:
+        size = _vector("base size", base_size, 3)
+        if np.any(size <= 0.0):
+            raise ModelError(f"servicer base size {size.tolist()} m: every side must be positive")
+
+    validate_urdf(arm_urdf)
+    tree = _parse_tree(arm_urdf)
+    for joint in tree.joints:
+        if joint.type in ("planar", "floating"):
+            raise UrdfError(
+                arm_urdf,
+                f"joint {joint.name!r}",
+                f"the arm already has its own {joint.type} joint; mount a fixed-base arm, "
+                "or load this file directly as a servicer",
+            )
+    if all(joint.type == "fixed" for joint in tree.joints):
+        raise UrdfError(arm_urdf, "<robot>", "no movable joint: there is no arm to mount")
+
+    # A massless root link called "world" stands for the ground: it becomes
+    # the servicer base rather than a second "world".
+    root_inertial = tree.inertials[tree.root_link]
+    drop_root = tree.root_link == ROOT_LINK and (
+        root_inertial is None or root_inertial.is_massless_frame
+    )
+    taken_links = set(tree.link_names) - ({ROOT_LINK} if drop_root else set())
+    for name in (ROOT_LINK, BASE_LINK):
+        if name in taken_links:
+            raise UrdfError(
+                arm_urdf,
+                f"link {name!r}",
+                f"the name is used by the mounted servicer ({ROOT_LINK!r}, {BASE_LINK!r}); "
+                "rename the arm's link",
+            )
+    joint_names = {joint.name for joint in tree.joints}
+    for name in (BASE_JOINT, MOUNT_JOINT):
+        if name in joint_names:
+            raise UrdfError(
+                arm_urdf,
+                f"joint {name!r}",
+                f"the name is used by the mounted servicer ({BASE_JOINT!r}, {MOUNT_JOINT!r}); "
+                "rename the arm's joint",
+            )
+
+    out_dir = out_path.parent if str(out_path.parent) else Path(".")
+    if not out_dir.is_dir():
+        raise ModelError(f"{out_path}: the output folder {str(out_dir)!r} does not exist")
+    if out_path.exists() and out_path.resolve() == arm_urdf.resolve():
+        raise ModelError(f"{out_path}: refusing to overwrite the arm URDF with the servicer")
+
+    robot = _servicer_tree(
+        tree, drop_root, xyz, rpy, base_kind, float(base_mass_kg), inertia_diag, size
+    )
+    _rewrite_mesh_paths(robot, arm_urdf.resolve().parent, out_dir)
+    ET.indent(robot, space="  ")
+    text = ET.tostring(robot, encoding="unicode")
+    header = (
+        '<?xml version="1.0"?>\n'
+        f"<!-- Servicer written by ffspace mount: arm {arm_urdf.name} on a {base_kind} base "
+        f"({_num(base_mass_kg)} kg), mounted at xyz {_triple(xyz)} rpy {_triple(rpy)} "
+        "from the base CM. -->\n"
+    )
+    _write_checked(out_path, out_dir, header + text + "\n")
+    return out_path
+
+
+def _servicer_tree(
+    tree, drop_root, xyz, rpy, base_kind, mass_kg, inertia_diag, size
+) -> ET.Element:
+    robot = ET.Element("robot", name=f"{tree.robot_name or 'arm'}_servicer")
+    robot.append(ET.Element("link", name=ROOT_LINK))
+    robot.append(_base_link_element(mass_kg, inertia_diag, size))
+    robot.append(
+        _joint_element(
+            BASE_JOINT, _URDF_BASE_JOINT[base_kind], ROOT_LINK, BASE_LINK, np.zeros(3), np.zeros(3)
+        )
+    )
+    if not drop_root:
+        robot.append(_joint_element(MOUNT_JOINT, "fixed", BASE_LINK, tree.root_link, xyz, rpy))
+    for elem in tree.root:
+        if elem.tag == "link" and drop_root and elem.get("name") == ROOT_LINK:
+            continue
+        elem = copy.deepcopy(elem)
+        if elem.tag == "joint" and drop_root:
+            parent = elem.find("parent")
+            if parent is not None and parent.get("link") == ROOT_LINK:
+                parent.set("link", BASE_LINK)
+                _rehang(elem, xyz, rpy)
+        robot.append(elem)
+    return robot
+
+
+def _rehang(joint: ET.Element, mount_xyz: np.ndarray, mount_rpy: np.ndarray) -> None:
+    origin = joint.find("origin")
+    if origin is None:
+        origin = ET.SubElement(joint, "origin")
+    own_xyz = np.array([float(v) for v in origin.get("xyz", "0 0 0").split()])
+    own_rpy = np.array([float(v) for v in origin.get("rpy", "0 0 0").split()])
+    new_xyz, new_rpy = _compose(mount_xyz, mount_rpy, own_xyz, own_rpy)
+    origin.set("xyz", _triple(new_xyz))
+    origin.set("rpy", _triple(new_rpy))
+
+
+def _write_checked(out_path: Path, out_dir: Path, text: str) -> None:
+    # The temporary file sits next to the target, so relative mesh paths and
+    # the final rename behave exactly as for the real file.
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{out_path.name}.", suffix=".tmp.urdf", dir=out_dir)
+    tmp_path = Path(tmp_name)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as stream:
+            stream.write(text)
+        # mkstemp creates the file private (0600); give it the usual mode.
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp_path, 0o666 & ~umask)
+        try:
+            load_servicer(tmp_path)
+        except FFSpaceError as exc:
+            message = str(exc).replace(str(tmp_path), str(out_path))
+            raise ModelError(f"the mounted servicer would not load: {message}") from None
+        os.replace(tmp_path, out_path)
+    except BaseException:
+        tmp_path.unlink(missing_ok=True)
+        raise

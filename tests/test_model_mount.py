@@ -1,0 +1,276 @@
+"""Tests of ffspace.model.mount and the ``ffspace mount`` command."""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from ffspace.cli import main
+from ffspace.errors import ChoiceError, ModelError, UrdfError
+from ffspace.model import load_servicer, validate_urdf
+from ffspace.model.mount import BASE_LINK, MOUNT_JOINT, mount_arm
+
+BASE_MASS_KG = 800.0
+BASE_INERTIA = (100.0, 120.0, 140.0)
+
+
+def _inertial(mass=2.0, moment=0.05):
+    return (
+        f'<inertial><origin xyz="0.2 0 0"/><mass value="{mass}"/>'
+        f'<inertia ixx="{moment}" ixy="0" ixz="0" iyy="{moment}" iyz="0" izz="{moment}"/>'
+        "</inertial>"
+    )
+
+
+def _joint(name, parent, child, jtype="revolute", axis="0 0 1", xyz="0.4 0 0"):
+    limit = '<limit lower="-2" upper="2" effort="5" velocity="1"/>' if jtype != "fixed" else ""
+    return (
+        f'<joint name="{name}" type="{jtype}"><parent link="{parent}"/><child link="{child}"/>'
+        f'<origin xyz="{xyz}" rpy="0 0 0"/><axis xyz="{axis}"/>{limit}</joint>'
+    )
+
+
+def _planar_arm(root="arm_root", mesh="meshes/upper.stl", extra=""):
+    """A 2-joint arm moving in its x-y plane, with one mesh visual."""
+    return (
+        '<?xml version="1.0"?>\n<robot name="flat">\n'
+        f'<link name="{root}">{_inertial(3.0, 0.1)}</link>\n'
+        f'<link name="upper">{_inertial()}<visual><geometry><mesh filename="{mesh}"/>'
+        "</geometry></visual></link>\n"
+        f'<link name="fore">{_inertial()}</link>\n'
+        '<link name="tool0"/>\n'
+        + _joint("j1", root, "upper", xyz="0 0 0")
+        + _joint("j2", "upper", "fore")
+        + _joint("tool_fixed", "fore", "tool0", jtype="fixed")
+        + extra
+        + "\n</robot>\n"
+    )
+
+
+@pytest.fixture
+def planar_arm(tmp_path) -> Path:
+    arm_dir = tmp_path / "arm"
+    (arm_dir / "meshes").mkdir(parents=True)
+    (arm_dir / "meshes" / "upper.stl").write_text("solid upper\nendsolid upper\n")
+    path = arm_dir / "flat.urdf"
+    path.write_text(_planar_arm())
+    return path
+
+
+def _ee_pose_check(arm_path, servicer, mount_xyz, mount_rpy, seed=0):
+    """The end effector seen from the base = mount pose * arm's own forward kinematics."""
+    arm = pin.buildModelFromUrdf(str(arm_path))
+    arm_data, data = arm.createData(), servicer.model.createData()
+    mount = pin.SE3(pin.rpy.rpyToMatrix(*mount_rpy), np.asarray(mount_xyz, float))
+    rng = np.random.default_rng(seed)
+    nq_base = servicer.nq - arm.nq
+    for _ in range(3):
+        q_arm = pin.integrate(arm, pin.neutral(arm), rng.uniform(-1, 1, arm.nv))
+        q = np.concatenate([servicer.q_neutral()[:nq_base], q_arm])
+        pin.framesForwardKinematics(arm, arm_data, q_arm)
+        pin.framesForwardKinematics(servicer.model, data, q)
+        expected = mount * arm_data.oMf[arm.getFrameId(servicer.ee_frame)]
+        assert np.allclose(data.oMf[servicer.ee_frame_id].homogeneous, expected.homogeneous)
+
+
+def _total_mass(model):
+    return sum(inertia.mass for inertia in model.inertias)
+
+
+@pytest.mark.parametrize("arm", ["ur5", "panda"])
+def test_spatial_round_trip_example_robot_data(erd_arm_urdfs, tmp_path, arm):
+    out = tmp_path / f"{arm}_servicer.urdf"
+    xyz, rpy = (0.6, 0.1, 0.4), (0.0, 0.3, 0.2)
+    result = mount_arm(
+        erd_arm_urdfs[arm], BASE_MASS_KG, BASE_INERTIA, xyz,
+        mount_rpy=rpy, base_kind="spatial", out_path=out,
+    )
+    assert result == out and out.is_file()
+    validate_urdf(out)
+    servicer = load_servicer(out)
+    plain = pin.buildModelFromUrdf(str(erd_arm_urdfs[arm]))
+    assert servicer.base_kind == "spatial"
+    assert servicer.base_link == BASE_LINK
+    assert servicer.arm_joint_names == tuple(plain.names[1:])
+    assert _total_mass(servicer.model) == pytest.approx(BASE_MASS_KG + _total_mass(plain))
+    _ee_pose_check(erd_arm_urdfs[arm], servicer, xyz, rpy)
+    # Meshes stay package:// names, resolvable through the servicer's package_dirs.
+    meshes = [m.get("filename") for m in ET.parse(out).getroot().iter("mesh")]
+    assert meshes and all(m.startswith("package://") for m in meshes)
+
+
+def test_ur5_world_root_becomes_the_base(erd_arm_urdfs, tmp_path):
+    out = mount_arm(erd_arm_urdfs["ur5"], BASE_MASS_KG, BASE_INERTIA, (0.5, 0, 0),
+                    base_kind="spatial", out_path=tmp_path / "ur5.urdf")
+    root = ET.parse(out).getroot()
+    assert [link.get("name") for link in root.findall("link")].count("world") == 1
+    world_joint = next(j for j in root.findall("joint") if j.get("name") == "world_joint")
+    assert world_joint.find("parent").get("link") == BASE_LINK
+    assert MOUNT_JOINT not in {j.get("name") for j in root.findall("joint")}
+
+
+def test_planar_round_trip(planar_arm, tmp_path):
+    out_dir = tmp_path / "out"
+    out_dir.mkdir()
+    xyz, rpy = (0.5, 0.2, 0.0), (0.0, 0.0, 0.4)
+    out = mount_arm(planar_arm, 1100.0, (183.0, 183.0, 183.0), xyz, mount_rpy=rpy,
+                    base_kind="planar", base_size=(1, 1, 1), out_path=out_dir / "s.urdf")
+    servicer = load_servicer(out)
+    assert servicer.base_kind == "planar"
+    assert servicer.q_names == ("base_x", "base_y", "base_cos", "base_sin", "j1", "j2")
+    assert servicer.ee_frame == "tool0"
+    assert servicer.model.inertias[1].mass == pytest.approx(1103.0)
+    _ee_pose_check(planar_arm, servicer, xyz, rpy)
+    base = next(link for link in ET.parse(out).getroot().findall("link")
+                if link.get("name") == BASE_LINK)
+    assert base.find("visual/geometry/box").get("size") == "1.0 1.0 1.0"
+
+
+def test_relative_mesh_path_rewritten(planar_arm, tmp_path):
+    out_dir = tmp_path / "elsewhere" / "deeper"
+    out_dir.mkdir(parents=True)
+    out = mount_arm(planar_arm, 100.0, (10, 10, 10), (0, 0, 0), out_path=out_dir / "s.urdf")
+    (mesh,) = list(ET.parse(out).getroot().iter("mesh"))
+    filename = mesh.get("filename")
+    assert filename == "../../arm/meshes/upper.stl"
+    assert (out_dir / filename).resolve() == (planar_arm.parent / "meshes/upper.stl").resolve()
+
+
+@pytest.mark.parametrize("mesh", ["package://some_pkg/meshes/a.stl", "/abs/meshes/a.stl"])
+def test_package_and_absolute_mesh_paths_kept(write_urdf, tmp_path, mesh):
+    arm = write_urdf(_planar_arm(mesh=mesh), name="arm.urdf")
+    (tmp_path / "o").mkdir()
+    out = mount_arm(arm, 100.0, (10, 10, 10), (0, 0, 0), out_path=tmp_path / "o" / "s.urdf")
+    assert next(ET.parse(out).getroot().iter("mesh")).get("filename") == mesh
+
+
+def test_default_box_has_the_base_inertia(planar_arm, tmp_path):
+    inertia = (60.0, 80.0, 100.0)
+    out = mount_arm(planar_arm, 500.0, inertia, (0, 0, 0), out_path=tmp_path / "s.urdf")
+    base = next(link for link in ET.parse(out).getroot().findall("link")
+                if link.get("name") == BASE_LINK)
+    x, y, z = (float(v) for v in base.find("visual/geometry/box").get("size").split())
+    box_inertia = 500.0 / 12.0 * np.array([y**2 + z**2, x**2 + z**2, x**2 + y**2])
+    assert np.allclose(box_inertia, inertia)
+
+
+def _no_leftovers(folder: Path, expected: set[str]):
+    assert {p.name for p in folder.iterdir()} == expected
+
+
+def test_out_of_plane_arm_on_planar_base(erd_arm_urdfs, tmp_path):
+    out = tmp_path / "ur5_planar.urdf"
+    with pytest.raises(ModelError, match="would not load.*shoulder_lift_joint.*rotates about"):
+        mount_arm(erd_arm_urdfs["ur5"], BASE_MASS_KG, BASE_INERTIA, (0.5, 0, 0),
+                  base_kind="planar", out_path=out)
+    _no_leftovers(tmp_path, set())
+
+
+def test_failed_mount_keeps_the_old_file(erd_arm_urdfs, tmp_path):
+    out = tmp_path / "servicer.urdf"
+    out.write_text("old content")
+    with pytest.raises(ModelError):
+        mount_arm(erd_arm_urdfs["panda"], BASE_MASS_KG, BASE_INERTIA, (0.5, 0, 0),
+                  base_kind="planar", out_path=out)
+    assert out.read_text() == "old content"
+    _no_leftovers(tmp_path, {"servicer.urdf"})
+
+
+def test_arm_with_own_floating_joint(paper_urdf, tmp_path):
+    with pytest.raises(UrdfError, match="joint 'base_float'.*already has its own planar joint"):
+        mount_arm(paper_urdf, 100.0, (10, 10, 10), (0, 0, 0), out_path=tmp_path / "s.urdf")
+    _no_leftovers(tmp_path, set())
+
+
+def test_arm_without_movable_joint(write_urdf, tmp_path):
+    text = (
+        '<robot name="rigid"><link name="a">' + _inertial() + "</link>"
+        '<link name="b"/>' + _joint("weld", "a", "b", jtype="fixed") + "</robot>"
+    )
+    with pytest.raises(UrdfError, match="no movable joint"):
+        mount_arm(write_urdf(text), 100.0, (10, 10, 10), (0, 0, 0), out_path=tmp_path / "s.urdf")
+
+
+def test_invalid_arm_urdf(write_urdf, tmp_path):
+    arm = write_urdf(_planar_arm().replace('value="2.0"', 'value="-2.0"', 1))
+    with pytest.raises(UrdfError, match="link 'upper'.*mass -2 kg must be positive"):
+        mount_arm(arm, 100.0, (10, 10, 10), (0, 0, 0), out_path=tmp_path / "s.urdf")
+
+
+@pytest.mark.parametrize(
+    ("text_change", "match"),
+    [
+        ({"root": "servicer_base"}, "link 'servicer_base'.*rename the arm's link"),
+        ({"root": "world"}, "link 'world'.*rename the arm's link"),
+        ({"extra": _joint("servicer_mount", "fore", "tip", jtype="fixed")
+                   + '<link name="tip"/>'}, "joint 'servicer_mount'.*rename the arm's joint"),
+    ],
+)
+def test_name_collisions(write_urdf, tmp_path, text_change, match):
+    # A massive root link called "world" is a real body, not the ground.
+    arm = write_urdf(_planar_arm(**text_change))
+    with pytest.raises(UrdfError, match=match):
+        mount_arm(arm, 100.0, (10, 10, 10), (0, 0, 0), out_path=tmp_path / "s.urdf")
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"base_mass_kg": 0.0}, "base mass 0.0 kg must be positive"),
+        ({"base_inertia_diag": (10, -1, 10)}, "every principal moment must be positive"),
+        ({"base_inertia_diag": (1, 1, 5)}, "triangle inequality"),
+        ({"base_inertia_diag": (1, 1)}, "base inertia must be 3 finite numbers"),
+        ({"mount_xyz": (0, 0, float("nan"))}, "mount xyz must be 3 finite numbers"),
+        ({"base_size": (1, 0, 1)}, "every side must be positive"),
+    ],
+)
+def test_bad_base_parameters(planar_arm, tmp_path, kwargs, match):
+    args = {"base_mass_kg": 100.0, "base_inertia_diag": (10, 10, 10), "mount_xyz": (0, 0, 0)}
+    args.update(kwargs)
+    with pytest.raises(ModelError, match=match):
+        mount_arm(planar_arm, out_path=tmp_path / "s.urdf", **args)
+
+
+def test_bad_base_kind(planar_arm, tmp_path):
+    with pytest.raises(ChoiceError, match="'planar', 'spatial'"):
+        mount_arm(planar_arm, 100.0, (10, 10, 10), (0, 0, 0), base_kind="orbital",
+                  out_path=tmp_path / "s.urdf")
+
+
+def test_missing_output_folder(planar_arm, tmp_path):
+    with pytest.raises(ModelError, match="does not exist"):
+        mount_arm(planar_arm, 100.0, (10, 10, 10), (0, 0, 0), out_path=tmp_path / "no" / "s.urdf")
+
+
+def test_refuses_to_overwrite_the_arm(planar_arm):
+    before = planar_arm.read_text()
+    with pytest.raises(ModelError, match="refusing to overwrite"):
+        mount_arm(planar_arm, 100.0, (10, 10, 10), (0, 0, 0), out_path=planar_arm)
+    assert planar_arm.read_text() == before
+
+
+def test_cli_mount(planar_arm, tmp_path, capsys):
+    out = tmp_path / "cli.urdf"
+    status = main([
+        "mount", str(planar_arm), "--base-mass", "1100", "--base-inertia", "183", "183", "183",
+        "--mount-xyz", "0.5", "0", "0", "--planar", "-o", str(out),
+    ])
+    assert status == 0
+    assert "planar base 'servicer_base'" in capsys.readouterr().out
+    servicer = load_servicer(out)
+    assert servicer.model.jointPlacements[2].translation == pytest.approx([0.5, 0, 0])
+
+
+def test_cli_mount_error_is_one_line(planar_arm, tmp_path, capsys):
+    status = main([
+        "mount", str(planar_arm), "--base-mass", "-5", "--base-inertia", "1", "1", "1",
+        "--mount-xyz", "0", "0", "0", "--spatial", "-o", str(tmp_path / "x.urdf"),
+    ])
+    assert status == 2
+    err = capsys.readouterr().err
+    assert err.startswith("ffspace mount: error:") and "must be positive" in err
+    assert "Traceback" not in err
