@@ -1,1 +1,17 @@
-"""ffspace.checks."""
+"""Is the model right?  Numeric cross-checks of the symbolic dynamics.
+
+``compare_with_pinocchio``  every :class:`~ffspace.dynamics.SymbolicDynamics` function
+                            against numeric Pinocchio at random states
+``check_invariants``        physical invariants: M symmetric positive definite,
+                            dM/dt - 2C skew, momentum conservation in free motion,
+                            reaction wrench = rate of the base's momentum
+``paper_appendix``          the paper's Appendix A (and its errata)
+
+Every check returns :class:`CheckResult`\\ s.
+"""
+
+from ._result import CheckResult
+from .invariants import check_invariants
+from .pinocchio_reference import compare_with_pinocchio
+
+__all__ = ["CheckResult", "check_invariants", "compare_with_pinocchio"]

@@ -108,8 +108,8 @@ def compare_with_pinocchio(
         Bound on the relative error ``|a - b| / max(1, |b|)`` (infinity norms, per
         function and sample).
     frames
-        Frames whose placement, velocity and Jacobian are checked; default the base body frame, the last
-        last body frames and the last frame.
+        Frames whose placement, velocity and Jacobian are checked; default the base
+        body's frame, the last body frame and the last frame.
 
     Returns
     -------
