@@ -290,3 +290,29 @@ def test_zero_joint_axis(write_urdf):
 def test_bad_origin(write_urdf):
     text = _chain().replace('xyz="0.1 0 0"', 'xyz="0.1 0"', 1)
     _raises(write_urdf(text), "joint 'j1'", "origin xyz='0.1 0' must be 3 finite numbers")
+
+
+def test_revolute_without_limit(write_urdf):
+    text = _chain().replace('<limit lower="-1" upper="1" effort="1" velocity="1"/>', "", 1)
+    _raises(write_urdf(text), "joint 'j1'", "revolute joint has no <limit>")
+
+
+def test_continuous_without_limit_is_fine(write_urdf):
+    text = _robot(_link("base"), _link("l1"), _joint("j1", "base", "l1", jtype="continuous", limit=False))
+    validate_urdf(write_urdf(text))
+
+
+@pytest.mark.parametrize("attr", ["effort", "velocity"])
+def test_limit_without_effort_or_velocity(write_urdf, attr):
+    text = _chain().replace(f' {attr}="1"', "", 1)
+    _raises(write_urdf(text), "joint 'j1'", f"<limit> has no {attr} attribute")
+
+
+def test_limit_without_range_cannot_move(write_urdf):
+    text = _chain().replace('lower="-1" upper="1" ', "", 1)
+    _raises(write_urdf(text), "joint 'j1'", "the joint cannot move")
+
+
+def test_negative_effort_limit(write_urdf):
+    text = _chain().replace('effort="1"', 'effort="-3"', 1)
+    _raises(write_urdf(text), "joint 'j1'", "limit effort=-3 is negative")

@@ -1,6 +1,15 @@
-"""ffspace.model: URDF validation, the free-floating servicer, arm mounting."""
+"""ffspace.model: from a URDF file to a free-floating servicer model.
 
+* :func:`validate_urdf` — structural and physical checks, one clear
+  :class:`~ffspace.errors.UrdfError` per problem.
+* :func:`load_servicer` — the Pinocchio model with its floating base
+  (planar or spatial), as a :class:`ServicerModel`.
+* :func:`mount_arm` — write a servicer URDF from a fixed-base arm URDF.
+* :mod:`ffspace.model.coordinates` — the paper's minimal planar coordinates.
+"""
+
+from .mount import mount_arm
 from .servicer import BASE_KINDS, ServicerModel, load_servicer
 from .urdf import validate_urdf
 
-__all__ = ["BASE_KINDS", "ServicerModel", "load_servicer", "validate_urdf"]
+__all__ = ["BASE_KINDS", "ServicerModel", "load_servicer", "mount_arm", "validate_urdf"]

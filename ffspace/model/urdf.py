@@ -352,24 +352,37 @@ def _parse_tree(path: str | Path) -> _Tree:
 
 
 def _check_limits(path: Path, where: str, jtype: str, elem: ET.Element) -> None:
+    # The URDF specification (and urdfdom, which Pinocchio uses) requires a
+    # <limit> with effort and velocity on revolute and prismatic joints;
+    # urdfdom rejects the file with only a console message otherwise.
     limit = elem.find("limit")
     if limit is None:
+        if jtype in ("revolute", "prismatic"):
+            raise UrdfError(
+                path, where, f"{jtype} joint has no <limit> (lower, upper, effort, velocity)"
+            )
         return
     values = {}
     for attr in ("lower", "upper", "effort", "velocity"):
         text = limit.get(attr)
         if text is not None:
             values[attr] = _number(path, where, f"limit {attr}", text)
-    if jtype in ("revolute", "prismatic") and "lower" in values and "upper" in values:
-        if values["lower"] > values["upper"]:
+    for attr in ("effort", "velocity"):
+        if attr not in values:
+            raise UrdfError(path, where, f"<limit> has no {attr} attribute")
+        if values[attr] < 0.0:
+            raise UrdfError(path, where, f"limit {attr}={values[attr]:g} is negative")
+    if jtype in ("revolute", "prismatic"):
+        lower, upper = values.get("lower", 0.0), values.get("upper", 0.0)
+        if lower > upper:
+            raise UrdfError(path, where, f"limit lower={lower:g} is above upper={upper:g}")
+        if lower == upper:
             raise UrdfError(
                 path,
                 where,
-                f"limit lower={values['lower']:g} is above upper={values['upper']:g}",
+                f"limit lower = upper = {lower:g} (missing lower/upper default to 0): "
+                "the joint cannot move; make it fixed, or continuous if unbounded",
             )
-    for attr in ("effort", "velocity"):
-        if values.get(attr, 0.0) < 0.0:
-            raise UrdfError(path, where, f"limit {attr}={values[attr]:g} is negative")
 
 
 def _check_physics(tree: _Tree) -> None:
