@@ -233,6 +233,11 @@ def _package_dirs(urdf_path: Path) -> tuple[str, ...]:
     return tuple(dirs)
 
 
+def _rounded(axis: np.ndarray) -> list[float]:
+    # + 0.0 turns -0.0 into 0.0, which reads better in a message.
+    return (np.round(axis, 6) + 0.0).tolist()
+
+
 def _check_planar(model: pin.Model, path: Path) -> None:
     data = model.createData()
     pin.forwardKinematics(model, data, pin.neutral(model))
@@ -248,17 +253,17 @@ def _check_planar(model: pin.Model, path: Path) -> None:
             if np.linalg.norm(angular) > 1e-12:
                 axis = angular / np.linalg.norm(angular)
                 ok = np.linalg.norm(np.cross(axis, z)) < _PLANAR_AXIS_TOL
-                what = f"rotates about world axis {np.round(axis, 6).tolist()}"
+                what = f"rotates about world axis {_rounded(axis)}"
                 need = "a planar base needs every revolute joint about the plane normal z"
             else:
                 axis = linear / np.linalg.norm(linear)
                 ok = abs(axis @ z) < _PLANAR_AXIS_TOL
-                what = f"slides along world axis {np.round(axis, 6).tolist()}"
+                what = f"slides along world axis {_rounded(axis)}"
                 need = "a planar base needs every prismatic joint in the x-y plane"
             if not ok:
                 raise ModelError(
                     f"{path}: joint {model.names[j]!r} {what} at the neutral "
-                    f"configuration; {need} (use base='spatial')"
+                    f"configuration; {need} (load this arm on a spatial base instead)"
                 )
 
 
