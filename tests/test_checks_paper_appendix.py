@@ -45,7 +45,7 @@ def test_only_m44_and_c34_disagree(report):
     assert report.unexplained == []
     agreeing = [e for e in report.entries if e.agree]
     assert len(agreeing) == 48
-    assert all(e.max_abs_diff <= 1e-9 for e in agreeing)
+    assert all(e.max_abs_diff <= 1e-9 * 400 for e in agreeing)  # |M33| ~ 400 kg m^2
     # The disagreements are not rounding: they are of the size of the entries.
     by_name = {e.name: e for e in report.entries}
     assert by_name["M44"].max_abs_diff > 1.0

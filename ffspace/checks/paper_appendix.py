@@ -176,9 +176,9 @@ ERRATA: tuple[Erratum, ...] = (
         " + m2*(-S0*b0 - S1*L1 - S2*a2)*(-C1*L1 - C2*a2) + m2*(C0*b0 + C1*L1 + C2*a2)*(-S1*L1 - S2*a2))"
         " + qd2*(-m2*(-S0*b0 - S1*L1 - S2*a2)*C2*a2 - m2*(C0*b0 + C1*L1 + C2*a2)*S2*a2)",
         "In the qd0 coefficient the factor (-S0*b0 - S1*a1) multiplying m2*(-S0*b0 - S1*L1 - S2*a2) "
-        "should be (-C1*L1 - C2*a2), the derivative of M34's m2 column term; with it the qd0 and qd1 "
-        "coefficients coincide, as the Christoffel symbols c_{0,3,2} = c_{1,3,2} of this chain "
-        "require. The corrected entry agrees with the URDF model and the derivation from eqs. (22)-(24).",
+        "should be (-C1*L1 - C2*a2), as in the (correctly printed) qd1 coefficient: the "
+        "Christoffel symbols of M multiplying qd0 and qd1 in C34 are equal for this chain. The "
+        "corrected entry agrees with the URDF model and with the derivation from eqs. (22)-(24).",
     ),
     Erratum(
         "eq. (10)-(11)",
@@ -589,18 +589,19 @@ def run_appendix_check(urdf_path: str | Path, samples: int = 200, seed: int = 0,
     m_model = np.array(coords.mass_matrix.map(samples)(q.T)).reshape(5, samples, 5).transpose(0, 2, 1)
     c_model = np.array(coords.coriolis_matrix.map(samples)(q.T, v.T)).reshape(5, samples, 5).transpose(0, 2, 1)
 
-    def diff_against_model(expression: str, matrix: np.ndarray, row: int, col: int) -> float:
+    def diff_against_model(expression: str, matrix: np.ndarray, row: int, col: int):
+        """(max absolute difference, max difference relative to max(1, |model|))."""
         printed = evaluate_printed(expression, params, q, v)
         model_values = matrix[row, col, :]
-        scale = np.maximum(1.0, np.abs(model_values))
-        return float(np.max(np.abs(printed - model_values) / scale))
+        diff = np.abs(printed - model_values)
+        return float(np.max(diff)), float(np.max(diff / np.maximum(1.0, np.abs(model_values))))
 
     entries: list[EntryComparison] = []
     for table, matrix, label in ((PRINTED_M, m_model, "M"), (PRINTED_C, c_model, "C")):
         for name in table:
             row, col = int(name[1]), int(name[2])
-            diff = diff_against_model(name, matrix, row - 1, col - 1)
-            entries.append(EntryComparison(name, label, row, col, diff, diff <= tolerance))
+            abs_diff, rel_diff = diff_against_model(name, matrix, row - 1, col - 1)
+            entries.append(EntryComparison(name, label, row, col, abs_diff, rel_diff <= tolerance))
 
     errata: list[Erratum] = []
     unexplained: list[str] = []
@@ -611,7 +612,7 @@ def run_appendix_check(urdf_path: str | Path, samples: int = 200, seed: int = 0,
         matrix = m_model if entry.matrix == "M" else c_model
         if erratum is not None and diff_against_model(
             erratum.corrected, matrix, entry.row - 1, entry.col - 1
-        ) <= tolerance:
+        )[1] <= tolerance:
             errata.append(erratum)
         else:
             unexplained.append(entry.name)
