@@ -316,3 +316,17 @@ def test_limit_without_range_cannot_move(write_urdf):
 def test_negative_effort_limit(write_urdf):
     text = _chain().replace('effort="1"', 'effort="-3"', 1)
     _raises(write_urdf(text), "joint 'j1'", "limit effort=-3 is negative")
+
+
+def test_unexpanded_xacro_macro(write_urdf):
+    text = _chain().replace(
+        '<robot name="test">',
+        '<robot name="test" xmlns:xacro="http://www.ros.org/wiki/xacro">\n'
+        '<xacro:include filename="arm.xacro"/>',
+    )
+    _raises(write_urdf(text), "<xacro:include> (line 3)", "unexpanded xacro macro")
+
+
+def test_unexpanded_xacro_expression(write_urdf):
+    text = _chain().replace('xyz="0.1 0 0"', 'xyz="${length} 0 0"', 1)
+    _raises(write_urdf(text), "origin", "unexpanded xacro expression '${length} 0 0'")

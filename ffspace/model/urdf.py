@@ -241,6 +241,28 @@ def _fmt(values: np.ndarray) -> str:
     return "(" + ", ".join(f"{v:.6g}" for v in values) + ")"
 
 
+def _check_no_xacro(path: Path, root: ET.Element) -> None:
+    # An unexpanded .xacro file parses as XML but means nothing to a URDF
+    # reader: say so instead of reporting a missing link further down.
+    for elem in root.iter():
+        tag = elem.tag if isinstance(elem.tag, str) else ""
+        if tag.startswith("xacro:"):  # expat runs without namespace processing
+            local = tag.split(":", 1)[1]
+            raise UrdfError(
+                path,
+                _where(f"xacro:{local}", elem.get("name"), elem),
+                "unexpanded xacro macro; expand the file first (xacro robot.urdf.xacro > robot.urdf)",
+            )
+        for value in elem.attrib.values():
+            if "${" in value:
+                raise UrdfError(
+                    path,
+                    _where(tag, elem.get("name"), elem),
+                    f"unexpanded xacro expression {value!r}; expand the file first "
+                    "(xacro robot.urdf.xacro > robot.urdf)",
+                )
+
+
 def _parse_tree(path: str | Path) -> _Tree:
     """Read and check the structure of a URDF file; raise :class:`UrdfError`."""
     path = Path(path)
@@ -251,6 +273,7 @@ def _parse_tree(path: str | Path) -> _Tree:
     root = _parse_xml(path)
     if root.tag != "robot":
         raise UrdfError(path, f"<{root.tag}>", "the root element must be <robot>")
+    _check_no_xacro(path, root)
 
     link_names: list[str] = []
     inertials: dict[str, _Inertial | None] = {}
