@@ -8,7 +8,6 @@ as Pinocchio's ``JointModelPlanar`` or ``JointModelFreeFlyer``.
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
 from pathlib import Path
 

@@ -14,9 +14,9 @@ from __future__ import annotations
 import math
 import weakref
 import xml.etree.ElementTree as ET
-from xml.parsers import expat
 from dataclasses import dataclass, field
 from pathlib import Path
+from xml.parsers import expat
 
 import numpy as np
 
