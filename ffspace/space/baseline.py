@@ -49,8 +49,10 @@ class BaselineResult:
         until the end of the simulation, s; ``None`` if it never settles.
     settle_tolerance
         m.
-    settled
-        Whether it settled within the horizon.
+    settle_time_extended
+        The settle time found by running the same closed loop on past
+        ``tf`` (up to ``settle_horizon``) when it has not settled by ``tf``;
+        ``None`` if it does not settle within that either.
     """
 
     motion: SampledMotion
@@ -59,6 +61,7 @@ class BaselineResult:
     ee_error: np.ndarray
     settle_time: float | None
     settle_tolerance: float
+    settle_time_extended: float | None = None
 
     @property
     def settled(self) -> bool:
@@ -95,7 +98,7 @@ def simulate_transpose_jacobian(coords: "PlanarCoordinates", ee_frame: str, q0: 
                                 v0: np.ndarray, q_arm_target: np.ndarray, tau_max: np.ndarray,
                                 t0: float, tf: float, kp: float = 20.0, kd: float = 40.0,
                                 settle_tolerance: float = 0.01, n_samples: int = 2001,
-                                ) -> BaselineResult:
+                                settle_horizon: float | None = None) -> BaselineResult:
     """Simulate the transpose-Jacobian PD baseline on the free-floating dynamics.
 
     Parameters
@@ -118,37 +121,52 @@ def simulate_transpose_jacobian(coords: "PlanarCoordinates", ee_frame: str, q0: 
         End-effector error below which it counts as settled, m.
     n_samples
         Uniform samples of the output.
+    settle_horizon
+        If the end effector has not settled by ``tf``, run on to this time
+        to find when it does (``settle_time_extended``); ``None`` skips it.
 
     Returns
     -------
     BaselineResult
         The closed-loop motion and its settling.
     """
-    from scipy.integrate import solve_ivp
-
     xdot, law = _closed_loop(coords, ee_frame, np.asarray(q_arm_target, float),
                              np.asarray(tau_max, float), float(kp), float(kd))
     x0 = np.concatenate([np.asarray(q0, float), np.asarray(v0, float)])
-    t = np.linspace(t0, tf, n_samples)
+    t, x, tau, ee_error = _simulate(xdot, law, x0, t0, tf, n_samples)
+    n = coords.n
+    motion = evaluate_motion(coords, ee_frame, t, x[:, :n], x[:, n:], tau, label="baseline")
+    settle = _settle_time(t, ee_error, settle_tolerance)
+    extended = settle
+    if settle is None and settle_horizon is not None and settle_horizon > tf:
+        n_ext = int(np.ceil(n_samples * (settle_horizon - t0) / (tf - t0)))
+        t_e, _x, _tau, err_e = _simulate(xdot, law, x0, t0, settle_horizon, min(n_ext, 8001))
+        extended = _settle_time(t_e, err_e, settle_tolerance)
+    motion.info.update({"kp": kp, "kd": kd, "settle_time": settle, "final_ee_error": float(ee_error[-1])})
+    return BaselineResult(motion=motion, kp=float(kp), kd=float(kd), ee_error=ee_error,
+                          settle_time=settle, settle_tolerance=float(settle_tolerance),
+                          settle_time_extended=extended)
+
+
+def _simulate(xdot, law, x0, t0, t1, n_samples):
+    from scipy.integrate import solve_ivp
+
+    t = np.linspace(t0, t1, n_samples)
     # The saturation makes the right-hand side only piecewise smooth; a
     # capped step keeps the corners resolved.
-    sol = solve_ivp(lambda _t, x: np.array(xdot(x)).ravel(), (t0, tf), x0, method="RK45",
-                    t_eval=t, rtol=1e-9, atol=1e-11, max_step=(tf - t0) / 400)
+    sol = solve_ivp(lambda _t, x: np.array(xdot(x)).ravel(), (t0, t1), x0, method="RK45",
+                    t_eval=t, rtol=1e-9, atol=1e-11, max_step=(t1 - t0) / 400)
     if not sol.success:  # pragma: no cover - the closed loop is smooth enough
         raise RuntimeError(f"baseline simulation failed: {sol.message}")
     x = sol.y.T
-    n = coords.n
     tau_err = law.map(len(t))(x.T)
-    tau = np.array(tau_err[0]).T
-    ee_error = np.array(tau_err[1]).ravel()
-    motion = evaluate_motion(coords, ee_frame, t, x[:, :n], x[:, n:], tau, label="baseline")
-    above = np.flatnonzero(ee_error >= settle_tolerance)
+    return t, x, np.array(tau_err[0]).T, np.array(tau_err[1]).ravel()
+
+
+def _settle_time(t, ee_error, tolerance):
+    above = np.flatnonzero(ee_error >= tolerance)
     if above.size == 0:
-        settle = float(t[0])
-    elif above[-1] == len(t) - 1:
-        settle = None
-    else:
-        settle = float(t[above[-1] + 1])
-    motion.info.update({"kp": kp, "kd": kd, "settle_time": settle, "final_ee_error": float(ee_error[-1])})
-    return BaselineResult(motion=motion, kp=float(kp), kd=float(kd), ee_error=ee_error,
-                          settle_time=settle, settle_tolerance=float(settle_tolerance))
+        return float(t[0])
+    if above[-1] == len(t) - 1:
+        return None
+    return float(t[above[-1] + 1])

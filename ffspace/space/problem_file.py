@@ -104,8 +104,8 @@ class BaselineOptions:
         this distance, m.
     """
 
-    kp: float = 20.0
-    kd: float = 40.0
+    kp: float = 200.0
+    kd: float = 170.0
     settle_tolerance: float = 0.01
 
 
