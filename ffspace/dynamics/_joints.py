@@ -289,7 +289,10 @@ class _FreeFlyer(_Joint):
         quat = q_j[3:7]
         omega = dv_j[3:6]
         dp = ca.mtimes(quat_to_matrix(quat), ca.mtimes(_se3_V(omega), dv_j[0:3]))
-        return ca.vertcat(q_j[0:3] + dp, quat_mul(quat, exp3_quat(omega)))
+        quat_next = quat_mul(quat, exp3_quat(omega))
+        # Pinocchio's SE(3) integrate keeps the result in the input's hemisphere
+        quat_next = ca.if_else(ca.dot(quat_next, quat) < 0, -quat_next, quat_next)
+        return ca.vertcat(q_j[0:3] + dp, quat_next)
 
     def difference(self, q0_j, q1_j):
         quat0, quat1 = q0_j[3:7], q1_j[3:7]
@@ -330,6 +333,20 @@ SUPPORTED_JOINTS = (
 )
 
 
+def _axis(jm, angular: bool) -> np.ndarray:
+    """The axis of a one-DoF joint, read from its motion subspace.
+
+    Not from ``.axis``: the Python bindings do not expose it for every kind (e.g.
+    ``JointModelRevoluteUnboundedUnaligned``), but ``calc`` fills ``S`` for all.
+    """
+    jdata = jm.createData()
+    q_neutral = np.zeros(jm.nq)
+    q_neutral[0] = 1.0 if jm.nq == 2 else 0.0  # (cos, sin) = (1, 0) for unbounded joints
+    jm.calc(jdata, q_neutral)
+    S = np.asarray(jdata.S, dtype=float).reshape(6)
+    return S[3:6] if angular else S[0:3]
+
+
 def make_joint(model, index: int) -> _Joint:
     """The SX joint model of ``model.joints[index]``.
 
@@ -348,11 +365,11 @@ def make_joint(model, index: int) -> _Joint:
     if kind in ("JointModelPX", "JointModelPY", "JointModelPZ"):
         return _Prismatic(*args, _AXES[kind[-1]], kind)
     if kind == "JointModelRevoluteUnaligned":
-        return _Revolute(*args, np.asarray(jm.extract().axis), kind)
+        return _Revolute(*args, _axis(jm, angular=True), kind)
     if kind == "JointModelRevoluteUnboundedUnaligned":
-        return _RevoluteUnbounded(*args, np.asarray(jm.extract().axis), kind)
+        return _RevoluteUnbounded(*args, _axis(jm, angular=True), kind)
     if kind == "JointModelPrismaticUnaligned":
-        return _Prismatic(*args, np.asarray(jm.extract().axis), kind)
+        return _Prismatic(*args, _axis(jm, angular=False), kind)
     if kind == "JointModelTranslation":
         return _Translation(*args)
     if kind == "JointModelPlanar":
