@@ -35,9 +35,25 @@ def skew(w) -> ca.SX:
     )
 
 
+# URDF angles such as rpy = pi/2 give rotation entries of 1e-17 instead of 0 (and
+# 0.9999999999999999 instead of 1); snapping them lets SX drop whole products, about a
+# third of the operations of CRBA for a typical arm, at a model change far below any
+# tolerance of interest.
+_SNAP = 1e-14
+
+
+def _snapped(value) -> np.ndarray:
+    a = np.array(value, dtype=float)
+    a[np.abs(a) < _SNAP] = 0.0
+    a[np.abs(np.abs(a) - 1.0) < _SNAP] = np.sign(a[np.abs(np.abs(a) - 1.0) < _SNAP])
+    return a
+
+
 def placement_from_se3(M) -> Placement:
-    """A numeric ``pin.SE3`` as an SX placement."""
-    return _sx(M.rotation), _sx(np.asarray(M.translation).reshape(3, 1))
+    """A numeric ``pin.SE3`` as an SX placement (rotation and translation snapped, see ``_SNAP``)."""
+    R = _snapped(M.rotation)
+    p = _snapped(np.asarray(M.translation).reshape(3, 1))
+    return _sx(R), _sx(p)
 
 
 def compose(aMb: Placement, bMc: Placement) -> Placement:
