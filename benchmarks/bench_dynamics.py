@@ -34,7 +34,7 @@ from ffspace.dynamics import SymbolicDynamics
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER_URDF = REPO / "robots" / "crain_ulrich_2dof.urdf"
-BUILD_TARGETS = {"paper 2-link, planar base": 0.3, "panda, free flyer": 3.0}
+BUILD_TARGETS = {"paper 2-link, planar base": 0.3, "panda, free flyer": 3.0, "xarm7, free flyer": 3.0}
 MEMBERS = (
     "mass_matrix", "nonlinear_effects", "coriolis_matrix", "inverse_dynamics",
     "forward_dynamics", "momentum", "com", "reaction_wrench", "integrate", "difference",
@@ -48,9 +48,14 @@ def _models() -> dict[str, tuple[pin.Model, str]]:
     models["paper 2-link, planar base"] = (paper, "end_effector")
     dist = importlib.metadata.distribution("example-robot-data")
     robots = Path(dist.locate_file("cmeel.prefix/share/example-robot-data/robots"))
-    panda = pin.buildModelFromUrdf(str(robots / "panda_description/urdf/panda.urdf"), pin.JointModelFreeFlyer())
-    panda.gravity.setZero()
-    models["panda, free flyer"] = (panda, "panda_hand_tcp")
+    arms = {
+        "panda, free flyer": ("panda_description/urdf/panda.urdf", "panda_hand_tcp"),  # 7 + 2 fingers
+        "xarm7, free flyer": ("xarm_description/urdf/xarm7.urdf", None),
+    }
+    for label, (rel, ee) in arms.items():
+        arm = pin.buildModelFromUrdf(str(robots / rel), pin.JointModelFreeFlyer())
+        arm.gravity.setZero()
+        models[label] = (arm, ee or arm.frames[-1].name)
     return models
 
 
