@@ -118,6 +118,8 @@ def test_lie_maps_are_smooth_at_zero(kind):
         [(pin.integrate(model, q, h * e) - pin.integrate(model, q, -h * e)) / (2 * h) for e in np.eye(model.nv)]
     )
     np.testing.assert_allclose(J, J_fd, atol=1e-8)
+    v = np.random.default_rng(2).standard_normal(model.nv)
+    np.testing.assert_allclose(np.asarray(dyn.configuration_rate(q, v)).ravel(), J_fd @ v, atol=1e-8)
     q1 = ca.SX.sym("q1", model.nq)
     D = ca.Function("D", [q1], [dyn.difference(q, q1), ca.jacobian(dyn.difference(q, q1), q1)])
     diff, jac = (np.asarray(x) for x in D(q))

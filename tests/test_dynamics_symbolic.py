@@ -136,6 +136,7 @@ def test_functions_follow_the_contract(paper):
         "reaction_wrench": (["q", "v", "a"], ["w_shoulder", "w_base_com"]),
         "integrate": (["q", "dv"], ["q_next"]),
         "difference": (["q0", "q1"], ["dv"]),
+        "configuration_rate": (["q", "v"], ["qdot"]),
     }
     for name, (ins, outs) in expected.items():
         fn = getattr(dyn, name)

@@ -227,6 +227,16 @@ class SymbolicDynamics:
         return ca.Function("difference", [q0, q1], [out], ["q0", "q1"], ["dv"])
 
     @cached_property
+    def configuration_rate(self) -> ca.Function:
+        """``(q, v) -> dq/dt[nq]``: the time derivative of ``q`` moving with velocity ``v``.
+
+        ``dq/dt = T(q) v`` with ``T = d integrate(q, e) / de`` at ``e = 0`` (e.g. ``R v`` and
+        ``1/2 quat * (w, 0)`` for a free flyer); for an ODE in Pinocchio's coordinates.
+        """
+        qdot = ca.mtimes(self._tr.tangent(self._q), self._v)
+        return ca.Function("configuration_rate", [self._q, self._v], [qdot], ["q", "v"], ["qdot"])
+
+    @cached_property
     def reaction_wrench(self) -> ca.Function:
         """``(q, v, a) -> (w_shoulder[6], w_base_com[6])``: the wrench the arm exerts on the base.
 
@@ -253,7 +263,7 @@ class SymbolicDynamics:
         w_base = -f_base
         force, moment = w_base[0:3], w_base[3:6]
         r_shoulder = liMi[children[0]][1]
-        r_com = ca.DM(np.asarray(self.model.inertias[1].lever, dtype=float).reshape(3, 1))
+        r_com = ca.DM(self._tr.levers[1].reshape(3, 1))
         w_shoulder = ca.vertcat(force, moment - ca.cross(r_shoulder, force))
         w_base_com = ca.vertcat(force, moment - ca.cross(r_com, force))
         return ca.Function(
