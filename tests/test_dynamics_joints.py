@@ -159,3 +159,24 @@ def test_unsupported_kind_is_a_clear_error(make):
     message = str(info.value)
     assert "odd_joint" in message and joint.shortname() in message
     assert "JointModelRevoluteUnaligned" in message  # the supported kinds are listed
+
+
+@pytest.mark.parametrize("kind", ["JointModelFreeFlyer", "JointModelSpherical", "JointModelRUBY"])
+def test_forward_dynamics_derivatives_along_the_group(kind):
+    """d a / d q along integrate's directions equals computeABADerivatives' ddq_dq."""
+    model = _chain([pin.JointModelFreeFlyer, _KINDS[kind], pin.JointModelRX], seed=11)
+    dyn = SymbolicDynamics(model)
+    data = model.createData()
+    rng = np.random.default_rng(3)
+    pin.seed(3)
+    q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+    v, tau = rng.standard_normal(model.nv), rng.standard_normal(model.nv)
+    qs, vs, taus = ca.SX.sym("q", model.nq), ca.SX.sym("v", model.nv), ca.SX.sym("tau", model.nv)
+    a = dyn.forward_dynamics(qs, vs, taus)
+    T = ca.jacobian(dyn.configuration_rate(qs, vs), vs)
+    fn = ca.Function("fd_jacobians", [qs, vs, taus], [ca.mtimes(ca.jacobian(a, qs), T), ca.jacobian(a, vs)])
+    da_dq, da_dv = (np.asarray(x) for x in fn(q, v, tau))
+    pin.computeABADerivatives(model, data, q, v, tau)
+    scale = max(1.0, np.max(np.abs(data.ddq_dq)))
+    np.testing.assert_allclose(da_dq / scale, data.ddq_dq / scale, atol=1e-10)
+    np.testing.assert_allclose(da_dv, data.ddq_dv, atol=1e-9 * max(1.0, np.max(np.abs(data.ddq_dv))))

@@ -222,3 +222,27 @@ def test_massless_model_is_rejected():
     model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "base")
     with pytest.raises(ModelError, match="no mass"):
         SymbolicDynamics(model)
+
+
+@pytest.mark.parametrize("at_rest", [False, True])
+def test_forward_dynamics_derivatives_match_aba_derivatives(paper, at_rest):
+    """CasADi's derivatives of the SX graph agree with computeABADerivatives (also at v = 0)."""
+    model, dyn = paper
+    data = model.createData()
+    rng = np.random.default_rng(4)
+    pin.seed(4)
+    q = pin.randomConfiguration(model, -np.ones(6), np.ones(6))
+    v = np.zeros(5) if at_rest else rng.standard_normal(5)
+    tau = rng.standard_normal(5)
+    qs, vs, taus = ca.SX.sym("q", 6), ca.SX.sym("v", 5), ca.SX.sym("tau", 5)
+    a = dyn.forward_dynamics(qs, vs, taus)
+    # derivative along the velocity directions: d/de a(integrate(q, e)) = da/dq T(q)
+    T = ca.jacobian(dyn.configuration_rate(qs, vs), vs)
+    jac = ca.Function(
+        "fd_jacobians", [qs, vs, taus], [ca.mtimes(ca.jacobian(a, qs), T), ca.jacobian(a, vs), ca.jacobian(a, taus)]
+    )
+    da_dq, da_dv, da_dtau = (np.asarray(x) for x in jac(q, v, tau))
+    pin.computeABADerivatives(model, data, q, v, tau)
+    np.testing.assert_allclose(da_dq, data.ddq_dq, atol=1e-10)
+    np.testing.assert_allclose(da_dv, data.ddq_dv, atol=1e-10)
+    np.testing.assert_allclose(da_dtau, data.Minv, atol=1e-12)
