@@ -181,6 +181,14 @@ class SymbolicDynamics:
         ``C v`` equals the velocity part of :attr:`nonlinear_effects` and ``dM/dt - 2 C`` is
         skew-symmetric.
         """
+        # In exponential coordinates xi about q (q(xi) = integrate(q, xi)) the velocity is
+        # v = J(xi) dxi/dt with J = I - ad(xi)/2 + O(xi^2), so the mass matrix there is
+        # M~(xi) = J^T M(q(xi)) J and its derivatives at xi = 0 are
+        # D_i = d_i M + A_i^T M + M A_i, A_i = -ad(e_i)/2.  The classical Christoffel matrix
+        # of M~ gives C~ with C~ v = nle; C = C~ + M ad(v)/2 keeps C v (ad(v) v = 0) and
+        # makes dM/dt - 2C skew.  Written out with d_i M only:
+        #   C = (Mdot + W - W^T)/2 - ad(v)^T M/2 + (P^T - P)/4 + M ad(v)/2,
+        # W[:, j] = (d_j M) v,  Mdot = sum_i v_i d_i M,  P[k, j] = (M v) . ad(e_j) e_k.
         q, v = self._q, self._v
         M = self._M_expr
         T = self._tr.tangent(q)
