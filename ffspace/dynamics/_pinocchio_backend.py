@@ -5,7 +5,10 @@ Only importable where Pinocchio was built with CasADi support (conda-forge); the
 as :class:`ffspace.dynamics._transcription.Transcription`.  The Lie-group structure
 used by the Christoffel construction (tangent maps and brackets of the joints) is
 still taken from ffspace's joint models, which are exact and do not depend on the
-backend.
+backend; a joint kind ffspace does not know therefore only blocks ``coriolis_matrix``
+and ``configuration_rate`` here, not the whole model.
+
+Not exercised by ffspace's test suite where ``pinocchio.casadi`` is missing.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from __future__ import annotations
 import casadi as ca
 import pinocchio.casadi as cpin
 
+from ..errors import ModelError
 from ._transcription import Transcription
 
 __all__: list[str] = []
@@ -34,6 +38,23 @@ class PinocchioCasadiTranscription(Transcription):
     def __init__(self, model):
         super().__init__(model)
         self._cmodel = cpin.Model(model)
+
+    def _make_joints(self, model):
+        try:
+            return super()._make_joints(model)
+        except ModelError as error:
+            self._joint_error = error
+            return None
+
+    def tangent(self, q):
+        if self.joints is None:
+            raise self._joint_error
+        return super().tangent(q)
+
+    def ad(self, v):
+        if self.joints is None:
+            raise self._joint_error
+        return super().ad(v)
 
     def _data(self):
         # a fresh data per expression, so that symbolic results of different calls never mix

@@ -45,7 +45,7 @@ class Transcription:
         self.nv = model.nv
         self.njoints = model.njoints
         self.parents = [int(p) for p in model.parents]
-        self.joints = [None] + [make_joint(model, i) for i in range(1, model.njoints)]
+        self.joints = self._make_joints(model)
         self.joint_placements = [sp.placement_from_se3(M) for M in model.jointPlacements]
         self.inertias = [sp.Inertia.from_pinocchio(I) for I in model.inertias]
         self.masses = [float(I.mass) for I in model.inertias]
@@ -53,6 +53,9 @@ class Transcription:
         g = np.asarray(model.gravity.vector, dtype=float)
         self.has_gravity = bool(np.any(g != 0.0))
         self.a_world = sp._sx(-g.reshape(6, 1))
+
+    def _make_joints(self, model):
+        return [None] + [make_joint(model, i) for i in range(1, model.njoints)]
 
     # -- slices -----------------------------------------------------------------------
 
