@@ -28,7 +28,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import ProblemFileError
-from .objectives import running_cost
+from .objectives import running_cost, terminal_cost
 from .problem_file import PLANAR_BASE_POSE_KEYS, PLANAR_BASE_TWIST_KEYS, SpaceProblem
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -194,10 +194,21 @@ def build_planar_ocp(problem: SpaceProblem, coords: "PlanarCoordinates",
         "tau_r": w_shoulder[5], "tau_r_com": w_com[5], "omega_base": v_full[2], "tau": tau,
     })
     f_dyn = ca.Function("space_dynamics", [x, tau], [xdot], ["x", "u"], ["xdot"])
-    f_cost = ca.Function("space_cost", [x, tau], [lagrange], ["x", "u"], ["L"])
+    spec = problem.objective
+    f_cost = ca.Function("space_cost", [x, tau], [ca.SX(lagrange)], ["x", "u"], ["L"]) \
+        if spec.has_running_cost else None
+    f_mayer = None
+    if spec.has_terminal_cost:
+        x_a = ca.SX.sym("x0", x.numel())
+        x_b = ca.SX.sym("xf", x.numel())
+        i_theta = 2 if formulation == "full" else 0
+        f_mayer = ca.Function("space_terminal", [x_a, x_b],
+                              [ca.SX(terminal_cost(spec, x_a[i_theta], x_b[i_theta]))])
     ocp = OptimalControlProblem(
         dynamics=f_dyn, states=state_names, controls=[f"tau:{j}" for j in joint_names],
-        lagrange=f_cost, x_lb=x_lb, x_ub=x_ub, u_lb=-u_ub, u_ub=u_ub,
+        lagrange=f_cost, mayer=(None if f_mayer is None else
+                                (lambda x0, t0, xf, tf, p: f_mayer(x0, xf))),
+        x_lb=x_lb, x_ub=x_ub, u_lb=-u_ub, u_ub=u_ub,
         t0=problem.t0, tf=problem.tf, x0=x0, xf=xf, name=problem.objective.name,
     )
 

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .objectives import ObjectiveSpec, running_cost
+from .objectives import ObjectiveSpec, running_cost, terminal_cost
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..model.coordinates import PlanarCoordinates
@@ -73,11 +73,12 @@ class SampledMotion:
         """Base attitude displacement from its initial value, rad."""
         return self.q[:, 2] - self.q[0, 2]
 
-    def integral(self, spec: ObjectiveSpec) -> float:
-        """Trapezoidal integral of an objective's running cost over the samples."""
+    def objective_value(self, spec: ObjectiveSpec) -> float:
+        """An objective evaluated on the samples (trapezoidal integral plus end-point terms)."""
         values = running_cost(spec, {"tau_r": self.tau_r, "tau_r_com": self.tau_r_com,
                                      "omega_base": self.v[:, 2], "tau": self.tau})
-        return trapezoid(values, self.t)
+        integral = trapezoid(np.broadcast_to(values, self.t.shape), self.t)
+        return integral + float(terminal_cost(spec, self.q[0, 2], self.q[-1, 2]))
 
     def metrics(self) -> dict[str, float]:
         """The comparison-table numbers.

@@ -17,6 +17,11 @@ joint torques and what the dynamics give from them:
     |theta(t) - theta(0)| <= sqrt(t * integral)).  rad^2/s.
 ``effort``
     tau^T tau, the joint effort.  N^2 m^2.
+``attitude_final``
+    (theta(tf) - theta(t0))^2, the terminal attitude displacement squared:
+    an end-point (Mayer) term, not an integral.  rad^2.  On its own it has
+    many minimisers (every joint path with zero net rotation); add a small
+    ``effort`` term to pick one.
 
 An objective is a weighted sum of terms, written ``"shoulder"``,
 ``"shoulder + 0.01*effort"`` or ``{shoulder = 1, effort = 0.01}``.
@@ -30,7 +35,8 @@ from dataclasses import dataclass
 
 from ..errors import ChoiceError
 
-__all__ = ["OBJECTIVE_TERMS", "ObjectiveSpec", "parse_objective", "running_cost"]
+__all__ = ["OBJECTIVE_TERMS", "TERMINAL_TERMS", "ObjectiveSpec", "parse_objective", "running_cost",
+           "terminal_cost"]
 
 #: The named objective terms and what each integrand is.
 OBJECTIVE_TERMS: dict[str, str] = {
@@ -38,7 +44,11 @@ OBJECTIVE_TERMS: dict[str, str] = {
     "base_com": "integral of tau_r_com^2, reaction moment about the base centre of mass",
     "attitude": "integral of omega_base^2, squared base angular rate",
     "effort": "integral of tau^T tau, joint effort",
+    "attitude_final": "(theta(tf) - theta(t0))^2, terminal base attitude displacement squared",
 }
+
+#: Terms evaluated at the end points rather than integrated.
+TERMINAL_TERMS = frozenset({"attitude_final"})
 
 _TERM_RE = re.compile(r"^\s*(?:([0-9]*\.?[0-9]+(?:[eE][+-]?[0-9]+)?)\s*\*\s*)?([A-Za-z_]+)\s*$")
 
@@ -99,6 +109,16 @@ class ObjectiveSpec:
         """``{term: weight}``."""
         return dict(self.terms)
 
+    @property
+    def has_running_cost(self) -> bool:
+        """Whether any term is an integral."""
+        return any(n not in TERMINAL_TERMS for n, _ in self.terms)
+
+    @property
+    def has_terminal_cost(self) -> bool:
+        """Whether any term is an end-point term."""
+        return any(n in TERMINAL_TERMS for n, _ in self.terms)
+
 
 def parse_objective(text: str) -> ObjectiveSpec:
     """Parse ``"shoulder"``, ``"attitude + 0.001*effort"`` and the like.
@@ -154,6 +174,8 @@ def running_cost(spec: ObjectiveSpec, quantities: Mapping[str, object]):
     """
     total = 0
     for name, weight in spec.terms:
+        if name in TERMINAL_TERMS:
+            continue
         if name == "shoulder":
             term = quantities["tau_r"] ** 2
         elif name == "base_com":
@@ -164,6 +186,28 @@ def running_cost(spec: ObjectiveSpec, quantities: Mapping[str, object]):
             tau = quantities["tau"]
             term = _sum_squares(tau)
         total = total + weight * term
+    return total
+
+
+def terminal_cost(spec: ObjectiveSpec, theta_initial, theta_final):
+    """The objective's end-point terms.
+
+    Parameters
+    ----------
+    spec
+        The objective.
+    theta_initial, theta_final
+        Base attitude at t0 and tf, rad (CasADi expressions or numbers).
+
+    Returns
+    -------
+    object
+        The weighted end-point cost (0 when the objective has none).
+    """
+    total = 0
+    for name, weight in spec.terms:
+        if name == "attitude_final":
+            total = total + weight * (theta_final - theta_initial) ** 2
     return total
 
 

@@ -268,7 +268,7 @@ def solve_space_problem(problem: SpaceProblem, context: PlanarContext | None = N
     FFSpaceError
         On bad input (see :func:`load_context`) or a solver that cannot run.
     """
-    from ..ocp import Mesh, MeshRefinement, solve
+    from ..ocp import Mesh, MeshRefinement, VerifyOptions, solve
 
     start = time.perf_counter()
     if context is None:
@@ -293,6 +293,8 @@ def solve_space_problem(problem: SpaceProblem, context: PlanarContext | None = N
                      f"{record.nlp_iterations} solver iterations ({record.status}), "
                      f"objective {record.objective:.8g}, max rel. error {record.error:.2e}, "
                      f"{record.build_s + record.solve_s:.2f} s")
+    if opts.verify_tolerance is not None and "verify" not in solve_options:
+        solve_options["verify"] = VerifyOptions(state_tol=float(opts.verify_tolerance))
     solution = solve(transcription.ocp, mesh=mesh, solver=opts.nlp_solver, refine=refinement,
                      guess={"t": t_guess, "x": x_guess, "u": u_guess}, callback=callback,
                      **solve_options)
@@ -319,7 +321,8 @@ def solve_space_problem(problem: SpaceProblem, context: PlanarContext | None = N
                          timing={"build_s": build_s, "solve_s": solve_s, "total_s": total})
 
 
-def run_baseline(problem: SpaceProblem, context: PlanarContext, n_samples: int = N_SAMPLES) -> BaselineResult:
+def run_baseline(problem: SpaceProblem, context: PlanarContext, n_samples: int = N_SAMPLES,
+                 find_settle_time: bool = False) -> BaselineResult:
     """Simulate the transpose-Jacobian baseline of a problem (its gains from ``[baseline]``).
 
     Parameters
@@ -331,6 +334,8 @@ def run_baseline(problem: SpaceProblem, context: PlanarContext, n_samples: int =
         Its model side.
     n_samples
         Uniform output samples.
+    find_settle_time
+        If it has not settled by ``tf``, run on to ``4 (tf - t0)`` to find when.
 
     Returns
     -------
@@ -345,7 +350,8 @@ def run_baseline(problem: SpaceProblem, context: PlanarContext, n_samples: int =
     return simulate_transpose_jacobian(
         context.coords, context.ee_frame, q0, v0, target, np.array([tau_max[j] for j in joints]),
         problem.t0, problem.tf, kp=opts.kp, kd=opts.kd, settle_tolerance=opts.settle_tolerance,
-        n_samples=n_samples, settle_horizon=problem.t0 + 4.0 * (problem.tf - problem.t0))
+        n_samples=n_samples,
+        settle_horizon=problem.t0 + 4.0 * (problem.tf - problem.t0) if find_settle_time else None)
 
 
 def write_solution_dir(out_dir: str | Path, result: SpaceSolution, baseline: BaselineResult | None = None,

@@ -79,6 +79,10 @@ class SolverOptions:
         Collocation points per interval of the initial mesh.
     max_mesh_iterations
         Cap on mesh-refinement iterations.
+    verify_tolerance
+        Largest relative state error of the re-simulation (the solution's
+        controls integrated from x(t0)) for the solution to count as
+        verified; ``None`` keeps :class:`ffspace.ocp.VerifyOptions`' default.
     """
 
     formulation: str = "reduced"
@@ -87,6 +91,7 @@ class SolverOptions:
     intervals: int = 4
     degree: int = 10
     max_mesh_iterations: int = 8
+    verify_tolerance: float | None = None
 
 
 @dataclass(frozen=True)

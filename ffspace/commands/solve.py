@@ -1,0 +1,80 @@
+"""``ffspace solve PROBLEM.toml --out DIR``: solve a free-floating manipulation problem.
+
+Reads the problem file (URDF, horizon, boundary conditions, bounds,
+objective), solves it with the Gauss pseudospectral method (printing one line
+per mesh iteration), verifies it by re-simulation and writes ``DIR``:
+``solution.json``, ``trajectory.csv`` and the paper's Figures 2-7 (the
+transpose-Jacobian baseline is simulated for Figures 6-7).  ``DIR`` is
+replaced only once everything is written.  Exit status 0 when the solution is
+optimal (converged and verified), 1 when it is not (the files are still
+written, ``status`` says what happened), 2 on bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "solve",
+        help="solve a problem file (objective, boundary conditions, bounds) and write DIR",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("problem", help="problem file (TOML), e.g. problems/crain_ulrich.toml")
+    parser.add_argument("--out", required=True, metavar="DIR", help="results directory (replaced atomically)")
+    parser.add_argument("--objective", default=None,
+                        help="override the file's objective: shoulder, base_com, attitude, effort, "
+                             "attitude_final, or a weighted sum such as 'attitude_final+0.001*effort'")
+    parser.add_argument("--formulation", choices=("reduced", "full"), default=None,
+                        help="override the file's formulation (reduced: base translation eliminated "
+                             "by momentum conservation)")
+    parser.add_argument("--solver", default=None, help="NLP solver: ipopt, sqp-proxqp or snopt")
+    parser.add_argument("--no-plots", action="store_true",
+                        help="skip the figures (and the baseline they need)")
+    parser.add_argument("--quiet", action="store_true", help="print only the final summary")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..space.planner import run_baseline, solve_space_problem, write_solution_dir
+    from ..space.problem_file import load_problem
+
+    start = time.perf_counter()
+    problem = load_problem(args.problem, objective=args.objective)
+    changes = {}
+    if args.formulation:
+        changes["formulation"] = args.formulation
+    if args.solver:
+        changes["nlp_solver"] = args.solver
+    if changes:
+        problem = problem.with_solver(**changes)
+    say = (lambda _line: None) if args.quiet else (lambda line: print(line, flush=True))
+    say(f"problem {args.problem}: objective {problem.objective.name}, tf = {problem.tf:g} s, "
+        f"{problem.solver.formulation} formulation, {problem.solver.nlp_solver}")
+    # Without a context the model build is timed as part of this solve's build.
+    result = solve_space_problem(problem, progress=say)
+    baseline = None if args.no_plots else run_baseline(problem, result.context)
+    write_solution_dir(args.out, result, baseline=baseline, plots=not args.no_plots)
+    rec = result.record()
+    ver = rec["verification"]
+    print(f"{result.status}: objective {rec['objective']:.8g} ({rec['objective_name']}), "
+          f"base attitude final {rec['attitude']['final_rad']:.6f} rad, "
+          f"peak {rec['attitude']['max_abs_rad']:.6f} rad; "
+          f"verified {rec['verified']} (max state error {_fmt(ver['max_state_error'])}); "
+          f"build {rec['timing']['build_s']:.2f} s, solve {rec['timing']['solve_s']:.2f} s, "
+          f"process {time.perf_counter() - start:.2f} s -> {args.out}")
+    if not result.optimal:
+        print(f"ffspace solve: the solution is not optimal (status {result.status!r}); "
+              f"files written with that status", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _fmt(value) -> str:
+    return "n/a" if value is None else f"{value:.1e}"
