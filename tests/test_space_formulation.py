@@ -148,3 +148,22 @@ def test_attitude_final_is_a_terminal_cost(context):
     xf = np.zeros(6)
     xf[0] = 0.2
     assert float(tr.ocp.f_mayer(x0, 0.0, xf, 4.0, np.zeros(0))) == pytest.approx(0.04)
+
+
+def test_closed_form_translation_elimination_matches_the_full_forward_dynamics(context):
+    import casadi as ca
+
+    from ffspace.space.formulation import _forward_dynamics, _total_mass
+
+    coords = context.coords
+    q = ca.SX.sym("q", 5)
+    v = ca.SX.sym("v", 5)
+    tau = ca.SX.sym("tau", 2)
+    m_total = _total_mass(coords, np.array(coords.mass_matrix(np.zeros(5))))
+    assert m_total == pytest.approx(1150.0)
+    f = ca.Function("fd", [q, v, tau], [_forward_dynamics(coords, q, v, tau, m_total)])
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        qn, vn, tn = rng.uniform(-1, 1, 5), rng.uniform(-1, 1, 5), rng.uniform(-3, 3, 2)
+        np.testing.assert_allclose(np.array(f(qn, vn, tn)).ravel(),
+                                   np.array(coords.forward_dynamics(qn, vn, tn)).ravel(), atol=1e-11)

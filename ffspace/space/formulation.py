@@ -104,6 +104,43 @@ def _final_full(problem: SpaceProblem, coords: "PlanarCoordinates") -> np.ndarra
     return np.array(qf + vf, dtype=float)
 
 
+def _total_mass(coords: "PlanarCoordinates", m_at_q0: np.ndarray) -> float:
+    """The servicer's mass, checked against the translation block of M.
+
+    In the minimal coordinates (base *CM* position) that block is
+    ``m_total * I`` at every configuration; the forward dynamics below rely
+    on it, so it is checked here rather than assumed.
+    """
+    m_total = float(sum(inertia.mass for inertia in coords.servicer.model.inertias))
+    rng = np.random.default_rng(0)
+    for m_q in (m_at_q0, np.array(coords.mass_matrix(rng.uniform(-1, 1, coords.n)))):
+        if not np.allclose(m_q[0:2, 0:2], m_total * np.eye(2), rtol=1e-10, atol=1e-9):
+            raise ValueError("the translation block of the mass matrix is not m_total * I; "
+                             "the minimal coordinates are not those of the base CM")
+    return m_total
+
+
+def _forward_dynamics(coords: "PlanarCoordinates", q: ca.SX, v: ca.SX, tau_arm: ca.SX,
+                      m_total: float) -> ca.SX:
+    """Free-floating forward dynamics with the translation block eliminated in closed form.
+
+    With ``b`` the base translation (block ``m_total * I``) and ``r`` the rest,
+    the translation rows give ``a_b = -(M_br a_r + nle_b) / m_total``, and
+    the remaining rows ``(M_rr - M_rb M_br / m_total) a_r = tau_r - nle_r +
+    M_rb nle_b / m_total``: an ``(n - 2)``-square solve instead of an
+    ``n``-square one, which keeps the NLP's Hessian small.  Exactly the
+    same accelerations as ``coords.forward_dynamics``.
+    """
+    m_q = coords.mass_matrix(q)
+    nle = coords.nonlinear_effects(q, v)
+    m_br = m_q[0:2, 2:]
+    m_red = m_q[2:, 2:] - (m_br.T @ m_br) / m_total
+    tau_r = ca.vertcat(0, tau_arm)  # base rotation unactuated
+    a_r = ca.solve(m_red, tau_r - nle[2:] + m_br.T @ nle[0:2] / m_total)
+    a_b = -(m_br @ a_r + nle[0:2]) / m_total
+    return ca.vertcat(a_b, a_r)
+
+
 def build_planar_ocp(problem: SpaceProblem, coords: "PlanarCoordinates",
                      joint_names: tuple[str, ...], position_limits=None, effort_limits=None,
                      formulation: str | None = None) -> PlanarTranscription:
@@ -148,6 +185,9 @@ def build_planar_ocp(problem: SpaceProblem, coords: "PlanarCoordinates",
     v_ub = np.array([np.inf] * 3 + [rate.get(j, np.inf) for j in joint_names])
     u_ub = np.array([tau_max[j] for j in joint_names])
 
+    m0 = np.array(coords.mass_matrix(q0))
+    m_total = _total_mass(coords, m0)
+
     q_sym = ca.SX.sym("q", n)
     v_sym = ca.SX.sym("v", n)
     tau = ca.SX.sym("tau", n_arm)
@@ -167,12 +207,11 @@ def build_planar_ocp(problem: SpaceProblem, coords: "PlanarCoordinates",
                                    "the reduced formulation leaves the base translation free at tf; "
                                    "use solver.formulation = 'full' to fix it")
         # Linear momentum at t0, conserved throughout.
-        m0 = np.array(coords.mass_matrix(q0))
-        p0 = m0[0:2, :] @ v0
+        p0 = m_total * np.eye(2) @ v0[0:2] + m0[0:2, 2:] @ v0[2:]
         q_r = ca.SX.sym("q_r", n - 2)
         v_r = ca.SX.sym("v_r", n - 2)
         m_full = coords.mass_matrix(ca.vertcat(0, 0, q_r))
-        v_b = ca.solve(m_full[0:2, 0:2], ca.DM(p0) - m_full[0:2, 2:] @ v_r)
+        v_b = (ca.DM(p0) - m_full[0:2, 2:] @ v_r) / m_total
         x = ca.vertcat(q_r, v_r)
         q_full = ca.vertcat(0, 0, q_r)  # base translation does not enter M, nle, reactions
         v_full = ca.vertcat(v_b, v_r)
@@ -187,7 +226,7 @@ def build_planar_ocp(problem: SpaceProblem, coords: "PlanarCoordinates",
 
         raise ChoiceError("formulation", formulation, ["reduced", "full"])
 
-    a_full = coords.forward_dynamics(q_full, v_full, tau)
+    a_full = _forward_dynamics(coords, q_full, v_full, tau, m_total)
     w_shoulder, w_com = coords.reaction_wrench(q_full, v_full, a_full)
     xdot = ca.vertcat(v_full[keep], a_full[keep])
     lagrange = running_cost(problem.objective, {
@@ -222,7 +261,6 @@ def build_planar_ocp(problem: SpaceProblem, coords: "PlanarCoordinates",
         vb_fun = ca.Function("v_base", [q_r, v_r], [v_b])
         zero_v = np.zeros(n)
         c0 = np.array(com(q0, zero_v)).ravel()
-        m_total = float(m0[0, 0])
         v_com = p0 / m_total
 
         def to_full(t, xs):
