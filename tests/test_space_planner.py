@@ -1,0 +1,166 @@
+"""Tests of ffspace.space.planner and the ``ffspace solve`` command built on it.
+
+Quick settings throughout: the smooth ``effort`` objective on an 8 x 8 mesh.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from ffspace.cli import main
+from ffspace.errors import ProblemFileError
+from ffspace.ocp import Mesh
+from ffspace.space.planner import (N_SAMPLES, load_context, run_baseline, solve_space_problem,
+                                   write_solution_dir)
+from ffspace.space.problem_file import load_problem
+from ffspace.trajectory import Trajectory
+from conftest import REPO_DIR
+
+PAPER = REPO_DIR / "problems" / "crain_ulrich.toml"
+QUICK = dict(intervals=8, degree=8, max_mesh_iterations=2, verify_tolerance=1e-4)
+
+
+@pytest.fixture(scope="module")
+def context():
+    return load_context(load_problem(PAPER))
+
+
+@pytest.fixture(scope="module")
+def effort(context):
+    p = load_problem(PAPER, objective="effort").with_solver(**QUICK)
+    return solve_space_problem(p, context=context)
+
+
+def _quick_problem_file(tmp_path, **replace):
+    """The paper's file with quick solver settings (and any line replaced)."""
+    text = PAPER.read_text(encoding="utf-8")
+    text = text.replace('urdf = "../robots/crain_ulrich_2dof.urdf"',
+                        f'urdf = "{REPO_DIR / "robots" / "crain_ulrich_2dof.urdf"}"')
+    text = text.replace('name = "shoulder"', 'name = "effort"')
+    text = text.replace("max_mesh_iterations = 15", "max_mesh_iterations = 2")
+    for old, new in replace.items():
+        assert old in text, old
+        text = text.replace(old, new)
+    path = tmp_path / "problem.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_effort_solve_is_optimal_and_verified(effort):
+    assert effort.status == "optimal" and effort.optimal
+    rec = effort.record()
+    assert rec["verified"] is True
+    assert rec["verification"]["max_state_error"] <= 1e-4
+    assert rec["objective"] == pytest.approx(effort.motion.objective_value(effort.problem.objective), rel=1e-3)
+
+
+def test_solution_json_and_trajectory_csv_follow_the_contract(tmp_path, context, effort):
+    baseline = run_baseline(effort.problem, context, n_samples=501)
+    out = write_solution_dir(tmp_path / "out", effort, baseline=baseline, plots=True)
+    rec = json.loads((out / "solution.json").read_text())
+    for key, kind in [("status", str), ("objective_name", str), ("objective", float), ("tf", float),
+                      ("verified", bool), ("verification", dict), ("timing", dict), ("mesh", dict),
+                      ("attitude", dict), ("urdf", str)]:
+        assert isinstance(rec[key], kind), key
+    assert set(rec["verification"]) >= {"max_state_error", "final_state_error", "max_constraint_violation"}
+    assert set(rec["timing"]) >= {"build_s", "solve_s", "total_s"}
+    assert set(rec["attitude"]) == {"final_rad", "max_abs_rad"}
+    assert rec["status"] == "optimal" and rec["tf"] == 4.0
+    assert rec["mesh"]["iterations"] >= 1
+    traj = Trajectory.read_csv(out / "trajectory.csv")
+    assert traj.n_samples >= 2000 and traj.n_samples == N_SAMPLES
+    np.testing.assert_allclose(np.diff(traj.t), 4.0 / (N_SAMPLES - 1), rtol=1e-9)
+    assert traj.t[0] == 0.0 and traj.t[-1] == 4.0
+    header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
+    assert header == ["t", "q:base_x", "q:base_y", "q:base_theta", "q:shoulder", "q:elbow",
+                      "v:base_x", "v:base_y", "v:base_theta", "v:shoulder", "v:elbow",
+                      "tau:shoulder", "tau:elbow", "tau_r", "tau_r_com"]
+    traj.check_matches(context.servicer)
+    assert rec["attitude"]["final_rad"] == pytest.approx(traj.column("q:base_theta")[-1], abs=1e-12)
+    for name in ["fig2_joint_torques", "fig3_end_effector_path", "fig4_reaction_torque",
+                 "fig5_base_attitude", "fig6_baseline_attitude", "fig7_baseline_reaction_torque"]:
+        data = (out / f"{name}.png").read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+    assert rec["baseline"]["kp_N_per_m"] == 200.0
+    assert not any(p.name.startswith(".") for p in tmp_path.iterdir())  # no temporary left
+
+
+def test_unverified_is_never_optimal(context):
+    p = load_problem(PAPER, objective="effort").with_solver(max_mesh_iterations=0)
+    r = solve_space_problem(p, context=context, mesh=Mesh.uniform(1, 4))
+    assert r.solution.success  # the NLP converged ...
+    assert not r.record()["verified"]  # ... but a 4-point polynomial does not re-simulate
+    assert r.status == "unverified" and not r.optimal
+
+
+def test_infeasible_problem_is_reported(context):
+    # 0.01 N m cannot move 2 x 25 kg links by a radian in 4 s
+    p = load_problem(PAPER, objective="effort").with_solver(intervals=2, degree=6, max_mesh_iterations=0)
+    from dataclasses import replace
+
+    p = replace(p, torque_bounds={"shoulder": 0.01, "elbow": 0.01})
+    r = solve_space_problem(p, context=context)
+    assert not r.optimal
+    assert "infeasible" in r.status.lower()
+
+
+# -- the command line -------------------------------------------------------------------------------
+
+
+def test_cli_solve_writes_dir_and_exits_zero(tmp_path, capsys):
+    problem = _quick_problem_file(tmp_path)
+    out = tmp_path / "res"
+    rc = main(["solve", str(problem), "--out", str(out), "--no-plots"])
+    text = capsys.readouterr().out
+    assert rc == 0, text
+    assert "mesh 0:" in text and "solver iterations" in text and "optimal" in text
+    rec = json.loads((out / "solution.json").read_text())
+    assert rec["status"] == "optimal" and rec["objective_name"] == "effort"
+    assert (out / "trajectory.csv").is_file() and not list(out.glob("*.png"))
+
+
+@pytest.mark.parametrize("args, replace, match", [
+    (["--objective", "torque"], {}, "unknown objective 'torque'; valid choices: 'shoulder'"),
+    ([], {"joints = { shoulder = 0.615, elbow = -0.326 }": "joints = { shoulder = 0.615, wrist = -0.326 }"},
+     "final.joints.wrist: the URDF has no arm joint 'wrist'"),
+    ([], {"joints = { shoulder = 0.53, elbow = 0.778 }": "joints = { shoulder = 0.53, elbow = 1.778 }"},
+     r"initial.joints.elbow: 1.778 rad is outside"),
+    (["--formulation", "full", "--solver", "nope"], {}, "unknown solver 'nope'"),
+])
+def test_cli_bad_input_leaves_dir_untouched(tmp_path, capsys, args, replace, match):
+    problem = _quick_problem_file(tmp_path, **replace)
+    out = tmp_path / "res"
+    out.mkdir()
+    (out / "old.txt").write_text("previous results")
+    rc = main(["solve", str(problem), "--out", str(out), "--no-plots", *args])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert err.startswith("ffspace solve: error: ") and len(err.strip().splitlines()) == 1
+    import re
+
+    assert re.search(match, err), err
+    assert [p.name for p in out.iterdir()] == ["old.txt"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["problem.toml", "res"]
+
+
+def test_cli_infeasible_writes_status_and_exits_one(tmp_path, capsys):
+    problem = _quick_problem_file(tmp_path, **{
+        "torque = { shoulder = 3.0, elbow = 3.0 }": "torque = { shoulder = 0.01, elbow = 0.01 }",
+        "intervals = 8 ": "intervals = 2 ", "max_mesh_iterations = 2": "max_mesh_iterations = 0"})
+    out = tmp_path / "res"
+    rc = main(["solve", str(problem), "--out", str(out), "--no-plots", "--quiet"])
+    captured = capsys.readouterr()
+    assert rc == 1
+    assert "not optimal" in captured.err
+    rec = json.loads((out / "solution.json").read_text())
+    assert rec["status"] != "optimal" and "infeasible" in rec["status"].lower()
+    assert math.isfinite(rec["objective"])
+
+
+def test_missing_problem_file(tmp_path):
+    with pytest.raises(ProblemFileError, match="no such problem file"):
+        load_problem(tmp_path / "none.toml")
