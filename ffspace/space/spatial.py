@@ -511,7 +511,8 @@ def build_spatial_ocp(problem: SpaceProblem, servicer, dynamics, *, ee_target: E
     # state box: joints inside their bounds, rates inside the rate bounds
     x_lb = np.full(nq + nv, -np.inf)
     x_ub = np.full(nq + nv, np.inf)
-    x_lb[3:7], x_ub[3:7] = -1.0 - 1e-6, 1.0 + 1e-6
+    # no box on the quaternion: its values at the LG points (the collocation stages) leave the unit
+    # sphere by the discretisation error, and a box at |q_i| <= 1 would bend the solution there
     for i, j in enumerate(joints):
         x_lb[7 + i], x_ub[7 + i] = pos_bounds[j]
         r = problem.rate_bounds.get(j, np.inf)
