@@ -24,7 +24,7 @@ from .planner import (SpaceSolution, baseline_record, load_context, run_baseline
 from .problem_file import SpaceProblem, load_problem
 from .results import atomic_output_dir, write_json
 
-__all__ = ["DEFAULT_OBJECTIVES", "PAPER_PROBLEM", "ReproduceSummary", "reproduce", "format_table"]
+__all__ = ["DEFAULT_OBJECTIVES", "OBJECTIVE_SOLVER_OVERRIDES", "PAPER_PROBLEM", "ReproduceSummary", "reproduce", "format_table"]
 
 #: The paper's problem file, shipped with the repository.
 PAPER_PROBLEM = Path(__file__).resolve().parents[2] / "problems" / "crain_ulrich.toml"
@@ -35,6 +35,14 @@ PAPER_PROBLEM = Path(__file__).resolve().parents[2] / "problems" / "crain_ulrich
 DEFAULT_OBJECTIVES: tuple[str, ...] = (
     "shoulder", "base_com", "attitude", "attitude_final+1e-05*effort", "effort",
 )
+
+#: Solver settings that differ from the problem file's for one objective, and why.
+#: The terminal-attitude objective's torques have six saturation corners; at the
+#: file's mesh tolerance (1e-6) its collocation defect is met but the
+#: re-simulation drifts by 9e-4, at 1e-7 it verifies (8.6e-5).
+OBJECTIVE_SOLVER_OVERRIDES: dict[str, dict] = {
+    "attitude_final+1e-05*effort": {"tolerance": 1e-7, "max_mesh_iterations": 20},
+}
 
 _COLUMNS = (
     ("objective", "objective", "{}"),
@@ -182,8 +190,12 @@ def reproduce(out_dir: str | Path, problem: SpaceProblem | str | Path | None = N
     results: list[SpaceSolution] = []
     for name in objectives:
         say(f"--- objective {name}")
-        result = solve_space_problem(problem.with_objective(name), context=context, progress=say,
-                                     **solve_options)
+        spec_problem = problem.with_objective(name)
+        overrides = OBJECTIVE_SOLVER_OVERRIDES.get(spec_problem.objective.name, {})
+        if overrides:
+            say(f"solver settings for this objective: {overrides}")
+            spec_problem = spec_problem.with_solver(**overrides)
+        result = solve_space_problem(spec_problem, context=context, progress=say, **solve_options)
         say(f"{result.status}: objective {result.solution.objective:.8g}, "
             f"solve {result.timing['solve_s']:.2f} s")
         results.append(result)
