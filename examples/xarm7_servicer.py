@@ -1,0 +1,13 @@
+"""xArm7 on a 100 kg free-flying servicer: end effector between two poses, least base disturbance.
+
+Run ``python examples/xarm7_servicer.py``; see examples/README.md.
+"""
+
+import sys
+
+from _spatial_example import run
+
+MOUNT = ["--base-mass", "100", "--base-inertia", "16", "16", "16", "--mount-xyz", "0", "0", "0.5"]
+
+if __name__ == "__main__":
+    sys.exit(run("xarm7", "xarm_description/urdf/xarm7.urdf", MOUNT))
