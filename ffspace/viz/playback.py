@@ -41,6 +41,9 @@ __all__ = [
 #: Default animation frame rate in frames per second.
 DEFAULT_FPS = 30.0
 
+# Vertical field of view of the playback camera, degrees.
+_CAMERA_FOV_DEG = 40.0
+
 
 class _PathOnly:
     """What ``Animation.at_frame`` needs of a visualizer: its root path."""
@@ -180,25 +183,41 @@ def _characteristic_length(servicer: Any, scene: RobotScene, q_pin: np.ndarray) 
     return length if length > 1e-6 else 1.0
 
 
-def _set_camera(vis: Any, servicer: Any, points_world: np.ndarray, length_m: float) -> None:
-    """Aim the default camera at the motion so that all of it is in view."""
+def _frame_view(vis: Any, servicer: Any, points_world: np.ndarray, length_m: float) -> np.ndarray:
+    """Centre the motion at the viewer's origin and aim the camera at it.
+
+    meshcat 0.3.2 orbits its camera about the viewer origin and offers no way
+    to move that target, so the ``/ffspace`` node is shifted instead: the
+    scene's inertial frame sits at ``-centre`` in viewer coordinates.
+
+    Returns
+    -------
+    numpy.ndarray
+        The centre of the motion in the inertial frame, shape ``(3,)``.
+    """
     lower, upper = points_world.min(axis=0), points_world.max(axis=0)
-    target = 0.5 * (lower + upper)
-    radius = max(0.5 * float(np.linalg.norm(upper - lower)), length_m, 0.5)
-    # Field of view 75 deg (meshcat's default): 1.6 radii keeps a margin.
-    distance = 1.6 * radius
+    centre = 0.5 * (lower + upper)
+    radius = max(0.5 * float(np.linalg.norm(upper - lower)), 0.6 * length_m, 0.25)
+    # A narrower field of view than meshcat's 75 deg default keeps the
+    # perspective from distorting the bodies; a 60 % margin around the motion.
+    distance = 1.6 * radius / np.tan(np.radians(0.5 * _CAMERA_FOV_DEG))
     if servicer.base_kind == "planar":
-        # Mostly from above, tilted so the depth of the bodies shows.
-        offset_world = distance * np.array([0.0, -0.45, 1.0])
+        # From above, tilted so the bodies' depth shows; x to the right.
+        direction = np.array([0.0, -0.6, 1.0])
     else:
-        offset_world = distance * np.array([1.0, -0.8, 0.7])
-    # meshcat 0.3.2 keeps the orbit target at the world origin, so the camera
-    # looks at the origin (where the base starts) from beside the motion.
-    position_world = target + offset_world
+        direction = np.array([1.0, -0.9, 0.6])
+    offset = distance * direction / np.linalg.norm(direction)
+    shift = pin.SE3(np.eye(3), -centre).homogeneous
+    vis[ROOT_PATH].set_transform(shift)
+    # Keep meshcat's grid in the inertial x-y plane; its axes would sit at the
+    # shifted viewer origin, where they mean nothing, so they are hidden.
+    vis["/Grid"].set_transform(shift)
+    vis["/Axes"].set_property("visible", False)
     # The camera node lives in meshcat's y-up frame: (x, y, z)_world -> (x, z, -y).
-    vis["/Cameras/default/rotated/<object>"].set_property(
-        "position", [float(position_world[0]), float(position_world[2]), float(-position_world[1])]
-    )
+    camera = vis["/Cameras/default/rotated/<object>"]
+    camera.set_property("fov", _CAMERA_FOV_DEG)
+    camera.set_property("position", [float(offset[0]), float(offset[2]), float(-offset[1])])
+    return centre
 
 
 def populate(
@@ -252,14 +271,14 @@ def populate(
     scene.draw(vis)
     scene.set_configuration(vis, q_samples[0])
     vis[f"{scene.link_path(scene.base_link)}/base_triad"].set_object(triad_object(0.6 * length))
-    vis[f"{ROOT_PATH}/inertial_triad"].set_object(triad_object(0.4 * length))
+    vis[f"{ROOT_PATH}/inertial_triad"].set_object(triad_object(0.4 * length, brightness=0.45))
     if len(ee_world) >= 2:
         vis[f"{ROOT_PATH}/ee_trace"].set_object(ee_trace_object(ee_world))
     link_origins = np.array(
         [T[:3, 3] for q in q_samples[:: max(1, len(q_samples) // 20)]
          for T in scene.link_placements(q).values()]
     )
-    _set_camera(vis, servicer, np.vstack([ee_world, link_origins]), length)
+    _frame_view(vis, servicer, np.vstack([ee_world, link_origins]), length)
     animation = animate(servicer, trajectory, fps=fps, scene=scene)
     vis.set_animation(animation, play=play, repetitions=repetitions)
     return animation

@@ -1,6 +1,7 @@
 """A servicer's URDF visual geometry as meshcat objects.
 
-The scene is a tree under ``/ffspace``:
+The scene is a tree under ``/ffspace`` (whose own transform only centres the
+motion in the viewer, see :mod:`ffspace.viz.playback`):
 
 ``/ffspace/robot/<link>``             one node per URDF link, placed at the
                                       link frame (animated during playback)
@@ -378,6 +379,25 @@ def ee_trace_object(points_world: np.ndarray) -> Any:
     return mg.Line(mg.PointsGeometry(positions), mg.LineBasicMaterial(color=_EE_TRACE_RGB, linewidth=3))
 
 
-def triad_object(scale_m: float) -> Any:
-    """Red/green/blue x/y/z axes of length ``scale_m``."""
-    return mg.triad(scale_m)
+def triad_object(scale_m: float, brightness: float = 1.0) -> Any:
+    """Red/green/blue x/y/z axes of length ``scale_m``.
+
+    Parameters
+    ----------
+    scale_m
+        Axis length in metres.
+    brightness
+        Colour factor in (0, 1]; a dimmer triad tells the inertial frame
+        apart from the body-fixed one when they overlap.
+
+    Returns
+    -------
+    meshcat.geometry.LineSegments
+    """
+    axes = np.eye(3, dtype=np.float32)
+    position = np.zeros((6, 3), dtype=np.float32)
+    position[1::2] = scale_m * axes
+    color = np.repeat(axes * np.float32(brightness), 2, axis=0)
+    return mg.LineSegments(
+        mg.PointsGeometry(position.T, color=color.T), mg.LineBasicMaterial(vertexColors=True)
+    )

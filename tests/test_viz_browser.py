@@ -1,0 +1,235 @@
+"""The exported playback HTML in a real browser (headless Chromium).
+
+Each test loads an HTML file written by :func:`ffspace.viz.playback.export_html`
+with a small probe script appended.  The probe waits until the page has run
+every embedded meshcat command, pauses the animation and seeks it to chosen
+times, and either writes what it finds (scene tree names, world positions,
+screen positions) into the DOM for ``--dump-dom``, or leaves the frozen frame
+for ``--screenshot``.
+"""
+
+from __future__ import annotations
+
+import html as html_lib
+import json
+import os
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from ffspace.model import load_servicer
+from ffspace.trajectory import Trajectory
+from ffspace.viz.playback import export_html
+
+pytestmark = pytest.mark.browser
+
+_WINDOW = (800, 600)
+_BROWSERS = ("chromium", "chromium-browser", "google-chrome")
+
+# Runs after meshcat's own scripts.  Counts the embedded commands as the
+# viewer handles them (they arrive through asynchronous fetches of data: URLs),
+# then freezes the animation at each requested time.
+_PROBE = """
+<script>
+(function () {
+  var expected = %(n_commands)d, handled = 0;
+  var inner = viewer.handle_command_bytearray.bind(viewer);
+  var errors = [];
+  viewer.handle_command_bytearray = function (bytes) {
+    try { inner(bytes); } catch (e) { errors.push(String(e)); } finally { handled++; }
+  };
+  var times = %(times)s, mode = "%(mode)s";
+  function ffspace() {
+    var node = viewer.scene_tree.children["meshcat"];
+    return node && node.children["ffspace"];
+  }
+  function robot() {
+    var node = ffspace();
+    return node && node.children["robot"];
+  }
+  function report(out) {
+    var pre = document.createElement("pre");
+    pre.id = "ffspace-probe";
+    pre.textContent = JSON.stringify(out);
+    document.body.appendChild(pre);
+  }
+  function probe() {
+    var out = {handled: handled, expected: expected, errors: errors};
+    try {
+      var anim = viewer.animator, tree = robot();
+      anim.pause();
+      out.duration = anim.duration;
+      out.n_actions = anim.actions.length;
+      out.links = tree ? Object.keys(tree.children) : [];
+      out.objects = {};
+      for (var link of out.links) {
+        var visuals = tree.children[link].children;
+        out.objects[link] = Object.keys(visuals).filter(function (v) {
+          var o = visuals[v].children["<object>"];
+          return o !== undefined && o.object.type === "Mesh";
+        });
+      }
+      out.frames = [];
+      for (var t of times) {
+        anim.seek(t);
+        viewer.scene.updateMatrixWorld(true);
+        viewer.camera.updateMatrixWorld(true);
+        var frame = {time: t, world: {}, screen: {}};
+        for (var link of out.links) {
+          var obj = tree.children[link].object;
+          var p = obj.position.clone().setFromMatrixPosition(obj.matrixWorld);
+          // In the /ffspace frame, which is the inertial frame.
+          var w = ffspace().object.worldToLocal(p.clone());
+          frame.world[link] = [w.x, w.y, w.z];
+          var s = p.clone().project(viewer.camera);
+          frame.screen[link] = [(s.x + 1) / 2 * window.innerWidth, (1 - s.y) / 2 * window.innerHeight];
+        }
+        out.frames.push(frame);
+      }
+    } catch (e) { out.error = String(e); }
+    if (mode === "dom") { report(out); }
+  }
+  var tries = 0;
+  function poll() {
+    tries++;
+    // Give up after ~4 s of page time so that a broken page fails, not hangs.
+    if ((handled >= expected && robot() !== undefined) || tries > 80) { probe(); }
+    else { window.setTimeout(poll, 50); }
+  }
+  poll();
+})();
+</script>
+"""
+
+
+def _chromium() -> str:
+    for name in _BROWSERS:
+        path = shutil.which(name)
+        if path:
+            return path
+    message = (
+        "headless Chromium is needed for the playback browser test: "
+        "apt-get install -y chromium chromium-driver"
+    )
+    if os.environ.get("CI", "").lower() == "true":
+        pytest.fail(message)
+    pytest.skip(message)
+
+
+def _probe_page(html_path: Path, out_path: Path, times: list[float], mode: str) -> Path:
+    page = html_path.read_text(encoding="utf-8")
+    n_commands = len(re.findall(r'fetch\("data:application/octet-binary;base64,', page))
+    assert n_commands > 0
+    script = _PROBE % {"n_commands": n_commands, "times": json.dumps(times), "mode": mode}
+    head, sep, tail = page.rpartition("</body>")
+    assert sep, "exported HTML has no </body>"
+    out_path.write_text(head + script + sep + tail, encoding="utf-8")
+    return out_path
+
+
+def _run_chromium(page: Path, tmp_path: Path, *action: str) -> subprocess.CompletedProcess:
+    profile = tmp_path / f"profile-{page.stem}"
+    profile.mkdir()
+    args = [
+        _chromium(),
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--no-first-run",
+        f"--user-data-dir={profile}",
+        f"--window-size={_WINDOW[0]},{_WINDOW[1]}",
+        # Virtual time: the page's timers and fetches run as fast as the CPU allows.
+        "--virtual-time-budget=5000",
+        *action,
+        page.resolve().as_uri(),
+    ]
+    result = subprocess.run(args, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, f"chromium failed ({result.returncode}): {result.stderr[-2000:]}"
+    return result
+
+
+def _dump_probe(page: Path, tmp_path: Path) -> dict:
+    result = _run_chromium(page, tmp_path, "--dump-dom")
+    match = re.search(r'<pre id="ffspace-probe">(.*?)</pre>', result.stdout, re.DOTALL)
+    assert match, "the probe did not report (page did not finish its commands)"
+    out = json.loads(html_lib.unescape(match.group(1)))
+    assert "error" not in out, out.get("error")
+    return out
+
+
+def _screenshot(page: Path, tmp_path: Path) -> np.ndarray:
+    from PIL import Image
+
+    png = tmp_path / f"{page.stem}.png"
+    _run_chromium(page, tmp_path, f"--screenshot={png}")
+    with Image.open(png) as image:
+        return np.asarray(image.convert("RGB"), dtype=np.int16)
+
+
+@pytest.fixture(scope="module")
+def paper(paper_urdf):
+    return load_servicer(paper_urdf)
+
+
+@pytest.fixture(scope="module")
+def paper_html(paper, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("paper_html")
+    t = np.linspace(0.0, 4.0, 401)
+    s = t / 4.0
+    s = 3 * s**2 - 2 * s**3
+    # Large joint motion with the base counter-rotating, so the arm sweeps
+    # across the picture.
+    q = np.column_stack([0 * t, 0 * t, -0.3 * s, 1.4 * s - 0.7, 0.9 - 1.8 * s])
+    traj = Trajectory.from_arrays(paper, t, q)
+    return traj, export_html(paper, traj, folder / "paper.html")
+
+
+def test_scene_holds_the_robot_and_animation_matches_kinematics(paper, paper_html, tmp_path):
+    traj, html_path = paper_html
+    times = [0.0, 2.0, 4.0]
+    out = _dump_probe(_probe_page(html_path, tmp_path / "probe.html", times, "dom"), tmp_path)
+    assert out["handled"] == out["expected"]
+    assert sorted(out["links"]) == ["base", "link1", "link2"]
+    for link in ("base", "link1", "link2"):
+        assert out["objects"][link] == ["visual_0"], out["objects"]
+    assert out["n_actions"] == 3 and out["duration"] == pytest.approx(4.0)
+    # The browser's link placements are Pinocchio's at those times.
+    q_pin = traj.to_pinocchio(paper)
+    model, data = paper.model, paper.model.createData()
+    for frame in out["frames"]:
+        k = int(np.argmin(np.abs(traj.t - frame["time"])))
+        pin.framesForwardKinematics(model, data, q_pin[k])
+        for link in ("link1", "link2"):
+            expected = data.oMf[model.getFrameId(link)].translation
+            np.testing.assert_allclose(frame["world"][link], expected, atol=1e-5)
+
+
+def test_animation_moves_the_arm_on_screen(paper_html, tmp_path):
+    _, html_path = paper_html
+    start, end = 0.0, 4.0
+    geometry = _dump_probe(
+        _probe_page(html_path, tmp_path / "where.html", [start, end], "dom"), tmp_path
+    )
+    shot_start = _screenshot(_probe_page(html_path, tmp_path / "at_start.html", [start], "freeze"), tmp_path)
+    shot_end = _screenshot(_probe_page(html_path, tmp_path / "at_end.html", [end], "freeze"), tmp_path)
+    assert shot_start.shape == shot_end.shape == (_WINDOW[1], _WINDOW[0], 3)
+    changed = np.abs(shot_start - shot_end).max(axis=2) > 40
+    # The region the arm sweeps: its link origins at both times, with a margin.
+    points = np.array([f["screen"][link] for f in geometry["frames"] for link in ("link1", "link2")])
+    x0, y0 = np.maximum(points.min(axis=0) - 60, 0).astype(int)
+    x1, y1 = np.minimum(points.max(axis=0) + 60, [_WINDOW[0], _WINDOW[1]]).astype(int)
+    inside = changed[y0:y1, x0:x1].sum()
+    assert inside > 500, f"only {inside} pixels changed where the arm moves"
+    # Far from the robot (a corner of the sky) nothing changes: the difference
+    # is the motion, not rendering noise.
+    assert changed[:80, :80].sum() == 0
+    # The picture is not blank: the robot's colours are there.
+    gold = (np.abs(shot_start - np.array([217, 178, 64])).max(axis=2) < 60).sum()
+    assert gold > 500, "the gold base is not visible"
