@@ -164,3 +164,15 @@ def test_cli_infeasible_writes_status_and_exits_one(tmp_path, capsys):
 def test_missing_problem_file(tmp_path):
     with pytest.raises(ProblemFileError, match="no such problem file"):
         load_problem(tmp_path / "none.toml")
+
+
+def test_solve_dispatches_spatial_problem_files(tmp_path):
+    from ffspace.commands.solve import _is_spatial
+
+    assert not _is_spatial(str(PAPER))
+    spatial = tmp_path / "s.toml"
+    spatial.write_text('[model]\nurdf = "x.urdf"\n[target]\nee_position = [0, 0, 1]\n', encoding="utf-8")
+    assert _is_spatial(str(spatial))
+    broken = tmp_path / "b.toml"
+    broken.write_text("[model\n", encoding="utf-8")
+    assert not _is_spatial(str(broken))  # the planar loader reports the TOML error

@@ -41,11 +41,69 @@ def add_parser(subparsers) -> None:
     parser.set_defaults(func=run)
 
 
+def _is_spatial(path: str) -> bool:
+    """Whether a problem file is for a spatial (6-DoF) base: a ``[target]`` table or a spatial URDF."""
+    import tomllib
+    from pathlib import Path
+
+    try:
+        with open(path, "rb") as stream:
+            raw = tomllib.load(stream)
+    except (OSError, tomllib.TOMLDecodeError):
+        return False  # load_problem reports it properly
+    if "target" in raw:
+        return True
+    model = raw.get("model", {}) if isinstance(raw.get("model"), dict) else {}
+    urdf = model.get("urdf")
+    if not isinstance(urdf, str) or model.get("base") == "planar":
+        return model.get("base") == "spatial"
+    urdf_path = Path(urdf) if Path(urdf).is_absolute() else Path(path).parent / urdf
+    if not urdf_path.is_file():
+        return False
+    from ..errors import FFSpaceError
+    from ..model import load_servicer
+
+    try:
+        return load_servicer(urdf_path, base=model.get("base")).base_kind == "spatial"
+    except FFSpaceError:
+        return False  # the planar path reports the URDF's problem
+
+
+def _run_spatial(args: argparse.Namespace, start: float, say) -> int:
+    from ..dynamics import SymbolicDynamics
+    from ..model import load_servicer
+    from ..space.spatial import load_spatial_problem, solve_spatial_problem, write_spatial_solution_dir
+
+    problem, target, base_pose0 = load_spatial_problem(args.problem, objective=args.objective)
+    if args.formulation or args.solver:
+        changes = {"nlp_solver": args.solver} if args.solver else {}
+        problem = problem.with_solver(**changes)
+    say(f"problem {args.problem} (spatial base): objective {problem.objective.name}, "
+        f"tf = {problem.tf:g} s, {problem.solver.nlp_solver}")
+    servicer = load_servicer(problem.urdf, base=problem.base, ee_frame=problem.ee_frame)
+    dynamics = SymbolicDynamics(servicer.model)
+    result = solve_spatial_problem(problem, servicer, dynamics, ee_target=target, base_pose0=base_pose0,
+                                   progress=say)
+    write_spatial_solution_dir(args.out, result)
+    rec = result.record()
+    print(f"{result.status}: objective {rec['objective']:.8g} ({rec['objective_name']}), "
+          f"base attitude final {rec['attitude']['final_rad']:.6f} rad; verified {rec['verified']}; "
+          f"process {time.perf_counter() - start:.2f} s -> {args.out} (no figures for a spatial base)")
+    if not result.optimal:
+        print(f"ffspace solve: the solution is not optimal (status {result.status!r}); "
+              f"files written with that status", file=sys.stderr)
+        return 1
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     from ..space.planner import run_baseline, solve_space_problem, write_solution_dir
     from ..space.problem_file import load_problem
 
     start = time.perf_counter()
+    say = (lambda _line: None) if args.quiet else (lambda line: print(line, flush=True))
+    if _is_spatial(args.problem):
+        return _run_spatial(args, start, say)
     problem = load_problem(args.problem, objective=args.objective)
     changes = {}
     if args.formulation:
@@ -54,7 +112,6 @@ def run(args: argparse.Namespace) -> int:
         changes["nlp_solver"] = args.solver
     if changes:
         problem = problem.with_solver(**changes)
-    say = (lambda _line: None) if args.quiet else (lambda line: print(line, flush=True))
     say(f"problem {args.problem}: objective {problem.objective.name}, tf = {problem.tf:g} s, "
         f"{problem.solver.formulation} formulation, {problem.solver.nlp_solver}")
     # Without a context the model build is timed as part of this solve's build.
