@@ -14,7 +14,6 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from ffspace.errors import ProblemFileError
-from ffspace.ocp import Mesh
 from ffspace.space.formulation import build_planar_ocp
 from ffspace.space.planner import load_context, solve_space_problem
 from ffspace.space.problem_file import load_problem, parse_problem

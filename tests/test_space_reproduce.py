@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 
-import pytest
 
 from ffspace.space.problem_file import load_problem
 from ffspace.space.reproduce import PAPER_PROBLEM, format_table, reproduce

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from ffspace.space.motion import SampledMotion
 from ffspace.viz import plots

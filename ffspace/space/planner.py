@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import FFSpaceError, ProblemFileError
+from ..errors import ProblemFileError
 from .baseline import BaselineResult, simulate_transpose_jacobian
 from .formulation import PlanarTranscription, build_planar_ocp, initial_full_state
 from .motion import SampledMotion, evaluate_motion
