@@ -10,7 +10,7 @@ from .nodes import differentiation_matrix, gauss_matrices, interpolation_matrix,
 from .problem import OptimalControlProblem
 from .scaling import Scaling
 from .solution import MeshRecord, Solution, Verification
-from .solve import solve
+from .solving import solve
 from .solvers import available_solvers
 from .verify import VerifyOptions, verify_solution
 

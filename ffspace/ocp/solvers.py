@@ -28,7 +28,9 @@ Backend = Callable[[dict, dict | None, bool], ca.Function]
 def _merge(base: dict, extra: dict | None) -> dict:
     out = dict(base)
     for key, value in (extra or {}).items():
-        if isinstance(value, dict) and isinstance(out.get(key), dict):
+        if value is None:  # None removes a default option
+            out.pop(key, None)
+        elif isinstance(value, dict) and isinstance(out.get(key), dict):
             out[key] = _merge(out[key], value)
         else:
             out[key] = value
@@ -56,15 +58,22 @@ def _ipopt(nlp: dict, options: dict | None, verbose: bool) -> ca.Function:
 def _sqp_proxqp(nlp: dict, options: dict | None, verbose: bool) -> ca.Function:
     """CasADi ``sqpmethod`` with ProxQP for the QP subproblems.
 
-    The exact Lagrangian Hessian of a non-convex problem can be indefinite,
-    which ProxQP (a convex QP solver) rejects; ``convexify_strategy =
-    "regularize"`` shifts it to positive definite where needed.
+    Default: a limited-memory BFGS Hessian.  It is positive definite, so every
+    QP is convex, as ProxQP requires.  The exact Lagrangian Hessian
+    (``{"hessian_approximation": "exact"}``) converges in far fewer iterations
+    near a solution (2 on a linear-quadratic problem instead of ~50), but from
+    a poor guess on a non-convex problem it is indefinite and the SQP stalled
+    in our tests; CasADi's ``convexify_strategy="regularize"`` made it crawl
+    (hundreds of iterations on a linear-quadratic problem) and the eigenvalue
+    strategies aborted.  ``solve`` starts the SQP from least-squares
+    multipliers, which the exact-Hessian variant needs (with zero multipliers
+    its first QP carries no constraint curvature).
     """
     base: dict[str, Any] = {
         "qpsol": "proxqp",
-        "hessian_approximation": "exact",
-        "convexify_strategy": "regularize",
-        "max_iter": 300,
+        "hessian_approximation": "limited-memory",
+        "lbfgs_memory": 20,
+        "max_iter": 1000,
         "tol_pr": 1e-10,
         "tol_du": 1e-9,
         "min_step_size": 1e-14,
@@ -74,7 +83,7 @@ def _sqp_proxqp(nlp: dict, options: dict | None, verbose: bool) -> ca.Function:
         "print_status": bool(verbose),
         "qpsol_options": {
             "error_on_fail": False,
-            "proxqp": {"eps_abs": 1e-11, "eps_rel": 0.0, "max_iter": 10000, "verbose": False},
+            "proxqp": {"eps_abs": 1e-11, "eps_rel": 0.0, "max_iter": 1000, "verbose": False},
         },
     }
     merged = _merge(base, options)
@@ -171,7 +180,10 @@ def solver_outcome(solver: ca.Function) -> tuple[bool, str, int]:
     -------
     tuple
     """
-    stats = solver.stats()
+    try:
+        stats = solver.stats()
+    except RuntimeError:  # CasADi can fail to report the stats of an aborted sqpmethod
+        return False, "solver stats unavailable (aborted)", -1
     status = str(stats.get("return_status", "unknown"))
     success = bool(stats.get("success", False))
     iterations = int(stats.get("iter_count", -1))

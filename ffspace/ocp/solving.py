@@ -6,7 +6,10 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+import casadi as ca
 import numpy as np
+import scipy.sparse
+import scipy.sparse.linalg
 
 from ..errors import ChoiceError, ProblemDefinitionError
 from .mesh import Mesh, MeshRefinement, refine_mesh
@@ -20,6 +23,31 @@ from .verify import VerifyOptions, verify_solution
 __all__ = ["solve"]
 
 
+def _stats(fn) -> dict:
+    try:
+        return dict(fn.stats())
+    except RuntimeError:  # sqpmethod can fail to report stats after an abort
+        return {}
+
+
+def _multiplier_estimate(tr: Transcription) -> np.ndarray:
+    """Least-squares multipliers ``argmin |grad f + J^T lam|`` at the guess.
+
+    An SQP method started with zero multipliers sees only the objective's
+    curvature in its first QP; for a Mayer cost that is none at all, and the
+    first step runs to the bounds.  Multipliers consistent with the guess give
+    the QP the constraints' curvature from the start.
+    """
+    f = ca.Function("fg", [tr.nlp["x"]], [ca.gradient(tr.nlp["f"], tr.nlp["x"]),
+                                          ca.jacobian(tr.nlp["g"], tr.nlp["x"])])
+    grad, jac = f(tr.z0)
+    grad = np.array(grad).ravel()
+    rows, cols = jac.sparsity().get_triplet()
+    jac_sp = scipy.sparse.csr_matrix((np.array(jac.nonzeros()), (rows, cols)), shape=jac.shape)
+    lam = scipy.sparse.linalg.lsqr(jac_sp.T, -grad, atol=1e-12, btol=1e-12)[0]
+    return np.where(np.isfinite(lam), lam, 0.0)
+
+
 def _solve_mesh(problem, mesh, nodes0, solver, scaling, solver_options, expand, verbose):
     t_start = time.perf_counter()
     tr = Transcription(problem, mesh, nodes0, scaling=scaling, expand=expand)
@@ -28,8 +56,9 @@ def _solve_mesh(problem, mesh, nodes0, solver, scaling, solver_options, expand, 
     fn = make_solver(solver, nlp, solver_options, verbose)
     build_s = time.perf_counter() - t_start
     lbz, ubz = tr.bounds_scaled()
+    lam0 = _multiplier_estimate(tr) if solver == "sqp-proxqp" else np.zeros(tr.n_constraints)
     t_start = time.perf_counter()
-    res = fn(x0=tr.z0, lbx=lbz, ubx=ubz, lbg=tr.lbg, ubg=tr.ubg)
+    res = fn(x0=tr.z0, lbx=lbz, ubx=ubz, lbg=tr.lbg, ubg=tr.ubg, lam_g0=lam0)
     solve_s = time.perf_counter() - t_start
     success, status, iters = solver_outcome(fn)
     zs = np.array(res["x"]).ravel()
@@ -133,7 +162,7 @@ def solve(
         sol = Solution(problem=problem, mesh=mesh, nodes=nodes, status=status, success=success,
                        objective=objective, iterations=total_iters,
                        costate_nodes=tr.costates(lam, nodes), timing=dict(totals),
-                       mesh_history=history, stats=fn.stats(), solver=solver)
+                       mesh_history=history, stats=_stats(fn), solver=solver)
         if not settings or not success or max_err <= settings.tol or iteration >= settings.max_iterations:
             break
         new_mesh = refine_mesh(mesh, errors, settings)
