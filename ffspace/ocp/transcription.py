@@ -299,9 +299,9 @@ def check_guess(problem: OptimalControlProblem, mesh: Mesh, nodes: NodeValues, u
             (nodes.X, problem.x_lb, problem.x_ub, problem.state_names, t_pts, "state"),
             (nodes.U, problem.u_lb, problem.u_ub, problem.control_names, t_lg, "control"),
         ):
-            bad = (vals < lb[:, None] - 1e-12) | (vals > ub[:, None] + 1e-12)
-            if bad.any():
-                i, j = np.argwhere(bad)[0]
+            excess = np.maximum(lb[:, None] - vals, vals - ub[:, None])
+            if (excess > 1e-12).any():
+                i, j = np.unravel_index(np.argmax(excess), excess.shape)  # the worst offender
                 raise ProblemDefinitionError(
                     f"initial guess of {what} '{names[i]}' is {vals[i, j]:g} at t={times[j]:g}, "
                     f"outside its bounds [{lb[i]:g}, {ub[i]:g}]"
