@@ -75,8 +75,13 @@ _PROBE = """
         });
       }
       out.frames = [];
+      out.aspect = null;
       for (var t of times) {
         anim.seek(t);
+        // Project as on an %(width)d x %(height)d screenshot: --dump-dom gives the page
+        // a shorter viewport than --screenshot does.
+        viewer.set_3d_pane_size(%(width)d, %(height)d);
+        viewer.camera.updateProjectionMatrix();
         viewer.scene.updateMatrixWorld(true);
         viewer.camera.updateMatrixWorld(true);
         var frame = {time: t, world: {}, screen: {}};
@@ -87,9 +92,10 @@ _PROBE = """
           var w = ffspace().object.worldToLocal(p.clone());
           frame.world[link] = [w.x, w.y, w.z];
           var s = p.clone().project(viewer.camera);
-          frame.screen[link] = [(s.x + 1) / 2 * window.innerWidth, (1 - s.y) / 2 * window.innerHeight];
+          frame.screen[link] = [(s.x + 1) / 2 * %(width)d, (1 - s.y) / 2 * %(height)d];
         }
         out.frames.push(frame);
+        out.aspect = viewer.camera.aspect;
       }
     } catch (e) { out.error = String(e); }
     if (mode === "dom") { report(out); }
@@ -98,8 +104,11 @@ _PROBE = """
   function poll() {
     tries++;
     // Give up after ~4 s of page time so that a broken page fails, not hangs.
-    if ((handled >= expected && robot() !== undefined) || tries > 80) { probe(); }
-    else { window.setTimeout(poll, 50); }
+    if ((handled >= expected && robot() !== undefined && document.readyState === "complete")
+        || tries > 80) {
+      // Two frames later the viewer has sized its canvas and rendered.
+      requestAnimationFrame(function () { requestAnimationFrame(probe); });
+    } else { window.setTimeout(poll, 50); }
   }
   poll();
 })();
@@ -121,11 +130,32 @@ def _chromium() -> str:
     pytest.skip(message)
 
 
+_FETCH_COMMAND = re.compile(
+    r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"\)\s*'
+    r"\.then\(res => res\.arrayBuffer\(\)\)\s*"
+    r"\.then\(buffer => viewer\.handle_command_bytearray\(new Uint8Array\(buffer\)\)\);"
+)
+
+
 def _probe_page(html_path: Path, out_path: Path, times: list[float], mode: str) -> Path:
     page = html_path.read_text(encoding="utf-8")
-    n_commands = len(re.findall(r'fetch\("data:application/octet-binary;base64,', page))
+    n_commands = len(_FETCH_COMMAND.findall(page))
     assert n_commands > 0
-    script = _PROBE % {"n_commands": n_commands, "times": json.dumps(times), "mode": mode}
+    assert n_commands == page.count('fetch("data:'), "unexpected command format in the HTML"
+    if mode == "freeze":
+        # For screenshots the embedded commands run synchronously at load
+        # (the same bytes, decoded in place instead of fetched), so the frame
+        # is frozen before Chromium's virtual-time budget can possibly run out.
+        page = _FETCH_COMMAND.sub(
+            lambda m: "viewer.handle_command_bytearray(Uint8Array.from(atob("
+            f'"{m.group(1)}"), function (c) {{ return c.charCodeAt(0); }}));',
+            page,
+        )
+        n_commands = 0
+    script = _PROBE % {
+        "n_commands": n_commands, "times": json.dumps(times), "mode": mode,
+        "width": _WINDOW[0], "height": _WINDOW[1],
+    }
     head, sep, tail = page.rpartition("</body>")
     assert sep, "exported HTML has no </body>"
     out_path.write_text(head + script + sep + tail, encoding="utf-8")
@@ -150,7 +180,10 @@ def _run_chromium(page: Path, tmp_path: Path, *action: str) -> subprocess.Comple
         *action,
         page.resolve().as_uri(),
     ]
-    result = subprocess.run(args, capture_output=True, text=True, timeout=120)
+    try:
+        result = subprocess.run(args, capture_output=True, text=True, timeout=120)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"chromium did not finish {page.name} within 120 s")
     assert result.returncode == 0, f"chromium failed ({result.returncode}): {result.stderr[-2000:]}"
     return result
 
@@ -222,14 +255,52 @@ def test_animation_moves_the_arm_on_screen(paper_html, tmp_path):
     assert shot_start.shape == shot_end.shape == (_WINDOW[1], _WINDOW[0], 3)
     changed = np.abs(shot_start - shot_end).max(axis=2) > 40
     # The region the arm sweeps: its link origins at both times, with a margin.
+    assert geometry["aspect"] == pytest.approx(_WINDOW[0] / _WINDOW[1])
     points = np.array([f["screen"][link] for f in geometry["frames"] for link in ("link1", "link2")])
     x0, y0 = np.maximum(points.min(axis=0) - 60, 0).astype(int)
     x1, y1 = np.minimum(points.max(axis=0) + 60, [_WINDOW[0], _WINDOW[1]]).astype(int)
+    assert 0 <= x0 < x1 <= _WINDOW[0] and 0 <= y0 < y1 <= _WINDOW[1], "arm projected off screen"
     inside = changed[y0:y1, x0:x1].sum()
-    assert inside > 500, f"only {inside} pixels changed where the arm moves"
+    assert inside > 500, (
+        f"only {inside} pixels changed where the arm moves (box x {x0}..{x1}, y {y0}..{y1}; "
+        f"{int(changed.sum())} changed in all; screenshots in {tmp_path})"
+    )
     # Far from the robot (a corner of the sky) nothing changes: the difference
     # is the motion, not rendering noise.
     assert changed[:80, :80].sum() == 0
     # The picture is not blank: the robot's colours are there.
     gold = (np.abs(shot_start - np.array([217, 178, 64])).max(axis=2) < 60).sum()
     assert gold > 500, "the gold base is not visible"
+
+
+def test_spatial_ur5_meshes_load_and_follow_pinocchio(erd_arm_urdfs, tmp_path):
+    ur5 = load_servicer(erd_arm_urdfs["ur5"], base="spatial")
+    t = np.linspace(0.0, 2.0, 41)
+    q = np.tile(pin.neutral(ur5.model), (41, 1))
+    q[:, 0] = 0.2 * t  # the base drifts and turns about z
+    angle = 0.3 * t
+    q[:, 5], q[:, 6] = np.sin(angle / 2), np.cos(angle / 2)
+    q[:, 7], q[:, 8], q[:, 9] = 1.0 * t, -0.5 * t, 0.8 * t
+    traj = Trajectory.from_arrays(ur5, t, q)
+    html_path = export_html(ur5, traj, tmp_path / "ur5.html")
+    out = _dump_probe(_probe_page(html_path, tmp_path / "ur5_probe.html", [0.0, 2.0], "dom"), tmp_path)
+    assert out["handled"] == out["expected"] and out["errors"] == []
+    meshes = {link for link, visuals in out["objects"].items() if visuals == ["visual_0"]}
+    assert meshes == {"base_link", "shoulder_link", "upper_arm_link", "forearm_link",
+                      "wrist_1_link", "wrist_2_link", "wrist_3_link"}
+    model, data = ur5.model, ur5.model.createData()
+    for frame, k in zip(out["frames"], (0, len(t) - 1)):
+        pin.framesForwardKinematics(model, data, traj.to_pinocchio(ur5)[k])
+        for link in ("forearm_link", "wrist_3_link"):
+            expected = data.oMf[model.getFrameId(link)].translation
+            np.testing.assert_allclose(frame["world"][link], expected, atol=1e-5)
+
+
+def test_missing_chromium_fails_in_ci(monkeypatch):
+    monkeypatch.setattr(shutil, "which", lambda name: None)
+    monkeypatch.setenv("CI", "true")
+    with pytest.raises(pytest.fail.Exception, match="apt-get install -y chromium"):
+        _chromium()
+    monkeypatch.setenv("CI", "")
+    with pytest.raises(pytest.skip.Exception):
+        _chromium()
