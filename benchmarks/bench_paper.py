@@ -43,6 +43,20 @@ def _solve(objective: str, formulation: str = "reduced", mesh=None, **solver):
         len(result.solution.mesh_history)
 
 
+def _formulations(repeat: int) -> None:
+    """Reduced vs full on the same fixed mesh (no refinement, so both solve the same NLP size)."""
+    from ffspace.ocp import Mesh
+
+    print("reduced vs full formulation, same fixed mesh (16 x 6 LG points), no refinement")
+    print(f"  {'objective':10s} {'form':8s} {'build s':>8s} {'solve s':>8s} {'J':>16s}")
+    for objective in ("shoulder", "attitude", "effort"):
+        for form in ("reduced", "full"):
+            rows = [_solve(objective, formulation=form, mesh=Mesh.uniform(16, 6), max_mesh_iterations=0)
+                    for _ in range(repeat)]
+            b, s, j, status, _m = _median(rows)
+            print(f"  {objective:10s} {form:8s} {b:8.2f} {s:8.2f} {j:16.10f}")
+
+
 def _median(rows):
     return [statistics.median(c) if isinstance(c[0], float) else c[0] for c in zip(*rows)]
 
@@ -53,6 +67,7 @@ def main(argv=None) -> int:
     parser.add_argument("--objective", default="shoulder")
     parser.add_argument("--reference", action="store_true", help="recompute the converged optimum (slow)")
     parser.add_argument("--skip-process", action="store_true")
+    parser.add_argument("--only-formulations", action="store_true", help="only the reduced-vs-full table")
     args = parser.parse_args(argv)
     from ffspace.ocp import Mesh
 
@@ -61,6 +76,9 @@ def main(argv=None) -> int:
     import yourdfpy  # noqa: F401
 
     obj = args.objective
+    if args.only_formulations:
+        _formulations(args.repeat)
+        return 0
     if args.reference:
         ref = _solve(obj, tolerance=1e-7, max_mesh_iterations=25)[2]
     else:
@@ -83,11 +101,7 @@ def main(argv=None) -> int:
         print(f"{name:46s} {b:8.2f} {s:8.2f} {b + s:7.2f} {j:14.8f} {abs(j - ref) / abs(ref):9.1e} "
               f"{status:>12s} {meshes:6d}")
     print()
-    print("reduced vs full formulation (effort objective, 8x8 + 2 refinements)")
-    for form in ("reduced", "full"):
-        rows = [_solve("effort", formulation=form, max_mesh_iterations=2) for _ in range(args.repeat)]
-        b, s, j, status, meshes = _median(rows)
-        print(f"  {form:8s} build {b:6.2f} s  solve {s:6.2f} s  J = {j:.10f}  {status}")
+    _formulations(args.repeat)
     if not args.skip_process:
         print()
         print("whole `ffspace solve` process (imports included), wall time")
