@@ -148,11 +148,16 @@ class IntervalError:
     switch
         Normalised position in ``(0, 1)`` within the interval of the first
         change of activity (where to split), or None.
+    bracket
+        The two neighbouring LG points (normalised) between which the activity
+        changes; the interval is split at both, so that the switch ends up in a
+        short interval of its own.
     """
 
     error: float
     smooth: bool = True
     switch: float | None = None
+    bracket: tuple[float, float] | None = None
 
 
 def refine_mesh(mesh: Mesh, errors: Sequence[IntervalError], settings: MeshRefinement) -> Mesh:
@@ -190,6 +195,14 @@ def refine_mesh(mesh: Mesh, errors: Sequence[IntervalError], settings: MeshRefin
         if est.smooth and deg + extra <= settings.max_degree:
             fractions.append(frac)
             degrees.append(deg + extra)
+            continue
+        if est.bracket is not None:
+            lo, hi = est.bracket
+            parts = [p for p in (lo, hi - lo, 1.0 - hi) if p > 1e-9]
+            for part in parts:
+                fractions.append(frac * part)
+                # the switching interval keeps the degree: a finer bracket next time
+                degrees.append(max(deg, settings.min_degree) if part == hi - lo else settings.min_degree)
             continue
         if est.switch is not None and 0.05 < est.switch < 0.95:
             parts = [est.switch, 1.0 - est.switch]

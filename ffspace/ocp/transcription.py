@@ -650,8 +650,8 @@ class Transcription:
             err_pts = np.abs(x_int - Xf) / x_mag[:, None]
             err_end = np.abs(x_end - nodes.X[:, lay.end[k]]) / x_mag
             e = float(max(err_pts.max(initial=0.0), err_end.max(initial=0.0)))
-            smooth, switch = self._smoothness(k, off, g, nodes)
-            out.append(IntervalError(e, smooth, switch))
+            smooth, bracket = self._smoothness(k, off, g, nodes)
+            out.append(IntervalError(e, smooth, None if bracket is None else 0.5 * sum(bracket), bracket))
             off += g.n
         return out
 
@@ -662,30 +662,34 @@ class Transcription:
         if pr.nu:
             U = nodes.U[:, off:off + g.n]
             span = np.where(np.isfinite(pr.u_ub - pr.u_lb), pr.u_ub - pr.u_lb, 1.0 + np.abs(U).max())
-            tol = 1e-4 * span[:, None]
-            flags.append((np.abs(U - pr.u_ub[:, None]) < tol) | (np.abs(U - pr.u_lb[:, None]) < tol))
+            # 1% of the range counts as "at the bound": near a switch the LG values
+            # approach the bound only slowly
+            tol = 1e-2 * span[:, None]
+            # upper and lower activity apart: a bang-bang switch is active throughout
+            flags.append(np.abs(U - pr.u_ub[:, None]) < tol)
+            flags.append(np.abs(U - pr.u_lb[:, None]) < tol)
         lay = self.layout
         Xs = nodes.X[:, lay.lg[off:off + g.n]]
         span = np.where(np.isfinite(pr.x_ub - pr.x_lb), pr.x_ub - pr.x_lb, 1.0 + np.abs(Xs).max())
-        tolx = 1e-4 * span[:, None]
-        flags.append((np.abs(Xs - pr.x_ub[:, None]) < tolx) | (np.abs(Xs - pr.x_lb[:, None]) < tolx))
+        tolx = 1e-3 * span[:, None]
+        flags.append(np.abs(Xs - pr.x_ub[:, None]) < tolx)
+        flags.append(np.abs(Xs - pr.x_lb[:, None]) < tolx)
         if pr.nc:
             T = nodes.tf - nodes.t0
             t = nodes.t0 + T * lay.s_lg[off:off + g.n]
             P = np.repeat(nodes.p.reshape(-1, 1), g.n, axis=1)
             C = np.array(pr.f_path.map(g.n)(Xs, nodes.U[:, off:off + g.n], P, t.reshape(1, -1)))
             scale = 1.0 + np.abs(C).max()
-            flags.append((np.abs(C - pr.path_ub[:, None]) < 1e-4 * scale)
-                         | (np.abs(C - pr.path_lb[:, None]) < 1e-4 * scale))
-        switch = None
+            flags.append(np.abs(C - pr.path_ub[:, None]) < 1e-4 * scale)
+            flags.append(np.abs(C - pr.path_lb[:, None]) < 1e-4 * scale)
+        bracket = None
         smooth = True
         for fl in flags:
             for row in fl:
                 if row.any() and not row.all():
                     smooth = False
-                    changes = np.flatnonzero(row[1:] != row[:-1])
-                    pos = 0.5 * (taus[changes[0]] + taus[changes[0] + 1])
-                    s = (pos + 1) / 2
-                    if switch is None or s < switch:
-                        switch = float(s)
-        return smooth, switch
+                    c = int(np.flatnonzero(row[1:] != row[:-1])[0])
+                    lo, hi = (taus[c] + 1) / 2, (taus[c + 1] + 1) / 2
+                    if bracket is None or lo < bracket[0]:
+                        bracket = (float(lo), float(hi))
+        return smooth, bracket

@@ -1,0 +1,102 @@
+"""Meshes and hp-adaptive refinement (issue 3, items 4 and 8).
+
+* Minimum-time double integrator with |u| <= 1 (bang-bang; Bryson & Ho 1975, §7.3):
+  from (x0, v0) with x0 + v0|v0|/2 > 0, u = -1 until t1 = v0 + sqrt(v0^2/2 + x0), then +1;
+  tf* = v0 + 2 sqrt(v0^2/2 + x0); costates lambda_x = 1/(t1 - v0), lambda_v = (t1 - t)/(t1 - v0).
+* Double integrator with the state constraint x <= l (Bryson & Ho 1975, §3.11), l = 1/9 <= 1/6:
+  J* = 4/(9 l).
+"""
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from ffspace.errors import ProblemDefinitionError
+from ffspace.ocp import Mesh, MeshRefinement, OptimalControlProblem, solve
+from ffspace.ocp.mesh import IntervalError, refine_mesh
+
+X0, V0 = 1.0, 0.5
+T1 = V0 + np.sqrt(V0**2 / 2 + X0)
+TF = V0 + 2 * np.sqrt(V0**2 / 2 + X0)
+
+
+def bang_bang():
+    return OptimalControlProblem(
+        dynamics=lambda x, u, p, t: ca.vertcat(x[1], u[0]), states=["x", "v"], controls=["u"],
+        mayer=lambda x0, t0, xf, tf, p: tf, t0=0.0, tf=(0.1, 10.0),
+        x0=[X0, V0], xf=[0.0, 0.0], u_lb=-1.0, u_ub=1.0)
+
+
+def bryson_ho(l=1 / 9):
+    return OptimalControlProblem(
+        dynamics=lambda x, u, p, t: ca.vertcat(x[1], u[0]), states=["x", "v"], controls=["u"],
+        lagrange=lambda x, u, p, t: 0.5 * u[0] ** 2, t0=0.0, tf=1.0,
+        x0=[0.0, 1.0], xf=[0.0, -1.0], x_ub=[l, np.inf])
+
+
+def test_mesh_validation_and_breaks():
+    m = Mesh((1, 1, 2), (3, 4, 5))
+    assert m.fractions == (0.25, 0.25, 0.5)
+    assert m.breaks.tolist() == [0.0, 0.25, 0.5, 1.0]
+    assert m.n_collocation == 12
+    with pytest.raises(ProblemDefinitionError, match="3 interval fractions but 2 degrees"):
+        Mesh((1, 1, 1), (3, 3))
+    with pytest.raises(ProblemDefinitionError, match="positive"):
+        Mesh((1, -1), (3, 3))
+    with pytest.raises(ProblemDefinitionError, match=">= 1 LG point"):
+        Mesh.uniform(2, 0)
+
+
+def test_refine_mesh_raises_degree_when_smooth_and_splits_otherwise():
+    s = MeshRefinement(tol=1e-6, min_degree=4, max_degree=12)
+    m = Mesh.uniform(3, 5)
+    new = refine_mesh(m, [IntervalError(1e-8), IntervalError(1e-4), IntervalError(1e-3, False, 0.3, None)], s)
+    assert new.degrees[0] == 5  # converged interval unchanged
+    assert new.degrees[1] > 5 and new.intervals == 4  # smooth: p-refinement
+    assert new.degrees[2:] == (4, 4)  # not smooth: split at the switch
+    assert new.fractions[2] == pytest.approx(0.3 / 3) and new.fractions[3] == pytest.approx(0.7 / 3)
+    # a degree beyond the maximum splits instead
+    big = refine_mesh(Mesh.uniform(1, 12), [IntervalError(1e-2)], s)
+    assert big.intervals >= 2 and max(big.degrees) <= 12
+
+
+def test_bang_bang_single_polynomial_converges_slowly():
+    sol = solve(bang_bang(), Mesh.uniform(1, 20), verify=False)
+    assert sol.success
+    assert abs(sol.tf - TF) > 1e-5  # Gibbs-type error at the switch
+
+
+def test_hp_refinement_reaches_tolerance_on_bang_bang_with_fewer_variables():
+    sol = solve(bang_bang(), refine=MeshRefinement(tol=1e-5, max_iterations=10))
+    assert sol.optimal, (sol.status, sol.verification)
+    assert sol.tf == pytest.approx(TF, abs=1e-6)
+    last = sol.mesh_history[-1]
+    assert last.error <= 1e-5
+    # a single global polynomial with more variables is still far worse
+    glob = solve(bang_bang(), Mesh.uniform(1, 90), verify=False)
+    assert glob.mesh_history[-1].n_variables > last.n_variables
+    assert abs(glob.tf - TF) > 100 * abs(sol.tf - TF)
+    # the refinement put a mesh point at the switching time
+    t_breaks = sol.t0 + (sol.tf - sol.t0) * sol.mesh.breaks
+    assert np.min(np.abs(t_breaks - T1)) < 1e-3
+    # costates (constant / linear on this problem) converge too
+    t = np.linspace(0, TF, 31)
+    lam = sol.costate(t)
+    assert np.allclose(lam[:, 0], 1 / (T1 - V0), atol=1e-4)
+    assert np.allclose(lam[:, 1], (T1 - t) / (T1 - V0), atol=1e-4)
+    # the history records each mesh
+    assert [r.iteration for r in sol.mesh_history] == list(range(len(sol.mesh_history)))
+    assert all(r.n_variables > 0 and r.n_constraints > 0 for r in sol.mesh_history)
+
+
+def test_hp_refinement_on_state_constrained_problem():
+    l = 1 / 9
+    exact = 4 / (9 * l)
+    ref = solve(bryson_ho(l), refine=MeshRefinement(tol=1e-7, max_iterations=8))
+    assert ref.optimal, ref.verification
+    assert abs(ref.objective - exact) / exact < 5e-5
+    assert ref.mesh_history[-1].error <= 1e-7
+    # Note: on this problem (a kink in u only) one global polynomial of the
+    # same size is about as accurate; the clear gain of hp refinement is on the
+    # bang-bang problem above (see also benchmarks/bench_ocp.py).
+    assert ref.mesh.intervals > 4  # it did refine (split) the initial 4-interval mesh
