@@ -1,0 +1,60 @@
+"""Verification by re-simulation catches wrong solutions (issue 3, item 7)."""
+
+import copy
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from ffspace.ocp import Mesh, OptimalControlProblem, VerifyOptions, solve, verify_solution
+
+
+def _pendulum():
+    return OptimalControlProblem(
+        dynamics=lambda x, u, p, t: ca.vertcat(x[1], -ca.sin(x[0]) + u[0]), states=["th", "om"],
+        controls=["tau"], lagrange=lambda x, u, p, t: 0.5 * u[0] ** 2, tf=3.0, x0=[0, 0], xf=[1.0, 0],
+        path=lambda x, u, p, t: x[1], path_ub=1.0, path_lb=-1.0)
+
+
+def test_a_good_solution_verifies():
+    sol = solve(_pendulum(), Mesh.uniform(2, 12))
+    v = sol.verification
+    assert sol.optimal and v.verified
+    assert v.max_state_error < 1e-6 and v.final_state_error <= v.max_state_error
+    assert v.tolerances["state"] == VerifyOptions().state_tol
+    assert v.n_samples > 0
+
+
+def test_tampered_controls_fail_the_state_check():
+    sol = solve(_pendulum(), Mesh.uniform(2, 12))
+    bad = copy.copy(sol)
+    bad.nodes = copy.deepcopy(sol.nodes)
+    bad.nodes.U = bad.nodes.U + 0.05
+    v = verify_solution(bad)
+    assert not v.verified
+    assert v.max_state_error > 1e-3
+
+
+def test_a_coarse_mesh_is_flagged_not_verified():
+    sol = solve(_pendulum(), Mesh.uniform(1, 4))
+    assert sol.success  # the NLP converged ...
+    assert not sol.verified and not sol.optimal  # ... but the trajectory is not accurate
+    assert sol.verification.max_state_error > sol.verification.tolerances["state"]
+
+
+def test_boundary_and_path_violations_are_measured():
+    sol = solve(_pendulum(), Mesh.uniform(2, 12))
+    bad = copy.copy(sol)
+    bad.nodes = copy.deepcopy(sol.nodes)
+    bad.nodes.X[1, 3] = 5.0  # far outside the path bound |om| <= 1
+    bad.nodes.X[0, -1] = 1.1  # final angle off by 0.1
+    v = verify_solution(bad)
+    assert v.max_path_violation > 1.0
+    assert v.max_boundary_violation == pytest.approx(0.1 / 1.0, rel=1e-6)
+    assert not v.verified
+
+
+def test_looser_tolerances_are_reported():
+    opts = VerifyOptions(state_tol=1.0, path_tol=1.0, boundary_tol=1.0)
+    sol = solve(_pendulum(), Mesh.uniform(1, 4), verify=opts)
+    assert sol.verified and sol.verification.tolerances["state"] == 1.0
