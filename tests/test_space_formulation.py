@@ -166,3 +166,22 @@ def test_closed_form_translation_elimination_matches_the_full_forward_dynamics(c
         qn, vn, tn = rng.uniform(-1, 1, 5), rng.uniform(-1, 1, 5), rng.uniform(-3, 3, 2)
         np.testing.assert_allclose(np.array(f(qn, vn, tn)).ravel(),
                                    np.array(coords.forward_dynamics(qn, vn, tn)).ravel(), atol=1e-11)
+
+
+def test_newton_euler_reaction_matches_the_rnea_reaction_wrench(context):
+    import casadi as ca
+
+    from ffspace.space.formulation import _planar_base_reaction
+
+    coords = context.coords
+    q, v, a = (ca.SX.sym(n, 5) for n in "qva")
+    f = ca.Function("r", [q, v, a], list(_planar_base_reaction(coords, q, v, a)))
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        qn, vn, tn = rng.uniform(-1, 1, 5), rng.uniform(-1, 1, 5), rng.uniform(-3, 3, 2)
+        an = np.array(coords.forward_dynamics(qn, vn, tn)).ravel()
+        w_s, w_c = coords.reaction_wrench(qn, vn, an)
+        got_s, got_c = f(qn, vn, an)
+        assert float(got_s) == pytest.approx(float(w_s[5]), abs=1e-9)
+        assert float(got_c) == pytest.approx(float(w_c[5]), abs=1e-9)
+        assert float(got_s) == pytest.approx(-tn[0], abs=1e-9)  # the shoulder torque, reversed

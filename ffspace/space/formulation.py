@@ -141,6 +141,38 @@ def _forward_dynamics(coords: "PlanarCoordinates", q: ca.SX, v: ca.SX, tau_arm: 
     return ca.vertcat(a_b, a_r)
 
 
+def _planar_base_reaction(coords: "PlanarCoordinates", q: ca.SX, v: ca.SX, a: ca.SX) -> tuple:
+    """Plane-normal reaction moments of the arm on the base, at the shoulder and about the base CM.
+
+    When the arm is the base body's only child, the arm's wrench is the only
+    one on the base body, so it is the base's Newton-Euler rate of momentum:
+    the force is ``m_0`` times the base-CM acceleration ``a[0:2]`` (these are
+    CM coordinates) and the moment about the base CM is ``I_0 a[2]`` (planar:
+    no gyroscopic term).  The shoulder moment moves that wrench to the first
+    arm joint.  This is the same quantity as ``coords.reaction_wrench`` (the
+    RNEA joint force; the tests compare them) at a fraction of its expression
+    size, which matters in the NLP Hessian.  Otherwise that function is used.
+    """
+    model = coords.servicer.model
+    base_joint = 1
+    children = [j for j in range(2, model.njoints) if model.parents[j] == base_joint]
+    if len(children) != 1:
+        w_shoulder, w_com = coords.reaction_wrench(q, v, a)
+        return w_shoulder[5], w_com[5]
+    inertia = model.inertias[base_joint]
+    m_base = float(inertia.mass)
+    i_base = float(inertia.inertia[2, 2])  # about the base body's CM, plane normal
+    lever = np.asarray(inertia.lever[:2], dtype=float)
+    shoulder_xy = np.asarray(model.jointPlacements[children[0]].translation[:2], dtype=float)
+    d_base = ca.DM(shoulder_xy - lever)  # base CM -> shoulder, base axes
+    cos_t, sin_t = ca.cos(q[2]), ca.sin(q[2])
+    d_world = ca.vertcat(cos_t * d_base[0] - sin_t * d_base[1], sin_t * d_base[0] + cos_t * d_base[1])
+    force = m_base * a[0:2]
+    tau_com = i_base * a[2]
+    tau_shoulder = tau_com - (d_world[0] * force[1] - d_world[1] * force[0])
+    return tau_shoulder, tau_com
+
+
 def build_planar_ocp(problem: SpaceProblem, coords: "PlanarCoordinates",
                      joint_names: tuple[str, ...], position_limits=None, effort_limits=None,
                      formulation: str | None = None) -> PlanarTranscription:
@@ -227,10 +259,10 @@ def build_planar_ocp(problem: SpaceProblem, coords: "PlanarCoordinates",
         raise ChoiceError("formulation", formulation, ["reduced", "full"])
 
     a_full = _forward_dynamics(coords, q_full, v_full, tau, m_total)
-    w_shoulder, w_com = coords.reaction_wrench(q_full, v_full, a_full)
+    tau_r, tau_r_com = _planar_base_reaction(coords, q_full, v_full, a_full)
     xdot = ca.vertcat(v_full[keep], a_full[keep])
     lagrange = running_cost(problem.objective, {
-        "tau_r": w_shoulder[5], "tau_r_com": w_com[5], "omega_base": v_full[2], "tau": tau,
+        "tau_r": tau_r, "tau_r_com": tau_r_com, "omega_base": v_full[2], "tau": tau,
     })
     f_dyn = ca.Function("space_dynamics", [x, tau], [xdot], ["x", "u"], ["xdot"])
     spec = problem.objective
