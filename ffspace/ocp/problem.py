@@ -133,7 +133,10 @@ def _wrap(fun: _Fun, name: str, arg_names: Sequence[str], sizes: Sequence[int],
                     f"{item}: input {k} ('{arg_names[k]}') of '{fun.name()}' has size "
                     f"{got[0]}x{got[1]}, the problem has {sizes[k]}"
                 )
-        syms = [ca.MX.sym(a, s) for a, s in zip(arg_names, sizes)]
+        # an SX function keeps SX symbols so that the wrapper stays an
+        # SXFunction (and the NLP can be expanded); anything else goes via MX
+        cls = ca.SX if fun.is_a("SXFunction") else ca.MX
+        syms = [cls.sym(a, s) for a, s in zip(arg_names, sizes)]
         args = [ca.reshape(syms[k], fun.size_in(k)) for k in range(n_in)]
         out = fun(*args)
         out = out[0] if isinstance(out, (list, tuple)) else out

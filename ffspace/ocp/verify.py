@@ -14,9 +14,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from .nodes import barycentric_weights, gauss_matrices
 from .solution import Solution, Verification
 
 __all__ = ["VerifyOptions", "verify_solution"]
@@ -57,6 +59,33 @@ def _viol(value: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> np.ndarray:
     return np.where(np.isnan(v), np.inf, v)
 
 
+def _interval_rhs(f, tau_lg, U_k, p, a, b, u_lb, u_ub):
+    """Right-hand side on one interval with the control polynomial evaluated in numpy.
+
+    This is the same interpolant as :meth:`Solution.u` (Lagrange through the LG
+    points, clipped to the bounds), written out for speed: the integrator calls it
+    thousands of times.
+    """
+    bw = barycentric_weights(tau_lg)
+    scale = 2.0 / (b - a)
+    fn = f.wrap() if hasattr(f, "wrap") else f
+    p_dm = ca.DM(p)
+
+    def rhs(t, y):
+        tau = (t - a) * scale - 1.0
+        d = tau - tau_lg
+        hit = np.flatnonzero(np.abs(d) < 1e-14)
+        if hit.size:
+            u = U_k[:, hit[0]]
+        else:
+            wts = bw / d
+            u = U_k @ wts / wts.sum()
+        u = np.minimum(np.maximum(u, u_lb), u_ub)
+        return np.asarray(fn(y, u, p_dm, t)).ravel()
+
+    return rhs
+
+
 def verify_solution(sol: Solution, options: VerifyOptions | None = None) -> Verification:
     """Re-simulate a solution and measure its mismatch and violations.
 
@@ -80,12 +109,14 @@ def verify_solution(sol: Solution, options: VerifyOptions | None = None) -> Veri
     x = np.asarray(sol.x(sol.t0), dtype=float)
     t_all, xs_all = [], []
 
-    def rhs(t, y):
-        return np.asarray(f(y, sol.u(t), p, t), dtype=float).ravel()
-
     ok = True
+    u_off = 0
     for k in range(sol.mesh.intervals):
         a, b = breaks[k], breaks[k + 1]
+        g = gauss_matrices(sol.mesh.degrees[k])
+        U_k = sol.nodes.U[:, u_off:u_off + g.n]
+        u_off += g.n
+        rhs = _interval_rhs(f, g.tau, U_k, p, a, b, pr.u_lb, pr.u_ub)
         n = max(opt.samples_per_interval, 2 * sol.mesh.degrees[k])
         t_eval = np.linspace(a, b, n)
         res = solve_ivp(rhs, (a, b), x, method="DOP853", t_eval=t_eval, rtol=opt.rtol, atol=opt.atol)
