@@ -2,7 +2,7 @@
 
 1. ``ffspace mount`` the arm on a spatial servicer base (into the output folder);
 2. read the problem file (``[target]``: the end-effector pose at tf);
-3. solve it twice: the file's objective (least base disturbance) and ``effort``;
+3. solve it twice: ``effort``, then the file's objective (least base disturbance) from it;
 4. write ``solution.json``, ``trajectory.csv`` and ``playback.html`` for each;
 5. print the comparison.
 """
@@ -54,14 +54,15 @@ def run(name: str, arm_relpath: str, mount_args: list[str], argv: list[str] | No
     servicer = load_servicer(problem.urdf, ee_frame=problem.ee_frame)
     dynamics = SymbolicDynamics(servicer.model)
     results = {}
-    for label, objective in (("min_disturbance", problem.objective.name), ("min_effort", "effort")):
+    # least effort first: its motion is the starting point of the least-disturbance solve
+    for label, objective in (("min_effort", "effort"), ("min_disturbance", problem.objective.name)):
         t0 = time.perf_counter()
         res = solve_spatial_problem(problem.with_objective(objective), servicer, dynamics,
-                                    ee_target=target, base_pose0=pose0)
+                                    ee_target=target, base_pose0=pose0, guess=results.get("min_effort"))
         write_spatial_solution_dir(args.out / label, res, html=not args.no_html)
         results[label] = res
         m = res.motion.metrics()
-        print(f"{label:16s} objective {objective!r}: {res.status}, attitude final "
+        print(f"{label:16s} objective {objective!r}: {res.status}, base attitude angle final "
               f"{math.degrees(m['attitude_final_rad']):.3f} deg, max {math.degrees(m['attitude_max_rad']):.3f} deg, "
               f"effort {m['integral_effort']:.4g} N^2 m^2 s, peak |m_com| {m['peak_m_com']:.3g} N m, "
               f"{time.perf_counter() - t0:.1f} s", flush=True)

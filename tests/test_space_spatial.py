@@ -19,8 +19,10 @@ from ffspace.space.spatial import (
     EETarget,
     attitude_angle,
     build_spatial_ocp,
+    is_spatial_problem_file,
     load_spatial_problem,
     resimulate_pinocchio,
+    solve_spatial_file,
     solve_spatial_problem,
     write_spatial_solution_dir,
 )
@@ -92,10 +94,11 @@ def effort_result(model_side):
 
 
 @pytest.fixture(scope="module")
-def attitude_result(model_side):
+def attitude_result(model_side, effort_result):
     servicer, dynamics = model_side
+    # warm-started from the least-effort motion, as the examples do
     return solve_spatial_problem(_problem(servicer, "attitude+0.01*effort"), servicer, dynamics, n_samples=301,
-                                 mesh=Mesh.uniform(3, 8), refine=False)
+                                 mesh=Mesh.uniform(3, 8), refine=False, guess=effort_result)
 
 
 def test_dynamics_do_not_depend_on_base_pose(model_side):
@@ -323,3 +326,33 @@ def test_ur5_smoke(erd_arm_urdfs, tmp_path):
     assert res.checks["quat_norm_error_mesh"] < 1e-8
     assert res.checks["pinocchio_max_q_error"] < 1e-4
     assert res.motion.metrics()["attitude_final_rad"] > 1e-4
+
+
+def test_problem_file_dispatch_and_solve_file(model_side, tmp_path, paper_urdf):
+    servicer, _ = model_side
+    text = f"""
+[model]
+urdf = "{servicer.urdf_path}"
+[time]
+tf = 3.0
+[objective]
+name = "effort"
+[initial]
+joints = {{ j1 = 0.0, j2 = 0.3, j3 = -0.6 }}
+[final]
+joints = {{ j1 = 1.0, j2 = -0.4, j3 = 0.5 }}
+joint_rates = {{ j1 = 0.0, j2 = 0.0, j3 = 0.0 }}
+[bounds]
+torque = {{ j1 = 4.0, j2 = 4.0, j3 = 4.0 }}
+[solver]
+intervals = 3
+degree = 8
+"""
+    path = tmp_path / "spatial.toml"
+    path.write_text(text)
+    # the URDF's floating root joint makes it spatial; the paper's problem is planar
+    assert is_spatial_problem_file(path)
+    assert not is_spatial_problem_file(Path(__file__).resolve().parents[1] / "problems" / "crain_ulrich.toml")
+    result = solve_spatial_file(path, refine=False, n_samples=51)
+    assert result.optimal, result.status
+    np.testing.assert_allclose(result.motion.q[-1, 7:], [QF[j] for j in JOINTS], atol=1e-7)

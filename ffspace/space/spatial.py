@@ -76,6 +76,8 @@ __all__ = [
     "SpatialTranscription",
     "attitude_angle",
     "build_spatial_ocp",
+    "is_spatial_problem_file",
+    "solve_spatial_file",
     "load_spatial_problem",
     "resimulate_pinocchio",
     "solve_spatial_problem",
@@ -286,6 +288,93 @@ def load_spatial_problem(path: str | Path, objective: str | None = None
     if objective is not None:
         problem = problem.with_objective(objective)
     return problem, target, pose0
+
+
+def is_spatial_problem_file(path: str | Path) -> bool:
+    """Whether a problem file is for a spatial base (so :func:`solve_spatial_file` takes it).
+
+    True when the file has a ``[target]`` table, a spatial ``[initial] base_pose``,
+    ``model.base = "spatial"``, or its URDF's own root joint is ``floating``.
+
+    Parameters
+    ----------
+    path
+        The TOML file.
+
+    Returns
+    -------
+    bool
+
+    Raises
+    ------
+    ProblemFileError
+        If the file cannot be read or is not TOML.
+    """
+    path = Path(path)
+    try:
+        with path.open("rb") as stream:
+            raw = tomllib.load(stream)
+    except FileNotFoundError:
+        raise ProblemFileError(path, None, "no such problem file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ProblemFileError(path, None, f"not valid TOML: {exc}") from None
+    if "target" in raw:
+        return True
+    pose = (raw.get("initial") or {}).get("base_pose") if isinstance(raw.get("initial"), dict) else None
+    if isinstance(pose, dict) and set(pose) - {"x", "y", "theta"}:
+        return True
+    model = raw.get("model") if isinstance(raw.get("model"), dict) else {}
+    if model.get("base") == "spatial":
+        return True
+    urdf = model.get("urdf")
+    if isinstance(urdf, str):
+        urdf_path = Path(urdf) if Path(urdf).is_absolute() else path.resolve().parent / urdf
+        try:
+            from ..model.urdf import _parse_tree
+
+            tree = _parse_tree(urdf_path)
+        except Exception:  # noqa: BLE001 - an unreadable URDF is reported by the solver proper
+            return False
+        return any(j.type == "floating" for j in tree.joints)
+    return False
+
+
+def solve_spatial_file(path: str | Path, objective: str | None = None, nlp_solver: str | None = None,
+                       progress: Callable[[str], None] | None = None, **options) -> "SpatialSolution":
+    """Read a spatial problem file, load its servicer and solve it (the ``ffspace solve`` path).
+
+    Parameters
+    ----------
+    path
+        The TOML file (see :func:`load_spatial_problem`).
+    objective
+        Overrides the file's objective.
+    nlp_solver
+        Overrides the file's NLP solver.
+    progress
+        Called with one line per mesh iteration.
+    **options
+        Passed on to :func:`solve_spatial_problem`.
+
+    Returns
+    -------
+    SpatialSolution
+
+    Raises
+    ------
+    FFSpaceError
+        On a bad file, URDF or problem.
+    """
+    from ..dynamics import SymbolicDynamics
+    from ..model import load_servicer
+
+    problem, target, pose0 = load_spatial_problem(path, objective=objective)
+    if nlp_solver:
+        problem = problem.with_solver(nlp_solver=nlp_solver)
+    servicer = load_servicer(problem.urdf, base=problem.base, ee_frame=problem.ee_frame)
+    dynamics = SymbolicDynamics(servicer.model)
+    return solve_spatial_problem(problem, servicer, dynamics, ee_target=target, base_pose0=pose0,
+                                 progress=progress, **options)
 
 
 def _bind(problem: SpaceProblem, servicer, has_target: bool):
@@ -911,7 +1000,7 @@ def solve_spatial_problem(problem: SpaceProblem, servicer, dynamics, *, ee_targe
                           base_pose0: Any = None, n_samples: int = N_SAMPLES, mesh=None,
                           refine: bool = True, progress: Callable[[str], None] | None = None,
                           pinocchio_tol: float = 1e-5, steps_per_interval: int = 100,
-                          **solve_options) -> SpatialSolution:
+                          guess: "SpatialSolution | None" = None, **solve_options) -> SpatialSolution:
     """Solve a spatial space problem with the Gauss pseudospectral method and check it.
 
     Parameters
@@ -940,6 +1029,11 @@ def solve_spatial_problem(problem: SpaceProblem, servicer, dynamics, *, ee_targe
         ``max(1, max |x|)`` like the optimiser's own check.
     steps_per_interval
         RK steps per mesh interval of that re-simulation.
+    guess
+        A previous :class:`SpatialSolution` of the same servicer and boundary
+        conditions (e.g. the least-effort motion) to start from; default a
+        smooth joint blend (towards an inverse-kinematics solution for a
+        target) with the base at rest.
     **solve_options
         Passed on to :func:`ffspace.ocp.solve`.
 
@@ -971,8 +1065,9 @@ def solve_spatial_problem(problem: SpaceProblem, servicer, dynamics, *, ee_targe
                      f"{rec.n_variables} variables; {rec.nlp_iterations} iterations ({rec.status}), "
                      f"objective {rec.objective:.8g}, max rel. error {rec.error:.2e}, "
                      f"{rec.build_s + rec.solve_s:.2f} s")
+    start_from = guess.solution if guess is not None else {"t": t_guess, "x": xg, "u": ug}
     sol = solve(tr.ocp, mesh=mesh, solver=opts.nlp_solver, refine=refinement,
-                guess={"t": t_guess, "x": xg, "u": ug}, callback=callback, **solve_options)
+                guess=start_from, callback=callback, **solve_options)
     t = np.linspace(problem.t0, problem.tf, n_samples)
     xs = np.atleast_2d(sol.x(t))
     us = np.atleast_2d(sol.u(t)).reshape(n_samples, -1)
