@@ -468,7 +468,10 @@ class Transcription:
                        if f is not None and f.is_a("SXFunction"))
             all_sx = all(f.is_a("SXFunction") for f in (pr.f_dynamics, pr.f_lagrange, pr.f_path,
                                                          pr.f_mayer, pr.f_boundary) if f is not None)
-            expand = bool(all_sx and cost * lay.n_lg < 300_000)
+            # Expanding pays for cheap functions (faster evaluation), but the SX
+            # Hessian of many expanded copies of a costly one takes seconds to
+            # build (robot dynamics: 5 s build for 0.8 s saved), so keep it small.
+            expand = bool(all_sx and cost * lay.n_lg < 5_000)
         self.expand = bool(expand)
         self.nlp = {"x": zs, "f": J / self.obj_scale, "g": g}
         self.n_constraints = int(self.g_scale.size)
