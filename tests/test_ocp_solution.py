@@ -2,7 +2,6 @@
 
 import casadi as ca
 import numpy as np
-import pytest
 
 from ffspace.ocp import Mesh, OptimalControlProblem, solve
 

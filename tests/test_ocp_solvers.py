@@ -1,6 +1,5 @@
 """Solver back ends: registry, IPOPT and sqpmethod + ProxQP agreement (issue 3, item 5)."""
 
-import casadi as ca
 import numpy as np
 import pytest
 

@@ -12,7 +12,6 @@ Problems with analytic optimal solutions:
   lambda* = sinh(1-t)/cosh 1, J* = tanh(1)/2.
 """
 
-import casadi as ca
 import numpy as np
 import pytest
 

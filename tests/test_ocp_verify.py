@@ -3,7 +3,6 @@
 import copy
 
 import casadi as ca
-import numpy as np
 import pytest
 
 from ffspace.ocp import Mesh, OptimalControlProblem, VerifyOptions, solve, verify_solution
