@@ -1,6 +1,7 @@
 """xArm7 on a 100 kg free-flying servicer: end effector between two poses, least base disturbance.
 
-Run ``python examples/xarm7_servicer.py``; see examples/README.md.
+Run ``python examples/xarm7_servicer.py``; see examples/README.md (and its note on why this
+one does not verify yet: the xArm7's light wrist makes the problem very ill-conditioned).
 """
 
 import sys
