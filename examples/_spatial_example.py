@@ -40,17 +40,12 @@ def run(name: str, arm_relpath: str, mount_args: list[str], argv: list[str] | No
     args.out.mkdir(parents=True, exist_ok=True)
     servicer_urdf = args.out / "servicer.urdf"
     arm = robots_dir() / arm_relpath
-    # the command line a user would type; written next to the results
+    # the same as the command line `ffspace mount ARM.urdf ... --spatial -o SERVICER.urdf`
     rc = ffspace_main(["mount", str(arm), *mount_args, "--spatial", "-o", str(servicer_urdf)])
     if rc:
         return rc
     problem_file = HERE / f"{name}_servicer.toml"
-    problem, target, pose0 = load_spatial_problem(problem_file)
-    if problem.urdf != servicer_urdf.resolve():
-        # --out elsewhere: the file's urdf names the default place
-        from dataclasses import replace
-
-        problem = replace(problem, urdf=servicer_urdf.resolve())
+    problem, target, pose0 = load_spatial_problem(problem_file, urdf=servicer_urdf)
     servicer = load_servicer(problem.urdf, ee_frame=problem.ee_frame)
     dynamics = SymbolicDynamics(servicer.model)
     results = {}

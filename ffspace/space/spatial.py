@@ -212,7 +212,7 @@ def _finite3(values, what: str) -> np.ndarray:
 # problem files: the spatial keys
 # --------------------------------------------------------------------------------------
 
-def load_spatial_problem(path: str | Path, objective: str | None = None
+def load_spatial_problem(path: str | Path, objective: str | None = None, urdf: str | Path | None = None
                          ) -> tuple[SpaceProblem, EETarget | None, np.ndarray | None]:
     """Read a spatial problem file.
 
@@ -232,6 +232,8 @@ def load_spatial_problem(path: str | Path, objective: str | None = None
         The TOML file.
     objective
         Overrides the file's objective.
+    urdf
+        Overrides the file's ``model.urdf`` (e.g. a servicer generated elsewhere).
 
     Returns
     -------
@@ -254,6 +256,10 @@ def load_spatial_problem(path: str | Path, objective: str | None = None
     except tomllib.TOMLDecodeError as exc:
         raise ProblemFileError(path, None, f"not valid TOML: {exc}") from None
     path = path.resolve()
+    if urdf is not None:
+        if not isinstance(raw.get("model"), dict):
+            raw["model"] = {}
+        raw["model"]["urdf"] = str(Path(urdf).resolve())
     target_raw = raw.pop("target", None)
     target = None
     if target_raw is not None:
