@@ -14,6 +14,7 @@ import importlib.metadata
 import math
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -47,6 +48,8 @@ def run(name: str, arm_relpath: str, mount_args: list[str], argv: list[str] | No
     problem_file = HERE / f"{name}_servicer.toml"
     problem, target, pose0 = load_spatial_problem(problem_file, urdf=servicer_urdf)
     servicer = load_servicer(problem.urdf, ee_frame=problem.ee_frame)
+    # the arm's meshes are package://example-robot-data/... URIs: let the viewer find that package
+    servicer = replace(servicer, package_dirs=(str(robots_dir().parents[1]),) + tuple(servicer.package_dirs))
     dynamics = SymbolicDynamics(servicer.model)
     results = {}
     # least effort first: its motion is the starting point of the least-disturbance solve
