@@ -37,6 +37,24 @@ def _merge(base: dict, extra: dict | None) -> dict:
     return out
 
 
+def _with_derivatives(nlp: dict, merged: dict, plugin: str) -> dict:
+    """Hand the transcription's structured derivatives (``nlp["derivatives"]``) to the plugin.
+
+    Functions the caller gave in the options win; a limited-memory Hessian
+    needs no Hessian function.
+    """
+    derivs = nlp.pop("derivatives", None)
+    if derivs is None:
+        return merged
+    inner = merged.get(plugin, {}) if plugin == "ipopt" else merged
+    limited = inner.get("hessian_approximation", "exact") == "limited-memory"
+    for key, fun in derivs.solver_options(plugin).items():
+        if key == "hess_lag" and limited:
+            continue
+        merged.setdefault(key, fun)
+    return merged
+
+
 def _ipopt(nlp: dict, options: dict | None, verbose: bool) -> ca.Function:
     """IPOPT (interior point), exact Hessian, MUMPS."""
     base: dict[str, Any] = {
@@ -52,6 +70,7 @@ def _ipopt(nlp: dict, options: dict | None, verbose: bool) -> ca.Function:
         merged["ipopt"][k.split(".", 1)[1]] = v
     if "expand" in nlp:
         merged["expand"] = nlp.pop("expand")
+    merged = _with_derivatives(nlp, merged, "ipopt")
     return ca.nlpsol("gpm_ipopt", "ipopt", nlp, merged)
 
 
@@ -89,6 +108,7 @@ def _sqp_proxqp(nlp: dict, options: dict | None, verbose: bool) -> ca.Function:
     merged = _merge(base, options)
     if "expand" in nlp:
         merged["expand"] = nlp.pop("expand")
+    merged = _with_derivatives(nlp, merged, "sqpmethod")
     return ca.nlpsol("gpm_sqp_proxqp", "sqpmethod", nlp, merged)
 
 
@@ -102,6 +122,7 @@ def _snopt(nlp: dict, options: dict | None, verbose: bool) -> ca.Function:
     merged = _merge(base, options)
     if "expand" in nlp:
         merged["expand"] = nlp.pop("expand")
+    nlp.pop("derivatives", None)  # SNOPT forms its own (first) derivatives
     return ca.nlpsol("gpm_snopt", "snopt", nlp, merged)
 
 
@@ -143,7 +164,10 @@ def make_solver(name: str, nlp: dict, options: dict | None = None, verbose: bool
     name
         One of :func:`available_solvers`.
     nlp
-        CasADi NLP dict; an extra key ``"expand"`` is passed on as the option.
+        CasADi NLP dict; an extra key ``"expand"`` is passed on as the option,
+        an extra key ``"derivatives"`` (a
+        :class:`~ffspace.ocp._derivatives.StructuredDerivatives`) supplies the
+        gradient, Jacobian and Hessian functions (IPOPT, sqpmethod).
     options
         Back-end options merged over the defaults (nested dicts merge).
     verbose

@@ -17,7 +17,7 @@ from .problem import OptimalControlProblem
 from .scaling import Scaling
 from .solution import MeshRecord, Solution
 from .solvers import available_solvers, make_solver, solver_outcome
-from .transcription import Transcription, check_guess, guess_nodes
+from .transcription import DERIVATIVES, Transcription, check_guess, guess_nodes
 from .verify import VerifyOptions, verify_solution
 
 __all__ = ["solve"]
@@ -38,9 +38,13 @@ def _multiplier_estimate(tr: Transcription) -> np.ndarray:
     first step runs to the bounds.  Multipliers consistent with the guess give
     the QP the constraints' curvature from the start.
     """
-    f = ca.Function("fg", [tr.nlp["x"]], [ca.gradient(tr.nlp["f"], tr.nlp["x"]),
-                                          ca.jacobian(tr.nlp["g"], tr.nlp["x"])])
-    grad, jac = f(tr.z0)
+    if tr.derivatives is not None:
+        grad = tr.derivatives.grad_f(tr.z0, [])[1]
+        jac = tr.derivatives.jac_g(tr.z0, [])[1]
+    else:
+        f = ca.Function("fg", [tr.nlp["x"]], [ca.gradient(tr.nlp["f"], tr.nlp["x"]),
+                                              ca.jacobian(tr.nlp["g"], tr.nlp["x"])])
+        grad, jac = f(tr.z0)
     grad = np.array(grad).ravel()
     rows, cols = jac.sparsity().get_triplet()
     jac_sp = scipy.sparse.csr_matrix((np.array(jac.nonzeros()), (rows, cols)), shape=jac.shape)
@@ -48,11 +52,13 @@ def _multiplier_estimate(tr: Transcription) -> np.ndarray:
     return np.where(np.isfinite(lam), lam, 0.0)
 
 
-def _solve_mesh(problem, mesh, nodes0, solver, scaling, solver_options, expand, verbose):
+def _solve_mesh(problem, mesh, nodes0, solver, scaling, solver_options, expand, derivatives, verbose):
     t_start = time.perf_counter()
-    tr = Transcription(problem, mesh, nodes0, scaling=scaling, expand=expand)
+    tr = Transcription(problem, mesh, nodes0, scaling=scaling, expand=expand, derivatives=derivatives)
     nlp = dict(tr.nlp)
     nlp["expand"] = tr.expand
+    if tr.derivatives is not None:
+        nlp["derivatives"] = tr.derivatives
     fn = make_solver(solver, nlp, solver_options, verbose)
     build_s = time.perf_counter() - t_start
     lbz, ubz = tr.bounds_scaled()
@@ -78,6 +84,7 @@ def solve(
     solver_options: dict | None = None,
     verify: bool | VerifyOptions = True,
     expand: bool | str = "auto",
+    derivatives: str = "auto",
     verbose: bool = False,
     callback: Callable[[MeshRecord], None] | None = None,
 ) -> Solution:
@@ -105,6 +112,10 @@ def solve(
         True (default tolerances), False, or :class:`VerifyOptions`.
     expand
         Expand the NLP to SX (``"auto"``: when the graph stays small).
+    derivatives
+        ``"auto"`` / ``"structured"``: exact NLP derivatives assembled from
+        per-node derivative functions, built once per problem (fast on costly
+        dynamics); ``"casadi"``: CasADi's AD through the whole NLP graph.
     verbose
         Print the solver's log.
     callback
@@ -131,6 +142,8 @@ def solve(
         raise ChoiceError("solver", solver, available_solvers())
     if isinstance(scaling, str) and scaling not in ("auto", "none"):
         raise ChoiceError("scaling", scaling, ["auto", "none", "Scaling(...)"])
+    if derivatives not in DERIVATIVES:
+        raise ChoiceError("derivatives", derivatives, list(DERIVATIVES))
     settings = MeshRefinement() if refine is True else (refine or None)
     if mesh is None:
         mesh = Mesh.uniform(4, settings.min_degree) if settings else Mesh.uniform(1, 10)
@@ -148,7 +161,7 @@ def solve(
     while True:
         (tr, fn, zs, nodes, objective, lam, success, status, iters,
          build_s, solve_s) = _solve_mesh(problem, mesh, nodes0, solver, scaling, solver_options,
-                                         expand, verbose)
+                                         expand, derivatives, verbose)
         totals["build_s"] += build_s
         totals["solve_s"] += solve_s
         total_iters += max(iters, 0)

@@ -37,13 +37,17 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..errors import ProblemDefinitionError
+from ..errors import ChoiceError, ProblemDefinitionError
+from ._derivatives import StructuredDerivatives
 from .mesh import IntervalError, Mesh
 from .nodes import gauss_matrices, interpolation_matrix
 from .problem import OptimalControlProblem
 from .scaling import Scaling, auto_scale, constraint_scale
 
-__all__ = ["Transcription", "NodeValues", "default_guess", "guess_nodes", "check_guess"]
+__all__ = ["Transcription", "NodeValues", "default_guess", "guess_nodes", "check_guess", "DERIVATIVES"]
+
+#: Choices of ``derivatives=``: how the NLP's first and second derivatives are formed.
+DERIVATIVES = ("auto", "structured", "casadi")
 
 
 @dataclass
@@ -357,13 +361,21 @@ class Transcription:
     expand
         Expand the MX graph to SX (faster evaluation for cheap functions);
         ``"auto"`` does so when the expanded graph stays small.
+    derivatives
+        ``"structured"`` (and ``"auto"``): the NLP gradient, Jacobian and
+        Lagrangian Hessian assembled from per-node derivatives
+        (:mod:`ffspace.ocp._derivatives`, attribute ``derivatives``);
+        ``"casadi"``: left to CasADi's AD of the whole NLP graph
+        (``derivatives`` is None).
     """
 
     def __init__(self, problem: OptimalControlProblem, mesh: Mesh, guess: NodeValues,
-                 scaling: Scaling | str = "auto", expand: bool | str = "auto"):
+                 scaling: Scaling | str = "auto", expand: bool | str = "auto",
+                 derivatives: str = "auto"):
         if isinstance(scaling, str) and scaling not in ("auto", "none"):
-            from ..errors import ChoiceError
             raise ChoiceError("scaling", scaling, ["auto", "none", "Scaling(...)"])
+        if derivatives not in DERIVATIVES:
+            raise ChoiceError("derivatives", derivatives, list(DERIVATIVES))
         self.problem = problem
         self.mesh = mesh
         self.layout = lay = _Layout(mesh)
@@ -477,6 +489,7 @@ class Transcription:
         self.n_constraints = int(self.g_scale.size)
         self._zs, self._J, self._g = zs, J, g
         self.z0 = self.pack(guess)
+        self.derivatives = None if derivatives == "casadi" else StructuredDerivatives(self)
 
     # ---- packing ------------------------------------------------------------------------
     def pack(self, nodes: NodeValues) -> np.ndarray:
