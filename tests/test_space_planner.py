@@ -41,7 +41,11 @@ def _quick_problem_file(tmp_path, **replace):
     text = text.replace('urdf = "../robots/crain_ulrich_2dof.urdf"',
                         f'urdf = "{REPO_DIR / "robots" / "crain_ulrich_2dof.urdf"}"')
     text = text.replace('name = "shoulder"', 'name = "effort"')
-    text = text.replace("max_mesh_iterations = 15", "max_mesh_iterations = 2")
+    import re
+
+    text = re.sub(r"(?m)^intervals = \d+", "intervals = 8", text)
+    text = re.sub(r"(?m)^degree = \d+", "degree = 8", text)
+    text = re.sub(r"(?m)^max_mesh_iterations = \d+", "max_mesh_iterations = 2", text)
     for old, new in replace.items():
         assert old in text, old
         text = text.replace(old, new)
