@@ -38,8 +38,8 @@ DEFAULT_OBJECTIVES: tuple[str, ...] = (
 
 #: Solver settings that differ from the problem file's for one objective, and why.
 #: The terminal-attitude objective's torques have six saturation corners; at the
-#: file's mesh tolerance (1e-6) its collocation defect is met but the
-#: re-simulation drifts by 9e-4, at 1e-7 it verifies (8.6e-5).
+#: file's mesh tolerance (1e-6) its collocation defect was met while the
+#: re-simulation drifted by 9e-4 (8x8 initial mesh); at 1e-7 it verifies.
 OBJECTIVE_SOLVER_OVERRIDES: dict[str, dict] = {
     "attitude_final+1e-05*effort": {"tolerance": 1e-7, "max_mesh_iterations": 20},
 }
