@@ -59,7 +59,7 @@ def _ipopt(nlp: dict, options: dict | None, verbose: bool) -> ca.Function:
     """IPOPT (interior point), exact Hessian, MUMPS."""
     base: dict[str, Any] = {
         "print_time": bool(verbose),
-        "ipopt": {"print_level": 5 if verbose else 0, "sb": "yes", "tol": 1e-10,
+        "ipopt": {"print_level": 5 if verbose else 0, "sb": "yes", "tol": 1e-10, "mu_strategy": "adaptive",
                   "max_iter": 1000, "acceptable_tol": 1e-8},
     }
     opts = dict(options or {})
