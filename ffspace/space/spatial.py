@@ -52,7 +52,6 @@ relative to its initial attitude.
 
 from __future__ import annotations
 
-import math
 import time
 import tomllib
 from collections.abc import Callable, Mapping, Sequence
