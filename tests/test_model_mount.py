@@ -98,9 +98,11 @@ def test_spatial_round_trip_example_robot_data(erd_arm_urdfs, tmp_path, arm):
     assert servicer.arm_joint_names == tuple(plain.names[1:])
     assert _total_mass(servicer.model) == pytest.approx(BASE_MASS_KG + _total_mass(plain))
     _ee_pose_check(erd_arm_urdfs[arm], servicer, xyz, rpy)
-    # Meshes stay package:// names, resolvable through the servicer's package_dirs.
+    # package:// meshes are resolved from the arm's package tree and written
+    # relative to the servicer file, so they load wherever the servicer lives.
     meshes = [m.get("filename") for m in ET.parse(out).getroot().iter("mesh")]
-    assert meshes and all(m.startswith("package://") for m in meshes)
+    assert meshes and not any(m.startswith("package://") for m in meshes)
+    assert all((out.parent / m).is_file() for m in meshes)
 
 
 def test_ur5_world_root_becomes_the_base(erd_arm_urdfs, tmp_path):
@@ -140,8 +142,20 @@ def test_relative_mesh_path_rewritten(planar_arm, tmp_path):
     assert (out_dir / filename).resolve() == (planar_arm.parent / "meshes/upper.stl").resolve()
 
 
+def test_resolvable_package_mesh_is_rewritten(write_urdf, tmp_path):
+    mesh_file = tmp_path / "my_pkg" / "meshes" / "a.stl"
+    mesh_file.parent.mkdir(parents=True)
+    mesh_file.write_text("solid a\nendsolid a\n")
+    arm = write_urdf(_planar_arm(mesh="package://my_pkg/meshes/a.stl"), name="arm.urdf")
+    (tmp_path / "o").mkdir()
+    out = mount_arm(arm, 100.0, (10, 10, 10), (0, 0, 0), out_path=tmp_path / "o" / "s.urdf")
+    filename = next(ET.parse(out).getroot().iter("mesh")).get("filename")
+    assert filename == "../my_pkg/meshes/a.stl"
+    assert (out.parent / filename).resolve() == mesh_file.resolve()
+
+
 @pytest.mark.parametrize("mesh", ["package://some_pkg/meshes/a.stl", "/abs/meshes/a.stl"])
-def test_package_and_absolute_mesh_paths_kept(write_urdf, tmp_path, mesh):
+def test_unresolvable_package_and_absolute_mesh_paths_kept(write_urdf, tmp_path, mesh):
     arm = write_urdf(_planar_arm(mesh=mesh), name="arm.urdf")
     (tmp_path / "o").mkdir()
     out = mount_arm(arm, 100.0, (10, 10, 10), (0, 0, 0), out_path=tmp_path / "o" / "s.urdf")

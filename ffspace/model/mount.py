@@ -97,12 +97,37 @@ def _compose(
     return np.array(pose.translation), np.array(pin.rpy.matrixToRpy(pose.rotation))
 
 
+def _resolve_package_uri(filename: str, arm_dir: Path) -> Path | None:
+    """The file a ``package://NAME/rest`` URI names, looked up as the arm's own loader would.
+
+    ``NAME`` is searched for in the arm file's ancestor folders (the
+    example-robot-data and ROS layouts); None if no ancestor holds it.
+    """
+    package, _, rest = filename[len("package://"):].partition("/")
+    for folder in (arm_dir, *arm_dir.parents):
+        candidate = folder / package / rest
+        if candidate.is_file():
+            return candidate.resolve()
+    return None
+
+
 def _rewrite_mesh_paths(robot: ET.Element, arm_dir: Path, out_dir: Path) -> None:
+    # The servicer file usually lives elsewhere than the arm's package tree, so
+    # every mesh reference that resolves from the arm's location is rewritten
+    # relative to the output folder; what cannot be resolved is kept as is
+    # (the viewer then warns and draws a stand-in).
     for mesh in robot.iter("mesh"):
         filename = mesh.get("filename")
-        if not filename or "://" in filename or os.path.isabs(filename):
-            continue  # package://, file://, absolute: resolve the same anywhere
-        target = (arm_dir / filename).resolve()
+        if not filename or filename.startswith("file://") or os.path.isabs(filename):
+            continue  # file:// and absolute paths resolve the same anywhere
+        if filename.startswith("package://"):
+            target = _resolve_package_uri(filename, arm_dir)
+            if target is None:
+                continue
+        elif "://" in filename:
+            continue
+        else:
+            target = (arm_dir / filename).resolve()
         mesh.set("filename", os.path.relpath(target, out_dir.resolve()))
 
 
