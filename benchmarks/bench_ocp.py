@@ -9,7 +9,12 @@ Tables (medians over ``--repeat`` solves):
 3. side by side with Hermite–Simpson local collocation (written here, compressed form,
    same CasADi ``map`` construction and the same IPOPT settings) on the same smooth problems:
    the smallest NLP of each reaching a relative cost error of 1e-8;
-4. hp-adaptive refinement on a bang-bang minimum-time problem against single polynomials.
+4. hp-adaptive refinement on a bang-bang minimum-time problem against single polynomials;
+5. the robot case: the paper problem (``problems/crain_ulrich.toml``, reduced formulation,
+   SX dynamics of the 2-link free-floating arm) on its first 8x8 mesh, NLP derivatives
+   structured (per-node SX Hessians, the default) against CasADi's AD of the whole graph
+   (MX, and expanded to SX), then the paper's hp refinement to 1e-6 (``--robot-only``
+   runs just this table).
 
 Problems (analytic optima):
 * ``garg``: Garg et al. 2010 (Automatica 46(11)), y' = 5/2(-y + y u - u^2), max y(2);
@@ -123,6 +128,52 @@ def run_hs(name, segments, repeat):
     return _median(once, repeat)
 
 
+def _robot_ocp():
+    """The paper problem's OCP and its initial guess (builds the servicer's dynamics)."""
+    from pathlib import Path
+
+    from ffspace.space.formulation import build_planar_ocp
+    from ffspace.space.planner import load_context
+    from ffspace.space.problem_file import load_problem
+
+    space = load_problem(Path(__file__).resolve().parents[1] / "problems" / "crain_ulrich.toml")
+    ctx = load_context(space)
+    tr = build_planar_ocp(space, ctx.coords, ctx.joint_names, ctx.position_limits, ctx.effort_limits, None)
+    t = np.linspace(space.t0, space.tf, 41)
+    x, u = tr.guess(t)
+    return tr.ocp, {"t": t, "x": x, "u": u}
+
+
+def run_robot(repeat):
+    """Rows of the robot table: one 8x8 mesh per derivative mode, then hp refinement."""
+    from ffspace.ocp import VerifyOptions
+
+    rows = []
+    for label, kw in (("structured (default)", {}),
+                      ("casadi AD, MX graph", {"derivatives": "casadi", "expand": False}),
+                      ("casadi AD, expanded SX", {"derivatives": "casadi", "expand": True})):
+        def once():
+            ocp, guess = _robot_ocp()  # a fresh problem: node derivatives are built inside the timing
+            sol = solve(ocp, Mesh.uniform(8, 8), guess=guess, verify=False, **kw)
+            rec = sol.mesh_history[-1]
+            return {"build": rec.build_s, "solve": rec.solve_s, "iters": rec.nlp_iterations, "J": sol.objective}
+        r = _median(once, repeat if label.startswith("structured") else max(1, min(repeat, 3)))
+        rows.append([label, "8x8", f"{r['J']:.8f}", r["iters"], f"{1e3 * r['build']:.0f}", f"{1e3 * r['solve']:.0f}",
+                     f"{1e3 * r['solve'] / max(r['iters'], 1):.1f}"])
+
+    def hp():
+        ocp, guess = _robot_ocp()
+        sol = solve(ocp, Mesh.uniform(8, 8), guess=guess, refine=MeshRefinement(tol=1e-6, max_iterations=15),
+                    verify=VerifyOptions(state_tol=1e-4))
+        return {"build": sol.timing["build_s"], "solve": sol.timing["solve_s"], "iters": sol.iterations,
+                "J": sol.objective, "meshes": len(sol.mesh_history), "verified": sol.verified}
+    r = _median(hp, max(1, min(repeat, 3)))
+    rows.append([f"structured, hp to 1e-6 ({r['meshes']} meshes, verified={r['verified']})", "8x8 ->",
+                 f"{r['J']:.8f}", r["iters"], f"{1e3 * r['build']:.0f}", f"{1e3 * r['solve']:.0f}",
+                 f"{1e3 * r['solve'] / max(r['iters'], 1):.1f}"])
+    return rows
+
+
 def _row(cells, widths):
     return "  ".join(str(c).rjust(w) for c, w in zip(cells, widths))
 
@@ -139,8 +190,14 @@ def _print_table(title, header, rows):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5, help="solves per cell (median reported)")
+    ap.add_argument("--robot-only", action="store_true", help="only the robot (paper problem) table")
     args = ap.parse_args(argv)
     rep = args.repeat
+    robot_header = ["derivatives", "mesh", "J", "iters", "build_ms", "solve_ms", "ms/iter"]
+    robot_title = "Robot case: paper problem (2-link free-floating arm, 6 states), IPOPT"
+    if args.robot_only:
+        _print_table(robot_title, robot_header, run_robot(rep))
+        return 0
     header = ["problem", "mesh", "n_var", "rel_cost_err", "iters", "build_ms", "solve_ms", "ms/iter"]
 
     rows = []
@@ -205,6 +262,8 @@ def main(argv=None) -> int:
     _print_table("Bang-bang minimum time: single polynomials against hp refinement (tol 1e-6)",
                  ["mesh", "n_var", "|tf - tf*|", "est. error", "ms"], rows)
     print(f"\nhp result: {sol}, verified={sol.verified}")
+
+    _print_table(robot_title, robot_header, run_robot(rep))
     return 0
 
 

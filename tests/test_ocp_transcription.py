@@ -133,3 +133,28 @@ def test_boundary_inequality_and_mayer_on_initial_state():
     assert sol.optimal
     assert sol.x(0.0)[0] == pytest.approx(0.5, abs=1e-7)  # IPOPT relaxes bounds by ~1e-8
     assert sol.objective == pytest.approx(0.25 + 0.125, abs=1e-7)
+
+
+def test_warm_multipliers_invert_the_costate_mapping():
+    # multipliers rebuilt from a solution's costates on its own mesh are the solver's own
+
+    from ffspace.ocp.solvers import make_solver
+    from ffspace.ocp.transcription import Transcription
+
+    pr = lq_problem()
+    mesh = Mesh.uniform(3, 6)
+    sol = solve(pr, mesh, verify=False)
+    tr = Transcription(pr, mesh, sol.nodes)
+    nlp = dict(tr.nlp)
+    nlp["derivatives"] = tr.derivatives
+    fn = make_solver("ipopt", nlp)
+    lbz, ubz = tr.bounds_scaled()
+    res = fn(x0=tr.z0, lbx=lbz, ubx=ubz, lbg=tr.lbg, ubg=tr.ubg)
+    lam_solver = np.array(res["lam_g"]).ravel()
+    lam_warm, lam_x = tr.warm_multipliers(sol)
+    assert np.abs(lam_solver).max() > 1e-2
+    # the costate is continuous at the breaks only up to the discretisation error
+    np.testing.assert_allclose(lam_warm, lam_solver, atol=1e-6 * np.abs(lam_solver).max())
+    # x(0) is fixed: its bound multiplier is what stationarity leaves there
+    np.testing.assert_allclose(lam_x[0], float(res["lam_x"][0]), rtol=1e-6)
+    assert np.all(lam_x[1:-2] == 0.0)  # no other variable is at a bound

@@ -551,6 +551,52 @@ class Transcription:
         return {"lambda_lg": lam_lg, "lambda_start": lam_start, "lambda_end": lam_end,
                 "mu_lg": mu, "nu_boundary": nu_b}
 
+    def warm_multipliers(self, previous: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Scaled ``(lam_g, lam_x)`` on this mesh from a solution on another one.
+
+        The inverse of :meth:`costates`: the previous solution's costates and
+        path multipliers, interpolated to this mesh's points, give the
+        collocation, quadrature and path multipliers; the boundary multipliers
+        carry over.  The bound multipliers are what stationarity of the
+        Lagrangian leaves at the initial point, on the variables at a bound.
+
+        Parameters
+        ----------
+        previous
+            A :class:`~ffspace.ocp.solution.Solution` of the same problem.
+
+        Returns
+        -------
+        numpy.ndarray, numpy.ndarray
+        """
+        pr, lay = self.problem, self.layout
+        nodes = self.unpack(self.z0)
+        T = nodes.tf - nodes.t0
+        t_lg = nodes.t0 + T * lay.s_lg
+        t_end = nodes.t0 + T * lay.breaks[1:]
+        lam_lg = np.asarray(previous.costate(t_lg), dtype=float).reshape(-1, pr.nx).T
+        lam_end = np.asarray(previous.costate(t_end), dtype=float).reshape(-1, pr.nx).T
+        parts = [(-lay.w_lg[None, :] * (lam_lg - lam_end[:, lay.interval_lg])).T.ravel(), (-lam_end).T.ravel()]
+        if pr.nc:
+            mu = np.asarray(previous.path_multipliers(t_lg), dtype=float).reshape(-1, pr.nc).T
+            parts.append((mu * ((T / 2) * lay.w_lg * lay.frac_lg)[None, :]).T.ravel())
+        if pr.nb:
+            parts.append(np.asarray(previous.costate_nodes["nu_boundary"], dtype=float).ravel())
+        if self.has_duration_row:
+            parts.append(np.zeros(1))
+        lam_g = np.concatenate(parts) * self.g_scale / self.obj_scale
+        lam_g = np.where(np.isfinite(lam_g), lam_g, 0.0)
+        lam_x = np.zeros(self.nz)
+        if self.derivatives is not None:
+            grad = np.array(self.derivatives.grad_f(self.z0, [])[1]).ravel()
+            jac = self.derivatives.jac_g(self.z0, [])[1]
+            resid = grad + np.array(ca.mtimes(jac.T, ca.DM(lam_g))).ravel()
+            lbz, ubz = self.bounds_scaled()
+            tol = 1e-6 * np.maximum(1.0, np.abs(self.z0))
+            at_bound = (np.abs(self.z0 - lbz) <= tol) | (np.abs(self.z0 - ubz) <= tol)
+            lam_x = np.where(at_bound & np.isfinite(resid), -resid, 0.0)
+        return lam_g, lam_x
+
     # ---- constraint violations ----------------------------------------------------------
     def violations(self, zs: np.ndarray, tol: float = 1e-6) -> list[dict[str, Any]]:
         """Named constraints violated at a (scaled) NLP point, worst first.
