@@ -84,9 +84,10 @@ def main(argv=None) -> int:
     else:
         ref = _solve(obj)[2]
     configs = [
-        ("paper file (8x8, hp to 1e-6, verify 1e-4)", dict()),
-        ("8x8, 2 refinements", dict(max_mesh_iterations=2)),
-        ("8x8, no refinement", dict(max_mesh_iterations=0)),
+        ("paper file (4x10, hp to 1e-6, verify 1e-4)", dict()),
+        ("4x10, 2 refinements", dict(max_mesh_iterations=2)),
+        ("4x10, no refinement", dict(max_mesh_iterations=0)),
+        ("8x8, no refinement", dict(max_mesh_iterations=0, intervals=8, degree=8)),
         ("1x20, no refinement", dict(max_mesh_iterations=0, _mesh=Mesh.uniform(1, 20))),
         ("1x12, no refinement", dict(max_mesh_iterations=0, _mesh=Mesh.uniform(1, 12))),
     ]

@@ -293,11 +293,6 @@ def solve_space_problem(problem: SpaceProblem, context: PlanarContext | None = N
                      f"{record.nlp_iterations} solver iterations ({record.status}), "
                      f"objective {record.objective:.8g}, max rel. error {record.error:.2e}, "
                      f"{record.build_s + record.solve_s:.2f} s")
-    # Expanding the NLP to SX makes each IPOPT iteration ~4x cheaper here but its
-    # construction costs 5-10 s per mesh; with hp refinement's many meshes the
-    # MX graph is faster overall (paper problem: 67 s against 135 s; effort: 3.5 s
-    # against 13 s, measured on the shared 2-core machine).
-    solve_options.setdefault("expand", False)
     if opts.verify_tolerance is not None and "verify" not in solve_options:
         solve_options["verify"] = VerifyOptions(state_tol=float(opts.verify_tolerance))
     solution = solve(transcription.ocp, mesh=mesh, solver=opts.nlp_solver, refine=refinement,
