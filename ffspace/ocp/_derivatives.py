@@ -363,7 +363,13 @@ class StructuredDerivatives:
             hess_entries.append((idx_w[r], idx_w[c], n_src + np.arange(r.size)))
             n_src += r.size
         src = ca.vertcat(*src_parts)
-        for full in (False, True):
+        # the two Hessian layouts are assembled on first use (a solver needs one)
+        self._hess_args = (zs, par, lam_f, lam_g, src, hess_entries, zsc, nz, n_src)
+        self._hess: dict[bool, ca.Function] = {}
+
+    def _hessian(self, full: bool) -> ca.Function:
+        if full not in self._hess:
+            zs, par, lam_f, lam_g, src, hess_entries, zsc, nz, n_src = self._hess_args
             Sh = _Scatter()
             for a, b, s_idx in hess_entries:
                 lo, hi = np.minimum(a, b), np.maximum(a, b)
@@ -374,12 +380,20 @@ class StructuredDerivatives:
                     Sh.add(hi[off], lo[off], s_idx[off], wts[off])
             sp_h, A_h = Sh.build(nz, nz, n_src)
             H = ca.MX(sp_h, ca.densify(ca.mtimes(A_h, src)))
-            fun = ca.Function("gpm_hess_lag_full" if full else "gpm_hess_lag", [zs, par, lam_f, lam_g], [H],
-                              ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
-            if full:
-                self.hess_lag_full = fun
-            else:
-                self.hess_lag_triu = fun
+            self._hess[full] = ca.Function("gpm_hess_lag_full" if full else "gpm_hess_lag",
+                                           [zs, par, lam_f, lam_g], [H],
+                                           ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
+        return self._hess[full]
+
+    @property
+    def hess_lag_triu(self) -> ca.Function:
+        """``(x, p, lam_f, lam_g) -> hess_gamma_x_x``, upper triangle (IPOPT)."""
+        return self._hessian(False)
+
+    @property
+    def hess_lag_full(self) -> ca.Function:
+        """``(x, p, lam_f, lam_g) -> hess_gamma_x_x``, the whole symmetric matrix (sqpmethod)."""
+        return self._hessian(True)
 
     @staticmethod
     def _fractions(tr) -> np.ndarray:
