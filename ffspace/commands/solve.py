@@ -42,48 +42,22 @@ def add_parser(subparsers) -> None:
 
 
 def _is_spatial(path: str) -> bool:
-    """Whether a problem file is for a spatial (6-DoF) base: a ``[target]`` table or a spatial URDF."""
-    import tomllib
-    from pathlib import Path
-
-    try:
-        with open(path, "rb") as stream:
-            raw = tomllib.load(stream)
-    except (OSError, tomllib.TOMLDecodeError):
-        return False  # load_problem reports it properly
-    if "target" in raw:
-        return True
-    model = raw.get("model", {}) if isinstance(raw.get("model"), dict) else {}
-    urdf = model.get("urdf")
-    if not isinstance(urdf, str) or model.get("base") == "planar":
-        return model.get("base") == "spatial"
-    urdf_path = Path(urdf) if Path(urdf).is_absolute() else Path(path).parent / urdf
-    if not urdf_path.is_file():
-        return False
+    """Whether a problem file is for a spatial (6-DoF) base (see ``is_spatial_problem_file``)."""
     from ..errors import FFSpaceError
-    from ..model import load_servicer
+    from ..space.spatial import is_spatial_problem_file
 
     try:
-        return load_servicer(urdf_path, base=model.get("base")).base_kind == "spatial"
+        return is_spatial_problem_file(path)
     except FFSpaceError:
-        return False  # the planar path reports the URDF's problem
+        return False  # the planar loader reports the file's problem
 
 
 def _run_spatial(args: argparse.Namespace, start: float, say) -> int:
-    from ..dynamics import SymbolicDynamics
-    from ..model import load_servicer
-    from ..space.spatial import load_spatial_problem, solve_spatial_problem, write_spatial_solution_dir
+    from ..space.spatial import solve_spatial_file, write_spatial_solution_dir
 
-    problem, target, base_pose0 = load_spatial_problem(args.problem, objective=args.objective)
-    if args.formulation or args.solver:
-        changes = {"nlp_solver": args.solver} if args.solver else {}
-        problem = problem.with_solver(**changes)
-    say(f"problem {args.problem} (spatial base): objective {problem.objective.name}, "
-        f"tf = {problem.tf:g} s, {problem.solver.nlp_solver}")
-    servicer = load_servicer(problem.urdf, base=problem.base, ee_frame=problem.ee_frame)
-    dynamics = SymbolicDynamics(servicer.model)
-    result = solve_spatial_problem(problem, servicer, dynamics, ee_target=target, base_pose0=base_pose0,
-                                   progress=say)
+    say(f"problem {args.problem} (spatial base)")
+    result = solve_spatial_file(args.problem, objective=args.objective, nlp_solver=args.solver,
+                                progress=say)
     write_spatial_solution_dir(args.out, result)
     rec = result.record()
     print(f"{result.status}: objective {rec['objective']:.8g} ({rec['objective_name']}), "
