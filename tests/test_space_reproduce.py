@@ -32,6 +32,14 @@ def test_reproduce_writes_the_study(tmp_path):
     assert att["metrics"]["integral_omega_sq"] <= eff["metrics"]["integral_omega_sq"] * (1 + 1e-6)
     assert rows["baseline"]["solve_s"] is None and rows["baseline"]["status"] == "not settled by tf"
     assert "M44" in (out / "appendix.txt").read_text()
+    # one offline playback page per objective and for the baseline, each
+    # holding its own motion's scene (not a shared or empty page)
+    pages = [out / name / "playback.html" for name in ("effort", "attitude", "baseline")]
+    for page in pages:
+        text = page.read_text()
+        assert "<script" in text and "meshcat" in text.lower()
+        assert 'src="http' not in text and "src='http" not in text
+    assert pages[0].read_bytes() != pages[1].read_bytes() != pages[2].read_bytes()
     md = (out / "summary.md").read_text()
     assert "| objective |" in md and "baseline" in md
     assert any("objective effort" in line for line in lines)

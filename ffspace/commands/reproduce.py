@@ -4,7 +4,8 @@ The Appendix A cross-check of the paper's mass and Coriolis matrices, a
 solve of the paper's problem (``problems/crain_ulrich.toml``) under each
 objective, the transpose-Jacobian baseline, the paper's Figures 2-7, an
 overlay of the base attitude under every objective, and a comparison table
-(printed, and written as ``DIR/summary.json`` and ``DIR/summary.md``).
+(printed, and written as ``DIR/summary.json`` and ``DIR/summary.md``), and a
+self-contained meshcat page ``playback.html`` for every objective and the baseline.
 Exit status 0 when every solve is optimal (converged and verified), else 1.
 """
 
@@ -33,6 +34,8 @@ def add_parser(subparsers) -> None:
                              f"(default: {','.join(DEFAULT_OBJECTIVES)})")
     parser.add_argument("--skip-appendix", action="store_true", help="skip the Appendix A check")
     parser.add_argument("--no-plots", action="store_true", help="skip the figures")
+    parser.add_argument("--no-html", action="store_true",
+                        help="skip the offline meshcat pages (playback.html per objective and baseline)")
     parser.add_argument("--quiet", action="store_true", help="print only the table")
     parser.set_defaults(func=run)
 
@@ -43,7 +46,8 @@ def run(args: argparse.Namespace) -> int:
     objectives = [o.strip() for o in args.objectives.split(",") if o.strip()]
     progress = None if args.quiet else (lambda line: print(line, flush=True))
     summary = reproduce(args.out, problem=args.problem, objectives=objectives,
-                        appendix=not args.skip_appendix, progress=progress, plots=not args.no_plots)
+                        appendix=not args.skip_appendix, progress=progress, plots=not args.no_plots,
+                        html=not args.no_html)
     if args.quiet:
         print(format_table(summary.rows))
     print(f"-> {args.out} (summary.json, summary.md)")

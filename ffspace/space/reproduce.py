@@ -6,8 +6,8 @@
     appendix.json, appendix.txt     the Appendix A cross-check (entries, disagreements, errata)
     fig2..fig7_*.png                the paper's figures for its own objective (``shoulder``)
     attitude_all_objectives.png     base attitude under every objective and the baseline
-    <objective>/                    solution.json, trajectory.csv, figures of each solve
-    baseline/                       baseline.json, trajectory.csv
+    <objective>/                    solution.json, trajectory.csv, playback.html, figures of each solve
+    baseline/                       baseline.json, trajectory.csv, playback.html
 
 all written into a temporary sibling and swapped in at the end.
 """
@@ -140,7 +140,7 @@ def format_table(rows: Sequence[dict], markdown: bool = False) -> str:
 def reproduce(out_dir: str | Path, problem: SpaceProblem | str | Path | None = None,
               objectives: Sequence[str] = DEFAULT_OBJECTIVES, appendix: bool = True,
               appendix_samples: int = 200, progress: Callable[[str], None] | None = print,
-              plots: bool = True, **solve_options) -> ReproduceSummary:
+              plots: bool = True, html: bool = True, **solve_options) -> ReproduceSummary:
     """Run the paper's study and write it to ``out_dir``.
 
     Parameters
@@ -160,6 +160,9 @@ def reproduce(out_dir: str | Path, problem: SpaceProblem | str | Path | None = N
         Called with progress lines (``None``: silent).
     plots
         Draw the figures.
+    html
+        Write a self-contained meshcat page (``playback.html``) for every
+        objective and for the baseline.
     **solve_options
         Passed to :func:`ffspace.ocp.solve` (e.g. ``mesh=``).
 
@@ -220,11 +223,18 @@ def reproduce(out_dir: str | Path, problem: SpaceProblem | str | Path | None = N
         if report is not None:
             write_json(tmp / "appendix.json", report.to_dict())
             (tmp / "appendix.txt").write_text(report.format_table() + "\n", encoding="utf-8")
+        from ..trajectory import Trajectory
+
+        if html:
+            from ..viz.playback import export_html
         for r in results:
             sub = tmp / _slug(r.problem.objective.name)
             sub.mkdir()
             write_json(sub / "solution.json", r.record())
-            r.trajectory().write_csv(sub / "trajectory.csv")
+            trajectory = r.trajectory()
+            trajectory.write_csv(sub / "trajectory.csv")
+            if html:
+                export_html(context.servicer, trajectory, sub / "playback.html")
             if plots:
                 from ..viz.plots import write_paper_figures
 
@@ -232,11 +242,12 @@ def reproduce(out_dir: str | Path, problem: SpaceProblem | str | Path | None = N
         bdir = tmp / "baseline"
         bdir.mkdir()
         write_json(bdir / "baseline.json", base_rec)
-        from ..trajectory import Trajectory
-
-        Trajectory.from_arrays(context.servicer, base.motion.t, base.motion.q, base.motion.v, base.motion.tau,
-                               extra={"tau_r": base.motion.tau_r, "tau_r_com": base.motion.tau_r_com}
-                               ).write_csv(bdir / "trajectory.csv")
+        base_trajectory = Trajectory.from_arrays(
+            context.servicer, base.motion.t, base.motion.q, base.motion.v, base.motion.tau,
+            extra={"tau_r": base.motion.tau_r, "tau_r_com": base.motion.tau_r_com})
+        base_trajectory.write_csv(bdir / "trajectory.csv")
+        if html:
+            export_html(context.servicer, base_trajectory, bdir / "playback.html")
         if plots and results:
             from ..viz.plots import write_paper_figures
 
