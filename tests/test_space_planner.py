@@ -1,4 +1,4 @@
-"""Tests of ffspace.space.planner and the ``ffspace solve`` command built on it.
+"""Tests of ffspace.space.planner (``ffspace solve`` itself: tests/test_commands_solve.py).
 
 Quick settings throughout: the smooth ``effort`` objective on an 8 x 8 mesh.
 """
@@ -6,13 +6,10 @@ Quick settings throughout: the smooth ``effort`` objective on an 8 x 8 mesh.
 from __future__ import annotations
 
 import json
-import math
 
 import numpy as np
 import pytest
 
-from ffspace.cli import main
-from ffspace.errors import ProblemFileError
 from ffspace.ocp import Mesh
 from ffspace.space.planner import (N_SAMPLES, load_context, run_baseline, solve_space_problem,
                                    write_solution_dir)
@@ -33,25 +30,6 @@ def context():
 def effort(context):
     p = load_problem(PAPER, objective="effort").with_solver(**QUICK)
     return solve_space_problem(p, context=context)
-
-
-def _quick_problem_file(tmp_path, **replace):
-    """The paper's file with quick solver settings (and any line replaced)."""
-    text = PAPER.read_text(encoding="utf-8")
-    text = text.replace('urdf = "../robots/crain_ulrich_2dof.urdf"',
-                        f'urdf = "{REPO_DIR / "robots" / "crain_ulrich_2dof.urdf"}"')
-    text = text.replace('name = "shoulder"', 'name = "effort"')
-    import re
-
-    text = re.sub(r"(?m)^intervals = \d+", "intervals = 8", text)
-    text = re.sub(r"(?m)^degree = \d+", "degree = 8", text)
-    text = re.sub(r"(?m)^max_mesh_iterations = \d+", "max_mesh_iterations = 2", text)
-    for old, new in replace.items():
-        assert old in text, old
-        text = text.replace(old, new)
-    path = tmp_path / "problem.toml"
-    path.write_text(text, encoding="utf-8")
-    return path
 
 
 def test_effort_solve_is_optimal_and_verified(effort):
@@ -110,73 +88,3 @@ def test_infeasible_problem_is_reported(context):
     r = solve_space_problem(p, context=context)
     assert not r.optimal
     assert "infeasible" in r.status.lower()
-
-
-# -- the command line -------------------------------------------------------------------------------
-
-
-def test_cli_solve_writes_dir_and_exits_zero(tmp_path, capsys):
-    problem = _quick_problem_file(tmp_path)
-    out = tmp_path / "res"
-    rc = main(["solve", str(problem), "--out", str(out), "--no-plots"])
-    text = capsys.readouterr().out
-    assert rc == 0, text
-    assert "mesh 0:" in text and "solver iterations" in text and "optimal" in text
-    rec = json.loads((out / "solution.json").read_text())
-    assert rec["status"] == "optimal" and rec["objective_name"] == "effort"
-    assert (out / "trajectory.csv").is_file() and not list(out.glob("*.png"))
-
-
-@pytest.mark.parametrize("args, replace, match", [
-    (["--objective", "torque"], {}, "unknown objective 'torque'; valid choices: 'shoulder'"),
-    ([], {"joints = { shoulder = 0.615, elbow = -0.326 }": "joints = { shoulder = 0.615, wrist = -0.326 }"},
-     "final.joints.wrist: the URDF has no arm joint 'wrist'"),
-    ([], {"joints = { shoulder = 0.53, elbow = 0.778 }": "joints = { shoulder = 0.53, elbow = 1.778 }"},
-     r"initial.joints.elbow: 1.778 rad is outside"),
-    (["--formulation", "full", "--solver", "nope"], {}, "unknown solver 'nope'"),
-])
-def test_cli_bad_input_leaves_dir_untouched(tmp_path, capsys, args, replace, match):
-    problem = _quick_problem_file(tmp_path, **replace)
-    out = tmp_path / "res"
-    out.mkdir()
-    (out / "old.txt").write_text("previous results")
-    rc = main(["solve", str(problem), "--out", str(out), "--no-plots", *args])
-    err = capsys.readouterr().err
-    assert rc == 2
-    assert err.startswith("ffspace solve: error: ") and len(err.strip().splitlines()) == 1
-    import re
-
-    assert re.search(match, err), err
-    assert [p.name for p in out.iterdir()] == ["old.txt"]
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["problem.toml", "res"]
-
-
-def test_cli_infeasible_writes_status_and_exits_one(tmp_path, capsys):
-    problem = _quick_problem_file(tmp_path, **{
-        "torque = { shoulder = 3.0, elbow = 3.0 }": "torque = { shoulder = 0.01, elbow = 0.01 }",
-        "intervals = 8 ": "intervals = 2 ", "max_mesh_iterations = 2": "max_mesh_iterations = 0"})
-    out = tmp_path / "res"
-    rc = main(["solve", str(problem), "--out", str(out), "--no-plots", "--quiet"])
-    captured = capsys.readouterr()
-    assert rc == 1
-    assert "not optimal" in captured.err
-    rec = json.loads((out / "solution.json").read_text())
-    assert rec["status"] != "optimal" and "infeasible" in rec["status"].lower()
-    assert math.isfinite(rec["objective"])
-
-
-def test_missing_problem_file(tmp_path):
-    with pytest.raises(ProblemFileError, match="no such problem file"):
-        load_problem(tmp_path / "none.toml")
-
-
-def test_solve_dispatches_spatial_problem_files(tmp_path):
-    from ffspace.commands.solve import _is_spatial
-
-    assert not _is_spatial(str(PAPER))
-    spatial = tmp_path / "s.toml"
-    spatial.write_text('[model]\nurdf = "x.urdf"\n[target]\nee_position = [0, 0, 1]\n', encoding="utf-8")
-    assert _is_spatial(str(spatial))
-    broken = tmp_path / "b.toml"
-    broken.write_text("[model\n", encoding="utf-8")
-    assert not _is_spatial(str(broken))  # the planar loader reports the TOML error
