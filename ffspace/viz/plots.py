@@ -60,6 +60,20 @@ def _finish(fig, ax, path: str | Path, title: str) -> Path:
     return path
 
 
+def _plot_over_time(path: str | Path, curves: Sequence[tuple[Any, Any, dict]], ylabel: str, title: str,
+                    figsize: tuple[float, float] = (6.4, 4.0), hlines: Sequence[float] = ()) -> Path:
+    """One figure of ``(t, y, plot keyword arguments)`` curves against time, plus dashed levels."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=figsize)
+    for t, y, style in curves:
+        ax.plot(t, y, **style)
+    for level in hlines:
+        ax.axhline(level, color="grey", ls="--", lw=0.8)
+    ax.set_xlabel("time t (s)")
+    ax.set_ylabel(ylabel)
+    return _finish(fig, ax, path, title)
+
+
 def plot_joint_torques(motion: Any, path: str | Path, joint_names: Sequence[str] | None = None,
                        tau_max: Sequence[float] | None = None) -> Path:
     """Figure 2: the joint torques over time.
@@ -80,18 +94,11 @@ def plot_joint_torques(motion: Any, path: str | Path, joint_names: Sequence[str]
     pathlib.Path
         ``path``.
     """
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6.4, 4.0))
     names = joint_names or [f"joint {i + 1}" for i in range(motion.tau.shape[1])]
-    for i, name in enumerate(names):
-        ax.plot(motion.t, motion.tau[:, i], label=f"tau_{i + 1} ({name})")
-    if tau_max is not None:
-        for bound in sorted(set(float(b) for b in tau_max)):
-            ax.axhline(bound, color="grey", ls="--", lw=0.8)
-            ax.axhline(-bound, color="grey", ls="--", lw=0.8)
-    ax.set_xlabel("time t (s)")
-    ax.set_ylabel("joint torque (N m)")
-    return _finish(fig, ax, path, f"Joint control torques ({motion.label})")
+    curves = [(motion.t, motion.tau[:, i], {"label": f"tau_{i + 1} ({name})"}) for i, name in enumerate(names)]
+    bounds = sorted(set(float(b) for b in tau_max)) if tau_max is not None else []
+    return _plot_over_time(path, curves, "joint torque (N m)", f"Joint control torques ({motion.label})",
+                           hlines=[level for b in bounds for level in (b, -b)])
 
 
 def plot_end_effector_path(motions: Any | Sequence[Any], path: str | Path) -> Path:
@@ -140,13 +147,10 @@ def plot_reaction_torque(motion: Any, path: str | Path) -> Path:
     pathlib.Path
         ``path``.
     """
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6.4, 4.0))
-    ax.plot(motion.t, motion.tau_r, label="tau_r, about the shoulder")
-    ax.plot(motion.t, motion.tau_r_com, ls="--", label="tau_r_com, about the base CM")
-    ax.set_xlabel("time t (s)")
-    ax.set_ylabel("reaction moment on the base (N m)")
-    return _finish(fig, ax, path, f"Reaction torque on the base ({motion.label})")
+    curves = [(motion.t, motion.tau_r, {"label": "tau_r, about the shoulder"}),
+              (motion.t, motion.tau_r_com, {"ls": "--", "label": "tau_r_com, about the base CM"})]
+    return _plot_over_time(path, curves, "reaction moment on the base (N m)",
+                           f"Reaction torque on the base ({motion.label})")
 
 
 def plot_base_attitude(motion: Any, path: str | Path) -> Path:
@@ -164,12 +168,8 @@ def plot_base_attitude(motion: Any, path: str | Path) -> Path:
     pathlib.Path
         ``path``.
     """
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6.4, 4.0))
-    ax.plot(motion.t, motion.attitude, label=motion.label)
-    ax.set_xlabel("time t (s)")
-    ax.set_ylabel("base attitude displacement q0 - q0(t0) (rad)")
-    return _finish(fig, ax, path, "Base attitude displacement")
+    return _plot_over_time(path, [(motion.t, motion.attitude, {"label": motion.label})],
+                           "base attitude displacement q0 - q0(t0) (rad)", "Base attitude displacement")
 
 
 def plot_baseline_attitude(optimal: Any, baseline: Any, path: str | Path) -> Path:
@@ -187,13 +187,10 @@ def plot_baseline_attitude(optimal: Any, baseline: Any, path: str | Path) -> Pat
     pathlib.Path
         ``path``.
     """
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6.4, 4.0))
-    ax.plot(optimal.t, optimal.attitude, label=optimal.label)
-    ax.plot(baseline.t, baseline.attitude, ls="--", label=baseline.label)
-    ax.set_xlabel("time t (s)")
-    ax.set_ylabel("base attitude displacement (rad)")
-    return _finish(fig, ax, path, "Base attitude: optimal vs non-optimal controller")
+    curves = [(optimal.t, optimal.attitude, {"label": optimal.label}),
+              (baseline.t, baseline.attitude, {"ls": "--", "label": baseline.label})]
+    return _plot_over_time(path, curves, "base attitude displacement (rad)",
+                           "Base attitude: optimal vs non-optimal controller")
 
 
 def plot_baseline_reaction_torque(baseline: Any, path: str | Path, optimal: Any | None = None) -> Path:
@@ -213,14 +210,11 @@ def plot_baseline_reaction_torque(baseline: Any, path: str | Path, optimal: Any 
     pathlib.Path
         ``path``.
     """
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6.4, 4.0))
-    ax.plot(baseline.t, baseline.tau_r, label=f"tau_r, {baseline.label}")
+    curves = [(baseline.t, baseline.tau_r, {"label": f"tau_r, {baseline.label}"})]
     if optimal is not None:
-        ax.plot(optimal.t, optimal.tau_r, ls="--", label=f"tau_r, {optimal.label}")
-    ax.set_xlabel("time t (s)")
-    ax.set_ylabel("reaction moment about the shoulder (N m)")
-    return _finish(fig, ax, path, "Reaction torque of the non-optimal controller")
+        curves.append((optimal.t, optimal.tau_r, {"ls": "--", "label": f"tau_r, {optimal.label}"}))
+    return _plot_over_time(path, curves, "reaction moment about the shoulder (N m)",
+                           "Reaction torque of the non-optimal controller")
 
 
 def plot_attitude_overlay(motions: Sequence[Any], path: str | Path) -> Path:
@@ -238,13 +232,9 @@ def plot_attitude_overlay(motions: Sequence[Any], path: str | Path) -> Path:
     pathlib.Path
         ``path``.
     """
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7.0, 4.4))
-    for m in motions:
-        ax.plot(m.t, m.attitude, ls="--" if m.label == "baseline" else "-", label=m.label)
-    ax.set_xlabel("time t (s)")
-    ax.set_ylabel("base attitude displacement (rad)")
-    return _finish(fig, ax, path, "Base attitude under each objective and the baseline")
+    curves = [(m.t, m.attitude, {"ls": "--" if m.label == "baseline" else "-", "label": m.label}) for m in motions]
+    return _plot_over_time(path, curves, "base attitude displacement (rad)",
+                           "Base attitude under each objective and the baseline", figsize=(7.0, 4.4))
 
 
 def write_paper_figures(out_dir: str | Path, optimal: Any, baseline: Any | None = None,
