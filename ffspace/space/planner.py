@@ -23,7 +23,7 @@ from .baseline import BaselineResult, simulate_transpose_jacobian
 from .formulation import PlanarTranscription, build_planar_ocp, initial_full_state
 from .motion import SampledMotion, evaluate_motion
 from .problem_file import SpaceProblem
-from .results import atomic_output_dir, write_json
+from .results import atomic_output_dir, verification_record, write_json
 
 __all__ = [
     "PlanarContext",
@@ -156,8 +156,6 @@ class SpaceSolution:
     def record(self) -> dict:
         """The ``solution.json`` object."""
         sol = self.solution
-        verification = getattr(sol, "verification", None)
-        ver = _as_dict(verification)
         metrics = self.motion.metrics()
         mesh_history = [_as_dict(m) for m in (getattr(sol, "mesh_history", None) or [])]
         return {
@@ -167,12 +165,7 @@ class SpaceSolution:
             "tf": float(self.problem.tf),
             "t0": float(self.problem.t0),
             "verified": bool(getattr(sol, "verified", False)),
-            "verification": {
-                "max_state_error": _float(ver.get("max_state_error")),
-                "final_state_error": _float(ver.get("final_state_error")),
-                "max_constraint_violation": _max_or_none(ver.get("max_path_violation"),
-                                                         ver.get("max_boundary_violation")),
-            },
+            "verification": verification_record(sol.verification),
             "timing": dict(self.timing),
             "mesh": {
                 "iterations": len(mesh_history),
@@ -198,15 +191,6 @@ class SpaceSolution:
         m = self.motion
         return Trajectory.from_arrays(self.context.servicer, m.t, m.q, m.v, m.tau,
                                       extra={"tau_r": m.tau_r, "tau_r_com": m.tau_r_com})
-
-
-def _max_or_none(*values) -> float | None:
-    present = [float(v) for v in values if v is not None]
-    return max(present) if present else None
-
-
-def _float(value) -> float | None:
-    return None if value is None else float(value)
 
 
 def _as_dict(obj) -> dict:

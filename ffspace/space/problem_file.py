@@ -46,6 +46,7 @@ __all__ = [
     "SpaceProblem",
     "load_problem",
     "parse_problem",
+    "read_problem_toml",
     "PLANAR_BASE_POSE_KEYS",
     "PLANAR_BASE_TWIST_KEYS",
 ]
@@ -425,6 +426,36 @@ def parse_problem(raw: dict, path: Path | None = None, base_dir: Path | None = N
     )
 
 
+def read_problem_toml(path: str | Path) -> dict[str, Any]:
+    """The raw table of a problem file, before any key is checked.
+
+    Parameters
+    ----------
+    path
+        The TOML file.
+
+    Returns
+    -------
+    dict
+        The parsed TOML document.
+
+    Raises
+    ------
+    ProblemFileError
+        If the file does not exist, cannot be read or is not TOML.
+    """
+    path = Path(path)
+    try:
+        with path.open("rb") as stream:
+            return tomllib.load(stream)
+    except FileNotFoundError:
+        raise ProblemFileError(path, None, "no such problem file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ProblemFileError(path, None, f"not valid TOML: {exc}") from None
+    except OSError as exc:
+        raise ProblemFileError(path, None, f"cannot read: {exc.strerror}") from None
+
+
 def load_problem(path: str | Path, objective: str | None = None) -> SpaceProblem:
     """Read a problem file.
 
@@ -449,16 +480,7 @@ def load_problem(path: str | Path, objective: str | None = None) -> SpaceProblem
         On an unknown objective.
     """
     path = Path(path)
-    try:
-        with path.open("rb") as stream:
-            raw = tomllib.load(stream)
-    except FileNotFoundError:
-        raise ProblemFileError(path, None, "no such problem file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ProblemFileError(path, None, f"not valid TOML: {exc}") from None
-    except OSError as exc:
-        raise ProblemFileError(path, None, f"cannot read: {exc.strerror}") from None
-    problem = parse_problem(raw, path=path.resolve())
+    problem = parse_problem(read_problem_toml(path), path=path.resolve())
     if objective is not None:
         problem = problem.with_objective(objective)
     return problem

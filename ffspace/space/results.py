@@ -22,7 +22,7 @@ from typing import Any
 
 from ..errors import FFSpaceError
 
-__all__ = ["atomic_output_dir", "write_json", "json_safe"]
+__all__ = ["atomic_output_dir", "write_json", "json_safe", "verification_record"]
 
 _RENAME_EXCHANGE = 2
 _AT_FDCWD = -100
@@ -117,3 +117,29 @@ def write_json(path: str | os.PathLike[str], data: Any) -> Path:
     path = Path(path)
     path.write_text(json.dumps(json_safe(data), indent=2) + "\n", encoding="utf-8")
     return path
+
+
+def verification_record(verification: Any) -> dict[str, float | None]:
+    """The ``verification`` entry of ``solution.json``.
+
+    Parameters
+    ----------
+    verification
+        A :class:`ffspace.ocp.Verification`, or ``None`` when the solve was
+        not re-simulated.
+
+    Returns
+    -------
+    dict
+        ``max_state_error``, ``final_state_error`` and
+        ``max_constraint_violation`` (the larger of the path and boundary
+        violations); all ``None`` without a verification.
+    """
+    if verification is None:
+        return {"max_state_error": None, "final_state_error": None, "max_constraint_violation": None}
+    return {
+        "max_state_error": float(verification.max_state_error),
+        "final_state_error": float(verification.final_state_error),
+        "max_constraint_violation": float(max(verification.max_path_violation,
+                                              verification.max_boundary_violation)),
+    }

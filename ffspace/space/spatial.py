@@ -53,7 +53,6 @@ relative to its initial attitude.
 from __future__ import annotations
 
 import time
-import tomllib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -65,8 +64,8 @@ import pinocchio as pin
 
 from ..errors import ModelError, ProblemFileError
 from .objectives import ObjectiveSpec
-from .problem_file import SpaceProblem, parse_problem
-from .results import atomic_output_dir, write_json
+from .problem_file import SpaceProblem, parse_problem, read_problem_toml
+from .results import atomic_output_dir, verification_record, write_json
 
 __all__ = [
     "EETarget",
@@ -247,13 +246,7 @@ def load_spatial_problem(path: str | Path, objective: str | None = None, urdf: s
         On an unknown objective.
     """
     path = Path(path)
-    try:
-        with path.open("rb") as stream:
-            raw = tomllib.load(stream)
-    except FileNotFoundError:
-        raise ProblemFileError(path, None, "no such problem file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ProblemFileError(path, None, f"not valid TOML: {exc}") from None
+    raw = read_problem_toml(path)
     path = path.resolve()
     if urdf is not None:
         if not isinstance(raw.get("model"), dict):
@@ -316,13 +309,7 @@ def is_spatial_problem_file(path: str | Path) -> bool:
         If the file cannot be read or is not TOML.
     """
     path = Path(path)
-    try:
-        with path.open("rb") as stream:
-            raw = tomllib.load(stream)
-    except FileNotFoundError:
-        raise ProblemFileError(path, None, "no such problem file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ProblemFileError(path, None, f"not valid TOML: {exc}") from None
+    raw = read_problem_toml(path)
     if "target" in raw:
         return True
     pose = (raw.get("initial") or {}).get("base_pose") if isinstance(raw.get("initial"), dict) else None
@@ -947,7 +934,6 @@ class SpatialSolution:
     def record(self) -> dict:
         """The ``solution.json`` object."""
         sol = self.solution
-        ver = sol.verification
         metrics = self.motion.metrics()
         target = self.transcription.ee_target
         return {
@@ -959,12 +945,7 @@ class SpatialSolution:
             "t0": float(self.problem.t0),
             "tf": float(self.problem.tf),
             "verified": bool(sol.verified),
-            "verification": {
-                "max_state_error": None if ver is None else float(ver.max_state_error),
-                "final_state_error": None if ver is None else float(ver.final_state_error),
-                "max_constraint_violation": None if ver is None else
-                float(max(ver.max_path_violation, ver.max_boundary_violation)),
-            },
+            "verification": verification_record(sol.verification),
             "checks": dict(self.checks),
             "timing": dict(self.timing),
             "mesh": {"intervals": sol.mesh.intervals, "degrees": list(sol.mesh.degrees),
