@@ -242,7 +242,7 @@ class StructuredDerivatives:
         idx_w = np.concatenate([np.arange(nx), [sl["t0"]], (lay.n_points - 1) * nx + np.arange(nx),
                                 [sl["tf"]], sl["p"].start + np.arange(npar)]).astype(int)
         k_of = lay.interval_lg
-        q_w = np.asarray(lay.w_lg * np.asarray(self._fractions(tr))[k_of])  # Q_ik, k = k_of[i]
+        q_w = lay.w_lg * np.asarray(tr.mesh.fractions, dtype=float)[k_of]  # Q_ik, k = k_of[i]
         frac = lay.frac_lg
         r_def, r_quad = 0, nx * N
         r_path = r_quad + nx * lay.K
@@ -394,10 +394,6 @@ class StructuredDerivatives:
     def hess_lag_full(self) -> ca.Function:
         """``(x, p, lam_f, lam_g) -> hess_gamma_x_x``, the whole symmetric matrix (sqpmethod)."""
         return self._hessian(True)
-
-    @staticmethod
-    def _fractions(tr) -> np.ndarray:
-        return np.asarray(tr.mesh.fractions, dtype=float)
 
     def solver_options(self, plugin: str) -> dict:
         """The ``nlpsol`` options that hand these functions to a plugin.

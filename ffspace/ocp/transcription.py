@@ -13,8 +13,10 @@ the start state of interval ``k + 1`` (one shared variable), which makes the
 state continuous.  Controls live at the LG points only.
 
 The dynamics, cost and path functions are ``map``-ped over all LG points at
-once: one copy of the expression graph, no Python loop over nodes, and CasADi
-computes exact sparse first and second derivatives.
+once: one copy of the expression graph, no Python loop over nodes.  The exact
+NLP derivatives are assembled from per-node derivative functions
+(:mod:`ffspace.ocp._derivatives`; ``derivatives="casadi"`` leaves them to
+CasADi's AD of the whole graph instead).
 
 Costates (with CasADi's multiplier sign, see :mod:`ffspace.ocp.solvers`, and
 the Hamiltonian ``H = L + lambda^T f + mu^T c``, ``lambda' = -dH/dx``):
