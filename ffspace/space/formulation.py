@@ -34,7 +34,35 @@ from .problem_file import PLANAR_BASE_POSE_KEYS, PLANAR_BASE_TWIST_KEYS, SpacePr
 if TYPE_CHECKING:  # pragma: no cover
     from ..model.coordinates import PlanarCoordinates
 
-__all__ = ["PlanarTranscription", "build_planar_ocp", "initial_full_state"]
+__all__ = ["PlanarTranscription", "build_planar_ocp", "initial_full_state", "rest_to_rest_blend"]
+
+
+def rest_to_rest_blend(t_s: np.ndarray, t0_s: float, duration_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """The smooth rest-to-rest profile of the initial guesses, and its rate.
+
+    ``b(s) = 3 s^2 - 2 s^3`` with ``s = (t - t0) / duration`` goes from 0 to 1
+    with zero slope at both ends, so a joint moved along ``q0 + b (qf - q0)``
+    starts and ends at rest and never leaves the interval between ``q0`` and
+    ``qf`` (which keeps the guess inside the bounds).
+
+    Parameters
+    ----------
+    t_s
+        Times, s, shape ``(N,)``.
+    t0_s
+        Start time, s.
+    duration_s
+        ``tf - t0``, s, > 0.
+
+    Returns
+    -------
+    blend : numpy.ndarray
+        ``b``, shape ``(N,)``.
+    blend_rate : numpy.ndarray
+        ``db/dt``, 1/s, shape ``(N,)``.
+    """
+    s = (t_s - t0_s) / duration_s
+    return 3 * s**2 - 2 * s**3, (6 * s - 6 * s**2) / duration_s
 
 
 @dataclass
@@ -315,10 +343,7 @@ def build_planar_ocp(problem: SpaceProblem, coords: "PlanarCoordinates",
 
     def guess(t):
         t = np.asarray(t, dtype=float).reshape(-1)
-        s = (t - problem.t0) / duration
-        # Smooth rest-to-rest blend keeps the guess inside the bounds.
-        blend = 3 * s**2 - 2 * s**3
-        blend_dot = (6 * s - 6 * s**2) / duration
+        blend, blend_dot = rest_to_rest_blend(t, problem.t0, duration)
         q_arm = qa0[None, :] + blend[:, None] * (qaf - qa0)[None, :]
         v_arm = blend_dot[:, None] * (qaf - qa0)[None, :]
         base_q = np.tile(q0[:3], (len(t), 1))

@@ -63,6 +63,8 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ModelError, ProblemFileError
+from .formulation import rest_to_rest_blend
+from .motion import trapezoid
 from .objectives import ObjectiveSpec
 from .problem_file import SpaceProblem, parse_problem, read_problem_toml
 from .results import atomic_output_dir, verification_record, write_json
@@ -670,9 +672,7 @@ def build_spatial_ocp(problem: SpaceProblem, servicer, dynamics, *, ee_target: E
 
     def guess(t):
         t = np.asarray(t, dtype=float).reshape(-1)
-        s = (t - problem.t0) / duration
-        blend = 3 * s**2 - 2 * s**3
-        blend_dot = (6 * s - 6 * s**2) / duration
+        blend, blend_dot = rest_to_rest_blend(t, problem.t0, duration)
         q_g = np.tile(q0, (t.size, 1))
         q_g[:, 7:] = qa0 + blend[:, None] * (qaf - qa0)
         v_g = np.zeros((t.size, nv))
@@ -785,10 +785,6 @@ def resimulate_pinocchio(servicer, q0: np.ndarray, v0: np.ndarray, tau_of_t: Cal
 # results
 # --------------------------------------------------------------------------------------
 
-def _trapezoid(y: np.ndarray, t: np.ndarray) -> float:
-    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
-
-
 @dataclass
 class SpatialMotion:
     """A sampled motion of a spatial servicer.
@@ -844,12 +840,12 @@ class SpatialMotion:
         m_sh = np.linalg.norm(self.w_shoulder[:, 3:], axis=1)
         m_com = np.linalg.norm(self.w_com[:, 3:], axis=1)
         return {
-            "integral_m_shoulder_sq": _trapezoid(m_sh**2, self.t),
+            "integral_m_shoulder_sq": trapezoid(m_sh**2, self.t),
             "peak_m_shoulder": float(m_sh.max()),
-            "integral_m_com_sq": _trapezoid(m_com**2, self.t),
+            "integral_m_com_sq": trapezoid(m_com**2, self.t),
             "peak_m_com": float(m_com.max()),
-            "integral_omega_sq": _trapezoid(np.sum(self.v[:, 3:6] ** 2, axis=1), self.t),
-            "integral_effort": _trapezoid(np.sum(self.tau**2, axis=1), self.t),
+            "integral_omega_sq": trapezoid(np.sum(self.v[:, 3:6] ** 2, axis=1), self.t),
+            "integral_effort": trapezoid(np.sum(self.tau**2, axis=1), self.t),
             "attitude_final_rad": float(self.attitude[-1]),
             "attitude_max_rad": float(self.attitude.max()),
             "max_abs_momentum": float(np.abs(self.momentum).max()),
