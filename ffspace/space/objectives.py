@@ -82,9 +82,7 @@ class ObjectiveSpec:
         Raises
         ------
         ChoiceError
-            On an unknown term.
-        ValueError
-            On an empty sum or a weight that is not positive.
+            On an unknown term, an empty sum or a weight that is not positive.
         """
         terms = []
         for name, weight in weights.items():
