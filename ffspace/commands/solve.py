@@ -63,11 +63,7 @@ def _run_spatial(args: argparse.Namespace, start: float, say) -> int:
     print(f"{result.status}: objective {rec['objective']:.8g} ({rec['objective_name']}), "
           f"base attitude final {rec['attitude']['final_rad']:.6f} rad; verified {rec['verified']}; "
           f"process {time.perf_counter() - start:.2f} s -> {args.out} (no figures for a spatial base)")
-    if not result.optimal:
-        print(f"ffspace solve: the solution is not optimal (status {result.status!r}); "
-              f"files written with that status", file=sys.stderr)
-        return 1
-    return 0
+    return _exit_status(result)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -100,11 +96,16 @@ def run(args: argparse.Namespace) -> int:
           f"verified {rec['verified']} (max state error {_fmt(ver['max_state_error'])}); "
           f"build {rec['timing']['build_s']:.2f} s, solve {rec['timing']['solve_s']:.2f} s, "
           f"process {time.perf_counter() - start:.2f} s -> {args.out}")
-    if not result.optimal:
-        print(f"ffspace solve: the solution is not optimal (status {result.status!r}); "
-              f"files written with that status", file=sys.stderr)
-        return 1
-    return 0
+    return _exit_status(result)
+
+
+def _exit_status(result) -> int:
+    """0 for an optimal solution; else 1, saying so on stderr (the files are written either way)."""
+    if result.optimal:
+        return 0
+    print(f"ffspace solve: the solution is not optimal (status {result.status!r}); "
+          f"files written with that status", file=sys.stderr)
+    return 1
 
 
 def _fmt(value) -> str:
