@@ -99,7 +99,9 @@ class NodeFunctions:
         share = simplify(share)
         H = ca.triu(ca.hessian(share, v)[0])
         J = ca.jacobian(G, v)
-        self.hess = ca.Function("gpm_node_hess", [v, s, mult], [simplify(ca.vec(H.nz[:]))])
+        # (no second elimination on the Hessian itself: on a 6-joint arm it took
+        # 0.7 s to save 2.5 % of the instructions)
+        self.hess = ca.Function("gpm_node_hess", [v, s, mult], [ca.vec(H.nz[:])])
         self.hess_rc = _pattern(H)
         self.jac = ca.Function("gpm_node_jac", [v, s], [simplify(ca.vec(J.nz[:]))])
         self.jac_rc = _pattern(J)
