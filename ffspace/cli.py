@@ -43,7 +43,13 @@ def _load_command_modules() -> list:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """Return the top-level parser with every available subcommand."""
+    """The top-level parser with every available subcommand.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        One subparser per module of :mod:`ffspace.commands` that imports.
+    """
     parser = argparse.ArgumentParser(
         prog="ffspace",
         description="Optimal motion planning for free-floating space manipulators.",
@@ -59,7 +65,20 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; return the process exit status."""
+    """Run the command line.
+
+    Parameters
+    ----------
+    argv
+        The arguments after the program name; ``sys.argv[1:]`` by default.
+
+    Returns
+    -------
+    int
+        The process exit status: the subcommand's, 2 on bad input (an
+        :class:`ffspace.errors.FFSpaceError`, printed as one line), 130 on
+        Ctrl-C.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

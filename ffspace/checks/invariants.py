@@ -16,6 +16,8 @@ system must satisfy them whatever the numbers are.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import casadi as ca
 import numpy as np
 import pinocchio as pin
@@ -23,6 +25,9 @@ import pinocchio as pin
 from ..errors import ModelError
 from ._result import CheckResult, compare
 from ._sampling import random_states
+
+if TYPE_CHECKING:
+    from ..dynamics import SymbolicDynamics
 
 __all__ = ["check_invariants"]
 
@@ -114,7 +119,7 @@ def _in_joint1_parent(model, h_world) -> np.ndarray:
 
 def check_invariants(
     model: pin.Model,
-    dynamics=None,
+    dynamics: SymbolicDynamics | None = None,
     samples: int = 10,
     seed: int = 0,
     duration: float = 2.0,

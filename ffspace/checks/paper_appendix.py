@@ -154,6 +154,7 @@ class Erratum:
 
     @property
     def is_entry(self) -> bool:
+        """Whether the erratum is about one printed M or C entry (not an equation)."""
         return self.name in PRINTED_M or self.name in PRINTED_C
 
 
@@ -246,10 +247,12 @@ class PaperParameters:
 
     @property
     def L1(self) -> float:
+        """Length of link 1, ``a1 + b1``, m."""
         return self.a1 + self.b1
 
     @property
     def L2(self) -> float:
+        """Length of link 2, ``a2 + b2``, m."""
         return self.a2 + self.b2
 
     @classmethod
@@ -484,10 +487,12 @@ class AppendixReport:
 
     @property
     def disagree(self) -> list[str]:
+        """Names of the printed entries that do not agree with the model."""
         return [e.name for e in self.entries if not e.agree]
 
     @property
     def references_agree(self) -> bool:
+        """Whether the model and the independent derivation agree within ``tolerance``."""
         return all(diff <= self.tolerance for diff in self.reference_checks.values())
 
     def to_dict(self) -> dict:

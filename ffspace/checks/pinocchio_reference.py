@@ -9,6 +9,8 @@ is converted first, so that the comparison is of like with like.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from collections.abc import Sequence
 
 import numpy as np
@@ -17,6 +19,9 @@ import pinocchio as pin
 from ..errors import ModelError
 from ._result import CheckResult, compare
 from ._sampling import random_states
+
+if TYPE_CHECKING:
+    from ..dynamics import SymbolicDynamics
 
 __all__ = ["compare_with_pinocchio"]
 
@@ -84,7 +89,7 @@ def _reaction_reference(model, data, q, v, a):
 
 def compare_with_pinocchio(
     model: pin.Model,
-    dynamics=None,
+    dynamics: SymbolicDynamics | None = None,
     samples: int = 20,
     seed: int = 0,
     rtol: float = 1e-10,

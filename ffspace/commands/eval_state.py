@@ -10,10 +10,16 @@ from __future__ import annotations
 
 import argparse
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import ModelError
 from ._common import add_base_argument, print_json
+
+if TYPE_CHECKING:
+    from ..model import ServicerModel
 
 __all__ = ["add_parser", "run", "evaluate_state"]
 
@@ -36,7 +42,8 @@ def add_parser(subparsers) -> None:
     parser.set_defaults(func=run)
 
 
-def evaluate_state(servicer, q, v=None, tau=None) -> dict:
+def evaluate_state(servicer: ServicerModel, q: ArrayLike, v: ArrayLike | None = None,
+                   tau: ArrayLike | None = None) -> dict:
     """Evaluate the dynamics of a servicer at one state.
 
     Parameters

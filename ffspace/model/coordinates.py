@@ -202,7 +202,7 @@ class PlanarCoordinates:
         t_mat[1, 2] = -self._com_base[0]
         return t_mat
 
-    def to_pinocchio(self, q: np.ndarray, v: np.ndarray | None = None):
+    def to_pinocchio(self, q: np.ndarray, v: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Map minimal coordinates (and inertial velocities) to Pinocchio's.
 
         Parameters
@@ -216,6 +216,11 @@ class PlanarCoordinates:
         -------
         tuple of numpy.ndarray
             ``(q_pin, v_pin)``, shapes ``(nq,)`` and ``(nv,)``.
+
+        Raises
+        ------
+        ModelError
+            If ``q`` or ``v`` does not have ``n`` entries.
         """
         q = np.asarray(q, dtype=float).reshape(-1)
         v = np.zeros(self.n) if v is None else np.asarray(v, dtype=float).reshape(-1)
@@ -227,7 +232,7 @@ class PlanarCoordinates:
         q_pin, v_pin = self.to_pinocchio_function(q, v)
         return np.array(q_pin).reshape(-1), np.array(v_pin).reshape(-1)
 
-    def from_pinocchio(self, q_pin: np.ndarray, v_pin: np.ndarray | None = None):
+    def from_pinocchio(self, q_pin: np.ndarray, v_pin: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Map Pinocchio's planar configuration and local velocity to minimal coordinates.
 
         Parameters

@@ -16,11 +16,15 @@ import weakref
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 from xml.parsers import expat
 
 import numpy as np
 
 from ..errors import UrdfError
+
+if TYPE_CHECKING:  # imported where used: loading yourdfpy takes most of a second
+    import yourdfpy
 
 __all__ = [
     "JOINT_TYPES",
@@ -428,7 +432,7 @@ def _check_physics(tree: _Tree) -> None:
             )
 
 
-def validate_urdf(path: str | Path):
+def validate_urdf(path: str | Path) -> yourdfpy.URDF:
     """Check a URDF file for a usable free-floating model and load it.
 
     The checks are structural (well-formed XML, joints naming defined links,

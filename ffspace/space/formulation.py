@@ -202,7 +202,9 @@ def _planar_base_reaction(coords: "PlanarCoordinates", q: ca.SX, v: ca.SX, a: ca
 
 
 def build_planar_ocp(problem: SpaceProblem, coords: "PlanarCoordinates",
-                     joint_names: tuple[str, ...], position_limits=None, effort_limits=None,
+                     joint_names: tuple[str, ...],
+                     position_limits: dict[str, tuple[float, float]] | None = None,
+                     effort_limits: dict[str, float] | None = None,
                      formulation: str | None = None) -> PlanarTranscription:
     """Transcribe a planar space problem into an optimal control problem.
 
@@ -215,7 +217,8 @@ def build_planar_ocp(problem: SpaceProblem, coords: "PlanarCoordinates",
     joint_names
         Arm joints, Pinocchio order.
     position_limits, effort_limits
-        URDF limits used where the file gives no bound.
+        URDF limits, ``{joint: (lo, hi)}`` rad and ``{joint: max_abs}`` N m,
+        used where the file gives no bound.
     formulation
         ``"full"`` or ``"reduced"``; default the problem's.
 

@@ -25,7 +25,20 @@ __all__ = ["SampledMotion", "evaluate_motion", "trapezoid"]
 
 
 def trapezoid(y: np.ndarray, t: np.ndarray) -> float:
-    """Trapezoidal integral of samples ``y`` over times ``t``."""
+    """Trapezoidal integral of samples ``y`` over times ``t``.
+
+    Parameters
+    ----------
+    y
+        Samples, shape ``(N,)``.
+    t
+        Their times, s, increasing, shape ``(N,)``.
+
+    Returns
+    -------
+    float
+        The integral, in the unit of ``y`` times s.
+    """
     y = np.asarray(y, dtype=float)
     t = np.asarray(t, dtype=float)
     return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
@@ -74,7 +87,18 @@ class SampledMotion:
         return self.q[:, 2] - self.q[0, 2]
 
     def objective_value(self, spec: ObjectiveSpec) -> float:
-        """An objective evaluated on the samples (trapezoidal integral plus end-point terms)."""
+        """An objective evaluated on the samples (trapezoidal integral plus end-point terms).
+
+        Parameters
+        ----------
+        spec
+            The objective.
+
+        Returns
+        -------
+        float
+            Its value on this motion.
+        """
         values = running_cost(spec, {"tau_r": self.tau_r, "tau_r_com": self.tau_r_com,
                                      "omega_base": self.v[:, 2], "tau": self.tau})
         integral = trapezoid(np.broadcast_to(values, self.t.shape), self.t)

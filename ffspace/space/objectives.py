@@ -32,6 +32,7 @@ from __future__ import annotations
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 from ..errors import ChoiceError
 
@@ -150,7 +151,7 @@ def parse_objective(text: str) -> ObjectiveSpec:
     return ObjectiveSpec.from_weights(weights)
 
 
-def running_cost(spec: ObjectiveSpec, quantities: Mapping[str, object]):
+def running_cost(spec: ObjectiveSpec, quantities: Mapping[str, Any]) -> Any:
     """The objective's integrand from named per-time quantities.
 
     Works on CasADi expressions and on numpy arrays alike (the integrand is a
@@ -187,7 +188,7 @@ def running_cost(spec: ObjectiveSpec, quantities: Mapping[str, object]):
     return total
 
 
-def terminal_cost(spec: ObjectiveSpec, theta_initial, theta_final):
+def terminal_cost(spec: ObjectiveSpec, theta_initial: Any, theta_final: Any) -> Any:
     """The objective's end-point terms.
 
     Parameters

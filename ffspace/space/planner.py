@@ -14,7 +14,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -25,6 +25,10 @@ from .motion import SampledMotion, evaluate_motion
 from .problem_file import SpaceProblem
 from .results import atomic_output_dir, verification_record, write_json
 
+if TYPE_CHECKING:
+    from ..trajectory import Trajectory
+    from ..ocp import Mesh
+
 __all__ = [
     "PlanarContext",
     "SpaceSolution",
@@ -32,6 +36,7 @@ __all__ = [
     "solve_space_problem",
     "run_baseline",
     "write_solution_dir",
+    "baseline_record",
     "N_SAMPLES",
 ]
 
@@ -184,7 +189,7 @@ class SpaceSolution:
             "problem_file": None if self.problem.path is None else str(self.problem.path),
         }
 
-    def trajectory(self):
+    def trajectory(self) -> Trajectory:
         """The :class:`ffspace.trajectory.Trajectory` of the sampled motion."""
         from ..trajectory import Trajectory
 
@@ -221,7 +226,7 @@ def _as_dict(obj) -> dict:
 
 def solve_space_problem(problem: SpaceProblem, context: PlanarContext | None = None,
                         formulation: str | None = None, progress: Callable[[str], None] | None = None,
-                        n_samples: int = N_SAMPLES, mesh=None, **solve_options) -> SpaceSolution:
+                        n_samples: int = N_SAMPLES, mesh: Mesh | None = None, **solve_options: Any) -> SpaceSolution:
     """Solve a planar space problem with the Gauss pseudospectral method.
 
     Parameters
@@ -383,7 +388,19 @@ def write_solution_dir(out_dir: str | Path, result: SpaceSolution, baseline: Bas
 
 
 def baseline_record(baseline: BaselineResult) -> dict:
-    """JSON summary of a baseline run."""
+    """The ``baseline`` entry of ``solution.json``: gains, settling and metrics.
+
+    Parameters
+    ----------
+    baseline
+        A transpose-Jacobian run (see :func:`run_baseline`).
+
+    Returns
+    -------
+    dict
+        Controller, gains (N/m, N s/m), settling tolerance and times (s),
+        the final end-effector error (m) and the motion's metrics.
+    """
     return {
         "controller": "transpose-Jacobian PD, torques saturated at the box bounds",
         "kp_N_per_m": baseline.kp,

@@ -88,9 +88,18 @@ def atomic_output_dir(out_dir: str | os.PathLike[str]) -> Iterator[Path]:
 
 
 def json_safe(value: Any) -> Any:
-    """Turn numpy scalars/arrays and non-finite floats into plain JSON values.
+    """Turn numpy scalars/arrays, paths and non-finite floats into plain JSON values.
 
-    Non-finite floats become ``None`` (JSON has no NaN or infinity).
+    Parameters
+    ----------
+    value
+        Nested dicts, lists and tuples of numbers, strings, numpy values and paths.
+
+    Returns
+    -------
+    object
+        The same structure of JSON types; non-finite floats become ``None``
+        (JSON has no NaN or infinity), paths their text.
     """
     import numpy as np
 
@@ -113,7 +122,20 @@ def json_safe(value: Any) -> Any:
 
 
 def write_json(path: str | os.PathLike[str], data: Any) -> Path:
-    """Write ``data`` as indented JSON (see :func:`json_safe`) and return the path."""
+    """Write ``data`` as indented JSON (see :func:`json_safe`).
+
+    Parameters
+    ----------
+    path
+        The output file; its folder must exist.
+    data
+        What to write.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
     path = Path(path)
     path.write_text(json.dumps(json_safe(data), indent=2) + "\n", encoding="utf-8")
     return path

@@ -56,7 +56,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
@@ -69,6 +69,12 @@ from .objectives import ObjectiveSpec
 from .problem_file import SpaceProblem, parse_problem, read_problem_toml
 from .results import atomic_output_dir, verification_record, write_json
 
+if TYPE_CHECKING:
+    from ..trajectory import Trajectory
+    from ..dynamics import SymbolicDynamics
+    from ..model import ServicerModel
+    from ..ocp import Mesh
+
 __all__ = [
     "EETarget",
     "SpatialMotion",
@@ -76,6 +82,7 @@ __all__ = [
     "SpatialTranscription",
     "attitude_angle",
     "build_spatial_ocp",
+    "evaluate_spatial_motion",
     "is_spatial_problem_file",
     "solve_spatial_file",
     "load_spatial_problem",
@@ -434,7 +441,7 @@ def _bind(problem: SpaceProblem, servicer, has_target: bool):
 # the optimal control problem
 # --------------------------------------------------------------------------------------
 
-def spatial_running_cost(spec: ObjectiveSpec, quantities: Mapping[str, Any]):
+def spatial_running_cost(spec: ObjectiveSpec, quantities: Mapping[str, Any]) -> Any:
     """The objective's integrand for a spatial base.
 
     Parameters
@@ -542,7 +549,7 @@ def _ik_guess(servicer, q_start: np.ndarray, target: EETarget, lo: np.ndarray, h
     return q[7:7 + n_arm]
 
 
-def build_spatial_ocp(problem: SpaceProblem, servicer, dynamics, *, ee_target: EETarget | None = None,
+def build_spatial_ocp(problem: SpaceProblem, servicer: ServicerModel, dynamics: SymbolicDynamics, *, ee_target: EETarget | None = None,
                       base_pose0: Any = None) -> SpatialTranscription:
     """Transcribe a spatial space problem into an optimal control problem.
 
@@ -696,7 +703,7 @@ def _bracket(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return out
 
 
-def resimulate_pinocchio(servicer, q0: np.ndarray, v0: np.ndarray, tau_of_t: Callable[[np.ndarray], np.ndarray],
+def resimulate_pinocchio(servicer: ServicerModel, q0: np.ndarray, v0: np.ndarray, tau_of_t: Callable[[np.ndarray], np.ndarray],
                          breaks: Sequence[float], steps_per_interval: int = 200
                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Integrate the servicer with numeric Pinocchio under given joint torques.
@@ -864,9 +871,34 @@ class SpatialMotion:
         return out
 
 
-def evaluate_spatial_motion(servicer, dynamics, transcription: SpatialTranscription, t: np.ndarray,
+def evaluate_spatial_motion(servicer: ServicerModel, dynamics: SymbolicDynamics,
+                            transcription: SpatialTranscription, t: np.ndarray,
                             xs: np.ndarray, us: np.ndarray, label: str = "") -> SpatialMotion:
-    """Complete sampled states and torques with the dynamics' quantities (see :class:`SpatialMotion`)."""
+    """Complete sampled states and torques with the dynamics' quantities (see :class:`SpatialMotion`).
+
+    The sampled quaternions are renormalised (their largest deviation from
+    unit norm is kept as ``quat_norm_error_samples``).
+
+    Parameters
+    ----------
+    servicer, dynamics
+        The spatial servicer and its symbolic dynamics.
+    transcription
+        The transcription the samples come from (its ``quantities`` function
+        and initial attitude).
+    t
+        Sample times, s, shape ``(N,)``.
+    xs
+        States ``[q; v]`` in Pinocchio's coordinates, shape ``(N, nq + nv)``.
+    us
+        Arm joint torques, shape ``(N, n_arm)``.
+    label
+        Name of the motion in figures and tables.
+
+    Returns
+    -------
+    SpatialMotion
+    """
     nq = servicer.model.nq
     n = len(t)
     q = np.array(xs[:, :nq], dtype=float)
@@ -957,7 +989,7 @@ class SpatialSolution:
             "problem_file": None if self.problem.path is None else str(self.problem.path),
         }
 
-    def trajectory(self):
+    def trajectory(self) -> Trajectory:
         """The :class:`ffspace.trajectory.Trajectory` (``q:``/``v:`` Pinocchio's, wrench extras)."""
         from ..trajectory import Trajectory
 
@@ -978,8 +1010,9 @@ def _mesh_point_quat_error(solution, nq: int) -> float:
     return float(np.abs(norms - 1.0).max())
 
 
-def solve_spatial_problem(problem: SpaceProblem, servicer, dynamics, *, ee_target: EETarget | None = None,
-                          base_pose0: Any = None, n_samples: int = N_SAMPLES, mesh=None,
+def solve_spatial_problem(problem: SpaceProblem, servicer: ServicerModel, dynamics: SymbolicDynamics, *,
+                          ee_target: EETarget | None = None,
+                          base_pose0: Any = None, n_samples: int = N_SAMPLES, mesh: Mesh | None = None,
                           refine: bool = True, progress: Callable[[str], None] | None = None,
                           pinocchio_tol: float = 1e-5, steps_per_interval: int = 100,
                           guess: "SpatialSolution | None" = None, **solve_options) -> SpatialSolution:
