@@ -17,29 +17,13 @@ from .errors import FFSpaceError
 
 __all__ = ["main", "build_parser"]
 
-# (name, module under ffspace.commands); the module defines
-# ``add_parser(subparsers)`` and ``run(args) -> int``.
-_COMMANDS: tuple[tuple[str, str], ...] = (
-    ("check", "check"),
-    ("eval", "eval_state"),
-    ("solve", "solve"),
-    ("reproduce", "reproduce"),
-    ("play", "play"),
-    ("mount", "mount"),
-)
+# Modules under ffspace.commands, in the order of ``ffspace --help``; each
+# defines ``add_parser(subparsers)`` (which names the subcommand) and ``run(args) -> int``.
+_COMMAND_MODULES: tuple[str, ...] = ("check", "eval_state", "solve", "reproduce", "play", "mount")
 
 
 def _load_command_modules() -> list:
-    modules = []
-    for _name, module_name in _COMMANDS:
-        try:
-            modules.append(importlib.import_module(f"ffspace.commands.{module_name}"))
-        except ModuleNotFoundError as exc:
-            # A command whose module is not there yet is simply absent; any
-            # other missing module is a real error and must surface.
-            if exc.name != f"ffspace.commands.{module_name}":
-                raise
-    return modules
+    return [importlib.import_module(f"ffspace.commands.{name}") for name in _COMMAND_MODULES]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -48,7 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
     Returns
     -------
     argparse.ArgumentParser
-        One subparser per module of :mod:`ffspace.commands` that imports.
+        One subparser per module of :mod:`ffspace.commands`.
     """
     parser = argparse.ArgumentParser(
         prog="ffspace",
