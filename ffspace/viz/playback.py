@@ -11,10 +11,11 @@ same scene as one self-contained HTML file that plays without a server.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -300,7 +301,6 @@ def start_visualizer() -> Any:
     FFSpaceError
         If the server process cannot be started.
     """
-    import contextlib
     import io
 
     import meshcat
@@ -311,6 +311,16 @@ def start_visualizer() -> Any:
             return meshcat.Visualizer()
     except Exception as exc:  # the server subprocess failed; say why
         raise FFSpaceError(f"cannot start the meshcat server: {exc}") from None
+
+
+@contextlib.contextmanager
+def _running_visualizer() -> Iterator[Any]:
+    """A started visualizer whose meshcat server is stopped on the way out, error or not."""
+    vis = start_visualizer()
+    try:
+        yield vis
+    finally:
+        _stop_visualizer(vis)
 
 
 def _stop_visualizer(vis: Any) -> None:
@@ -364,12 +374,9 @@ def export_html(
     path = Path(path)
     scene = build_robot_scene(servicer)
     trajectory.check_matches(servicer, parts=("q",))
-    vis = start_visualizer()
-    try:
+    with _running_visualizer() as vis:
         populate(vis, servicer, trajectory, fps=fps, play=play, scene=scene)
         html = vis.static_html()
-    finally:
-        _stop_visualizer(vis)
     try:
         _atomic_write_text(path, lambda stream: stream.write(html))
     except OSError as exc:
@@ -445,8 +452,7 @@ def play_live(
     out = sys.stdout if out is None else out
     scene = build_robot_scene(servicer)
     trajectory.check_matches(servicer, parts=("q",))
-    vis = start_visualizer()
-    try:
+    with _running_visualizer() as vis:
         url = vis.url()
         populate(vis, servicer, trajectory, fps=fps, scene=scene)
         print(f"meshcat viewer: {url}", file=out)
@@ -460,6 +466,4 @@ def play_live(
             print("stopped", file=out)
         else:
             wait()
-    finally:
-        _stop_visualizer(vis)
     return url
