@@ -213,12 +213,36 @@ class SpaceProblem:
         ProblemFileError
             Naming the file, the key and the problem.
         """
+        self.check_joint_names(joint_names)
+        for side in ("initial", "final"):
+            missing = [j for j in joint_names if j not in getattr(self, side).get("joints", {})]
+            if missing:
+                raise ProblemFileError(self.path, f"{side}.joints",
+                                       f"no {side} position for joint(s) {', '.join(missing)}")
+        self.check_boundary_positions(self.effective_position_bounds(joint_names, position_limits))
+        torque = self.effective_torque_bounds(joint_names, effort_limits)
+        for name, value in torque.items():
+            if not math.isfinite(value) or value <= 0.0:
+                raise ProblemFileError(self.path, f"bounds.torque.{name}",
+                                       f"needs a positive finite torque bound (N m), got {value!r}")
+
+    def check_joint_names(self, joint_names: tuple[str, ...]) -> None:
+        """Check that every joint the file names (boundaries and bounds) is an arm joint.
+
+        Parameters
+        ----------
+        joint_names
+            The arm joints of the servicer, Pinocchio order.
+
+        Raises
+        ------
+        ProblemFileError
+            Naming the first key with an unknown joint, and the valid joints.
+        """
         known = set(joint_names)
         listed = ", ".join(joint_names)
-        tables = []
-        for side in ("initial", "final"):
-            for key in ("joints", "joint_rates"):
-                tables.append((f"{side}.{key}", getattr(self, side).get(key, {})))
+        tables = [(f"{side}.{key}", getattr(self, side).get(key, {}))
+                  for side in ("initial", "final") for key in ("joints", "joint_rates")]
         tables += [("bounds.torque", self.torque_bounds), ("bounds.position", self.position_bounds),
                    ("bounds.rate", self.rate_bounds)]
         for where, table in tables:
@@ -226,24 +250,27 @@ class SpaceProblem:
                 if name not in known:
                     raise ProblemFileError(self.path, f"{where}.{name}",
                                            f"the URDF has no arm joint {name!r}; its arm joints are: {listed}")
+
+    def check_boundary_positions(self, limits: dict[str, tuple[float, float]]) -> None:
+        """Check that the initial and final joint positions the file gives lie within ``limits``.
+
+        Parameters
+        ----------
+        limits
+            ``{joint: (lo, hi)}``, rad (see :meth:`effective_position_bounds`).
+
+        Raises
+        ------
+        ProblemFileError
+            Naming the first boundary value outside its joint's bounds.
+        """
         for side in ("initial", "final"):
-            missing = [j for j in joint_names if j not in getattr(self, side).get("joints", {})]
-            if missing:
-                raise ProblemFileError(self.path, f"{side}.joints",
-                                       f"no {side} position for joint(s) {', '.join(missing)}")
-        limits = self.effective_position_bounds(joint_names, position_limits)
-        for side in ("initial", "final"):
-            for name, value in getattr(self, side)["joints"].items():
+            for name, value in getattr(self, side).get("joints", {}).items():
                 lo, hi = limits[name]
                 if not lo <= value <= hi:
                     raise ProblemFileError(
                         self.path, f"{side}.joints.{name}",
                         f"{value:g} rad is outside the joint's position bounds [{lo:g}, {hi:g}] rad")
-        torque = self.effective_torque_bounds(joint_names, effort_limits)
-        for name, value in torque.items():
-            if not math.isfinite(value) or value <= 0.0:
-                raise ProblemFileError(self.path, f"bounds.torque.{name}",
-                                       f"needs a positive finite torque bound (N m), got {value!r}")
 
     def effective_position_bounds(self, joint_names: tuple[str, ...],
                                   position_limits: dict[str, tuple[float, float]] | None = None

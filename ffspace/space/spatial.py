@@ -391,17 +391,7 @@ def _bind(problem: SpaceProblem, servicer, has_target: bool):
             raise ModelError(f"{servicer.urdf_path}: joint {servicer.model.names[j]!r} is continuous "
                              f"({jm.nq} configuration entries for {jm.nv} velocity); the spatial solver "
                              "handles revolute and prismatic arm joints (give it limits)")
-    known = set(joints)
-    listed = ", ".join(joints)
-    tables = [(f"{side}.{key}", getattr(problem, side).get(key, {}))
-              for side in ("initial", "final") for key in ("joints", "joint_rates")]
-    tables += [("bounds.torque", problem.torque_bounds), ("bounds.position", problem.position_bounds),
-               ("bounds.rate", problem.rate_bounds)]
-    for where, table in tables:
-        for name in table:
-            if name not in known:
-                raise ProblemFileError(problem.path, f"{where}.{name}",
-                                       f"the URDF has no arm joint {name!r}; its arm joints are: {listed}")
+    problem.check_joint_names(joints)
     for side in ("initial", "final"):
         for key in ("base_pose", "base_twist"):
             if key not in getattr(problem, side):
@@ -426,12 +416,7 @@ def _bind(problem: SpaceProblem, servicer, has_target: bool):
     lo, hi = servicer.position_limits_arm
     limits = problem.effective_position_bounds(
         joints, {j: (float(lo[i]), float(hi[i])) for i, j in enumerate(joints)})
-    for side in ("initial", "final"):
-        for name, value in getattr(problem, side).get("joints", {}).items():
-            a, b = limits[name]
-            if not a <= value <= b:
-                raise ProblemFileError(problem.path, f"{side}.joints.{name}",
-                                       f"{value:g} rad is outside the joint's position bounds [{a:g}, {b:g}] rad")
+    problem.check_boundary_positions(limits)
     effort = servicer.effort_limits_arm
     torque = problem.effective_torque_bounds(joints, {j: float(effort[i]) for i, j in enumerate(joints)})
     return joints, limits, torque
