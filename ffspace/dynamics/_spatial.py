@@ -69,14 +69,6 @@ def act_point(aMb: Placement, point_b) -> ca.SX:
     return p + ca.mtimes(R, point_b)
 
 
-def motion_act(aMb: Placement, m_b) -> ca.SX:
-    """A motion in frame b expressed in frame a."""
-    R, p = aMb
-    w_a = ca.mtimes(R, m_b[3:6])
-    v_a = ca.mtimes(R, m_b[0:3]) + ca.cross(p, w_a)
-    return ca.vertcat(v_a, w_a)
-
-
 def motion_act_inv(aMb: Placement, m_a) -> ca.SX:
     """A motion in frame a expressed in frame b."""
     R, p = aMb

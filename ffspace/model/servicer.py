@@ -97,11 +97,6 @@ class ServicerModel:
         return self.model.nv - len(_BASE_V_NAMES[self.base_kind])
 
     @property
-    def base_joint_id(self) -> int:
-        """Pinocchio id of the floating-base joint (always 1)."""
-        return 1
-
-    @property
     def base_frame(self) -> str:
         """Pinocchio frame of the base body (same name as :attr:`base_link`)."""
         return self.base_link
