@@ -37,7 +37,7 @@ from typing import Any
 from ..errors import ChoiceError
 
 __all__ = ["OBJECTIVE_TERMS", "TERMINAL_TERMS", "ObjectiveSpec", "parse_objective", "running_cost",
-           "terminal_cost"]
+           "terminal_cost", "sum_squares"]
 
 #: The named objective terms and what each integrand is.
 OBJECTIVE_TERMS: dict[str, str] = {
@@ -183,7 +183,7 @@ def running_cost(spec: ObjectiveSpec, quantities: Mapping[str, Any]) -> Any:
             term = quantities["omega_base"] ** 2
         else:
             tau = quantities["tau"]
-            term = _sum_squares(tau)
+            term = sum_squares(tau)
         total = total + weight * term
     return total
 
@@ -210,15 +210,25 @@ def terminal_cost(spec: ObjectiveSpec, theta_initial: Any, theta_final: Any) -> 
     return total
 
 
-def _sum_squares(tau):
-    try:
-        import casadi
+def sum_squares(x: Any) -> Any:
+    """Sum of squares of a vector, for CasADi expressions and numpy samples alike.
 
-        if isinstance(tau, (casadi.SX, casadi.MX, casadi.DM)):
-            return casadi.sumsqr(tau)
-    except ImportError:  # pragma: no cover - casadi is a dependency
-        pass
+    Parameters
+    ----------
+    x
+        A CasADi column vector, or a numpy array with the vector along the
+        last axis (one row per sample).
+
+    Returns
+    -------
+    object
+        A CasADi scalar expression, or a numpy array of the leading shape.
+    """
+    # imported here so that parsing a problem file (which imports this module) does not load CasADi
+    import casadi
     import numpy as np
 
-    tau = np.asarray(tau, dtype=float)
-    return np.sum(tau**2, axis=-1)
+    if isinstance(x, (casadi.SX, casadi.MX, casadi.DM)):
+        return casadi.sumsqr(x)
+    x = np.asarray(x, dtype=float)
+    return np.sum(x**2, axis=-1)

@@ -65,7 +65,7 @@ import pinocchio as pin
 from ..errors import ModelError, ProblemFileError
 from .formulation import rest_to_rest_blend
 from .motion import trapezoid
-from .objectives import ObjectiveSpec
+from .objectives import ObjectiveSpec, sum_squares
 from .problem_file import SpaceProblem, parse_problem, read_problem_toml
 from .results import atomic_output_dir, verification_record, write_json
 
@@ -448,15 +448,8 @@ def spatial_running_cost(spec: ObjectiveSpec, quantities: Mapping[str, Any]) -> 
         if name == "attitude_final":
             continue
         key = {"shoulder": "m_shoulder", "base_com": "m_com", "attitude": "omega_base", "effort": "tau"}[name]
-        total = total + weight * _sumsq(quantities[key])
+        total = total + weight * sum_squares(quantities[key])
     return total
-
-
-def _sumsq(x):
-    if isinstance(x, (ca.SX, ca.MX, ca.DM)):
-        return ca.sumsqr(x)
-    x = np.asarray(x, dtype=float)
-    return np.sum(x**2, axis=-1)
 
 
 @dataclass
