@@ -1,10 +1,13 @@
-"""Shared test fixtures: where the robots are, and small URDFs written on demand."""
+"""Shared test fixtures: where the robots are, small URDFs written on demand, playback helpers."""
 
 from __future__ import annotations
 
+import base64
 import importlib.metadata
+import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 REPO_DIR = Path(__file__).resolve().parents[1]
@@ -67,3 +70,26 @@ def write_urdf(tmp_path):
         return path
 
     return write
+
+
+# -- playback helpers, shared by test_viz_playback.py and test_commands_play.py ------------------
+
+_HTML_COMMAND = re.compile(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"\)')
+
+
+def paper_motion(servicer, tf: float = 4.0, n: int = 401):
+    """Smooth joint motion of the paper's servicer with a base counter-rotation, as a Trajectory."""
+    from ffspace.trajectory import Trajectory
+
+    t = np.linspace(0.0, tf, n)
+    s = t / tf
+    s = 3 * s**2 - 2 * s**3
+    q = np.column_stack([0.02 * s, -0.01 * s, -0.3 * s, 1.2 * s - 0.6, 0.5 - 1.0 * s])
+    return Trajectory.from_arrays(servicer, t, q)
+
+
+def html_commands(html: str) -> list[dict]:
+    """The meshcat commands embedded in an exported HTML page, decoded."""
+    import umsgpack
+
+    return [umsgpack.unpackb(base64.b64decode(m)) for m in _HTML_COMMAND.findall(html)]

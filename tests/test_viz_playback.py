@@ -1,18 +1,14 @@
-"""Tests of ffspace.viz.playback and the ``ffspace play`` command."""
+"""Tests of ffspace.viz.playback (``ffspace play`` itself: tests/test_commands_play.py)."""
 
 from __future__ import annotations
 
-import base64
 import io
-import json
 import re
 
 import numpy as np
 import pinocchio as pin
 import pytest
-import umsgpack
 
-from ffspace.cli import main
 from ffspace.errors import TrajectoryError
 from ffspace.model import load_servicer
 from ffspace.trajectory import Trajectory
@@ -25,22 +21,12 @@ from ffspace.viz.playback import (
     start_visualizer,
 )
 from ffspace.viz.scene import build_robot_scene
-
-_COMMAND = re.compile(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"\)')
+from conftest import html_commands, paper_motion
 
 
 @pytest.fixture(scope="module")
 def paper(paper_urdf):
     return load_servicer(paper_urdf)
-
-
-def _paper_motion(paper, tf=4.0, n=401):
-    """Smooth joint motion with a base counter-rotation."""
-    t = np.linspace(0.0, tf, n)
-    s = t / tf
-    s = 3 * s**2 - 2 * s**3
-    q = np.column_stack([0.02 * s, -0.01 * s, -0.3 * s, 1.2 * s - 0.6, 0.5 - 1.0 * s])
-    return Trajectory.from_arrays(paper, t, q)
 
 
 def _paper_link2_origin(q_min):
@@ -61,20 +47,16 @@ def _paper_ee(q_min):
     )
 
 
-def _html_commands(html: str) -> list[dict]:
-    return [umsgpack.unpackb(base64.b64decode(m)) for m in _COMMAND.findall(html)]
-
-
 @pytest.mark.parametrize("tf, fps, n_frames, last", [(4.0, 30.0, 121, 4.0), (1.01, 10.0, 12, 1.01), (0.5, 24.0, 13, 0.5)])
 def test_frame_count_is_duration_times_fps(paper, tf, fps, n_frames, last):
-    times_s, q_pin = sample_configurations(paper, _paper_motion(paper, tf=tf), fps)
+    times_s, q_pin = sample_configurations(paper, paper_motion(paper, tf=tf), fps)
     assert len(times_s) == n_frames and q_pin.shape == (n_frames, paper.model.nq)
     assert times_s[-1] == pytest.approx(last)
     np.testing.assert_allclose(np.diff(times_s)[:-1], 1.0 / fps)
 
 
 def test_animation_tracks_follow_the_paper_kinematics(paper):
-    traj = _paper_motion(paper)
+    traj = paper_motion(paper)
     fps = 30.0
     animation = animate(paper, traj, fps=fps)
     clips = {path.lower(): clip for path, clip in animation.clips.items()}
@@ -102,18 +84,18 @@ def test_animation_rejects_a_mismatching_trajectory(paper, tmp_path):
     with pytest.raises(TrajectoryError, match="q:elbow"):
         animate(paper, Trajectory.read_csv(path))
     with pytest.raises(TrajectoryError, match="fps"):
-        sample_configurations(paper, _paper_motion(paper), fps=0.0)
+        sample_configurations(paper, paper_motion(paper), fps=0.0)
 
 
 def test_ee_positions_match_the_paper_geometry(paper):
-    traj = _paper_motion(paper, n=9)
+    traj = paper_motion(paper, n=9)
     positions = ee_positions(paper, traj.to_pinocchio(paper))
     expected = np.array([_paper_ee(q) for q in traj.q])
     np.testing.assert_allclose(positions, expected, atol=1e-12)
 
 
 def test_export_html_is_self_contained_and_holds_the_scene(paper, tmp_path):
-    traj = _paper_motion(paper)
+    traj = paper_motion(paper)
     path = export_html(paper, traj, tmp_path / "play.html", fps=20.0)
     assert [p.name for p in tmp_path.iterdir()] == ["play.html"]
     html = path.read_text(encoding="utf-8")
@@ -123,7 +105,7 @@ def test_export_html_is_self_contained_and_holds_the_scene(paper, tmp_path):
     assert not re.search(r"""(fetch|import)\(\s*["']https?://""", html)
     assert not re.search(r"url\(\s*['\"]?https?://", html)
     assert "MeshCat.Viewer" in html and len(html) > 500_000
-    commands = _html_commands(html)
+    commands = html_commands(html)
     objects = {c["path"]: c for c in commands if c["type"] == "set_object"}
     for link in ("base", "link1", "link2"):
         assert f"/meshcat/ffspace/robot/{link}/visual_0" in objects
@@ -154,7 +136,7 @@ def test_export_html_spatial_ur5_with_meshes(erd_arm_urdfs, tmp_path):
     q[:, 7] = 1.0 * t
     q[:, 8] = -0.5 * t
     path = export_html(ur5, Trajectory.from_arrays(ur5, t, q), tmp_path / "ur5.html")
-    commands = _html_commands(path.read_text(encoding="utf-8"))
+    commands = html_commands(path.read_text(encoding="utf-8"))
     meshes = [
         c for c in commands
         if c["type"] == "set_object" and c["path"].startswith("/meshcat/ffspace/robot/")
@@ -165,7 +147,7 @@ def test_export_html_spatial_ur5_with_meshes(erd_arm_urdfs, tmp_path):
 
 def test_export_html_to_missing_folder_fails_cleanly(paper, tmp_path):
     with pytest.raises(Exception, match="cannot write"):
-        export_html(paper, _paper_motion(paper, n=5), tmp_path / "nope" / "x.html")
+        export_html(paper, paper_motion(paper, n=5), tmp_path / "nope" / "x.html")
 
 
 def test_play_live_serves_and_stops(paper):
@@ -181,48 +163,7 @@ def test_play_live_serves_and_stops(paper):
             other.window.server_proc.kill()
             other.window.server_proc.wait()
 
-    url = play_live(paper, _paper_motion(paper, n=11), open_browser=False, out=out, wait=wait)
+    url = play_live(paper, paper_motion(paper, n=11), open_browser=False, out=out, wait=wait)
     assert re.fullmatch(r"http://127\.0\.0\.1:\d+/static/", url)
     assert url in out.getvalue()
     assert seen["other"] != url
-
-
-def _results_dir(tmp_path, paper, urdf):
-    folder = tmp_path / "results"
-    folder.mkdir()
-    _paper_motion(paper, n=41).write_csv(folder / "trajectory.csv")
-    if urdf is not None:
-        (folder / "solution.json").write_text(json.dumps({"urdf": str(urdf), "objective": 1.0}))
-    return folder
-
-
-def test_cli_play_dir_writes_html(paper, paper_urdf, tmp_path, capsys):
-    folder = _results_dir(tmp_path, paper, paper_urdf)
-    out = tmp_path / "out.html"
-    assert main(["play", str(folder), "--html", str(out), "--fps", "10"]) == 0
-    assert f"wrote {out}" in capsys.readouterr().out
-    (animation,) = [c for c in _html_commands(out.read_text()) if c["type"] == "set_animation"]
-    assert len(animation["animations"][0]["clip"]["tracks"][0]["keys"]) == 41
-
-
-def test_cli_play_needs_a_urdf(paper, paper_urdf, tmp_path, capsys):
-    folder = _results_dir(tmp_path, paper, None)
-    assert main(["play", str(folder), "--html", str(tmp_path / "x.html")]) == 2
-    err = capsys.readouterr().err
-    assert "no solution.json" in err and "pass --urdf URDF" in err
-    (folder / "solution.json").write_text(json.dumps({"objective": 1.0}))
-    assert main(["play", str(folder), "--html", str(tmp_path / "x.html")]) == 2
-    assert 'no "urdf" key' in capsys.readouterr().err
-    # --urdf with the CSV file itself works without solution.json's key.
-    csv_path = folder / "trajectory.csv"
-    assert main(["play", str(csv_path), "--urdf", str(paper_urdf), "--html", str(tmp_path / "y.html")]) == 0
-    assert (tmp_path / "y.html").is_file()
-
-
-def test_cli_play_reports_a_mismatching_urdf(paper, erd_arm_urdfs, tmp_path, capsys):
-    folder = _results_dir(tmp_path, paper, erd_arm_urdfs["ur5"])
-    (folder / "solution.json").write_text(json.dumps({"urdf": str(erd_arm_urdfs["ur5"]), "base": "spatial"}))
-    assert main(["play", str(folder), "--html", str(tmp_path / "x.html")]) == 2
-    err = capsys.readouterr().err
-    assert "does not match the model" in err and "q:shoulder_pan_joint" in err
-    assert not (tmp_path / "x.html").exists()
