@@ -1,4 +1,4 @@
-"""Tests of ffspace.model.mount and the ``ffspace mount`` command."""
+"""Tests of ffspace.model.mount (``ffspace mount`` itself: tests/test_commands_mount.py)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,6 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ffspace.cli import main
 from ffspace.errors import ChoiceError, ModelError, UrdfError
 from ffspace.model import load_servicer, validate_urdf
 from ffspace.model.mount import BASE_LINK, MOUNT_JOINT, mount_arm
@@ -265,26 +264,3 @@ def test_refuses_to_overwrite_the_arm(planar_arm):
     with pytest.raises(ModelError, match="refusing to overwrite"):
         mount_arm(planar_arm, 100.0, (10, 10, 10), (0, 0, 0), out_path=planar_arm)
     assert planar_arm.read_text() == before
-
-
-def test_cli_mount(planar_arm, tmp_path, capsys):
-    out = tmp_path / "cli.urdf"
-    status = main([
-        "mount", str(planar_arm), "--base-mass", "1100", "--base-inertia", "183", "183", "183",
-        "--mount-xyz", "0.5", "0", "0", "--planar", "-o", str(out),
-    ])
-    assert status == 0
-    assert "planar base 'servicer_base'" in capsys.readouterr().out
-    servicer = load_servicer(out)
-    assert servicer.model.jointPlacements[2].translation == pytest.approx([0.5, 0, 0])
-
-
-def test_cli_mount_error_is_one_line(planar_arm, tmp_path, capsys):
-    status = main([
-        "mount", str(planar_arm), "--base-mass", "-5", "--base-inertia", "1", "1", "1",
-        "--mount-xyz", "0", "0", "0", "--spatial", "-o", str(tmp_path / "x.urdf"),
-    ])
-    assert status == 2
-    err = capsys.readouterr().err
-    assert err.startswith("ffspace mount: error:") and "must be positive" in err
-    assert "Traceback" not in err

@@ -1,0 +1,47 @@
+"""Tests of ``ffspace mount`` (ffspace.commands.mount) as a user runs it."""
+
+from __future__ import annotations
+
+import pytest
+
+from ffspace.cli import main
+from ffspace.model import load_servicer
+
+_INERTIAL = ('<inertial><origin xyz="0.2 0 0"/><mass value="2"/>'
+             '<inertia ixx="0.05" ixy="0" ixz="0" iyy="0.05" iyz="0" izz="0.05"/></inertial>')
+
+
+@pytest.fixture
+def planar_arm(write_urdf):
+    """A one-joint arm turning about its z axis (so it fits a planar base)."""
+    return write_urdf(
+        '<?xml version="1.0"?>\n<robot name="flat">\n'
+        f'<link name="arm_root">{_INERTIAL}</link>\n<link name="upper">{_INERTIAL}</link>\n'
+        '<joint name="j1" type="revolute"><parent link="arm_root"/><child link="upper"/>'
+        '<origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>'
+        '<limit lower="-2" upper="2" effort="5" velocity="1"/></joint>\n</robot>\n',
+        name="flat.urdf",
+    )
+
+
+def test_cli_mount(planar_arm, tmp_path, capsys):
+    out = tmp_path / "cli.urdf"
+    status = main([
+        "mount", str(planar_arm), "--base-mass", "1100", "--base-inertia", "183", "183", "183",
+        "--mount-xyz", "0.5", "0", "0", "--planar", "-o", str(out),
+    ])
+    assert status == 0
+    assert "planar base 'servicer_base'" in capsys.readouterr().out
+    servicer = load_servicer(out)
+    assert servicer.model.jointPlacements[2].translation == pytest.approx([0.5, 0, 0])
+
+
+def test_cli_mount_error_is_one_line(planar_arm, tmp_path, capsys):
+    status = main([
+        "mount", str(planar_arm), "--base-mass", "-5", "--base-inertia", "1", "1", "1",
+        "--mount-xyz", "0", "0", "0", "--spatial", "-o", str(tmp_path / "x.urdf"),
+    ])
+    assert status == 2
+    err = capsys.readouterr().err
+    assert err.startswith("ffspace mount: error:") and "must be positive" in err
+    assert "Traceback" not in err
