@@ -14,6 +14,7 @@ import importlib.metadata
 import math
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
@@ -26,8 +27,13 @@ def robots_dir() -> Path:
     return Path(dist.locate_file("cmeel.prefix/share/example-robot-data/robots"))
 
 
-def run(name: str, arm_relpath: str, mount_args: list[str], argv: list[str] | None = None) -> int:
-    """Mount, solve (least disturbance and least effort), write and summarise one example."""
+def run(name: str, arm_relpath: str, mount_args: list[str], argv: list[str] | None = None,
+        prepare_arm: Callable[[Path, Path], Path] | None = None) -> int:
+    """Mount, solve (least disturbance and least effort), write and summarise one example.
+
+    ``prepare_arm(arm_urdf, out_dir)``, if given, returns the URDF to mount instead of the
+    example-robot-data file (e.g. a copy with the gripper held closed), written into ``out_dir``.
+    """
     from ffspace.cli import main as ffspace_main
     from ffspace.dynamics import SymbolicDynamics
     from ffspace.model import load_servicer
@@ -41,6 +47,8 @@ def run(name: str, arm_relpath: str, mount_args: list[str], argv: list[str] | No
     args.out.mkdir(parents=True, exist_ok=True)
     servicer_urdf = args.out / "servicer.urdf"
     arm = robots_dir() / arm_relpath
+    if prepare_arm is not None:
+        arm = prepare_arm(arm, args.out)
     # the same as the command line `ffspace mount ARM.urdf ... --spatial -o SERVICER.urdf`
     rc = ffspace_main(["mount", str(arm), *mount_args, "--spatial", "-o", str(servicer_urdf)])
     if rc:
@@ -78,4 +86,4 @@ def run(name: str, arm_relpath: str, mount_args: list[str], argv: list[str] | No
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit("run ur5_servicer.py or xarm7_servicer.py")
+    sys.exit("run ur5_servicer.py, z1_servicer.py or xarm7_servicer.py")

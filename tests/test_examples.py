@@ -1,0 +1,111 @@
+"""Fast checks of the bring-your-own-arm examples (examples/); the solves themselves are run by hand.
+
+Each example's problem file must fit the servicer its script mounts (joint names, bounds,
+target), and the Z1 example's gripper-closed copy of z1.urdf must keep the arm's mass and
+drop exactly the gripper joint.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from ffspace.model import load_servicer
+from ffspace.model.mount import mount_arm
+from ffspace.space.spatial import load_spatial_problem
+
+EXAMPLES_DIR = Path(__file__).resolve().parents[1] / "examples"
+
+# name -> (module, arm URDF relative to example-robot-data's robots/)
+_EXAMPLES = {
+    "ur5": ("ur5_servicer", "ur_description/urdf/ur5_robot.urdf"),
+    "z1": ("z1_servicer", "z1_description/urdf/z1.urdf"),
+    "xarm7": ("xarm7_servicer", "xarm_description/urdf/xarm7.urdf"),
+}
+
+
+@pytest.fixture(scope="module")
+def examples():
+    sys.path.insert(0, str(EXAMPLES_DIR))
+    try:
+        yield {name: importlib.import_module(module) for name, (module, _) in _EXAMPLES.items()}
+    finally:
+        sys.path.remove(str(EXAMPLES_DIR))
+
+
+def _mount(example, arm: Path, out_dir: Path) -> Path:
+    # the script's own mount arguments (MOUNT), through the library call behind `ffspace mount`
+    flags: dict[str, list[float]] = {}
+    for token in example.MOUNT:
+        if token.startswith("--"):
+            flags[token] = []
+        else:
+            flags[list(flags)[-1]].append(float(token))
+    return mount_arm(arm, flags["--base-mass"][0], flags["--base-inertia"], flags["--mount-xyz"],
+                     out_path=out_dir / "servicer.urdf", base_kind="spatial")
+
+
+def _arm_mass_kg(urdf: Path) -> float:
+    return float(sum(float(m.get("value")) for m in ET.parse(urdf).getroot().iter("mass")))
+
+
+@pytest.mark.parametrize("name", list(_EXAMPLES))
+def test_problem_file_fits_the_mounted_servicer(name, examples, erd_robots_dir, tmp_path):
+    example = examples[name]
+    arm = erd_robots_dir / _EXAMPLES[name][1]
+    prepare = getattr(example, "gripper_closed", None)
+    if prepare is not None:
+        arm = prepare(arm, tmp_path)
+    urdf = _mount(example, arm, tmp_path)
+    problem, target, _ = load_spatial_problem(EXAMPLES_DIR / f"{name}_servicer.toml", urdf=urdf)
+    servicer = load_servicer(problem.urdf, ee_frame=problem.ee_frame)
+    assert set(problem.initial["joints"]) == set(list(servicer.arm_joint_names))
+    assert servicer.model.existFrame(problem.ee_frame)
+    if target is not None:
+        # the target is the tool pose of some joint angles on a base that would not move: the
+        # arm reaches it (least-squares IK on the fixed-base model lands on it)
+        model = servicer.model
+        data = model.createData()
+        fid = model.getFrameId(problem.ee_frame)
+        q = pin.neutral(model)
+        q[7:] = [problem.initial["joints"][j] for j in list(servicer.arm_joint_names)]
+        for _ in range(200):
+            pin.framesForwardKinematics(model, data, q)
+            err = pin.log6(data.oMf[fid].actInv(pin.SE3(target.rotation, target.position))).vector
+            if np.linalg.norm(err) < 1e-9:
+                break
+            jac = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL)[:, 6:]
+            dq = np.zeros(model.nv)
+            dq[6:] = np.linalg.lstsq(jac, err, rcond=None)[0]
+            q = pin.integrate(model, q, dq)
+        assert np.linalg.norm(err) < 1e-6
+
+
+def test_z1_gripper_closed_copy(examples, erd_robots_dir, tmp_path):
+    z1 = erd_robots_dir / _EXAMPLES["z1"][1]
+    copy = examples["z1"].gripper_closed(z1, tmp_path)
+    joints = {j.get("name"): j.get("type") for j in ET.parse(copy).getroot().iter("joint")}
+    original = {j.get("name"): j.get("type") for j in ET.parse(z1).getroot().iter("joint")}
+    assert original["jointGripper"] == "revolute" and joints["jointGripper"] == "fixed"
+    assert {k: v for k, v in joints.items() if k != "jointGripper"} == {
+        k: v for k, v in original.items() if k != "jointGripper"}
+    assert _arm_mass_kg(copy) == pytest.approx(_arm_mass_kg(z1), rel=1e-12)
+    # every mesh of the copy resolves from the copy's folder
+    meshes = [m.get("filename") for m in ET.parse(copy).getroot().iter("mesh")]
+    assert meshes and all((tmp_path / f).is_file() for f in meshes)
+    servicer = load_servicer(_mount(examples["z1"], copy, tmp_path))
+    assert list(servicer.arm_joint_names) == [f"joint{i}" for i in range(1, 7)]
+    # the jaw is still there, as mass on the flange: the mounted arm weighs what z1.urdf does
+    arm_mass = pin.computeTotalMass(servicer.model) - float(examples["z1"].MOUNT[1])
+    assert arm_mass == pytest.approx(_arm_mass_kg(z1), rel=1e-9)
+
+
+def test_z1_gripper_closed_refuses_another_arm(examples, erd_robots_dir, tmp_path):
+    with pytest.raises(SystemExit, match="jointGripper"):
+        examples["z1"].gripper_closed(erd_robots_dir / _EXAMPLES["ur5"][1], tmp_path)
