@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -162,14 +162,14 @@ class SpaceSolution:
         """The ``solution.json`` object."""
         sol = self.solution
         metrics = self.motion.metrics()
-        mesh_history = [_as_dict(m) for m in (getattr(sol, "mesh_history", None) or [])]
+        mesh_history = [asdict(m) for m in sol.mesh_history]
         return {
             "status": self.status,
             "objective_name": self.problem.objective.name,
             "objective": float(sol.objective),
             "tf": float(self.problem.tf),
             "t0": float(self.problem.t0),
-            "verified": bool(getattr(sol, "verified", False)),
+            "verified": bool(sol.verified),
             "verification": verification_record(sol.verification),
             "timing": dict(self.timing),
             "mesh": {
@@ -184,7 +184,7 @@ class SpaceSolution:
             "metrics": metrics,
             "formulation": self.transcription.formulation,
             "nlp_solver": self.problem.solver.nlp_solver,
-            "solver_status": str(getattr(sol, "status", "")),
+            "solver_status": str(sol.status),
             "urdf": str(self.context.servicer.urdf_path),
             "problem_file": None if self.problem.path is None else str(self.problem.path),
         }
@@ -196,32 +196,6 @@ class SpaceSolution:
         m = self.motion
         return Trajectory.from_arrays(self.context.servicer, m.t, m.q, m.v, m.tau,
                                       extra={"tau_r": m.tau_r, "tau_r_com": m.tau_r_com})
-
-
-def _as_dict(obj) -> dict:
-    """A result object (dataclass, mapping or plain object) as a JSON-friendly dict."""
-    if obj is None:
-        return {}
-    if isinstance(obj, dict):
-        return dict(obj)
-    import dataclasses
-
-    if dataclasses.is_dataclass(obj):
-        out = {}
-        for f in dataclasses.fields(obj):
-            value = getattr(obj, f.name)
-            if isinstance(value, (int, float, str, bool, type(None))):
-                out[f.name] = value
-            elif isinstance(value, np.ndarray) and value.size <= 64:
-                out[f.name] = value.tolist()
-            elif isinstance(value, (list, tuple)) and len(value) <= 64:
-                out[f.name] = [v if isinstance(v, (int, float, str, bool)) else str(v) for v in value]
-            elif isinstance(value, np.generic):
-                out[f.name] = value.item()
-        return out
-    if hasattr(obj, "to_dict"):
-        return dict(obj.to_dict())
-    return {k: v for k, v in vars(obj).items() if isinstance(v, (int, float, str, bool, type(None)))}
 
 
 def solve_space_problem(problem: SpaceProblem, context: PlanarContext | None = None,
@@ -287,23 +261,20 @@ def solve_space_problem(problem: SpaceProblem, context: PlanarContext | None = N
     solution = solve(transcription.ocp, mesh=mesh, solver=opts.nlp_solver, refine=refinement,
                      guess={"t": t_guess, "x": x_guess, "u": u_guess}, callback=callback,
                      **solve_options)
-    sol_timing = _as_dict(getattr(solution, "timing", None))
+    sol_timing = solution.timing
     t = np.linspace(problem.t0, problem.tf, n_samples)
-    xs = np.atleast_2d(np.asarray(solution.x(t), dtype=float))
-    us = np.atleast_2d(np.asarray(solution.u(t), dtype=float))
-    if xs.shape[0] != n_samples:
-        xs, us = xs.T, us.T
+    xs = np.asarray(solution.x(t), dtype=float)  # (n_samples, nx)
+    us = np.asarray(solution.u(t), dtype=float)
     q, v = transcription.to_full(t, xs)
     motion = evaluate_motion(context.coords, context.ee_frame, t, q, v, us, label=problem.objective.name)
     total = time.perf_counter() - start
     build_s = model_s + ocp_build_s + float(sol_timing.get("build_s", 0.0) or 0.0)
     solve_s = float(sol_timing.get("solve_s", total - build_s))
-    if getattr(solution, "success", False) and getattr(solution, "verified", False):
-        status = "optimal"
+    if solution.success:
+        status = "optimal" if solution.verified else "unverified"
     else:
-        raw = str(getattr(solution, "status", "failed"))
-        status = raw if raw != "optimal" else "unverified"
-        if getattr(solution, "success", False) and not getattr(solution, "verified", False):
+        status = str(solution.status)
+        if status == "optimal":  # never call a failed solve optimal
             status = "unverified"
     return SpaceSolution(problem=problem, context=context, transcription=transcription, solution=solution,
                          motion=motion, status=status,
