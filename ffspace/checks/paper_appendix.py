@@ -311,7 +311,7 @@ class PaperParameters:
                     f"{where}: the {label} is {np.round(vec, 6).tolist()}; Appendix A assumes it "
                     "along the body x axis"
                 )
-        ee_x = float(model.frames[model.getFrameId(servicer.ee_frame)].placement.translation[0])
+        ee_x = float(model.frames[servicer.ee_frame_id].placement.translation[0])
         return cls(
             m0=float(model.inertias[1].mass),
             m1=float(model.inertias[2].mass),

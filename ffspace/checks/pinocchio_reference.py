@@ -16,6 +16,7 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
+from .._frames import find_frame_id
 from ..errors import ModelError
 from ._result import CheckResult, compare
 from ._sampling import random_states
@@ -154,7 +155,7 @@ def compare_with_pinocchio(
             dynamics.frame_placement(name),
             dynamics.frame_velocity(name),
             dynamics.frame_jacobian(name),
-            model.getFrameId(name),
+            find_frame_id(model, name),
         )
         for name in frame_names
     }

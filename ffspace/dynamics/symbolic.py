@@ -8,6 +8,7 @@ import casadi as ca
 import numpy as np
 import pinocchio as pin
 
+from .._frames import find_frame_id
 from ..errors import ChoiceError, ModelError
 from . import _spatial as sp
 from ._transcription import Transcription
@@ -285,11 +286,12 @@ class SymbolicDynamics:
     # -- frames -------------------------------------------------------------------------
 
     def _frame(self, name: str):
-        if not isinstance(name, str) or not self.model.existFrame(name):
+        frame_id = find_frame_id(self.model, name)
+        if frame_id is None:
             names = [f.name for f in self.model.frames]
             shown = ", ".join(repr(n) for n in names[:40]) + (", ..." if len(names) > 40 else "")
             raise ModelError(f"unknown frame {name!r}; frames of the model: {shown}")
-        frame = self.model.frames[self.model.getFrameId(name)]
+        frame = self.model.frames[frame_id]
         return int(frame.parentJoint), sp.placement_from_se3(frame.placement)
 
     def frame_placement(self, name: str) -> ca.Function:

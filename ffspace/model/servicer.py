@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from .._frames import find_frame_id
 from ..errors import ChoiceError, ModelError, UrdfError
 from .urdf import _parse_tree, _Tree, validate_urdf
 
@@ -104,7 +105,7 @@ class ServicerModel:
     @property
     def ee_frame_id(self) -> int:
         """Pinocchio id of :attr:`ee_frame`."""
-        return self.model.getFrameId(self.ee_frame)
+        return find_frame_id(self.model, self.ee_frame)
 
     @property
     def arm_joint_ids(self) -> tuple[int, ...]:

@@ -117,7 +117,7 @@ def ee_positions(servicer: Any, q_pin: np.ndarray) -> np.ndarray:
     """
     model = servicer.model
     data = model.createData()
-    fid = model.getFrameId(servicer.ee_frame)
+    fid = servicer.ee_frame_id
     out = np.empty((len(q_pin), 3))
     for k, q in enumerate(q_pin):
         pin.framesForwardKinematics(model, data, q)
@@ -173,7 +173,7 @@ def _characteristic_length(servicer: Any, scene: RobotScene, q_pin: np.ndarray) 
     model = servicer.model
     data = model.createData()
     base_fid = scene.link_frames[scene.base_link]
-    ee_fid = model.getFrameId(servicer.ee_frame)
+    ee_fid = servicer.ee_frame_id
     length = 0.0
     for q in q_pin[:: max(1, len(q_pin) // 20)]:
         pin.framesForwardKinematics(model, data, q)

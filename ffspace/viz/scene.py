@@ -29,6 +29,7 @@ import meshcat.geometry as mg
 import numpy as np
 import pinocchio as pin
 
+from .._frames import find_frame_id
 from ..errors import ModelError
 
 __all__ = [
@@ -303,11 +304,7 @@ class RobotScene:
 
 
 def _frame_id(model: Any, link: str) -> int | None:
-    if model.existFrame(link, pin.FrameType.BODY):
-        return int(model.getFrameId(link, pin.FrameType.BODY))
-    if model.existFrame(link):
-        return int(model.getFrameId(link))
-    return None
+    return find_frame_id(model, link)
 
 
 def build_robot_scene(
