@@ -958,7 +958,7 @@ class SpatialSolution:
                      "history": [{"iteration": m.iteration, "intervals": m.intervals, "error": m.error,
                                   "status": m.status, "nlp_iterations": m.nlp_iterations}
                                  for m in sol.mesh_history]},
-            "attitude": {"final_rad": metrics["attitude_final_rad"], "max_rad": metrics["attitude_max_rad"]},
+            "attitude": {"final_rad": metrics["attitude_final_rad"], "max_abs_rad": metrics["attitude_max_rad"]},
             "metrics": metrics,
             "ee_target": None if target is None else {"position": target.position.tolist(), "rpy": target.rpy()},
             "nlp_solver": self.problem.solver.nlp_solver,
