@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from ffspace.errors import ProblemDefinitionError
-from ffspace.ocp import Mesh, MeshRefinement, OptimalControlProblem, solve
+from ffspace.ocp import Mesh, MeshRefinement, OptimalControlProblem, VerifyOptions, solve
 from ffspace.ocp.mesh import IntervalError, refine_mesh
 
 X0, V0 = 1.0, 0.5
@@ -100,3 +100,40 @@ def test_hp_refinement_on_state_constrained_problem():
     # same size is about as accurate; the clear gain of hp refinement is on the
     # bang-bang problem above (see also benchmarks/bench_ocp.py).
     assert ref.mesh.intervals > 4  # it did refine (split) the initial 4-interval mesh
+
+
+def test_refine_mesh_splits_an_interval_that_violates_a_bound_at_its_bracket():
+    s = MeshRefinement(tol=1e-6, min_degree=4, max_degree=12)
+    m = Mesh.uniform(2, 6)
+    # dynamics error under tolerance on both intervals, a bound overshoot on the second
+    errors = [IntervalError(1e-9, violation=1e-9), IntervalError(1e-9, True, 0.5, (0.4, 0.6), 3e-5)]
+    assert refine_mesh(m, errors, s) == m  # violations ignored unless a bound tolerance is given
+    assert refine_mesh(m, errors, s, bound_tol=1e-4) == m  # under that tolerance
+    new = refine_mesh(m, errors, s, bound_tol=1e-5)
+    assert new.degrees[0] == 6 and new.intervals == 4  # first unchanged, second cut at both bracket points
+    assert new.fractions[1:] == pytest.approx((0.2, 0.1, 0.2))
+    assert new.degrees[2] == 6  # the bracket interval keeps its degree
+
+
+def test_refinement_removes_a_bound_overshoot_between_collocation_points():
+    # x <= l with 1/6 > l: the bound is active on [3l, 1 - 3l]; on the first
+    # 4 x 4 mesh the dynamics error is already under 1e-5 but the state
+    # polynomial overshoots l between the LG points by more than the
+    # verification tolerance, which used to end the refinement unverified
+    l = 1 / 7
+    exact = 4 / (9 * l)
+    bound_tol = VerifyOptions().path_tol
+    sol = solve(bryson_ho(l), refine=MeshRefinement(tol=1e-5, max_iterations=6))
+    first, last = sol.mesh_history[0], sol.mesh_history[-1]
+    assert first.error <= 1e-5 < first.violation  # the overshoot alone asks for refinement
+    assert len(sol.mesh_history) > 1
+    assert last.violation <= bound_tol and last.error <= 1e-5
+    assert sol.optimal, sol.verification
+    assert sol.verification.max_path_violation <= bound_tol
+    # an independent look at the bound on a dense grid, and the cost
+    t = np.linspace(0.0, 1.0, 2001)
+    assert np.max(sol.x(t)[:, 0]) - l <= bound_tol
+    assert abs(sol.objective - exact) / exact < 1e-4
+    # the split went where the constraint becomes active (t = 3l) or inactive (t = 1 - 3l)
+    t_breaks = sol.mesh.breaks
+    assert min(np.min(np.abs(t_breaks - 3 * l)), np.min(np.abs(t_breaks - (1 - 3 * l)))) < 0.03

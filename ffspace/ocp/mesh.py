@@ -12,7 +12,11 @@ J. Franklin Inst. 352(10)):
   convergence rate predicts;
 * where it is *not smooth* (a control that saturates on part of the interval,
   a state bound active on part of it, or a degree that would exceed the
-  maximum), split the interval, at the detected switch when there is one.
+  maximum), split the interval, at the detected switch when there is one;
+* where the interpolated solution violates a state/control box or a path
+  constraint between the collocation points by more than the verification's
+  bound tolerance (the polynomial overshoots a bound it rides), split it at the
+  bracket where the bound becomes active, whatever the dynamics error.
 """
 
 from __future__ import annotations
@@ -152,15 +156,22 @@ class IntervalError:
         The two neighbouring LG points (normalised) between which the activity
         changes; the interval is split at both, so that the switch ends up in a
         short interval of its own.
+    violation
+        Max relative violation of the state and control boxes and of the path
+        constraints by the interpolated solution on the same fine sampling as
+        ``error`` (measured like :func:`ffspace.ocp.verify_solution`: relative to
+        ``max(1, |bound|)``); 0 when every bound holds there.
     """
 
     error: float
     smooth: bool = True
     switch: float | None = None
     bracket: tuple[float, float] | None = None
+    violation: float = 0.0
 
 
-def refine_mesh(mesh: Mesh, errors: Sequence[IntervalError], settings: MeshRefinement) -> Mesh:
+def refine_mesh(mesh: Mesh, errors: Sequence[IntervalError], settings: MeshRefinement,
+                bound_tol: float = math.inf) -> Mesh:
     """The next mesh from the error estimate of each interval.
 
     Parameters
@@ -171,11 +182,17 @@ def refine_mesh(mesh: Mesh, errors: Sequence[IntervalError], settings: MeshRefin
         One :class:`IntervalError` per interval.
     settings
         Tolerance and degree limits.
+    bound_tol
+        Largest accepted :attr:`IntervalError.violation`; :func:`ffspace.ocp.solve`
+        passes the verification's ``VerifyOptions.path_tol`` so that the mesh is
+        refined until the re-simulation's bound check can pass.  An interval above
+        it is treated as not smooth (an active bound is a kink) and split at its
+        bracket.  The default ignores violations.
 
     Returns
     -------
     Mesh
-        The refined mesh (equal to ``mesh`` when every interval meets the tolerance).
+        The refined mesh (equal to ``mesh`` when every interval meets both tolerances).
     """
     if len(errors) != mesh.intervals:
         raise ValueError(f"{len(errors)} error estimates for {mesh.intervals} intervals")
@@ -185,14 +202,17 @@ def refine_mesh(mesh: Mesh, errors: Sequence[IntervalError], settings: MeshRefin
         e = est.error
         if not np.isfinite(e):
             e = 1.0
-        if e <= settings.tol:
+        violated = not (est.violation <= bound_tol)  # NaN counts as violated
+        if e <= settings.tol and not violated:
             fractions.append(frac)
             degrees.append(deg)
             continue
         # Exponential convergence, error ~ N^(-P): the number of extra points
         # that should bring the error under tolerance (Patterson et al. 2015).
-        extra = max(1, math.ceil(math.log(e / settings.tol) / math.log(max(deg, 2))))
-        if est.smooth and deg + extra <= settings.max_degree:
+        extra = max(1, math.ceil(math.log(max(e, settings.tol) / settings.tol) / math.log(max(deg, 2))))
+        # a bound that the polynomial overshoots is active there: a kink in the
+        # solution, which more points on the same interval resolve only slowly
+        if est.smooth and not violated and deg + extra <= settings.max_degree:
             fractions.append(frac)
             degrees.append(deg + extra)
             continue

@@ -26,6 +26,9 @@ class MeshRecord:
     error : float
         Max estimated relative error over intervals (see
         :meth:`~ffspace.ocp.transcription.Transcription.interval_errors`).
+    violation : float
+        Max relative violation of the boxes and path constraints by the
+        interpolated solution on the same fine points (0 when none).
     n_variables, n_constraints : int
         NLP size.
     status : str
@@ -40,6 +43,7 @@ class MeshRecord:
     intervals: int
     degrees: tuple[int, ...]
     error: float
+    violation: float
     n_variables: int
     n_constraints: int
     status: str

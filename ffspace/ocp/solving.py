@@ -166,6 +166,9 @@ def solve(
     if not isinstance(mesh, Mesh):
         raise ProblemDefinitionError(f"solve: mesh must be a Mesh, got {type(mesh).__name__}")
     verify_opts = VerifyOptions() if verify is True else (verify or None)
+    # refine until the verification's bound check can pass (its tolerance, also
+    # when verification is off, so that the refined mesh is the same)
+    bound_tol = (verify_opts or VerifyOptions()).path_tol
 
     nodes0, from_user = guess_nodes(problem, mesh, guess)
     check_guess(problem, mesh, nodes0, from_user)
@@ -184,8 +187,9 @@ def solve(
         total_iters += max(iters, 0)
         errors = tr.interval_errors(nodes)
         max_err = float(max(e.error for e in errors))
-        record = MeshRecord(iteration, mesh.intervals, mesh.degrees, max_err, tr.nz, tr.n_constraints,
-                            status, success, iters, build_s, solve_s, objective)
+        max_viol = float(max(e.violation for e in errors))
+        record = MeshRecord(iteration, mesh.intervals, mesh.degrees, max_err, max_viol, tr.nz,
+                            tr.n_constraints, status, success, iters, build_s, solve_s, objective)
         history.append(record)
         if callback is not None:
             callback(record)
@@ -193,9 +197,10 @@ def solve(
                        objective=objective, iterations=total_iters,
                        costate_nodes=tr.costates(lam, nodes), timing=dict(totals),
                        mesh_history=history, stats=_stats(fn), solver=solver)
-        if not settings or not success or max_err <= settings.tol or iteration >= settings.max_iterations:
+        converged = max_err <= settings.tol and max_viol <= bound_tol if settings else True
+        if not settings or not success or converged or iteration >= settings.max_iterations:
             break
-        new_mesh = refine_mesh(mesh, errors, settings)
+        new_mesh = refine_mesh(mesh, errors, settings, bound_tol)
         if new_mesh == mesh:
             break
         mesh = new_mesh

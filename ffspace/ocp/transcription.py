@@ -75,6 +75,24 @@ class NodeValues:
     U: np.ndarray
 
 
+# IPOPT relaxes bounds by 1e-8 (bound_relax_factor): violations below this are
+# the solver's, not the polynomial's, and locate nothing
+_VIOLATION_NOISE = 1e-7
+
+
+def _relative_violation(value: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> np.ndarray:
+    """Relative violation of ``lb <= value <= ub`` (0 where satisfied, inf for NaN).
+
+    The same measure as the verification's bound check (``ffspace.ocp.verify``),
+    so that the mesh refinement and the verification agree on what violates.
+    """
+    with np.errstate(invalid="ignore"):
+        lo = np.where(np.isfinite(lb), (lb - value) / np.maximum(1.0, np.abs(lb)), 0.0)
+        hi = np.where(np.isfinite(ub), (value - ub) / np.maximum(1.0, np.abs(ub)), 0.0)
+    v = np.maximum(np.maximum(lo, hi), 0.0)
+    return np.where(np.isnan(v), np.inf, v)
+
+
 class _Layout:
     """Index bookkeeping of a mesh (pure numpy)."""
 
@@ -680,7 +698,10 @@ class Transcription:
         dynamics evaluated along the interpolated state and control
         (Patterson & Rao 2014 style relative error).  The interval is flagged
         as not smooth when a control or state bound, or a path constraint, is
-        active on part of it only.
+        active on part of it only.  On the same fine points the boxes and path
+        constraints are checked (:attr:`IntervalError.violation`); a violation
+        with no change of activity at the LG points gets the bracket of LG points
+        around its worst sample.
 
         Parameters
         ----------
@@ -714,10 +735,42 @@ class Transcription:
             err_pts = np.abs(x_int - Xf) / x_mag[:, None]
             err_end = np.abs(x_end - nodes.X[:, lay.end[k]]) / x_mag
             e = float(max(err_pts.max(initial=0.0), err_end.max(initial=0.0)))
+            viol_pts = self._fine_violation(Xf, Uf, P, tf_k, U_k)
+            viol = float(viol_pts.max(initial=0.0))
             smooth, bracket = self._smoothness(k, off, g, nodes)
-            out.append(IntervalError(e, smooth, None if bracket is None else 0.5 * sum(bracket), bracket))
+            if bracket is None and viol > _VIOLATION_NOISE:
+                # no change of activity at the LG points, yet the polynomial
+                # leaves the box between two of them: the bound becomes active
+                # there, so that pair is the bracket to split at
+                bracket = self._bracket_around(g.tau, fine.tau[int(np.argmax(viol_pts))])
+            out.append(IntervalError(e, smooth, None if bracket is None else 0.5 * sum(bracket), bracket,
+                                     viol))
             off += g.n
         return out
+
+    def _fine_violation(self, Xf, Uf, P, t_fine, U_lg) -> np.ndarray:
+        """Violation of the boxes and path constraints at each fine point.
+
+        The measure is the verification's (relative to ``max(1, |bound|)``), so
+        that an interval passes here exactly when its samples would pass there.
+        The interpolated control is clipped to its box (as :meth:`Solution.u`
+        does), so its box is checked at the raw LG values, like the verification.
+        """
+        pr = self.problem
+        v = _relative_violation(Xf, pr.x_lb[:, None], pr.x_ub[:, None]).max(axis=0, initial=0.0)
+        if pr.nu:
+            v = np.maximum(v, _relative_violation(U_lg, pr.u_lb[:, None], pr.u_ub[:, None]).max(initial=0.0))
+        if pr.nc:
+            C = np.array(pr.f_path.map(t_fine.size)(Xf, Uf, P, t_fine.reshape(1, -1)), dtype=float)
+            v = np.maximum(v, _relative_violation(C, pr.path_lb[:, None], pr.path_ub[:, None]).max(axis=0))
+        return v
+
+    @staticmethod
+    def _bracket_around(tau_lg: np.ndarray, tau: float) -> tuple[float, float]:
+        """The neighbouring collocation points (normalised to ``[0, 1]``) around ``tau``."""
+        pts = np.concatenate(([-1.0], tau_lg, [1.0]))
+        c = int(np.clip(np.searchsorted(pts, tau) - 1, 0, pts.size - 2))
+        return float((pts[c] + 1) / 2), float((pts[c + 1] + 1) / 2)
 
     def _smoothness(self, k, off, g, nodes) -> tuple[bool, float | None]:
         pr = self.problem
