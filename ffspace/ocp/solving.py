@@ -169,6 +169,7 @@ def solve(
     # refine until the verification's bound check can pass (its tolerance, also
     # when verification is off, so that the refined mesh is the same)
     bound_tol = (verify_opts or VerifyOptions()).path_tol
+    bound_samples = (verify_opts or VerifyOptions()).samples_per_interval
 
     nodes0, from_user = guess_nodes(problem, mesh, guess)
     check_guess(problem, mesh, nodes0, from_user)
@@ -185,7 +186,7 @@ def solve(
         totals["build_s"] += build_s
         totals["solve_s"] += solve_s
         total_iters += max(iters, 0)
-        errors = tr.interval_errors(nodes)
+        errors = tr.interval_errors(nodes, bound_samples)
         max_err = float(max(e.error for e in errors))
         max_viol = float(max(e.violation for e in errors))
         record = MeshRecord(iteration, mesh.intervals, mesh.degrees, max_err, max_viol, tr.nz,

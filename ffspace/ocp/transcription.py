@@ -690,7 +690,7 @@ class Transcription:
                 "lower": float(lower), "upper": float(upper), "violation": float(violation)}
 
     # ---- mesh error -----------------------------------------------------------------------
-    def interval_errors(self, nodes: NodeValues) -> list[IntervalError]:
+    def interval_errors(self, nodes: NodeValues, bound_samples: int = 25) -> list[IntervalError]:
         """Error estimate per interval, between the collocation points.
 
         On each interval the state polynomial is compared, at ``N + 1`` LG points
@@ -698,8 +698,8 @@ class Transcription:
         dynamics evaluated along the interpolated state and control
         (Patterson & Rao 2014 style relative error).  The interval is flagged
         as not smooth when a control or state bound, or a path constraint, is
-        active on part of it only.  On the same fine points the boxes and path
-        constraints are checked (:attr:`IntervalError.violation`); a violation
+        active on part of it only.  On the same fine points, and on the
+        verification's uniform samples, the boxes and path constraints are checked (:attr:`IntervalError.violation`); a violation
         with no change of activity at the LG points gets the bracket of LG points
         around its worst sample.
 
@@ -707,6 +707,9 @@ class Transcription:
         ----------
         nodes
             Solution node values on this mesh.
+        bound_samples
+            The bounds are also checked at this many uniform samples per interval
+            (at least ``2 N``), the verification's ``samples_per_interval``.
 
         Returns
         -------
@@ -735,14 +738,23 @@ class Transcription:
             err_pts = np.abs(x_int - Xf) / x_mag[:, None]
             err_end = np.abs(x_end - nodes.X[:, lay.end[k]]) / x_mag
             e = float(max(err_pts.max(initial=0.0), err_end.max(initial=0.0)))
-            viol_pts = self._fine_violation(Xf, Uf, P, tf_k, U_k)
+            # bounds: on the fine points and on the verification's own uniform
+            # samples (an overshoot peak between LG points can fall between the
+            # fine points: 9e-6 there against 6e-5 at the samples on the Z1 arm)
+            tau_b = np.concatenate((fine.tau, np.linspace(-1.0, 1.0, max(bound_samples, 2 * g.n))))
+            Xb = support @ interpolation_matrix(g.support, tau_b).T
+            Ub = U_k @ interpolation_matrix(g.tau, tau_b).T if pr.nu else np.zeros((0, tau_b.size))
+            Ub = np.clip(Ub, pr.u_lb[:, None], pr.u_ub[:, None])
+            tb_k = nodes.t0 + T * (a + frac * (tau_b + 1) / 2)
+            Pb = np.repeat(nodes.p.reshape(-1, 1), tau_b.size, axis=1)
+            viol_pts = self._fine_violation(Xb, Ub, Pb, tb_k, U_k)
             viol = float(viol_pts.max(initial=0.0))
             smooth, bracket = self._smoothness(k, off, g, nodes)
             if bracket is None and viol > _VIOLATION_NOISE:
                 # no change of activity at the LG points, yet the polynomial
                 # leaves the box between two of them: the bound becomes active
                 # there, so that pair is the bracket to split at
-                bracket = self._bracket_around(g.tau, fine.tau[int(np.argmax(viol_pts))])
+                bracket = self._bracket_around(g.tau, tau_b[int(np.argmax(viol_pts))])
             out.append(IntervalError(e, smooth, None if bracket is None else 0.5 * sum(bracket), bracket,
                                      viol))
             off += g.n
