@@ -158,9 +158,10 @@ class IntervalError:
         short interval of its own.
     violation
         Max relative violation of the state and control boxes and of the path
-        constraints by the interpolated solution on the same fine sampling as
-        ``error`` (measured like :func:`ffspace.ocp.verify_solution`: relative to
-        ``max(1, |bound|)``); 0 when every bound holds there.
+        constraints by the interpolated solution on the fine points of ``error``
+        and on the verification's uniform samples (measured like
+        :func:`ffspace.ocp.verify_solution`: relative to ``max(1, |bound|)``);
+        0 when every bound holds there.
     """
 
     error: float
