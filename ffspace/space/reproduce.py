@@ -15,6 +15,7 @@ all written into a temporary sibling and swapped in at the end.
 from __future__ import annotations
 
 import re
+import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -26,8 +27,19 @@ from .results import atomic_output_dir, write_json
 
 __all__ = ["DEFAULT_OBJECTIVES", "OBJECTIVE_SOLVER_OVERRIDES", "PAPER_PROBLEM", "ReproduceSummary", "reproduce", "format_table"]
 
-#: The paper's problem file, shipped with the repository.
-PAPER_PROBLEM = Path(__file__).resolve().parents[2] / "problems" / "crain_ulrich.toml"
+def _find_paper_problem() -> Path:
+    # A source checkout or editable install has problems/ beside the package; a
+    # regular install ships problems/ and robots/ under <prefix>/share/ffspace
+    # (pyproject's data-files), keeping the file's relative URDF path valid.
+    relative = Path("problems") / "crain_ulrich.toml"
+    candidates = [Path(__file__).resolve().parents[2] / relative,
+                  Path(sys.prefix) / "share" / "ffspace" / relative,
+                  Path.cwd() / relative]
+    return next((c for c in candidates if c.is_file()), candidates[0])
+
+
+#: The paper's problem file, shipped with the repository (and installed with the package).
+PAPER_PROBLEM = _find_paper_problem()
 
 #: Objectives solved by default: the paper's, the base-CM moment, the two
 #: attitude measures (integral of the rate; terminal displacement with a
