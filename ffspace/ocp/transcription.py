@@ -42,6 +42,7 @@ import numpy as np
 from ..errors import ChoiceError, ProblemDefinitionError
 from ._derivatives import StructuredDerivatives
 from .mesh import IntervalError, Mesh
+from ._violation import relative_violation
 from .nodes import gauss_matrices, interpolation_matrix
 from .problem import OptimalControlProblem
 from .scaling import Scaling, auto_scale, constraint_scale
@@ -78,19 +79,6 @@ class NodeValues:
 # IPOPT relaxes bounds by 1e-8 (bound_relax_factor): violations below this are
 # the solver's, not the polynomial's, and locate nothing
 _VIOLATION_NOISE = 1e-7
-
-
-def _relative_violation(value: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> np.ndarray:
-    """Relative violation of ``lb <= value <= ub`` (0 where satisfied, inf for NaN).
-
-    The same measure as the verification's bound check (``ffspace.ocp.verify``),
-    so that the mesh refinement and the verification agree on what violates.
-    """
-    with np.errstate(invalid="ignore"):
-        lo = np.where(np.isfinite(lb), (lb - value) / np.maximum(1.0, np.abs(lb)), 0.0)
-        hi = np.where(np.isfinite(ub), (value - ub) / np.maximum(1.0, np.abs(ub)), 0.0)
-    v = np.maximum(np.maximum(lo, hi), 0.0)
-    return np.where(np.isnan(v), np.inf, v)
 
 
 class _Layout:
@@ -769,12 +757,12 @@ class Transcription:
         does), so its box is checked at the raw LG values, like the verification.
         """
         pr = self.problem
-        v = _relative_violation(Xf, pr.x_lb[:, None], pr.x_ub[:, None]).max(axis=0, initial=0.0)
+        v = relative_violation(Xf, pr.x_lb[:, None], pr.x_ub[:, None]).max(axis=0, initial=0.0)
         if pr.nu:
-            v = np.maximum(v, _relative_violation(U_lg, pr.u_lb[:, None], pr.u_ub[:, None]).max(initial=0.0))
+            v = np.maximum(v, relative_violation(U_lg, pr.u_lb[:, None], pr.u_ub[:, None]).max(initial=0.0))
         if pr.nc:
             C = np.array(pr.f_path.map(t_fine.size)(Xf, Uf, P, t_fine.reshape(1, -1)), dtype=float)
-            v = np.maximum(v, _relative_violation(C, pr.path_lb[:, None], pr.path_ub[:, None]).max(axis=0))
+            v = np.maximum(v, relative_violation(C, pr.path_lb[:, None], pr.path_ub[:, None]).max(axis=0))
         return v
 
     @staticmethod

@@ -18,6 +18,7 @@ import casadi as ca
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from ._violation import relative_violation
 from .nodes import barycentric_weights, gauss_matrices
 from .solution import Solution, Verification
 
@@ -48,15 +49,6 @@ class VerifyOptions:
     rtol: float = 1e-10
     atol: float = 1e-11
     samples_per_interval: int = 25
-
-
-def _viol(value: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> np.ndarray:
-    """Relative violation of ``lb <= value <= ub`` (0 where satisfied)."""
-    with np.errstate(invalid="ignore"):
-        lo = np.where(np.isfinite(lb), (lb - value) / np.maximum(1.0, np.abs(lb)), 0.0)
-        hi = np.where(np.isfinite(ub), (value - ub) / np.maximum(1.0, np.abs(ub)), 0.0)
-    v = np.maximum(np.maximum(lo, hi), 0.0)
-    return np.where(np.isnan(v), np.inf, v)
 
 
 def _interval_rhs(f, tau_lg, U_k, p, a, b, u_lb, u_ub):
@@ -139,24 +131,24 @@ def verify_solution(sol: Solution, options: VerifyOptions | None = None) -> Veri
         max_state = final_state = float("inf")
     xs = sol.x(t)
     us = sol.u(t)
-    path_v = [_viol(xs, pr.x_lb, pr.x_ub).max(initial=0.0)]
+    path_v = [relative_violation(xs, pr.x_lb, pr.x_ub).max(initial=0.0)]
     if pr.nu:
         # controls are clipped when interpolated, so check the raw LG values
-        path_v.append(_viol(sol.nodes.U.T, pr.u_lb, pr.u_ub).max(initial=0.0))
+        path_v.append(relative_violation(sol.nodes.U.T, pr.u_lb, pr.u_ub).max(initial=0.0))
     if pr.nc:
         P = np.repeat(p.reshape(-1, 1), t.size, axis=1)
         C = np.asarray(pr.f_path.map(t.size)(xs.T, us.T, P, t.reshape(1, -1)), dtype=float).T
-        path_v.append(_viol(C, pr.path_lb, pr.path_ub).max(initial=0.0))
+        path_v.append(relative_violation(C, pr.path_lb, pr.path_ub).max(initial=0.0))
     if pr.np:
-        path_v.append(_viol(p, pr.p_lb, pr.p_ub).max(initial=0.0))
+        path_v.append(relative_violation(p, pr.p_lb, pr.p_ub).max(initial=0.0))
     max_path = float(max(path_v))
     x0, xf = sol.nodes.X[:, 0], sol.nodes.X[:, -1]
-    bnd_v = [_viol(x0, pr.x0_lb, pr.x0_ub).max(initial=0.0), _viol(xf, pr.xf_lb, pr.xf_ub).max(initial=0.0),
-             _viol(np.array([sol.t0]), np.array([pr.t0_box[0]]), np.array([pr.t0_box[1]])).max(),
-             _viol(np.array([sol.tf]), np.array([pr.tf_box[0]]), np.array([pr.tf_box[1]])).max()]
+    bnd_v = [relative_violation(x0, pr.x0_lb, pr.x0_ub).max(initial=0.0), relative_violation(xf, pr.xf_lb, pr.xf_ub).max(initial=0.0),
+             relative_violation(np.array([sol.t0]), np.array([pr.t0_box[0]]), np.array([pr.t0_box[1]])).max(),
+             relative_violation(np.array([sol.tf]), np.array([pr.tf_box[0]]), np.array([pr.tf_box[1]])).max()]
     if pr.nb:
         B = np.asarray(pr.f_boundary(x0, sol.t0, xf, sol.tf, p), dtype=float).ravel()
-        bnd_v.append(_viol(B, pr.boundary_lb, pr.boundary_ub).max(initial=0.0))
+        bnd_v.append(relative_violation(B, pr.boundary_lb, pr.boundary_ub).max(initial=0.0))
     max_bnd = float(max(bnd_v))
     tolerances = {"state": opt.state_tol, "path": opt.path_tol, "boundary": opt.boundary_tol,
                   "rtol": opt.rtol, "atol": opt.atol}
