@@ -21,14 +21,14 @@ from __future__ import annotations
 import csv
 import math
 import os
-import tempfile
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, NamedTuple, TextIO
+from typing import Any, NamedTuple, TextIO
 
 import numpy as np
 
+from ._io import atomic_write_text
 from .errors import TrajectoryError
 
 __all__ = [
@@ -381,7 +381,7 @@ class Trajectory:
             csv.writer(stream).writerows(rows)
 
         try:
-            _atomic_write_text(path, write, newline="")
+            atomic_write_text(path, write, newline="")
         except OSError as exc:
             raise TrajectoryError(f"{path}: cannot write trajectory: {exc}") from None
         return path
@@ -556,28 +556,3 @@ def _planar_base_joint_id(model: Any) -> int:
         if model.parents[jid] == 0 and model.joints[jid].shortname() == "JointModelPlanar":
             return jid
     raise TrajectoryError("the servicer model has no planar root joint")
-
-
-def _atomic_write_text(
-    path: Path, write: Callable[[TextIO], None], newline: str | None = None
-) -> None:
-    """Write a text file through a temporary file in its folder, then rename.
-
-    A reader sees either the old file or the complete new one; on any error
-    the temporary file is removed and the target is left as it was.
-    """
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", newline=newline, encoding="utf-8") as stream:
-            write(stream)
-        # mkstemp creates the file 0600; give it the usual umask-derived mode.
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp_name, 0o666 & ~umask)
-        os.replace(tmp_name, path)
-    except BaseException:
-        try:
-            os.unlink(tmp_name)
-        except OSError:
-            pass
-        raise

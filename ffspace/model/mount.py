@@ -13,7 +13,6 @@ from __future__ import annotations
 import copy
 import math
 import os
-import tempfile
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from pathlib import Path
@@ -21,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from .._io import atomic_write_text
 from ..errors import ChoiceError, FFSpaceError, ModelError, UrdfError
 from .servicer import BASE_KINDS, load_servicer
 from .urdf import _parse_tree, validate_urdf
@@ -344,23 +344,14 @@ def _rehang(joint: ET.Element, mount_xyz: np.ndarray, mount_rpy: np.ndarray) -> 
 
 
 def _write_checked(out_path: Path, out_dir: Path, text: str) -> None:
-    # The temporary file sits next to the target, so relative mesh paths and
-    # the final rename behave exactly as for the real file.
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{out_path.name}.", suffix=".tmp.urdf", dir=out_dir)
-    tmp_path = Path(tmp_name)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as stream:
-            stream.write(text)
-        # mkstemp creates the file private (0600); give it the usual mode.
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp_path, 0o666 & ~umask)
+    # Loaded from its temporary file next to the target, so relative mesh paths
+    # resolve exactly as they will for the real file; renamed only if it loads.
+    def check(tmp_path: Path) -> None:
         try:
             load_servicer(tmp_path)
         except FFSpaceError as exc:
             message = str(exc).replace(str(tmp_path), str(out_path))
             raise ModelError(f"the mounted servicer would not load: {message}") from None
-        os.replace(tmp_path, out_path)
-    except BaseException:
-        tmp_path.unlink(missing_ok=True)
-        raise
+
+    atomic_write_text(out_dir / out_path.name, lambda stream: stream.write(text), check=check,
+                      suffix=".tmp.urdf")

@@ -25,7 +25,8 @@ from meshcat.animation import Animation
 from meshcat.path import Path as MeshcatPath
 
 from ..errors import FFSpaceError, TrajectoryError
-from ..trajectory import Trajectory, _atomic_write_text
+from .._io import atomic_write_text
+from ..trajectory import Trajectory
 from .scene import ROOT_PATH, RobotScene, build_robot_scene, ee_trace_object, triad_object
 
 __all__ = [
@@ -378,7 +379,7 @@ def export_html(
         populate(vis, servicer, trajectory, fps=fps, play=play, scene=scene)
         html = vis.static_html()
     try:
-        _atomic_write_text(path, lambda stream: stream.write(html))
+        atomic_write_text(path, lambda stream: stream.write(html))
     except OSError as exc:
         raise FFSpaceError(f"{path}: cannot write the HTML file: {exc}") from None
     return path
