@@ -53,7 +53,7 @@ def test_refine_mesh_raises_degree_when_smooth_and_splits_otherwise():
     new = refine_mesh(m, [IntervalError(1e-8), IntervalError(1e-4), IntervalError(1e-3, False, 0.3, None)], s)
     assert new.degrees[0] == 5  # converged interval unchanged
     assert new.degrees[1] > 5 and new.intervals == 4  # smooth: p-refinement
-    assert new.degrees[2:] == (4, 4)  # not smooth: split at the switch
+    assert new.degrees[2:] == (5, 5)  # not smooth: split at the switch, both sides keep the degree
     assert new.fractions[2] == pytest.approx(0.3 / 3) and new.fractions[3] == pytest.approx(0.7 / 3)
     # a degree beyond the maximum splits instead
     big = refine_mesh(Mesh.uniform(1, 12), [IntervalError(1e-2)], s)

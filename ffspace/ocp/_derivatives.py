@@ -58,6 +58,9 @@ class NodeFunctions:
         running cost).  ``s`` is the node's normalised time in ``[0, 1]``.
     hess_rc, jac_rc, grad_rc : tuple of numpy.ndarray
         (row, column) of those nonzeros.
+    curved_controls : numpy.ndarray
+        ``(nu,)`` bools: the Hamiltonian has a (structurally) nonzero second
+        derivative in that control.
     end_hess, end_jac, end_grad
         The same for the end points ``w = (x0, t0, xf, tf, p)``:
         ``end_hess(w, mult_end)`` with ``mult_end = (sigma, lam_b[nb])``,
@@ -103,6 +106,11 @@ class NodeFunctions:
         # 0.7 s to save 2.5 % of the instructions)
         self.hess = ca.Function("gpm_node_hess", [v, s, mult], [ca.vec(H.nz[:])])
         self.hess_rc = _pattern(H)
+        # controls with curvature in the Hamiltonian (a diagonal Hessian entry):
+        # only these can enter a bound continuously (a kink); the others jump
+        u_idx = np.arange(nx, nx + nu)
+        diag = {int(r) for r, c in zip(*self.hess_rc) if r == c}
+        self.curved_controls = np.array([i in diag for i in u_idx], dtype=bool)
         self.jac = ca.Function("gpm_node_jac", [v, s], [simplify(ca.vec(J.nz[:]))])
         self.jac_rc = _pattern(J)
         self.grad = self.grad_rc = None

@@ -32,6 +32,10 @@ from ..errors import ProblemDefinitionError
 __all__ = ["Mesh", "MeshRefinement", "IntervalError", "refine_mesh"]
 
 
+#: A switch closer than this (fraction of the interval) to its edge is not split at.
+_EDGE = 1e-5
+
+
 @dataclass(frozen=True)
 class Mesh:
     """Interval fractions and Legendre–Gauss points per interval.
@@ -120,6 +124,12 @@ class MeshRefinement:
         ``max_degree`` splits the interval instead.
     max_intervals
         Safety cap on the number of intervals.
+    switch_times
+        After the first mesh, when a bound's activity changes inside the horizon
+        (a bang-bang control, a constrained arc), make the switch times unknowns
+        of the NLP (:mod:`ffspace.ocp.switching`) and refine within the arcs;
+        when that solve fails, fall back to plain hp refinement.  Needs a
+        fixed ``t0``.
     """
 
     tol: float = 1e-6
@@ -127,6 +137,7 @@ class MeshRefinement:
     min_degree: int = 4
     max_degree: int = 14
     max_intervals: int = 200
+    switch_times: bool = False
 
     def __post_init__(self) -> None:
         if not (self.tol > 0):
@@ -162,6 +173,10 @@ class IntervalError:
         and on the verification's uniform samples (measured like
         :func:`ffspace.ocp.verify_solution`: relative to ``max(1, |bound|)``);
         0 when every bound holds there.
+    junction
+        Normalised position in ``(0, 1)`` of a kink junction that the mesh
+        misplaces (a continuous control reaches its bound there, not at the
+        neighbouring break); the interval is split there whatever its error.
     """
 
     error: float
@@ -169,6 +184,7 @@ class IntervalError:
     switch: float | None = None
     bracket: tuple[float, float] | None = None
     violation: float = 0.0
+    junction: float | None = None
 
 
 def refine_mesh(mesh: Mesh, errors: Sequence[IntervalError], settings: MeshRefinement,
@@ -204,6 +220,10 @@ def refine_mesh(mesh: Mesh, errors: Sequence[IntervalError], settings: MeshRefin
         if not np.isfinite(e):
             e = 1.0
         violated = not (est.violation <= bound_tol)  # NaN counts as violated
+        if est.junction is not None and _EDGE < est.junction < 1.0 - _EDGE:
+            fractions.extend((frac * est.junction, frac * (1.0 - est.junction)))
+            degrees.extend((max(deg, settings.min_degree),) * 2)
+            continue
         if e <= settings.tol and not violated:
             fractions.append(frac)
             degrees.append(deg)
@@ -225,12 +245,14 @@ def refine_mesh(mesh: Mesh, errors: Sequence[IntervalError], settings: MeshRefin
                 # the switching interval keeps the degree: a finer bracket next time
                 degrees.append(max(deg, settings.min_degree) if part == hi - lo else settings.min_degree)
             continue
-        if est.switch is not None and 0.05 < est.switch < 0.95:
-            parts = [est.switch, 1.0 - est.switch]
-        else:
-            n_parts = max(2, math.ceil((deg + extra) / settings.min_degree)) if est.smooth else 2
-            n_parts = min(n_parts, 4)
-            parts = [1.0 / n_parts] * n_parts
+        if est.switch is not None and _EDGE < est.switch < 1.0 - _EDGE:
+            # a kink at an estimated junction: both sides are smooth, keep the degree
+            fractions.extend((frac * est.switch, frac * (1.0 - est.switch)))
+            degrees.extend((max(deg, settings.min_degree),) * 2)
+            continue
+        n_parts = max(2, math.ceil((deg + extra) / settings.min_degree)) if est.smooth else 2
+        n_parts = min(n_parts, 4)
+        parts = [1.0 / n_parts] * n_parts
         for part in parts:
             fractions.append(frac * part)
             degrees.append(settings.min_degree)

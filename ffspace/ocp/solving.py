@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from collections.abc import Callable
 from typing import Any
 
@@ -16,6 +17,7 @@ from .mesh import Mesh, MeshRefinement, refine_mesh
 from .problem import OptimalControlProblem
 from .scaling import Scaling
 from .solution import MeshRecord, Solution
+from .switching import SwitchTimeProblem, detect_switches
 from .solvers import _merge, available_solvers, make_solver, solver_outcome
 from .transcription import DERIVATIVES, Transcription, check_guess, guess_nodes
 from .verify import VerifyOptions, verify_solution
@@ -88,6 +90,32 @@ def _solve_mesh(problem, mesh, nodes0, solver, scaling, solver_options, expand, 
     objective = float(res["f"]) * tr.obj_scale
     lam = np.array(res["lam_g"]).ravel()
     return tr, fn, zs, nodes, objective, lam, success, status, iters, build_s, solve_s
+
+
+def _solve_switch_times(problem, first, settings, solver, scaling, solver_options, expand, derivatives,
+                        verbose, callback):
+    """Solve with the switch structure of ``first`` enforced and its times free.
+
+    Returns the solution mapped to the original problem (not verified), or None
+    when ``first`` has no switch.  The mesh is refined within the arcs (kinks of
+    controls that enter or leave a bound are split there), so that the switch
+    times are those of a converged discretisation.
+    """
+    structure = detect_switches(first)
+    if structure.times.size == 0:
+        return None
+    rewritten = SwitchTimeProblem(problem, structure, first.tf,
+                                  pin_weight=1e-3 * max(1.0, abs(first.objective)) / structure.n_arcs)
+    degree = max(settings.min_degree, min(max(first.mesh.degrees), settings.max_degree))
+    shifted = None
+    if callback is not None:
+        def shifted(record):
+            callback(replace(record, iteration=record.iteration + len(first.mesh_history)))
+    inner = replace(settings, switch_times=False, max_iterations=max(settings.max_iterations - 2, 0))
+    sol = solve(rewritten.problem, rewritten.mesh(degree), solver=solver, refine=inner,
+                guess=rewritten.guess(first), scaling=scaling, solver_options=solver_options, verify=False,
+                expand=expand, derivatives=derivatives, verbose=verbose, callback=shifted)
+    return rewritten.physical_solution(sol, history_before=first.mesh_history)
 
 
 def solve(
@@ -198,9 +226,25 @@ def solve(
                        objective=objective, iterations=total_iters,
                        costate_nodes=tr.costates(lam, nodes), timing=dict(totals),
                        mesh_history=history, stats=_stats(fn), solver=solver)
-        converged = max_err <= settings.tol and max_viol <= bound_tol if settings else True
+        misplaced = any(e.junction is not None for e in errors)
+        converged = max_err <= settings.tol and max_viol <= bound_tol and not misplaced if settings else True
         if not settings or not success or converged or iteration >= settings.max_iterations:
             break
+        if iteration == 0 and settings.switch_times and problem.t0_box[0] == problem.t0_box[1]:
+            arcs = _solve_switch_times(problem, sol, settings, solver, scaling, solver_options,
+                                       expand, derivatives, verbose, callback)
+            if arcs is not None and arcs.success and iteration + len(arcs.mesh_history) < settings.max_iterations:
+                # re-solve the original problem with its full boxes on the mesh
+                # whose breaks are the optimised switch times (see switching.py)
+                history.extend(arcs.mesh_history[len(history):])
+                for key in ("build_s", "solve_s"):
+                    totals[key] += arcs.timing.get(key, 0.0)
+                total_iters += arcs.iterations
+                iteration = len(history)
+                mesh = arcs.mesh
+                nodes0, _ = guess_nodes(problem, mesh, arcs)
+                previous = arcs
+                continue
         new_mesh = refine_mesh(mesh, errors, settings, bound_tol)
         if new_mesh == mesh:
             break

@@ -33,7 +33,7 @@ mapping of Benson et al. (2006), written for CasADi's sign convention.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import casadi as ca
@@ -79,6 +79,43 @@ class NodeValues:
 # IPOPT relaxes bounds by 1e-8 (bound_relax_factor): violations below this are
 # the solver's, not the polynomial's, and locate nothing
 _VIOLATION_NOISE = 1e-7
+
+
+#: A control within this fraction of its box's width of a bound is on it (IPOPT
+#: stops within bound_relax_factor = 1e-8 of an active bound).
+_ON_BOUND = 1e-6
+
+
+def _kink(taus: np.ndarray, u: np.ndarray, bound: float, on: np.ndarray) -> float | None:
+    """Where a continuous control leaves (or reaches) a bound inside an interval.
+
+    The control's free values next to the junction (at most four) are
+    extrapolated by their interpolating polynomial to the bound; the root
+    between the last point on the bound and the first free point is the
+    junction (in ``tau``).  None when the activity changes more than once or
+    no root lies there.
+    """
+    change = np.flatnonzero(on[1:] != on[:-1])
+    if change.size != 1:
+        return None
+    c = int(change[0])
+    if on[c]:  # bound ... bound | free ...
+        last_on, free = c, np.arange(c + 1, taus.size)
+    else:      # free ... free | bound ...
+        last_on, free = c + 1, np.arange(c, -1, -1)
+    free = free[:4]
+    if free.size < 2:
+        return None
+    a, b = sorted((taus[last_on], taus[free[0]]))
+    poly = np.polynomial.Polynomial.fit(taus[free], u[free] - bound, free.size - 1)
+    roots = [r.real for r in poly.roots() if abs(r.imag) < 1e-12 and a <= r.real <= b]
+    if not roots:
+        return None
+    return float(min(roots, key=lambda r: abs(r - taus[last_on])))
+
+
+#: A junction closer than this (fraction of an interval) to its break is where it belongs.
+_JUNCTION_EDGE = 1e-4
 
 
 class _Layout:
@@ -737,15 +774,73 @@ class Transcription:
             Pb = np.repeat(nodes.p.reshape(-1, 1), tau_b.size, axis=1)
             viol_pts = self._fine_violation(Xb, Ub, Pb, tb_k, U_k)
             viol = float(viol_pts.max(initial=0.0))
-            smooth, bracket = self._smoothness(k, off, g, nodes)
-            if bracket is None and viol > _VIOLATION_NOISE:
+            smooth, bracket, kink = self._smoothness(k, off, g, nodes)
+            if bracket is None and kink is None and viol > _VIOLATION_NOISE:
                 # no change of activity at the LG points, yet the polynomial
                 # leaves the box between two of them: the bound becomes active
                 # there, so that pair is the bracket to split at
                 bracket = self._bracket_around(g.tau, tau_b[int(np.argmax(viol_pts))])
-            out.append(IntervalError(e, smooth, None if bracket is None else 0.5 * sum(bracket), bracket,
-                                     viol))
+            switch = kink if kink is not None else (None if bracket is None else 0.5 * sum(bracket))
+            out.append(IntervalError(e, smooth, switch, bracket, viol))
             off += g.n
+        return self._check_junctions(nodes, out)
+
+    def _check_junctions(self, nodes: NodeValues, out: list[IntervalError]) -> list[IntervalError]:
+        """Move misplaced kink junctions: where a break separates an interval on a bound from a free one.
+
+        A control with curvature in ``H`` is continuous, so the free interval's
+        control polynomial must reach the bound at the break.  When it reaches
+        it elsewhere (inside either neighbour, by more than the split
+        threshold), the junction is there: that interval is marked for a split
+        at the root.  This is what refines a junction estimate after the first
+        split, when every LG point of both neighbours already has one activity.
+        """
+        pr, lay = self.problem, self.layout
+        if not pr.nu or lay.K < 2:
+            return out
+        curved = self._curved_controls()
+        span = np.where(np.isfinite(pr.u_ub - pr.u_lb), pr.u_ub - pr.u_lb, 1.0)
+        offs = np.concatenate(([0], np.cumsum(self.mesh.degrees)))
+        fr = np.asarray(self.mesh.fractions)
+        for k in range(lay.K - 1):
+            for r in np.flatnonzero(curved):
+                for bound in (pr.u_lb[r], pr.u_ub[r]):
+                    if not np.isfinite(bound):
+                        continue
+                    on = [np.all(np.abs(nodes.U[r, offs[j]:offs[j + 1]] - bound) < _ON_BOUND * span[r])
+                          for j in (k, k + 1)]
+                    free = [np.all(np.abs(nodes.U[r, offs[j]:offs[j + 1]] - bound) >= _ON_BOUND * span[r])
+                            for j in (k, k + 1)]
+                    if on[0] and free[1]:
+                        j_free, j_on, edge = k + 1, k, -1.0
+                    elif free[0] and on[1]:
+                        j_free, j_on, edge = k, k + 1, 1.0
+                    else:
+                        continue
+                    g = lay.gm[j_free]
+                    poly = np.polynomial.Polynomial.fit(g.tau, nodes.U[r, offs[j_free]:offs[j_free + 1]] - bound,
+                                                        g.n - 1) if g.n > 1 else None
+                    if poly is None:
+                        continue
+                    # the root nearest the break, within one neighbour's length either side
+                    reach = 2.0 * fr[j_on] / fr[j_free]
+                    roots = [z.real for z in poly.roots() if abs(z.imag) < 1e-9
+                             and -1.0 - (reach if edge < 0 else 0.0) <= z.real <= 1.0 + (reach if edge > 0 else 0.0)]
+                    if not roots:
+                        continue
+                    tau = min(roots, key=lambda z: abs(z - edge))
+                    inside = -1.0 < tau < 1.0
+                    # position as a fraction of the interval the junction falls in
+                    if inside:
+                        j_split, pos = j_free, (tau + 1.0) / 2.0
+                    else:
+                        j_split = j_on
+                        beyond = abs(tau - edge) / 2.0 * fr[j_free] / fr[j_on]  # fraction of j_on
+                        pos = 1.0 - beyond if edge < 0 else beyond
+                    if not (_JUNCTION_EDGE < pos < 1.0 - _JUNCTION_EDGE):
+                        continue
+                    if out[j_split].junction is None:
+                        out[j_split] = replace(out[j_split], junction=float(pos))
         return out
 
     def _fine_violation(self, Xf, Uf, P, t_fine, U_lg) -> np.ndarray:
@@ -772,25 +867,51 @@ class Transcription:
         c = int(np.clip(np.searchsorted(pts, tau) - 1, 0, pts.size - 2))
         return float((pts[c] + 1) / 2), float((pts[c + 1] + 1) / 2)
 
-    def _smoothness(self, k, off, g, nodes) -> tuple[bool, float | None]:
+    def _curved_controls(self) -> np.ndarray:
+        """Controls that can reach a bound continuously (see :class:`NodeFunctions`)."""
+        from ._derivatives import node_functions
+
+        return node_functions(self.problem).curved_controls
+
+    def _smoothness(self, k, off, g, nodes) -> tuple[bool, tuple[float, float] | None, float | None]:
+        """Whether a bound's activity changes inside interval ``k``; where to split if so.
+
+        Returns ``(smooth, bracket, kink)``: the bracket of LG points around the
+        first change, and, when that change is a control entering or leaving a
+        bound (a kink of a continuous control), the junction estimated by
+        extrapolating the control's free LG values to the bound (normalised
+        to ``[0, 1]``; then no bracket).
+        """
         pr = self.problem
-        flags = []
         taus = g.tau
+        changes = []  # (lo, hi, kink estimate or None)
         if pr.nu:
             U = nodes.U[:, off:off + g.n]
             span = np.where(np.isfinite(pr.u_ub - pr.u_lb), pr.u_ub - pr.u_lb, 1.0 + np.abs(U).max())
             # 1% of the range counts as "at the bound": near a switch the LG values
             # approach the bound only slowly
             tol = 1e-2 * span[:, None]
-            # upper and lower activity apart: a bang-bang switch is active throughout
-            flags.append(np.abs(U - pr.u_ub[:, None]) < tol)
-            flags.append(np.abs(U - pr.u_lb[:, None]) < tol)
+            curved = self._curved_controls()
+            for bound, other in ((pr.u_ub, pr.u_lb), (pr.u_lb, pr.u_ub)):
+                near = np.abs(U - bound[:, None]) < tol
+                near_other = np.abs(U - other[:, None]) < tol
+                on = np.abs(U - bound[:, None]) < _ON_BOUND * span[:, None]
+                for r in range(pr.nu):
+                    # a control with curvature in H reaches its bound continuously:
+                    # its LG values are on the bound or clearly off it, and the
+                    # change is a kink; the others jump, and ring on the way
+                    continuous = bool(curved[r] and not near_other[r].any())
+                    row = on[r] if continuous else near[r]
+                    if not row.any() or row.all():
+                        continue
+                    c = int(np.flatnonzero(row[1:] != row[:-1])[0])
+                    kink = _kink(taus, U[r], float(bound[r]), on[r]) if continuous else None
+                    changes.append((taus[c], taus[c + 1], kink))
         lay = self.layout
         Xs = nodes.X[:, lay.lg[off:off + g.n]]
         span = np.where(np.isfinite(pr.x_ub - pr.x_lb), pr.x_ub - pr.x_lb, 1.0 + np.abs(Xs).max())
         tolx = 1e-3 * span[:, None]
-        flags.append(np.abs(Xs - pr.x_ub[:, None]) < tolx)
-        flags.append(np.abs(Xs - pr.x_lb[:, None]) < tolx)
+        flags = [np.abs(Xs - pr.x_ub[:, None]) < tolx, np.abs(Xs - pr.x_lb[:, None]) < tolx]
         if pr.nc:
             T = nodes.tf - nodes.t0
             t = nodes.t0 + T * lay.s_lg[off:off + g.n]
@@ -799,14 +920,14 @@ class Transcription:
             scale = 1.0 + np.abs(C).max()
             flags.append(np.abs(C - pr.path_ub[:, None]) < 1e-4 * scale)
             flags.append(np.abs(C - pr.path_lb[:, None]) < 1e-4 * scale)
-        bracket = None
-        smooth = True
         for fl in flags:
             for row in fl:
                 if row.any() and not row.all():
-                    smooth = False
                     c = int(np.flatnonzero(row[1:] != row[:-1])[0])
-                    lo, hi = (taus[c] + 1) / 2, (taus[c + 1] + 1) / 2
-                    if bracket is None or lo < bracket[0]:
-                        bracket = (float(lo), float(hi))
-        return smooth, bracket
+                    changes.append((taus[c], taus[c + 1], None))
+        if not changes:
+            return True, None, None
+        lo, hi, kink = min(changes, key=lambda ch: ch[0])
+        if kink is not None:
+            return False, None, float((kink + 1) / 2)
+        return False, (float((lo + 1) / 2), float((hi + 1) / 2)), None

@@ -1,9 +1,12 @@
 """Independent check of a solution by re-simulation.
 
-The dynamics are integrated from the solution's ``x(t0)`` with SciPy's adaptive
-``DOP853`` (an explicit Runge–Kutta method of order 8 with error control) under
-the *interpolated* controls, one mesh interval at a time so that the integrator
-never steps across a control discontinuity, while the state carries over.  The
+The dynamics are integrated from the solution's ``x(t0)`` under the
+*interpolated* controls, one mesh interval at a time so that the integrator
+never steps across a control discontinuity, while the state carries over.
+The integrator is SUNDIALS CVODES through CasADi (variable-order BDF with
+error control, the control polynomial compiled into the right-hand side) by
+default, or SciPy's ``DOP853`` (an explicit Runge–Kutta method of order 8 with
+error control; about ten times slower, a Python call per evaluation).  The
 simulated states are compared with the solution's state polynomial on a dense
 sampling; path constraints and box bounds are evaluated on the same sampling,
 boundary conditions at the end points.  Nothing here reuses the collocation
@@ -18,6 +21,7 @@ import casadi as ca
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from ..errors import ChoiceError
 from ._violation import relative_violation
 from .nodes import barycentric_weights, gauss_matrices
 from .solution import Solution, Verification
@@ -41,6 +45,8 @@ class VerifyOptions:
         Integrator tolerances.
     samples_per_interval
         Dense samples per mesh interval (at least 2 LG-degrees' worth are used).
+    integrator
+        ``"cvodes"`` (default) or ``"dop853"``.
     """
 
     state_tol: float = 1e-5
@@ -49,6 +55,66 @@ class VerifyOptions:
     rtol: float = 1e-10
     atol: float = 1e-11
     samples_per_interval: int = 25
+    integrator: str = "cvodes"
+
+    def __post_init__(self) -> None:
+        if self.integrator not in INTEGRATORS:
+            raise ChoiceError("VerifyOptions.integrator", self.integrator, list(INTEGRATORS))
+
+
+#: Choices of :attr:`VerifyOptions.integrator`.
+INTEGRATORS = ("cvodes", "dop853")
+
+
+class _CvodesIntervals:
+    """One CVODES integrator per LG degree, the control interpolant inside its right-hand side.
+
+    On an interval ``[a, b]`` with ``n`` LG points the integrator's parameters
+    are the interval ends, the ``nu x n`` LG controls and the static
+    parameters; the control is the Lagrange polynomial through the LG points
+    (the product form, exact in exact arithmetic), clipped to its bounds, as
+    :meth:`Solution.u` evaluates it.  The output grid is normalised to
+    ``[0, 1]`` and the time scaled, so one integrator serves every interval.
+    """
+
+    def __init__(self, problem, n_out: int, rtol: float, atol: float):
+        self.pr = problem
+        self.n_out = n_out
+        self.opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 100000}
+        self._cache: dict[int, ca.Function] = {}
+
+    def _integrator(self, n: int) -> ca.Function:
+        if n not in self._cache:
+            pr = self.pr
+            sym = ca.SX if pr.f_dynamics.is_a("SXFunction") else ca.MX
+            x = sym.sym("x", pr.nx)
+            s = sym.sym("s")  # normalised time on the interval, [0, 1]
+            a, b = sym.sym("a"), sym.sym("b")
+            U = sym.sym("U", pr.nu, n)
+            p = sym.sym("p", pr.np)
+            tau_lg = gauss_matrices(n).tau
+            tau = 2 * s - 1
+            u = 0
+            for i in range(n):
+                ell = 1
+                for j in range(n):
+                    if j != i:
+                        ell = ell * (tau - tau_lg[j]) / (tau_lg[i] - tau_lg[j])
+                u = u + U[:, i] * ell
+            u = ca.fmin(ca.fmax(u, ca.DM(pr.u_lb)), ca.DM(pr.u_ub)) if pr.nu else u
+            t = a + (b - a) * s
+            ode = (b - a) * pr.f_dynamics(x, u, p, t)
+            dae = {"x": x, "t": s, "p": ca.vertcat(a, b, ca.vec(U), p), "ode": ode}
+            grid = np.linspace(0.0, 1.0, self.n_out)
+            self._cache[n] = ca.integrator(f"verify_{n}", "cvodes", dae, 0.0, grid[1:], self.opts)
+        return self._cache[n]
+
+    def run(self, x0: np.ndarray, a: float, b: float, U_k: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """States at ``n_out`` uniform times of ``[a, b]`` (``(n_out, nx)``)."""
+        F = self._integrator(U_k.shape[1])
+        res = F(x0=x0, p=np.concatenate(([a, b], U_k.ravel(order="F"), p)))
+        xs = np.asarray(res["xf"], dtype=float)
+        return np.vstack([x0, xs.T])
 
 
 def _interval_rhs(f, tau_lg, U_k, p, a, b, u_lb, u_ub):
@@ -103,21 +169,33 @@ def verify_solution(sol: Solution, options: VerifyOptions | None = None) -> Veri
 
     ok = True
     u_off = 0
+    n_eval = max(opt.samples_per_interval, 2 * max(sol.mesh.degrees))
+    cvodes = _CvodesIntervals(pr, n_eval, opt.rtol, opt.atol) if opt.integrator == "cvodes" else None
     for k in range(sol.mesh.intervals):
         a, b = breaks[k], breaks[k + 1]
         g = gauss_matrices(sol.mesh.degrees[k])
         U_k = sol.nodes.U[:, u_off:u_off + g.n]
         u_off += g.n
-        rhs = _interval_rhs(f, g.tau, U_k, p, a, b, pr.u_lb, pr.u_ub)
-        n = max(opt.samples_per_interval, 2 * sol.mesh.degrees[k])
-        t_eval = np.linspace(a, b, n)
-        res = solve_ivp(rhs, (a, b), x, method="DOP853", t_eval=t_eval, rtol=opt.rtol, atol=opt.atol)
-        if not res.success or res.y.shape[1] != t_eval.size:
-            ok = False
-            break
+        t_eval = np.linspace(a, b, n_eval)
+        if cvodes is not None:
+            try:
+                xs = cvodes.run(x, a, b, U_k, p)
+            except RuntimeError:  # CVODES gave up (e.g. a finite-time blow-up)
+                ok = False
+                break
+            if not np.all(np.isfinite(xs)):
+                ok = False
+                break
+        else:
+            rhs = _interval_rhs(f, g.tau, U_k, p, a, b, pr.u_lb, pr.u_ub)
+            res = solve_ivp(rhs, (a, b), x, method="DOP853", t_eval=t_eval, rtol=opt.rtol, atol=opt.atol)
+            if not res.success or res.y.shape[1] != t_eval.size:
+                ok = False
+                break
+            xs = res.y.T
         t_all.append(t_eval)
-        xs_all.append(res.y.T)
-        x = res.y[:, -1]
+        xs_all.append(xs)
+        x = xs[-1]
     if ok:
         t = np.concatenate(t_all)
         x_sim = np.vstack(xs_all)
@@ -154,4 +232,5 @@ def verify_solution(sol: Solution, options: VerifyOptions | None = None) -> Veri
                   "rtol": opt.rtol, "atol": opt.atol}
     verified = bool(max_state <= opt.state_tol and max_path <= opt.path_tol and max_bnd <= opt.boundary_tol)
     return Verification(max_state, final_state, max_path, max_bnd, tolerances, verified,
-                        integrator="scipy DOP853", n_samples=int(t.size))
+                        integrator="CVODES (CasADi)" if cvodes is not None else "scipy DOP853",
+                        n_samples=int(t.size))

@@ -244,7 +244,8 @@ def solve_space_problem(problem: SpaceProblem, context: PlanarContext | None = N
                                      context.position_limits, context.effort_limits, formulation)
     opts = problem.solver
     mesh = mesh if mesh is not None else Mesh.uniform(opts.intervals, opts.degree)
-    refinement = MeshRefinement(tol=opts.tolerance, max_iterations=opts.max_mesh_iterations)
+    refinement = MeshRefinement(tol=opts.tolerance, max_iterations=opts.max_mesh_iterations,
+                                 switch_times=opts.switch_times)
     ocp_build_s = time.perf_counter() - t_build
     t_guess = np.linspace(problem.t0, problem.tf, 41)
     x_guess, u_guess = transcription.guess(t_guess)

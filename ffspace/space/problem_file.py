@@ -21,7 +21,8 @@ The schema (all tables but ``[model]``, ``[time]``, ``[initial]`` and
     [bounds]     torque = {joint = max_abs}; position = {joint = [lo, hi]};
                  rate = {joint = max_abs}
     [solver]     formulation = "reduced" | "full"; nlp_solver; tolerance;
-                 intervals; degree; max_mesh_iterations
+                 intervals; degree; max_mesh_iterations; verify_tolerance;
+                 switch_times
     [baseline]   kp; kd; settle_tolerance
 
 Angles may be written as numbers or as strings such as ``"pi/2"``,
@@ -84,6 +85,10 @@ class SolverOptions:
         Largest relative state error of the re-simulation (the solution's
         controls integrated from x(t0)) for the solution to count as
         verified; ``None`` keeps :class:`ffspace.ocp.VerifyOptions`' default.
+    switch_times
+        Re-solve once with the switch times of bang-bang torques (and the ends
+        of arcs on a bound) as unknowns before refining further
+        (:mod:`ffspace.ocp.switching`); ``false`` refines by hp splitting only.
     """
 
     formulation: str = "reduced"
@@ -93,6 +98,7 @@ class SolverOptions:
     degree: int = 10
     max_mesh_iterations: int = 8
     verify_tolerance: float | None = None
+    switch_times: bool = True
 
 
 @dataclass(frozen=True)
@@ -439,6 +445,9 @@ def parse_problem(raw: dict, path: Path | None = None, base_dir: Path | None = N
 
     solver_raw = _table(raw, "solver", path, "")
     _check_keys(solver_raw, set(SolverOptions.__dataclass_fields__), path, "solver.")
+    if not isinstance(solver_raw.get("switch_times", True), bool):
+        raise ProblemFileError(path, "solver.switch_times",
+                               f"expected true or false, got {solver_raw['switch_times']!r}")
     solver = SolverOptions(**solver_raw)
     if solver.formulation not in ("reduced", "full"):
         raise ChoiceError("solver.formulation", solver.formulation, ["reduced", "full"])
