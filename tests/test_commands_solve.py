@@ -92,3 +92,37 @@ def test_solve_dispatches_spatial_problem_files(tmp_path):
     broken = tmp_path / "b.toml"
     broken.write_text("[model\n", encoding="utf-8")
     assert not _is_spatial(str(broken))  # the planar loader reports the TOML error
+
+
+def _yourdfpy_rejects(path):
+    return "simulated yourdfpy failure"
+
+
+def test_cli_solve_waits_for_the_yourdfpy_check_before_writing(tmp_path, capsys, monkeypatch):
+    # the yourdfpy load runs in a helper process while the solve goes on; its
+    # verdict still decides whether anything is written
+    import ffspace.model.urdf
+
+    monkeypatch.setattr(ffspace.model.urdf, "yourdfpy_problem", _yourdfpy_rejects)
+    problem = _quick_problem_file(tmp_path)
+    out = tmp_path / "res"
+    out.mkdir()
+    (out / "old.txt").write_text("previous results")
+    rc = main(["solve", str(problem), "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert "yourdfpy cannot load the file: simulated yourdfpy failure" in err
+    assert "crain_ulrich_2dof.urdf" in err
+    assert [p.name for p in out.iterdir()] == ["old.txt"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["problem.toml", "res"]
+
+
+def test_cli_solve_writes_the_figures_from_helpers(tmp_path, capsys):
+    problem = _quick_problem_file(tmp_path)
+    out = tmp_path / "res"
+    assert main(["solve", str(problem), "--out", str(out), "--quiet"]) == 0
+    names = sorted(p.name for p in out.glob("*.png"))
+    assert names == sorted(["fig2_joint_torques.png", "fig3_end_effector_path.png", "fig4_reaction_torque.png",
+                            "fig5_base_attitude.png", "fig6_baseline_attitude.png",
+                            "fig7_baseline_reaction_torque.png", "attitude_all_objectives.png"])
+    assert all(p.stat().st_size > 10_000 for p in out.glob("*.png"))

@@ -6,7 +6,7 @@ import pytest
 import yourdfpy
 
 from ffspace.errors import FFSpaceError, UrdfError
-from ffspace.model.urdf import JOINT_TYPES, TRIANGLE_RTOL, validate_urdf
+from ffspace.model.urdf import JOINT_TYPES, TRIANGLE_RTOL, validate_urdf, yourdfpy_problem
 
 
 def _inertial(mass="1.0", ixx="0.1", iyy="0.1", izz="0.1", ixy="0", ixz="0", iyz="0"):
@@ -66,6 +66,20 @@ def test_good_chain_loads_as_yourdfpy(write_urdf):
     assert isinstance(robot, yourdfpy.URDF)
     assert robot.base_link == "base"
     assert set(robot.actuated_joint_names) == {"j1", "j2"}
+
+
+def test_yourdfpy_step_on_its_own(write_urdf, tmp_path):
+    good = write_urdf(_chain())
+    assert validate_urdf(good, yourdfpy_check=False) is None  # our checks only
+    assert yourdfpy_problem(good) is None
+    message = yourdfpy_problem(tmp_path / "missing.urdf")
+    assert isinstance(message, str) and message
+    # (yourdfpy recovers from truncated XML; our own parser, which runs without
+    # the yourdfpy step too, does not)
+    bad = tmp_path / "bad.urdf"
+    bad.write_text("<robot name='x'><link name='a'>", encoding="utf-8")
+    with pytest.raises(UrdfError, match="line 1"):
+        validate_urdf(bad, yourdfpy_check=False)
 
 
 def test_paper_robot_passes(paper_urdf):

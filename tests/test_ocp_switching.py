@@ -71,7 +71,7 @@ def test_switch_times_make_the_bang_bang_solution_exact_in_few_meshes():
 
 
 def test_kink_junctions_are_split_where_the_control_reaches_its_bound():
-    sol = solve(saturated_lq(), refine=MeshRefinement(tol=1e-8, max_iterations=8))
+    sol = solve(saturated_lq(), refine=MeshRefinement(tol=1e-8, max_iterations=8, kinks=True))
     assert sol.optimal, sol.verification
     assert sol.objective == pytest.approx(J_KINK, rel=1e-8)
     # first split at the extrapolated junction (2e-3 off on the 4 x 4 mesh), then

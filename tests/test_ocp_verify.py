@@ -57,3 +57,17 @@ def test_looser_tolerances_are_reported():
     opts = VerifyOptions(state_tol=1.0, path_tol=1.0, boundary_tol=1.0)
     sol = solve(_pendulum(), Mesh.uniform(1, 4), verify=opts)
     assert sol.verified and sol.verification.tolerances["state"] == 1.0
+
+
+def test_cvodes_and_dop853_agree_and_bad_integrator_is_refused():
+    from ffspace.errors import ChoiceError
+
+    sol = solve(_pendulum(), Mesh.uniform(2, 6), verify=False)
+    a = verify_solution(sol, VerifyOptions(integrator="cvodes"))
+    b = verify_solution(sol, VerifyOptions(integrator="dop853"))
+    assert a.integrator.startswith("CVODES") and b.integrator == "scipy DOP853"
+    # two independent error-controlled integrators measure the same mismatch
+    assert a.max_state_error == pytest.approx(b.max_state_error, rel=1e-3, abs=1e-9)
+    assert a.max_state_error > 1e-6  # a coarse mesh: something to measure
+    with pytest.raises(ChoiceError, match="'cvodes'"):
+        VerifyOptions(integrator="rk4")

@@ -76,3 +76,19 @@ def test_a_reachable_short_move_settles(setup):
                                     np.array([3.0, 3.0]), 0.0, 4.0, kp=200.0, kd=170.0, n_samples=401)
     assert b.settled and b.settle_time < 4.0
     assert b.ee_error[-1] < 0.01
+
+
+def test_closed_loop_integration_against_an_independent_integrator(setup, paper_baseline):
+    """CVODES (the baseline's integrator) against SciPy's DOP853 on the same closed loop."""
+    from scipy.integrate import solve_ivp
+
+    from ffspace.space.baseline import _closed_loop
+
+    p, ctx = setup
+    m = paper_baseline.motion
+    xdot, _law = _closed_loop(ctx.coords, ctx.ee_frame, np.array([0.615, -0.326]), np.array([3.0, 3.0]),
+                              200.0, 170.0)
+    x0 = np.concatenate([m.q[0], m.v[0]])
+    ref = solve_ivp(lambda _t, x: np.array(xdot(x)).ravel(), (m.t[0], m.t[-1]), x0, method="DOP853",
+                    t_eval=m.t[::100], rtol=1e-11, atol=1e-12, max_step=0.005)
+    np.testing.assert_allclose(np.hstack([m.q, m.v])[::100], ref.y.T, atol=2e-6)

@@ -44,7 +44,7 @@ def add_parser(subparsers) -> None:
 def _is_spatial(path: str) -> bool:
     """Whether a problem file is for a spatial (6-DoF) base (see ``is_spatial_problem_file``)."""
     from ..errors import FFSpaceError
-    from ..space.spatial import is_spatial_problem_file
+    from ..space.problem_file import is_spatial_problem_file
 
     try:
         return is_spatial_problem_file(path)
@@ -67,6 +67,9 @@ def _run_spatial(args: argparse.Namespace, start: float, say) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    from .._background import Background
+    from ..errors import UrdfError
+    from ..model.urdf import yourdfpy_problem
     from ..space.planner import run_baseline, solve_space_problem, write_solution_dir
     from ..space.problem_file import load_problem
 
@@ -84,10 +87,22 @@ def run(args: argparse.Namespace) -> int:
         problem = problem.with_solver(**changes)
     say(f"problem {args.problem}: objective {problem.objective.name}, tf = {problem.tf:g} s, "
         f"{problem.solver.formulation} formulation, {problem.solver.nlp_solver}")
-    # Without a context the model build is timed as part of this solve's build.
-    result = solve_space_problem(problem, progress=say)
-    baseline = None if args.no_plots else run_baseline(problem, result.context)
-    write_solution_dir(args.out, result, baseline=baseline, plots=not args.no_plots)
+    # Two helpers (a 2-core machine is the target): one loads the URDF with
+    # yourdfpy, the last validation step, while this process solves; both
+    # import matplotlib meanwhile and then draw the figures in parallel.
+    with Background(workers=2, preload=() if args.no_plots else ("matplotlib.pyplot",)) as helpers:
+        yourdfpy_check = helpers.submit(yourdfpy_problem, problem.urdf)
+
+        def require_yourdfpy(_tmp) -> None:
+            message = yourdfpy_check.result()
+            if message is not None:
+                raise UrdfError(problem.urdf, None, f"yourdfpy cannot load the file: {message}")
+
+        # Without a context the model build is timed as part of this solve's build.
+        result = solve_space_problem(problem, progress=say, yourdfpy_check=False)
+        baseline = None if args.no_plots else run_baseline(problem, result.context)
+        write_solution_dir(args.out, result, baseline=baseline, plots=not args.no_plots,
+                           extra_files=require_yourdfpy, submit=helpers.submit)
     rec = result.record()
     ver = rec["verification"]
     print(f"{result.status}: objective {rec['objective']:.8g} ({rec['objective_name']}), "

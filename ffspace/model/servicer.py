@@ -286,6 +286,7 @@ def load_servicer(
     path: str | Path,
     base: str | None = None,
     ee_frame: str | None = None,
+    yourdfpy_check: bool = True,
 ) -> ServicerModel:
     """Load a servicer (spacecraft base + arm) as a free-floating model.
 
@@ -302,6 +303,9 @@ def load_servicer(
         The end-effector frame.  Default: a leaf link named like an end
         effector (``end_effector``, ``tool0``, ``ee_link``, ``tcp``, ...),
         else the last link of the longest kinematic chain.
+    yourdfpy_check
+        Passed to :func:`validate_urdf` (False: the caller checks with yourdfpy
+        itself, see :func:`ffspace.model.urdf.yourdfpy_problem`).
 
     Returns
     -------
@@ -321,7 +325,7 @@ def load_servicer(
         or ``ee_frame`` is not a frame of the model.
     """
     path = Path(path)
-    validate_urdf(path)
+    validate_urdf(path, yourdfpy_check=yourdfpy_check)
     tree = _parse_tree(path)
     if base is not None and base not in BASE_KINDS:
         raise ChoiceError("base kind", base, BASE_KINDS)

@@ -31,6 +31,7 @@ __all__ = [
     "MOVABLE_JOINT_TYPES",
     "TRIANGLE_RTOL",
     "validate_urdf",
+    "yourdfpy_problem",
 ]
 
 #: Joint types defined by the URDF specification.
@@ -432,7 +433,7 @@ def _check_physics(tree: _Tree) -> None:
             )
 
 
-def validate_urdf(path: str | Path) -> yourdfpy.URDF:
+def validate_urdf(path: str | Path, yourdfpy_check: bool = True) -> yourdfpy.URDF | None:
     """Check a URDF file for a usable free-floating model and load it.
 
     The checks are structural (well-formed XML, joints naming defined links,
@@ -442,18 +443,23 @@ def validate_urdf(path: str | Path) -> yourdfpy.URDF:
     within :data:`TRIANGLE_RTOL`, no movable joint whose moving subtree is
     massless).  A link without ``<inertial>`` or with all-zero mass and
     inertia is a massless frame, which is fine wherever a massive link moves
-    with it.
+    with it.  Finally the file is loaded by yourdfpy.
 
     Parameters
     ----------
     path
         The URDF file.
+    yourdfpy_check
+        False skips the yourdfpy load (the caller runs
+        :func:`yourdfpy_problem` elsewhere, e.g. in a helper process: importing
+        yourdfpy takes about a second).
 
     Returns
     -------
-    yourdfpy.URDF
+    yourdfpy.URDF or None
         The loaded robot with its kinematic scene graph but without meshes
-        (load those where they are needed, e.g. in the viewer).
+        (load those where they are needed, e.g. in the viewer); None when
+        ``yourdfpy_check`` is False.
 
     Raises
     ------
@@ -463,11 +469,38 @@ def validate_urdf(path: str | Path) -> yourdfpy.URDF:
     """
     tree = _parse_tree(path)
     _check_physics(tree)
+    if not yourdfpy_check:
+        return None
+    return _load_yourdfpy(tree.path)
+
+
+def _load_yourdfpy(path: Path) -> yourdfpy.URDF:
     import yourdfpy
 
     try:
-        return yourdfpy.URDF.load(
-            str(tree.path), build_scene_graph=True, load_meshes=False
-        )
+        return yourdfpy.URDF.load(str(path), build_scene_graph=True, load_meshes=False)
     except Exception as exc:  # yourdfpy raises bare library errors
-        raise UrdfError(tree.path, None, f"yourdfpy cannot load the file: {exc}") from None
+        raise UrdfError(path, None, f"yourdfpy cannot load the file: {exc}") from None
+
+
+def yourdfpy_problem(path: str | Path) -> str | None:
+    """What yourdfpy finds wrong with a URDF file, or None if it loads it.
+
+    The last step of :func:`validate_urdf` on its own, returning the message
+    instead of raising (so that it can run in a helper process and travel
+    back as plain data); the caller raises ``UrdfError(path, None, message)``.
+
+    Parameters
+    ----------
+    path
+        The URDF file.
+
+    Returns
+    -------
+    str or None
+    """
+    try:
+        _load_yourdfpy(Path(path))
+    except UrdfError as exc:
+        return exc.problem
+    return None

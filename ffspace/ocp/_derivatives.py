@@ -28,7 +28,6 @@ from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
-import scipy.sparse
 
 if TYPE_CHECKING:  # pragma: no cover
     from .problem import OptimalControlProblem
@@ -192,26 +191,32 @@ class _Scatter:
         uniq, nz_index = np.unique(key, return_inverse=True)
         u_cols, u_rows = np.divmod(uniq, n_rows)
         sp = ca.Sparsity.triplet(n_rows, n_cols, u_rows.tolist(), u_cols.tolist())
-        A = scipy.sparse.csc_matrix((weight, (nz_index, src)), shape=(uniq.size, n_src))
-        A.sum_duplicates()
-        A.eliminate_zeros()
-        return sp, _dm(A)
+        return sp, _sparse_dm(nz_index, src, weight, (uniq.size, n_src), drop_zeros=True)
 
 
 def _linear_map(rows, srcs, wts, shape) -> ca.DM:
     """Sparse ``shape`` matrix with ``A[rows, srcs] += wts`` (lists of arrays)."""
-    A = scipy.sparse.csc_matrix((np.concatenate([np.asarray(w, dtype=float).ravel() for w in wts]),
-                                 (np.concatenate([np.asarray(r).ravel() for r in rows]),
-                                  np.concatenate([np.asarray(c).ravel() for c in srcs]))), shape=shape)
-    A.sum_duplicates()
-    return _dm(A)
+    return _sparse_dm(np.concatenate([np.asarray(r).ravel() for r in rows]),
+                      np.concatenate([np.asarray(c).ravel() for c in srcs]),
+                      np.concatenate([np.asarray(w, dtype=float).ravel() for w in wts]), shape)
 
 
-def _dm(A: scipy.sparse.spmatrix) -> ca.DM:
-    A = scipy.sparse.csc_matrix(A)
-    A.sort_indices()
-    sp = ca.Sparsity(A.shape[0], A.shape[1], A.indptr.tolist(), A.indices.tolist())
-    return ca.DM(sp, A.data)
+def _sparse_dm(rows, cols, vals, shape, drop_zeros: bool = False) -> ca.DM:
+    """``casadi.DM`` of the triplets, duplicates summed (numpy only: SciPy costs 0.2 s to import)."""
+    rows = np.asarray(rows, dtype=np.int64).ravel()
+    cols = np.asarray(cols, dtype=np.int64).ravel()
+    vals = np.asarray(vals, dtype=float).ravel()
+    key = cols * shape[0] + rows
+    order = np.argsort(key, kind="stable")
+    uniq, first = np.unique(key[order], return_index=True)
+    summed = np.add.reduceat(vals[order], first) if uniq.size else np.zeros(0)
+    if drop_zeros:
+        keep = summed != 0.0
+        uniq, summed = uniq[keep], summed[keep]
+    c, r = np.divmod(uniq, shape[0])
+    colptr = np.searchsorted(c, np.arange(shape[1] + 1), side="left")
+    sp = ca.Sparsity(int(shape[0]), int(shape[1]), colptr.tolist(), r.tolist())
+    return ca.DM(sp, summed)
 
 
 class StructuredDerivatives:

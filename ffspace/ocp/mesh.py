@@ -130,6 +130,14 @@ class MeshRefinement:
         of the NLP (:mod:`ffspace.ocp.switching`) and refine within the arcs;
         when that solve fails, fall back to plain hp refinement.  Needs a
         fixed ``t0``.
+    kinks
+        Treat a control with curvature in the Hamiltonian that reaches a bound
+        as continuous: split at the junction extrapolated from its free LG
+        values, and move a junction that the free neighbour's polynomial puts
+        elsewhere than at the break.  On by itself inside the switch-time
+        refinement (where the jumps are already mesh breaks); off by default,
+        because on controls that only graze their bounds (the paper problem's
+        base-CM objective) it splits more than bracketing does.
     """
 
     tol: float = 1e-6
@@ -138,6 +146,7 @@ class MeshRefinement:
     max_degree: int = 14
     max_intervals: int = 200
     switch_times: bool = False
+    kinks: bool = False
 
     def __post_init__(self) -> None:
         if not (self.tol > 0):

@@ -9,14 +9,13 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-import scipy.sparse
-import scipy.sparse.linalg
 
 from ..errors import ChoiceError, ProblemDefinitionError
 from .mesh import Mesh, MeshRefinement, refine_mesh
 from .problem import OptimalControlProblem
 from .scaling import Scaling
 from .solution import MeshRecord, Solution
+from ._derivatives import node_functions
 from .switching import SwitchTimeProblem, detect_switches
 from .solvers import _merge, available_solvers, make_solver, solver_outcome
 from .transcription import DERIVATIVES, Transcription, check_guess, guess_nodes
@@ -47,6 +46,9 @@ def _multiplier_estimate(tr: Transcription) -> np.ndarray:
         f = ca.Function("fg", [tr.nlp["x"]], [ca.gradient(tr.nlp["f"], tr.nlp["x"]),
                                               ca.jacobian(tr.nlp["g"], tr.nlp["x"])])
         grad, jac = f(tr.z0)
+    import scipy.sparse  # only the SQP back end needs it; SciPy is slow to import
+    import scipy.sparse.linalg
+
     grad = np.array(grad).ravel()
     rows, cols = jac.sparsity().get_triplet()
     jac_sp = scipy.sparse.csr_matrix((np.array(jac.nonzeros()), (rows, cols)), shape=jac.shape)
@@ -92,6 +94,10 @@ def _solve_mesh(problem, mesh, nodes0, solver, scaling, solver_options, expand, 
     return tr, fn, zs, nodes, objective, lam, success, status, iters, build_s, solve_s
 
 
+#: Refinements of the switch-time problem before the original problem takes over.
+_ARC_REFINEMENTS = 4
+
+
 def _solve_switch_times(problem, first, settings, solver, scaling, solver_options, expand, derivatives,
                         verbose, callback):
     """Solve with the switch structure of ``first`` enforced and its times free.
@@ -104,6 +110,12 @@ def _solve_switch_times(problem, first, settings, solver, scaling, solver_option
     structure = detect_switches(first)
     if structure.times.size == 0:
         return None
+    # a control that enters H linearly and is free on an arc is on a singular
+    # arc there: not smooth either, and its own switches are not jumps; the arcs
+    # would not help, leave it to hp refinement
+    curved = node_functions(problem).curved_controls
+    if np.any((structure.activity == 0) & ~curved[None, :]):
+        return None
     rewritten = SwitchTimeProblem(problem, structure, first.tf,
                                   pin_weight=1e-3 * max(1.0, abs(first.objective)) / structure.n_arcs)
     degree = max(settings.min_degree, min(max(first.mesh.degrees), settings.max_degree))
@@ -111,7 +123,10 @@ def _solve_switch_times(problem, first, settings, solver, scaling, solver_option
     if callback is not None:
         def shifted(record):
             callback(replace(record, iteration=record.iteration + len(first.mesh_history)))
-    inner = replace(settings, switch_times=False, max_iterations=max(settings.max_iterations - 2, 0))
+    # a few meshes place the switches; what is left (a singular arc, say) is
+    # refined on the original problem from the mesh they give
+    inner = replace(settings, switch_times=False, kinks=True,
+                    max_iterations=max(min(settings.max_iterations - 2, _ARC_REFINEMENTS), 0))
     sol = solve(rewritten.problem, rewritten.mesh(degree), solver=solver, refine=inner,
                 guess=rewritten.guess(first), scaling=scaling, solver_options=solver_options, verify=False,
                 expand=expand, derivatives=derivatives, verbose=verbose, callback=shifted)
@@ -214,7 +229,7 @@ def solve(
         totals["build_s"] += build_s
         totals["solve_s"] += solve_s
         total_iters += max(iters, 0)
-        errors = tr.interval_errors(nodes, bound_samples)
+        errors = tr.interval_errors(nodes, bound_samples, kinks=bool(settings and settings.kinks))
         max_err = float(max(e.error for e in errors))
         max_viol = float(max(e.violation for e in errors))
         record = MeshRecord(iteration, mesh.intervals, mesh.degrees, max_err, max_viol, tr.nz,
@@ -233,18 +248,23 @@ def solve(
         if iteration == 0 and settings.switch_times and problem.t0_box[0] == problem.t0_box[1]:
             arcs = _solve_switch_times(problem, sol, settings, solver, scaling, solver_options,
                                        expand, derivatives, verbose, callback)
-            if arcs is not None and arcs.success and iteration + len(arcs.mesh_history) < settings.max_iterations:
-                # re-solve the original problem with its full boxes on the mesh
-                # whose breaks are the optimised switch times (see switching.py)
+            if arcs is not None:
+                # its meshes count (and are reported) whether or not it is used
                 history.extend(arcs.mesh_history[len(history):])
                 for key in ("build_s", "solve_s"):
                     totals[key] += arcs.timing.get(key, 0.0)
                 total_iters += arcs.iterations
-                iteration = len(history)
-                mesh = arcs.mesh
-                nodes0, _ = guess_nodes(problem, mesh, arcs)
-                previous = arcs
-                continue
+                iteration = len(history) - 1
+                if arcs.success and iteration < settings.max_iterations:
+                    # re-solve the original problem with its full boxes on the mesh
+                    # whose breaks are the optimised switch times (see switching.py)
+                    iteration += 1
+                    mesh = arcs.mesh
+                    nodes0, _ = guess_nodes(problem, mesh, arcs)
+                    previous = arcs
+                    continue
+                if iteration >= settings.max_iterations:
+                    break
         new_mesh = refine_mesh(mesh, errors, settings, bound_tol)
         if new_mesh == mesh:
             break

@@ -715,7 +715,7 @@ class Transcription:
                 "lower": float(lower), "upper": float(upper), "violation": float(violation)}
 
     # ---- mesh error -----------------------------------------------------------------------
-    def interval_errors(self, nodes: NodeValues, bound_samples: int = 25) -> list[IntervalError]:
+    def interval_errors(self, nodes: NodeValues, bound_samples: int = 25, kinks: bool = False) -> list[IntervalError]:
         """Error estimate per interval, between the collocation points.
 
         On each interval the state polynomial is compared, at ``N + 1`` LG points
@@ -735,6 +735,8 @@ class Transcription:
         bound_samples
             The bounds are also checked at this many uniform samples per interval
             (at least ``2 N``), the verification's ``samples_per_interval``.
+        kinks
+            Locate kink junctions (see :attr:`MeshRefinement.kinks`).
 
         Returns
         -------
@@ -774,7 +776,7 @@ class Transcription:
             Pb = np.repeat(nodes.p.reshape(-1, 1), tau_b.size, axis=1)
             viol_pts = self._fine_violation(Xb, Ub, Pb, tb_k, U_k)
             viol = float(viol_pts.max(initial=0.0))
-            smooth, bracket, kink = self._smoothness(k, off, g, nodes)
+            smooth, bracket, kink = self._smoothness(k, off, g, nodes, kinks)
             if bracket is None and kink is None and viol > _VIOLATION_NOISE:
                 # no change of activity at the LG points, yet the polynomial
                 # leaves the box between two of them: the bound becomes active
@@ -783,7 +785,7 @@ class Transcription:
             switch = kink if kink is not None else (None if bracket is None else 0.5 * sum(bracket))
             out.append(IntervalError(e, smooth, switch, bracket, viol))
             off += g.n
-        return self._check_junctions(nodes, out)
+        return self._check_junctions(nodes, out) if kinks else out
 
     def _check_junctions(self, nodes: NodeValues, out: list[IntervalError]) -> list[IntervalError]:
         """Move misplaced kink junctions: where a break separates an interval on a bound from a free one.
@@ -873,7 +875,7 @@ class Transcription:
 
         return node_functions(self.problem).curved_controls
 
-    def _smoothness(self, k, off, g, nodes) -> tuple[bool, tuple[float, float] | None, float | None]:
+    def _smoothness(self, k, off, g, nodes, kinks: bool = False) -> tuple[bool, tuple[float, float] | None, float | None]:
         """Whether a bound's activity changes inside interval ``k``; where to split if so.
 
         Returns ``(smooth, bracket, kink)``: the bracket of LG points around the
@@ -900,7 +902,7 @@ class Transcription:
                     # a control with curvature in H reaches its bound continuously:
                     # its LG values are on the bound or clearly off it, and the
                     # change is a kink; the others jump, and ring on the way
-                    continuous = bool(curved[r] and not near_other[r].any())
+                    continuous = bool(kinks and curved[r] and not near_other[r].any())
                     row = on[r] if continuous else near[r]
                     if not row.any() or row.all():
                         continue

@@ -19,7 +19,6 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from ..errors import ChoiceError
 from ._violation import relative_violation
@@ -187,6 +186,8 @@ def verify_solution(sol: Solution, options: VerifyOptions | None = None) -> Veri
                 ok = False
                 break
         else:
+            from scipy.integrate import solve_ivp  # slow to import; CVODES is the default
+
             rhs = _interval_rhs(f, g.tau, U_k, p, a, b, pr.u_lb, pr.u_ub)
             res = solve_ivp(rhs, (a, b), x, method="DOP853", t_eval=t_eval, rtol=opt.rtol, atol=opt.atol)
             if not res.success or res.y.shape[1] != t_eval.size:

@@ -13,7 +13,8 @@ final configuration as the optimal motion's, whatever the base did)::
 respect to the joint angles, and ``sat`` clips each torque to the problem's
 box bound.  The closed loop runs on the same free-floating dynamics as the
 optimiser (:attr:`PlanarCoordinates.forward_dynamics`: base unactuated), from
-the same initial state, integrated with an adaptive Runge-Kutta method.
+the same initial state, integrated by CVODES (Adams, error-controlled, step capped at tf/400 for the
+saturation's corners).
 """
 
 from __future__ import annotations
@@ -149,16 +150,19 @@ def simulate_transpose_jacobian(coords: "PlanarCoordinates", ee_frame: str, q0: 
 
 
 def _simulate(xdot, law, x0, t0, t1, n_samples):
-    from scipy.integrate import solve_ivp
-
     t = np.linspace(t0, t1, n_samples)
+    x_sym = ca.SX.sym("x", xdot.numel_in(0))
     # The saturation makes the right-hand side only piecewise smooth; a
-    # capped step keeps the corners resolved.
-    sol = solve_ivp(lambda _t, x: np.array(xdot(x)).ravel(), (t0, t1), x0, method="RK45",
-                    t_eval=t, rtol=1e-9, atol=1e-11, max_step=(t1 - t0) / 400)
-    if not sol.success:  # pragma: no cover - the closed loop is smooth enough
-        raise RuntimeError(f"baseline simulation failed: {sol.message}")
-    x = sol.y.T
+    # capped step keeps the corners resolved.  (CVODES, Adams: the closed loop
+    # is not stiff; a Python right-hand side under SciPy took 0.3 s here.)
+    opts = {"abstol": 1e-11, "reltol": 1e-9, "max_step_size": (t1 - t0) / 400, "max_num_steps": 200000,
+            "linear_multistep_method": "adams", "nonlinear_solver_iteration": "functional"}
+    sim = ca.integrator("baseline_sim", "cvodes", {"x": x_sym, "ode": xdot(x_sym)}, float(t0), t[1:], opts)
+    try:
+        xs = np.asarray(sim(x0=x0)["xf"], dtype=float)
+    except RuntimeError as exc:  # pragma: no cover - the closed loop is smooth enough
+        raise RuntimeError(f"baseline simulation failed: {exc}") from None
+    x = np.vstack([x0, xs.T])
     tau_err = law.map(len(t))(x.T)
     return t, x, np.array(tau_err[0]).T, np.array(tau_err[1]).ravel()
 

@@ -76,13 +76,16 @@ class PlanarContext:
     build_s: float
 
 
-def load_context(problem: SpaceProblem) -> PlanarContext:
+def load_context(problem: SpaceProblem, yourdfpy_check: bool = True) -> PlanarContext:
     """Load the servicer of a problem and build its dynamics; check the problem against it.
 
     Parameters
     ----------
     problem
         The space problem.
+    yourdfpy_check
+        Load the URDF with yourdfpy as the last validation step (False: the
+        caller does, see :func:`ffspace.model.urdf.yourdfpy_problem`).
 
     Returns
     -------
@@ -102,7 +105,8 @@ def load_context(problem: SpaceProblem) -> PlanarContext:
     from ..model.coordinates import PlanarCoordinates
 
     start = time.perf_counter()
-    servicer = load_servicer(problem.urdf, base=problem.base, ee_frame=problem.ee_frame)
+    servicer = load_servicer(problem.urdf, base=problem.base, ee_frame=problem.ee_frame,
+                             yourdfpy_check=yourdfpy_check)
     if servicer.base_kind != "planar":
         raise ProblemFileError(problem.path, "model.urdf",
                                f"this solver handles planar bases; {servicer.urdf_path} has a "
@@ -200,7 +204,8 @@ class SpaceSolution:
 
 def solve_space_problem(problem: SpaceProblem, context: PlanarContext | None = None,
                         formulation: str | None = None, progress: Callable[[str], None] | None = None,
-                        n_samples: int = N_SAMPLES, mesh: Mesh | None = None, **solve_options: Any) -> SpaceSolution:
+                        n_samples: int = N_SAMPLES, mesh: Mesh | None = None, yourdfpy_check: bool = True,
+                        **solve_options: Any) -> SpaceSolution:
     """Solve a planar space problem with the Gauss pseudospectral method.
 
     Parameters
@@ -218,6 +223,8 @@ def solve_space_problem(problem: SpaceProblem, context: PlanarContext | None = N
     mesh
         Initial mesh; default ``Mesh.uniform(intervals, degree)`` from the
         problem's solver options.
+    yourdfpy_check
+        Passed to :func:`load_context` when the context is built here.
     **solve_options
         Passed on to :func:`ffspace.ocp.solve`.
 
@@ -235,7 +242,7 @@ def solve_space_problem(problem: SpaceProblem, context: PlanarContext | None = N
 
     start = time.perf_counter()
     if context is None:
-        context = load_context(problem)
+        context = load_context(problem, yourdfpy_check=yourdfpy_check)
         model_s = context.build_s
     else:
         model_s = 0.0
@@ -317,7 +324,8 @@ def run_baseline(problem: SpaceProblem, context: PlanarContext, n_samples: int =
 
 def write_solution_dir(out_dir: str | Path, result: SpaceSolution, baseline: BaselineResult | None = None,
                        plots: bool = True, others: Sequence[SampledMotion] = (),
-                       extra_files: Callable[[Path], None] | None = None) -> Path:
+                       extra_files: Callable[[Path], None] | None = None,
+                       submit: Callable[..., Any] | None = None) -> Path:
     """Write ``solution.json``, ``trajectory.csv`` and the figures, atomically.
 
     Parameters
@@ -333,7 +341,10 @@ def write_solution_dir(out_dir: str | Path, result: SpaceSolution, baseline: Bas
     others
         Motions under other objectives, for the attitude overlay.
     extra_files
-        Called with the temporary directory to add more files before the swap.
+        Called with the temporary directory to add more files (or to raise,
+        which leaves ``out_dir`` untouched) before the swap.
+    submit
+        Where to render the figures (``Background.submit``); default inline.
 
     Returns
     -------
@@ -353,7 +364,7 @@ def write_solution_dir(out_dir: str | Path, result: SpaceSolution, baseline: Bas
                                                              result.context.effort_limits)
             write_paper_figures(tmp, result.motion, None if baseline is None else baseline.motion,
                                 others=others, joint_names=result.context.joint_names,
-                                tau_max=list(tau_max.values()))
+                                tau_max=list(tau_max.values()), submit=submit)
         if extra_files is not None:
             extra_files(tmp)
     return Path(out_dir)

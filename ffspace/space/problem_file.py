@@ -48,6 +48,7 @@ __all__ = [
     "load_problem",
     "parse_problem",
     "read_problem_toml",
+    "is_spatial_problem_file",
     "PLANAR_BASE_POSE_KEYS",
     "PLANAR_BASE_TWIST_KEYS",
 ]
@@ -520,3 +521,46 @@ def load_problem(path: str | Path, objective: str | None = None) -> SpaceProblem
     if objective is not None:
         problem = problem.with_objective(objective)
     return problem
+
+
+def is_spatial_problem_file(path: str | Path) -> bool:
+    """Whether a problem file is for a spatial base (so :func:`solve_spatial_file` takes it).
+
+    True when the file has a ``[target]`` table, a spatial ``[initial] base_pose``,
+    ``model.base = "spatial"``, or its URDF's own root joint is ``floating``.
+
+    Parameters
+    ----------
+    path
+        The TOML file.
+
+    Returns
+    -------
+    bool
+
+    Raises
+    ------
+    ProblemFileError
+        If the file cannot be read or is not TOML.
+    """
+    path = Path(path)
+    raw = read_problem_toml(path)
+    if "target" in raw:
+        return True
+    pose = (raw.get("initial") or {}).get("base_pose") if isinstance(raw.get("initial"), dict) else None
+    if isinstance(pose, dict) and set(pose) - {"x", "y", "theta"}:
+        return True
+    model = raw.get("model") if isinstance(raw.get("model"), dict) else {}
+    if model.get("base") == "spatial":
+        return True
+    urdf = model.get("urdf")
+    if isinstance(urdf, str):
+        urdf_path = Path(urdf) if Path(urdf).is_absolute() else path.resolve().parent / urdf
+        try:
+            from ..model.urdf import _parse_tree
+
+            tree = _parse_tree(urdf_path)
+        except Exception:  # noqa: BLE001 - an unreadable URDF is reported by the solver proper
+            return False
+        return any(j.type == "floating" for j in tree.joints)
+    return False

@@ -9,7 +9,7 @@ non-interactive Agg backend, so the solver's command stays quick to start.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -51,7 +51,10 @@ def _finish(fig, ax, path: str | Path, title: str) -> Path:
     ax.grid(True, alpha=0.3)
     if ax.get_legend_handles_labels()[0]:
         ax.legend()
-    fig.tight_layout()
+    # fixed margins (in inches, so the same on every figure size) instead of
+    # tight_layout, which draws the figure once more just to measure it
+    w, h = fig.get_size_inches()
+    fig.subplots_adjust(left=0.95 / w, right=1 - 0.2 / w, bottom=0.6 / h, top=1 - 0.4 / h)
     path = Path(path)
     fig.savefig(path, dpi=110)
     import matplotlib.pyplot as plt
@@ -239,7 +242,8 @@ def plot_attitude_overlay(motions: Sequence[Any], path: str | Path) -> Path:
 
 def write_paper_figures(out_dir: str | Path, optimal: Any, baseline: Any | None = None,
                         others: Sequence[Any] = (), joint_names: Sequence[str] | None = None,
-                        tau_max: Sequence[float] | None = None) -> dict[str, Path]:
+                        tau_max: Sequence[float] | None = None,
+                        submit: Callable[..., Any] | None = None) -> dict[str, Path]:
     """Write Figures 2-7 (6-7 need the baseline) and the overlay (if ``others``).
 
     Parameters
@@ -255,24 +259,40 @@ def write_paper_figures(out_dir: str | Path, optimal: Any, baseline: Any | None 
         drawn when there is something to overlay.
     joint_names, tau_max
         For Figure 2.
+    submit
+        ``submit(fn, *args) -> Future`` to render the figures concurrently
+        (e.g. :meth:`ffspace._background.Background.submit`); default one
+        after the other, here.
 
     Returns
     -------
     dict
         Figure key -> written path (keys of :data:`FIGURE_FILES`).
+
+    Raises
+    ------
+    Exception
+        Whatever a figure's rendering raised (after every job has finished).
     """
     out_dir = Path(out_dir)
-    written = {
-        "fig2": plot_joint_torques(optimal, out_dir / FIGURE_FILES["fig2"], joint_names, tau_max),
-        "fig3": plot_end_effector_path([optimal] + ([baseline] if baseline is not None else []),
-                                       out_dir / FIGURE_FILES["fig3"]),
-        "fig4": plot_reaction_torque(optimal, out_dir / FIGURE_FILES["fig4"]),
-        "fig5": plot_base_attitude(optimal, out_dir / FIGURE_FILES["fig5"]),
+    jobs: dict[str, tuple] = {
+        "fig2": (plot_joint_torques, optimal, out_dir / FIGURE_FILES["fig2"], joint_names, tau_max),
+        "fig3": (plot_end_effector_path, [optimal] + ([baseline] if baseline is not None else []),
+                 out_dir / FIGURE_FILES["fig3"]),
+        "fig4": (plot_reaction_torque, optimal, out_dir / FIGURE_FILES["fig4"]),
+        "fig5": (plot_base_attitude, optimal, out_dir / FIGURE_FILES["fig5"]),
     }
     if baseline is not None:
-        written["fig6"] = plot_baseline_attitude(optimal, baseline, out_dir / FIGURE_FILES["fig6"])
-        written["fig7"] = plot_baseline_reaction_torque(baseline, out_dir / FIGURE_FILES["fig7"], optimal)
+        jobs["fig6"] = (plot_baseline_attitude, optimal, baseline, out_dir / FIGURE_FILES["fig6"])
+        jobs["fig7"] = (plot_baseline_reaction_torque, baseline, out_dir / FIGURE_FILES["fig7"], optimal)
     overlay = [optimal, *others] + ([baseline] if baseline is not None else [])
     if len(overlay) > 1:
-        written["overlay"] = plot_attitude_overlay(overlay, out_dir / FIGURE_FILES["overlay"])
-    return written
+        jobs["overlay"] = (plot_attitude_overlay, overlay, out_dir / FIGURE_FILES["overlay"])
+    if submit is None:
+        return {key: fn(*args) for key, (fn, *args) in jobs.items()}
+    futures = {key: submit(fn, *args) for key, (fn, *args) in jobs.items()}
+    errors = [f.exception() for f in futures.values()]  # waits for every job
+    for exc in errors:
+        if exc is not None:
+            raise exc
+    return {key: f.result() for key, f in futures.items()}

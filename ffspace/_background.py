@@ -1,0 +1,93 @@
+"""Work off the critical path, in forked helper processes where the platform allows.
+
+``ffspace solve`` spends about as long importing libraries that do not feed
+the solve (yourdfpy for its check of the URDF, about a second with trimesh and
+SciPy; matplotlib for the figures, half a second) and rendering figures as it
+spends solving.  :class:`Background` runs that work in helper processes forked
+at the start (they import what they will need while the parent solves) and
+falls back to running it inline where ``fork`` is unavailable or unsafe
+(Windows, macOS) or when asked to.  Results come back as futures; an
+exception in a helper is re-raised by ``result()`` in the parent.
+"""
+
+from __future__ import annotations
+
+import importlib
+import multiprocessing
+import sys
+from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor
+from typing import Any
+
+__all__ = ["Background"]
+
+
+def _preload(modules: Sequence[str]) -> None:
+    for name in modules:
+        try:
+            importlib.import_module(name)
+        except Exception:  # noqa: BLE001 - a task that needs it reports the failure itself
+            pass
+
+
+def _noop() -> None:
+    return None
+
+
+class Background:
+    """A small pool of forked helpers with an inline fallback.
+
+    Parameters
+    ----------
+    workers
+        Helper processes (0: run everything inline, in the caller's process).
+    preload
+        Modules every helper imports as soon as it starts.
+
+    Notes
+    -----
+    The helpers are forked when the pool is created, before any other thread
+    exists (the executor's manager thread starts after them), so that no lock
+    is held across the fork.
+    """
+
+    def __init__(self, workers: int = 2, preload: Sequence[str] = ()):
+        self._pool: ProcessPoolExecutor | None = None
+        if workers > 0 and sys.platform.startswith("linux") and \
+                "fork" in multiprocessing.get_all_start_methods():
+            self._pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork"),
+                                             initializer=_preload, initargs=(tuple(preload),))
+            # the first submit forks every helper (the 'fork' context launches them all up front)
+            self._pool.submit(_noop)
+
+    @property
+    def parallel(self) -> bool:
+        """Whether tasks run in helper processes."""
+        return self._pool is not None
+
+    def submit(self, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Future:
+        """Run ``fn(*args, **kwargs)`` in a helper (or now, inline); its future.
+
+        ``fn`` and its arguments must be picklable when the pool is parallel
+        (module-level functions, plain data).
+        """
+        if self._pool is not None:
+            return self._pool.submit(fn, *args, **kwargs)
+        future: Future = Future()
+        try:
+            future.set_result(fn(*args, **kwargs))
+        except BaseException as exc:  # noqa: BLE001 - delivered through the future, like the pool does
+            future.set_exception(exc)
+        return future
+
+    def shutdown(self) -> None:
+        """Stop the helpers (waiting for running tasks)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def __enter__(self) -> "Background":
+        return self
+
+    def __exit__(self, *exc_info: Any) -> None:
+        self.shutdown()
