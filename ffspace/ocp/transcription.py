@@ -33,6 +33,7 @@ mapping of Benson et al. (2006), written for CasADi's sign convention.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -116,6 +117,22 @@ def _kink(taus: np.ndarray, u: np.ndarray, bound: float, on: np.ndarray) -> floa
 
 #: A junction closer than this (fraction of an interval) to its break is where it belongs.
 _JUNCTION_EDGE = 1e-4
+
+
+@functools.lru_cache(maxsize=64)
+def _check_points(n: int, bound_samples: int) -> tuple[np.ndarray, ...]:
+    """Points and interpolation matrices of :meth:`Transcription.interval_errors` for degree ``n``.
+
+    ``(tau_b, state->fine, control->fine, state->tau_b, control->tau_b)``: the
+    fine points are the ``n + 1`` LG points, ``tau_b`` those and the uniform samples.
+    """
+    g, fine = gauss_matrices(n), gauss_matrices(n + 1)
+    tau_b = np.concatenate((fine.tau, np.linspace(-1.0, 1.0, max(bound_samples, 2 * n))))
+    out = (tau_b, interpolation_matrix(g.support, fine.tau), interpolation_matrix(g.tau, fine.tau),
+           interpolation_matrix(g.support, tau_b), interpolation_matrix(g.tau, tau_b))
+    for a in out:
+        a.setflags(write=False)  # shared between calls
+    return out
 
 
 class _Layout:
@@ -752,8 +769,9 @@ class Transcription:
             fine = gauss_matrices(g.n + 1)
             support = nodes.X[:, lay.start[k]:lay.start[k] + g.n + 1]
             U_k = nodes.U[:, off:off + g.n]
-            Xf = support @ interpolation_matrix(g.support, fine.tau).T
-            Uf = U_k @ interpolation_matrix(g.tau, fine.tau).T if pr.nu else np.zeros((0, fine.n))
+            tau_b, Ix_f, Iu_f, Ix_b, Iu_b = _check_points(g.n, bound_samples)
+            Xf = support @ Ix_f.T
+            Uf = U_k @ Iu_f.T if pr.nu else np.zeros((0, fine.n))
             Uf = np.clip(Uf, pr.u_lb[:, None], pr.u_ub[:, None])
             a, frac = lay.breaks[k], self.mesh.fractions[k]
             tf_k = nodes.t0 + T * (a + frac * (fine.tau + 1) / 2)
@@ -768,9 +786,8 @@ class Transcription:
             # bounds: on the fine points and on the verification's own uniform
             # samples (an overshoot peak between LG points can fall between the
             # fine points: 9e-6 there against 6e-5 at the samples on the Z1 arm)
-            tau_b = np.concatenate((fine.tau, np.linspace(-1.0, 1.0, max(bound_samples, 2 * g.n))))
-            Xb = support @ interpolation_matrix(g.support, tau_b).T
-            Ub = U_k @ interpolation_matrix(g.tau, tau_b).T if pr.nu else np.zeros((0, tau_b.size))
+            Xb = support @ Ix_b.T
+            Ub = U_k @ Iu_b.T if pr.nu else np.zeros((0, tau_b.size))
             Ub = np.clip(Ub, pr.u_lb[:, None], pr.u_ub[:, None])
             tb_k = nodes.t0 + T * (a + frac * (tau_b + 1) / 2)
             Pb = np.repeat(nodes.p.reshape(-1, 1), tau_b.size, axis=1)
