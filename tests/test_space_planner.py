@@ -88,3 +88,25 @@ def test_infeasible_problem_is_reported(context):
     r = solve_space_problem(p, context=context)
     assert not r.optimal
     assert "infeasible" in r.status.lower()
+
+
+def test_paper_objective_switch_times_land_on_the_elbow_switches(context):
+    """The paper's own objective: switch times as unknowns, against hp refinement alone."""
+    p = load_problem(PAPER)
+    arcs = solve_space_problem(p, context=context)
+    hp = solve_space_problem(p.with_solver(switch_times=False), context=context)
+    assert arcs.optimal and hp.optimal
+    # the same optimum (both within their 1e-6 refinement tolerance)
+    assert arcs.solution.objective == pytest.approx(hp.solution.objective, rel=1e-7)
+    assert len(arcs.solution.mesh_history) < len(hp.solution.mesh_history)
+    sol = arcs.solution
+    breaks = sol.t0 + (sol.tf - sol.t0) * sol.mesh.breaks
+    # the elbow torque jumps between its bounds exactly at two mesh breaks
+    tau_elbow = sol.nodes.U[1]
+    assert np.all(np.abs(np.abs(tau_elbow) - 3.0) < 1e-6)  # on a bound at every LG point
+    t_lg = sol.t_collocation
+    jumps = [(a, b) for a, b, ua, ub in zip(t_lg[:-1], t_lg[1:], tau_elbow[:-1], tau_elbow[1:]) if ua * ub < 0]
+    assert len(jumps) == 2
+    for a, b in jumps:  # a mesh break separates the LG points on either side of each jump
+        assert np.any((breaks > a) & (breaks < b))
+    assert sol.verification.max_state_error < 1e-5

@@ -99,6 +99,7 @@ def test_boundary_outside_position_bounds():
     ({"initial": {"joints": {"shoulder": "half"}}}, "initial.joints.shoulder: expected a number"),
     ({"initial": {"joints": {}, "base_pose": {"z": 1}}}, "initial.base_pose.z: unknown key"),
     ({"solverr": {}}, "solverr: unknown key"),
+    ({"solver": {"switch_times": "yes"}}, "solver.switch_times: expected true or false"),
 ])
 def test_malformed_files(changes, match):
     with pytest.raises(ProblemFileError, match=match):
