@@ -126,3 +126,13 @@ def test_cli_solve_writes_the_figures_from_helpers(tmp_path, capsys):
                             "fig5_base_attitude.png", "fig6_baseline_attitude.png",
                             "fig7_baseline_reaction_torque.png", "attitude_all_objectives.png"])
     assert all(p.stat().st_size > 10_000 for p in out.glob("*.png"))
+
+
+def test_formulation_is_refused_for_a_spatial_problem(tmp_path, capsys):
+    spatial = tmp_path / "s.toml"
+    spatial.write_text('[model]\nurdf = "x.urdf"\n[target]\nee_position = [0, 0, 1]\n', encoding="utf-8")
+    out = tmp_path / "res"
+    rc = main(["solve", str(spatial), "--out", str(out), "--formulation", "full"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "--formulation: applies to a planar base only" in err
+    assert not out.exists()

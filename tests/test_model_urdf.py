@@ -82,6 +82,13 @@ def test_yourdfpy_step_on_its_own(write_urdf, tmp_path):
         validate_urdf(bad, yourdfpy_check=False)
 
 
+def test_joint_types_as_written(paper_urdf):
+    from ffspace.model.urdf import urdf_joint_types
+
+    assert urdf_joint_types(paper_urdf) == {"base_float": "planar", "shoulder": "revolute", "elbow": "revolute",
+                                            "ee_fixed": "fixed"}
+
+
 def test_paper_robot_passes(paper_urdf):
     robot = validate_urdf(paper_urdf)
     assert robot.base_link == "world"

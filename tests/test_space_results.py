@@ -55,3 +55,17 @@ def test_json_safe(tmp_path):
     path = write_json(tmp_path / "x.json", data)
     assert json.loads(path.read_text()) == {"a": 1.5, "b": [0, 1, 2], "c": None, "d": True, "e": [2]}
     assert json_safe(float("nan")) is None
+
+
+def test_contract_status_words():
+    from types import SimpleNamespace as NS
+
+    from ffspace.space.results import contract_status
+
+    assert contract_status(NS(success=True, verified=True, status="Solve_Succeeded")) == "optimal"
+    assert contract_status(NS(success=True, verified=True, status="x"), checks_passed=False) == "unverified"
+    assert contract_status(NS(success=True, verified=False, status="Solve_Succeeded")) == "unverified"
+    assert contract_status(NS(success=False, verified=False, status="Infeasible_Problem_Detected")) == "infeasible"
+    assert contract_status(NS(success=False, verified=False, status="Maximum_Iterations_Exceeded")) \
+        == "Maximum_Iterations_Exceeded"
+    assert contract_status(NS(success=False, verified=True, status="optimal")) == "failed"

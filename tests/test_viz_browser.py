@@ -162,7 +162,7 @@ def _probe_page(html_path: Path, out_path: Path, times: list[float], mode: str) 
     return out_path
 
 
-def _run_chromium(page: Path, tmp_path: Path, *action: str) -> subprocess.CompletedProcess:
+def _run_chromium(page: Path, tmp_path: Path, *action: str, budget_ms: int = 5000) -> subprocess.CompletedProcess:
     profile = tmp_path / f"profile-{page.stem}"
     profile.mkdir()
     args = [
@@ -176,7 +176,7 @@ def _run_chromium(page: Path, tmp_path: Path, *action: str) -> subprocess.Comple
         f"--user-data-dir={profile}",
         f"--window-size={_WINDOW[0]},{_WINDOW[1]}",
         # Virtual time: the page's timers and fetches run as fast as the CPU allows.
-        "--virtual-time-budget=5000",
+        f"--virtual-time-budget={budget_ms}",
         *action,
         page.resolve().as_uri(),
     ]
@@ -188,8 +188,8 @@ def _run_chromium(page: Path, tmp_path: Path, *action: str) -> subprocess.Comple
     return result
 
 
-def _dump_probe(page: Path, tmp_path: Path) -> dict:
-    result = _run_chromium(page, tmp_path, "--dump-dom")
+def _dump_probe(page: Path, tmp_path: Path, budget_ms: int = 5000) -> dict:
+    result = _run_chromium(page, tmp_path, "--dump-dom", budget_ms=budget_ms)
     match = re.search(r'<pre id="ffspace-probe">(.*?)</pre>', result.stdout, re.DOTALL)
     assert match, "the probe did not report (page did not finish its commands)"
     out = json.loads(html_lib.unescape(match.group(1)))
@@ -283,7 +283,10 @@ def test_spatial_ur5_meshes_load_and_follow_pinocchio(erd_arm_urdfs, tmp_path):
     q[:, 7], q[:, 8], q[:, 9] = 1.0 * t, -0.5 * t, 0.8 * t
     traj = Trajectory.from_arrays(ur5, t, q)
     html_path = export_html(ur5, traj, tmp_path / "ur5.html")
-    out = _dump_probe(_probe_page(html_path, tmp_path / "ur5_probe.html", [0.0, 2.0], "dom"), tmp_path)
+    # 10 MB of embedded meshes: a budget with room for a busy machine (5 s ran out once in CI
+    # while another test run shared the cores)
+    out = _dump_probe(_probe_page(html_path, tmp_path / "ur5_probe.html", [0.0, 2.0], "dom"), tmp_path,
+                      budget_ms=30000)
     assert out["handled"] == out["expected"] and out["errors"] == []
     meshes = {link for link, visuals in out["objects"].items() if visuals == ["visual_0"]}
     assert meshes == {"base_link", "shoulder_link", "upper_arm_link", "forearm_link",

@@ -53,7 +53,13 @@ def _is_spatial(path: str) -> bool:
 
 
 def _run_spatial(args: argparse.Namespace, start: float, say) -> int:
+    from ..errors import ProblemFileError
     from ..space.spatial import solve_spatial_file, write_spatial_solution_dir
+
+    if args.formulation:
+        raise ProblemFileError(args.problem, "--formulation",
+                               "applies to a planar base only (a spatial base has one formulation: "
+                               "Pinocchio's configuration and velocity as states)")
 
     say(f"problem {args.problem} (spatial base)")
     result = solve_spatial_file(args.problem, objective=args.objective, nlp_solver=args.solver,

@@ -31,6 +31,7 @@ __all__ = [
     "MOVABLE_JOINT_TYPES",
     "TRIANGLE_RTOL",
     "validate_urdf",
+    "urdf_joint_types",
     "yourdfpy_problem",
 ]
 
@@ -481,6 +482,26 @@ def _load_yourdfpy(path: Path) -> yourdfpy.URDF:
         return yourdfpy.URDF.load(str(path), build_scene_graph=True, load_meshes=False)
     except Exception as exc:  # yourdfpy raises bare library errors
         raise UrdfError(path, None, f"yourdfpy cannot load the file: {exc}") from None
+
+
+def urdf_joint_types(path: str | Path) -> dict[str, str]:
+    """Joint name -> joint type of a URDF file, in file order (parsed, not validated).
+
+    Parameters
+    ----------
+    path
+        The URDF file.
+
+    Returns
+    -------
+    dict
+
+    Raises
+    ------
+    UrdfError
+        If the file cannot be read or parsed as a URDF tree.
+    """
+    return {j.name: j.type for j in _parse_tree(path).joints}
 
 
 def yourdfpy_problem(path: str | Path) -> str | None:

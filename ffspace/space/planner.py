@@ -23,7 +23,7 @@ from .baseline import BaselineResult, simulate_transpose_jacobian
 from .formulation import PlanarTranscription, build_planar_ocp, initial_full_state
 from .motion import SampledMotion, evaluate_motion
 from .problem_file import SpaceProblem
-from .results import atomic_output_dir, verification_record, write_json
+from .results import atomic_output_dir, contract_status, verification_record, write_json
 
 if TYPE_CHECKING:
     from ..trajectory import Trajectory
@@ -278,12 +278,7 @@ def solve_space_problem(problem: SpaceProblem, context: PlanarContext | None = N
     total = time.perf_counter() - start
     build_s = model_s + ocp_build_s + float(sol_timing.get("build_s", 0.0) or 0.0)
     solve_s = float(sol_timing.get("solve_s", total - build_s))
-    if solution.success:
-        status = "optimal" if solution.verified else "unverified"
-    else:
-        status = str(solution.status)
-        if status == "optimal":  # never call a failed solve optimal
-            status = "unverified"
+    status = contract_status(solution)
     return SpaceSolution(problem=problem, context=context, transcription=transcription, solution=solution,
                          motion=motion, status=status,
                          timing={"build_s": build_s, "solve_s": solve_s, "total_s": total})

@@ -557,10 +557,10 @@ def is_spatial_problem_file(path: str | Path) -> bool:
     if isinstance(urdf, str):
         urdf_path = Path(urdf) if Path(urdf).is_absolute() else path.resolve().parent / urdf
         try:
-            from ..model.urdf import _parse_tree
+            from ..model.urdf import urdf_joint_types
 
-            tree = _parse_tree(urdf_path)
+            joint_types = urdf_joint_types(urdf_path)
         except Exception:  # noqa: BLE001 - an unreadable URDF is reported by the solver proper
             return False
-        return any(j.type == "floating" for j in tree.joints)
+        return "floating" in joint_types.values()
     return False

@@ -22,7 +22,7 @@ from typing import Any
 
 from ..errors import FFSpaceError
 
-__all__ = ["atomic_output_dir", "write_json", "json_safe", "verification_record"]
+__all__ = ["atomic_output_dir", "write_json", "json_safe", "verification_record", "contract_status"]
 
 _RENAME_EXCHANGE = 2
 _AT_FDCWD = -100
@@ -165,3 +165,29 @@ def verification_record(verification: Any) -> dict[str, float | None]:
         "max_constraint_violation": float(max(verification.max_path_violation,
                                               verification.max_boundary_violation)),
     }
+
+
+def contract_status(solution: Any, checks_passed: bool = True) -> str:
+    """The ``status`` word of ``solution.json``, the same for planar and spatial bases.
+
+    Parameters
+    ----------
+    solution
+        An :class:`ffspace.ocp.Solution`.
+    checks_passed
+        Further checks of the caller (the spatial base's numeric-Pinocchio
+        re-simulation); False makes a verified solution ``"unverified"``.
+
+    Returns
+    -------
+    str
+        ``"optimal"`` (converged, verified and checked), ``"unverified"``
+        (converged, not verified), ``"infeasible"`` (the solver says so), or the
+        solver's own status for any other failure -- never ``"optimal"`` then.
+    """
+    if solution.success:
+        return "optimal" if solution.verified and checks_passed else "unverified"
+    raw = str(solution.status)
+    if "infeasib" in raw.lower():
+        return "infeasible"
+    return raw if raw != "optimal" else "failed"

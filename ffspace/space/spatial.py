@@ -67,7 +67,7 @@ from .formulation import rest_to_rest_blend
 from .motion import trapezoid
 from .objectives import ObjectiveSpec, sum_squares
 from .problem_file import SpaceProblem, is_spatial_problem_file, parse_problem, read_problem_toml  # noqa: F401 (re-exported)
-from .results import atomic_output_dir, verification_record, write_json
+from .results import atomic_output_dir, contract_status, verification_record, write_json
 
 if TYPE_CHECKING:
     from ..trajectory import Trajectory
@@ -1056,13 +1056,7 @@ def solve_spatial_problem(problem: SpaceProblem, servicer: ServicerModel, dynami
         pin.framesForwardKinematics(model, data, q_sim[-1])
         checks["pinocchio_final_ee_error_m"] = float(
             np.linalg.norm(data.oMf[servicer.ee_frame_id].translation - ee_target.position))
-    if sol.success and sol.verified and checks["pinocchio_ok"]:
-        status = "optimal"
-    elif not sol.success:
-        raw = str(sol.status)
-        status = "infeasible" if "infeasible" in raw.lower() else (raw if raw != "optimal" else "failed")
-    else:
-        status = "unverified"
+    status = contract_status(sol, checks_passed=bool(checks["pinocchio_ok"]))
     total = time.perf_counter() - start
     timing = {"build_s": build_s + float(sol.timing.get("build_s", 0.0)),
               "solve_s": float(sol.timing.get("solve_s", 0.0)),
