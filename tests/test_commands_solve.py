@@ -117,7 +117,9 @@ def test_cli_solve_waits_for_the_yourdfpy_check_before_writing(tmp_path, capsys,
     assert sorted(p.name for p in tmp_path.iterdir()) == ["problem.toml", "res"]
 
 
-def test_cli_solve_writes_the_figures_from_helpers(tmp_path, capsys):
+@pytest.mark.parametrize("helpers", ["2", "0"])
+def test_cli_solve_writes_the_figures_from_helpers(tmp_path, capsys, monkeypatch, helpers):
+    monkeypatch.setenv("FFSPACE_HELPERS", helpers)  # "0": all in this process
     problem = _quick_problem_file(tmp_path)
     out = tmp_path / "res"
     assert main(["solve", str(problem), "--out", str(out), "--quiet"]) == 0
