@@ -171,6 +171,18 @@ def run_robot(repeat):
     rows.append([f"structured, hp to 1e-6 ({r['meshes']} meshes, verified={r['verified']})", "8x8 ->",
                  f"{r['J']:.8f}", r["iters"], f"{1e3 * r['build']:.0f}", f"{1e3 * r['solve']:.0f}",
                  f"{1e3 * r['solve'] / max(r['iters'], 1):.1f}"])
+
+    def switch_times():
+        ocp, guess = _robot_ocp()
+        sol = solve(ocp, Mesh.uniform(8, 8), guess=guess,
+                    refine=MeshRefinement(tol=1e-6, max_iterations=15, switch_times=True),
+                    verify=VerifyOptions(state_tol=1e-4))
+        return {"build": sol.timing["build_s"], "solve": sol.timing["solve_s"], "iters": sol.iterations,
+                "J": sol.objective, "meshes": len(sol.mesh_history), "verified": sol.verified}
+    r = _median(switch_times, max(1, min(repeat, 3)))
+    rows.append([f"structured, switch times + hp ({r['meshes']} meshes, verified={r['verified']})", "8x8 ->",
+                 f"{r['J']:.8f}", r["iters"], f"{1e3 * r['build']:.0f}", f"{1e3 * r['solve']:.0f}",
+                 f"{1e3 * r['solve'] / max(r['iters'], 1):.1f}"])
     return rows
 
 
@@ -259,9 +271,15 @@ def main(argv=None) -> int:
         rows.append([f"hp it {rec.iteration}: {rec.intervals} int, max deg {max(rec.degrees)}", rec.n_variables,
                      f"{abs(rec.objective - tf_exact):.1e}", f"{rec.error:.1e}",
                      f"{1e3 * (rec.build_s + rec.solve_s):.0f}"])
-    _print_table("Bang-bang minimum time: single polynomials against hp refinement (tol 1e-6)",
+    sw = solve(pr, refine=MeshRefinement(tol=1e-6, max_iterations=12, switch_times=True))
+    for rec in sw.mesh_history:
+        rows.append([f"switch times it {rec.iteration}: {rec.intervals} int, max deg {max(rec.degrees)}",
+                     rec.n_variables, f"{abs(rec.objective - tf_exact):.1e}", f"{rec.error:.1e}",
+                     f"{1e3 * (rec.build_s + rec.solve_s):.0f}"])
+    _print_table("Bang-bang minimum time: single polynomials against hp refinement and switch times (tol 1e-6)",
                  ["mesh", "n_var", "|tf - tf*|", "est. error", "ms"], rows)
     print(f"\nhp result: {sol}, verified={sol.verified}")
+    print(f"switch-times result: {sw}, verified={sw.verified}")
 
     _print_table(robot_title, robot_header, run_robot(rep))
     return 0
