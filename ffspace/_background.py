@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import importlib
 import multiprocessing
+import os
 import sys
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
@@ -40,7 +41,8 @@ class Background:
     Parameters
     ----------
     workers
-        Helper processes (0: run everything inline, in the caller's process).
+        Helper processes (0, or the environment variable ``FFSPACE_HELPERS=0``:
+        run everything inline, in the caller's process).
     preload
         Modules every helper imports as soon as it starts.
 
@@ -53,6 +55,8 @@ class Background:
 
     def __init__(self, workers: int = 2, preload: Sequence[str] = ()):
         self._pool: ProcessPoolExecutor | None = None
+        if os.environ.get("FFSPACE_HELPERS", "").strip() == "0":
+            workers = 0  # asked to stay in one process (e.g. inside a threaded host program)
         if workers > 0 and sys.platform.startswith("linux") and \
                 "fork" in multiprocessing.get_all_start_methods():
             self._pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork"),

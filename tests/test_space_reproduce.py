@@ -53,3 +53,21 @@ def test_format_table_text_and_markdown():
     assert text.splitlines()[0].startswith("objective") and "-" in text.splitlines()[2]
     md = format_table(rows, markdown=True)
     assert md.count("\n") == 2 and md.startswith("| objective")
+
+
+def test_reproduce_failure_midway_leaves_out_dir_untouched(tmp_path):
+    # the second objective is unknown: the first one's files (and figures being
+    # drawn by the helpers) are discarded with the temporary tree
+    import pytest
+
+    from ffspace.errors import ChoiceError
+
+    problem = load_problem(PAPER_PROBLEM).with_solver(intervals=8, degree=8, max_mesh_iterations=1)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "old.txt").write_text("previous results")
+    with pytest.raises(ChoiceError, match="unknown objective 'torque'"):
+        reproduce(out, problem=problem, objectives=["effort", "torque"], appendix=False, progress=None,
+                  html=False)
+    assert [p.name for p in out.iterdir()] == ["old.txt"]
+    assert [p.name for p in tmp_path.iterdir()] == ["out"]

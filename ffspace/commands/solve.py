@@ -13,7 +13,6 @@ written, ``status`` says what happened), 2 on bad input.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 
@@ -97,10 +96,8 @@ def run(args: argparse.Namespace) -> int:
     # Two helpers (a 2-core machine is the target): one loads the URDF with
     # yourdfpy, the last validation step, while this process solves; both
     # import matplotlib meanwhile and then draw the figures in parallel.
-    # FFSPACE_HELPERS=0 runs everything in this process (e.g. from a threaded host program,
-    # where forking is unsafe).
-    workers = 0 if os.environ.get("FFSPACE_HELPERS", "").strip() == "0" else 2
-    with Background(workers=workers, preload=() if args.no_plots else ("matplotlib.pyplot",)) as helpers:
+    # (FFSPACE_HELPERS=0 runs everything in this process, see Background)
+    with Background(workers=2, preload=() if args.no_plots else ("matplotlib.pyplot",)) as helpers:
         yourdfpy_check = helpers.submit(yourdfpy_problem, problem.urdf)
 
         def require_yourdfpy(_tmp) -> None:

@@ -194,63 +194,65 @@ def reproduce(out_dir: str | Path, problem: SpaceProblem | str | Path | None = N
         problem = PAPER_PROBLEM
     if not isinstance(problem, SpaceProblem):
         problem = load_problem(problem)
-    report = None
-    if appendix:
-        from ..checks.paper_appendix import run_appendix_check
+    from .._background import Background
+    from ..trajectory import Trajectory
 
-        say(f"Appendix A cross-check of {problem.urdf.name} ({appendix_samples} random states)")
-        report = run_appendix_check(problem.urdf, samples=appendix_samples, seed=0)
-        say(report.format_table())
-    context = load_context(problem)
-    results: list[SpaceSolution] = []
-    for name in objectives:
-        say(f"--- objective {name}")
-        spec_problem = problem.with_objective(name)
-        overrides = OBJECTIVE_SOLVER_OVERRIDES.get(spec_problem.objective.name, {})
-        if overrides:
-            say(f"solver settings for this objective: {overrides}")
-            spec_problem = spec_problem.with_solver(**overrides)
-        result = solve_space_problem(spec_problem, context=context, progress=say, **solve_options)
-        say(f"{result.status}: objective {result.solution.objective:.8g}, "
-            f"solve {result.timing['solve_s']:.2f} s")
-        results.append(result)
-    say("--- baseline: transpose-Jacobian PD")
-    base = run_baseline(problem, context, find_settle_time=True)
-    base_rec = baseline_record(base)
-    say(f"baseline: kp = {base.kp:g} N/m, kd = {base.kd:g} N s/m, end-effector error at tf "
-        f"{base.ee_error[-1]:.4f} m, settled within tf: {base.settled} "
-        f"(settles to {base.settle_tolerance:g} m at "
-        f"{'never' if base.settle_time_extended is None else f'{base.settle_time_extended:.2f} s'})")
+    if html:
+        from ..viz.playback import export_html
+    # Figures are drawn by two forked helpers while this process goes on solving
+    # (the helpers finish inside the output directory's context, so a failure
+    # anywhere leaves out_dir untouched and no helper writing into a removed tree).
+    with atomic_output_dir(out_dir) as tmp, \
+            Background(workers=2 if plots else 0, preload=("matplotlib.pyplot",) if plots else ()) as helpers:
+        figures: dict[str, object] = {}
 
-    rows = [_row(r.problem.objective.name, r.motion, float(r.solution.objective), r.timing["solve_s"],
-                 r.record()["verified"], r.status) for r in results]
-    paper_spec = problem.with_objective(objectives[0]).objective if objectives else problem.objective
-    rows.append(_row("baseline", base.motion, base.motion.objective_value(paper_spec), None, None,
-                     "settled" if base.settled else "not settled by tf"))
-    summary = ReproduceSummary(rows=rows, appendix=None if report is None else report.to_dict(),
-                               all_optimal=all(r.optimal for r in results), out_dir=Path(out_dir),
-                               baseline=base_rec)
-    table = format_table(rows)
-    with atomic_output_dir(out_dir) as tmp:
-        if report is not None:
+        def draw(directory: Path, optimal, others=(), tau_max=None) -> None:
+            from ..viz.plots import paper_figure_jobs
+
+            jobs = paper_figure_jobs(directory, optimal, base.motion, others=others,
+                                     joint_names=context.joint_names, tau_max=tau_max)
+            for key, (fn, *args) in jobs.items():
+                figures[f"{directory.name}/{key}"] = helpers.submit(fn, *args)
+
+        report = None
+        if appendix:
+            from ..checks.paper_appendix import run_appendix_check
+
+            say(f"Appendix A cross-check of {problem.urdf.name} ({appendix_samples} random states)")
+            report = run_appendix_check(problem.urdf, samples=appendix_samples, seed=0)
+            say(report.format_table())
             write_json(tmp / "appendix.json", report.to_dict())
             (tmp / "appendix.txt").write_text(report.format_table() + "\n", encoding="utf-8")
-        from ..trajectory import Trajectory
-
-        if html:
-            from ..viz.playback import export_html
-        for r in results:
+        context = load_context(problem)
+        # the baseline first: its motion is in every objective's Figures 3, 6 and 7
+        say("--- baseline: transpose-Jacobian PD")
+        base = run_baseline(problem, context, find_settle_time=True)
+        base_rec = baseline_record(base)
+        say(f"baseline: kp = {base.kp:g} N/m, kd = {base.kd:g} N s/m, end-effector error at tf "
+            f"{base.ee_error[-1]:.4f} m, settled within tf: {base.settled} "
+            f"(settles to {base.settle_tolerance:g} m at "
+            f"{'never' if base.settle_time_extended is None else f'{base.settle_time_extended:.2f} s'})")
+        results: list[SpaceSolution] = []
+        for name in objectives:
+            say(f"--- objective {name}")
+            spec_problem = problem.with_objective(name)
+            overrides = OBJECTIVE_SOLVER_OVERRIDES.get(spec_problem.objective.name, {})
+            if overrides:
+                say(f"solver settings for this objective: {overrides}")
+                spec_problem = spec_problem.with_solver(**overrides)
+            r = solve_space_problem(spec_problem, context=context, progress=say, **solve_options)
+            say(f"{r.status}: objective {r.solution.objective:.8g}, solve {r.timing['solve_s']:.2f} s")
+            results.append(r)
             sub = tmp / _slug(r.problem.objective.name)
             sub.mkdir()
             write_json(sub / "solution.json", r.record())
             trajectory = r.trajectory()
             trajectory.write_csv(sub / "trajectory.csv")
+            if plots:
+                draw(sub, r.motion)
             if html:
                 export_html(context.servicer, trajectory, sub / "playback.html")
-            if plots:
-                from ..viz.plots import write_paper_figures
 
-                write_paper_figures(sub, r.motion, base.motion, joint_names=context.joint_names)
         bdir = tmp / "baseline"
         bdir.mkdir()
         write_json(bdir / "baseline.json", base_rec)
@@ -258,15 +260,24 @@ def reproduce(out_dir: str | Path, problem: SpaceProblem | str | Path | None = N
             context.servicer, base.motion.t, base.motion.q, base.motion.v, base.motion.tau,
             extra={"tau_r": base.motion.tau_r, "tau_r_com": base.motion.tau_r_com})
         base_trajectory.write_csv(bdir / "trajectory.csv")
+        if plots and results:
+            tau_max = problem.effective_torque_bounds(context.joint_names, context.effort_limits)
+            draw(tmp, results[0].motion, others=[r.motion for r in results[1:]], tau_max=list(tau_max.values()))
         if html:
             export_html(context.servicer, base_trajectory, bdir / "playback.html")
-        if plots and results:
-            from ..viz.plots import write_paper_figures
 
-            tau_max = problem.effective_torque_bounds(context.joint_names, context.effort_limits)
-            write_paper_figures(tmp, results[0].motion, base.motion,
-                                others=[r.motion for r in results[1:]], joint_names=context.joint_names,
-                                tau_max=list(tau_max.values()))
+        rows = [_row(r.problem.objective.name, r.motion, float(r.solution.objective), r.timing["solve_s"],
+                     r.record()["verified"], r.status) for r in results]
+        paper_spec = problem.with_objective(objectives[0]).objective if objectives else problem.objective
+        rows.append(_row("baseline", base.motion, base.motion.objective_value(paper_spec), None, None,
+                         "settled" if base.settled else "not settled by tf"))
+        summary = ReproduceSummary(rows=rows, appendix=None if report is None else report.to_dict(),
+                                   all_optimal=all(r.optimal for r in results), out_dir=Path(out_dir),
+                                   baseline=base_rec)
+        table = format_table(rows)
+        from ..viz.plots import collect
+
+        collect(figures)  # every figure written (or its error raised) before the swap
         summary.timing = {"total_s": time.perf_counter() - start}
         write_json(tmp / "summary.json", summary.to_dict())
         (tmp / "summary.md").write_text(_markdown(summary, problem), encoding="utf-8")

@@ -15,6 +15,8 @@ from typing import Any
 
 __all__ = [
     "FIGURE_FILES",
+    "paper_figure_jobs",
+    "collect",
     "plot_joint_torques",
     "plot_end_effector_path",
     "plot_reaction_torque",
@@ -240,6 +242,50 @@ def plot_attitude_overlay(motions: Sequence[Any], path: str | Path) -> Path:
                            "Base attitude under each objective and the baseline", figsize=(7.0, 4.4))
 
 
+def paper_figure_jobs(out_dir: str | Path, optimal: Any, baseline: Any | None = None,
+                      others: Sequence[Any] = (), joint_names: Sequence[str] | None = None,
+                      tau_max: Sequence[float] | None = None) -> dict[str, tuple]:
+    """The figures :func:`write_paper_figures` draws, as ``key -> (function, *arguments)``.
+
+    Each job is a module-level function and plain data, so it can run in
+    another process; ``function(*arguments)`` writes the figure and returns its path.
+
+    Parameters
+    ----------
+    out_dir, optimal, baseline, others, joint_names, tau_max
+        As for :func:`write_paper_figures`.
+
+    Returns
+    -------
+    dict
+        Figure key (of :data:`FIGURE_FILES`) -> job.
+    """
+    out_dir = Path(out_dir)
+    jobs: dict[str, tuple] = {
+        "fig2": (plot_joint_torques, optimal, out_dir / FIGURE_FILES["fig2"], joint_names, tau_max),
+        "fig3": (plot_end_effector_path, [optimal] + ([baseline] if baseline is not None else []),
+                 out_dir / FIGURE_FILES["fig3"]),
+        "fig4": (plot_reaction_torque, optimal, out_dir / FIGURE_FILES["fig4"]),
+        "fig5": (plot_base_attitude, optimal, out_dir / FIGURE_FILES["fig5"]),
+    }
+    if baseline is not None:
+        jobs["fig6"] = (plot_baseline_attitude, optimal, baseline, out_dir / FIGURE_FILES["fig6"])
+        jobs["fig7"] = (plot_baseline_reaction_torque, baseline, out_dir / FIGURE_FILES["fig7"], optimal)
+    overlay = [optimal, *others] + ([baseline] if baseline is not None else [])
+    if len(overlay) > 1:
+        jobs["overlay"] = (plot_attitude_overlay, overlay, out_dir / FIGURE_FILES["overlay"])
+    return jobs
+
+
+def collect(futures: dict[str, Any]) -> dict[str, Any]:
+    """Wait for every future; their results by key, or the first exception raised."""
+    errors = [f.exception() for f in futures.values()]  # waits for every job
+    for exc in errors:
+        if exc is not None:
+            raise exc
+    return {key: f.result() for key, f in futures.items()}
+
+
 def write_paper_figures(out_dir: str | Path, optimal: Any, baseline: Any | None = None,
                         others: Sequence[Any] = (), joint_names: Sequence[str] | None = None,
                         tau_max: Sequence[float] | None = None,
@@ -274,25 +320,7 @@ def write_paper_figures(out_dir: str | Path, optimal: Any, baseline: Any | None 
     Exception
         Whatever a figure's rendering raised (after every job has finished).
     """
-    out_dir = Path(out_dir)
-    jobs: dict[str, tuple] = {
-        "fig2": (plot_joint_torques, optimal, out_dir / FIGURE_FILES["fig2"], joint_names, tau_max),
-        "fig3": (plot_end_effector_path, [optimal] + ([baseline] if baseline is not None else []),
-                 out_dir / FIGURE_FILES["fig3"]),
-        "fig4": (plot_reaction_torque, optimal, out_dir / FIGURE_FILES["fig4"]),
-        "fig5": (plot_base_attitude, optimal, out_dir / FIGURE_FILES["fig5"]),
-    }
-    if baseline is not None:
-        jobs["fig6"] = (plot_baseline_attitude, optimal, baseline, out_dir / FIGURE_FILES["fig6"])
-        jobs["fig7"] = (plot_baseline_reaction_torque, baseline, out_dir / FIGURE_FILES["fig7"], optimal)
-    overlay = [optimal, *others] + ([baseline] if baseline is not None else [])
-    if len(overlay) > 1:
-        jobs["overlay"] = (plot_attitude_overlay, overlay, out_dir / FIGURE_FILES["overlay"])
+    jobs = paper_figure_jobs(out_dir, optimal, baseline, others, joint_names, tau_max)
     if submit is None:
         return {key: fn(*args) for key, (fn, *args) in jobs.items()}
-    futures = {key: submit(fn, *args) for key, (fn, *args) in jobs.items()}
-    errors = [f.exception() for f in futures.values()]  # waits for every job
-    for exc in errors:
-        if exc is not None:
-            raise exc
-    return {key: f.result() for key, f in futures.items()}
+    return collect({key: submit(fn, *args) for key, (fn, *args) in jobs.items()})
