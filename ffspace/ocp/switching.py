@@ -6,9 +6,13 @@ however many points it gets.  hp refinement isolates the switch in ever shorter
 intervals (many meshes); this module finds it in one NLP instead:
 
 1. :func:`detect_switches` reads the *structure* of a first, coarse solution:
-   the times at which a control's bound activity changes between neighbouring
-   collocation points, and on each arc between them whether each control is at
-   its lower bound, at its upper bound or free;
+   the times at which a control jumps from one bound to the other between
+   neighbouring collocation points (through at most a couple of ringing
+   values), and on each arc between them whether each control is at its lower
+   bound, at its upper bound or free.  A control that merely enters or leaves
+   a bound is continuous there (a kink, not a jump): such junctions are left
+   to the mesh refinement, which splits at their extrapolated position
+   (``MeshRefinement(kinks=True)``, on inside the switch-time refinement);
 2. :class:`SwitchTimeProblem` rewrites the problem on a pseudo-time
    ``sigma in [0, S]``, one unit per arc, with the arc durations ``d_k`` as
    extra static parameters: on arc ``k``, ``dx/dsigma = d_k f(x, u, p, t(sigma))``
@@ -29,9 +33,8 @@ solution stays put (a few iterations); if it was not, the solution moves and
 hp refinement carries on from there.  The structure is therefore never
 imposed on the returned solution, and the re-simulation checks it against
 the original problem.  This is the multi-phase approach of GPOPS with the
-phase structure read off a first solution (compare Agamawi, Hager & Rao 2020,
-J. Optim. Theory Appl. 184, who estimate switch times from a first solution
-and add them as variables).
+phase structure read off a first solution, in the spirit of the
+discontinuity-aware mesh refinement of Agamawi, Hager & Rao (2020).
 """
 
 from __future__ import annotations
