@@ -127,7 +127,7 @@ def _solve_switch_times(problem, first, settings, solver, scaling, solver_option
     # refined on the original problem from the mesh they give
     inner = replace(settings, switch_times=False, kinks=True,
                     max_iterations=max(min(settings.max_iterations - 2, _ARC_REFINEMENTS), 0))
-    sol = solve(rewritten.problem, rewritten.mesh(degree), solver=solver, refine=inner,
+    sol = solve(rewritten.problem, rewritten.mesh(degree, first.mesh.intervals), solver=solver, refine=inner,
                 guess=rewritten.guess(first), scaling=scaling, solver_options=solver_options, verify=False,
                 expand=expand, derivatives=derivatives, verbose=verbose, callback=shifted)
     return rewritten.physical_solution(sol, history_before=first.mesh_history)
@@ -255,7 +255,10 @@ def solve(
                     totals[key] += arcs.timing.get(key, 0.0)
                 total_iters += arcs.iterations
                 iteration = len(history) - 1
-                if arcs.success and iteration < settings.max_iterations:
+                # used only if it converged and its mesh is better than the first one
+                # (a wrong structure, e.g. read off a chattering first solution, is not)
+                improved = arcs.mesh_history[-1].error < max_err
+                if arcs.success and improved and iteration < settings.max_iterations:
                     # re-solve the original problem with its full boxes on the mesh
                     # whose breaks are the optimised switch times (see switching.py)
                     iteration += 1

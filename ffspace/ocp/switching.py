@@ -320,9 +320,17 @@ class SwitchTimeProblem:
         )
 
     # ---- meshes and guesses -----------------------------------------------------------------
-    def mesh(self, degree: int) -> Mesh:
-        """One interval of ``degree`` LG points per arc (breaks at the integers of ``sigma``)."""
-        return Mesh.uniform(self.n_arcs, degree)
+    def mesh(self, degree: int, intervals_per_horizon: int = 1) -> Mesh:
+        """``degree`` LG points per interval, breaks at the integers of ``sigma``.
+
+        Each arc gets ``round(intervals_per_horizon * d_k / T)`` intervals (at
+        least one), so that the arcs start as densely meshed as the solution
+        they come from (``intervals_per_horizon``: its number of intervals).
+        """
+        share = self.durations_guess / self.durations_guess.sum()
+        counts = np.maximum(1, np.rint(intervals_per_horizon * share).astype(int))
+        fractions = [1.0 / c for c in counts for _ in range(c)]
+        return Mesh(tuple(fractions), (int(degree),) * len(fractions))
 
     def guess(self, solution) -> "_PseudoTimeView":
         """A warm start from a solution of the original problem (at the estimated switches)."""
