@@ -161,28 +161,21 @@ def run_robot(repeat):
         rows.append([label, "8x8", f"{r['J']:.8f}", r["iters"], f"{1e3 * r['build']:.0f}", f"{1e3 * r['solve']:.0f}",
                      f"{1e3 * r['solve'] / max(r['iters'], 1):.1f}"])
 
-    def hp():
-        ocp, guess = _robot_ocp()
-        sol = solve(ocp, Mesh.uniform(8, 8), guess=guess, refine=MeshRefinement(tol=1e-6, max_iterations=15),
-                    verify=VerifyOptions(state_tol=1e-4))
-        return {"build": sol.timing["build_s"], "solve": sol.timing["solve_s"], "iters": sol.iterations,
-                "J": sol.objective, "meshes": len(sol.mesh_history), "verified": sol.verified}
-    r = _median(hp, max(1, min(repeat, 3)))
-    rows.append([f"structured, hp to 1e-6 ({r['meshes']} meshes, verified={r['verified']})", "8x8 ->",
-                 f"{r['J']:.8f}", r["iters"], f"{1e3 * r['build']:.0f}", f"{1e3 * r['solve']:.0f}",
-                 f"{1e3 * r['solve'] / max(r['iters'], 1):.1f}"])
+    def refined(switch_times):
+        def once():
+            ocp, guess = _robot_ocp()
+            sol = solve(ocp, Mesh.uniform(8, 8), guess=guess,
+                        refine=MeshRefinement(tol=1e-6, max_iterations=15, switch_times=switch_times),
+                        verify=VerifyOptions(state_tol=1e-4))
+            return {"build": sol.timing["build_s"], "solve": sol.timing["solve_s"], "iters": sol.iterations,
+                    "J": sol.objective, "meshes": len(sol.mesh_history), "verified": sol.verified}
+        return _median(once, max(1, min(repeat, 3)))
 
-    def switch_times():
-        ocp, guess = _robot_ocp()
-        sol = solve(ocp, Mesh.uniform(8, 8), guess=guess,
-                    refine=MeshRefinement(tol=1e-6, max_iterations=15, switch_times=True),
-                    verify=VerifyOptions(state_tol=1e-4))
-        return {"build": sol.timing["build_s"], "solve": sol.timing["solve_s"], "iters": sol.iterations,
-                "J": sol.objective, "meshes": len(sol.mesh_history), "verified": sol.verified}
-    r = _median(switch_times, max(1, min(repeat, 3)))
-    rows.append([f"structured, switch times + hp ({r['meshes']} meshes, verified={r['verified']})", "8x8 ->",
-                 f"{r['J']:.8f}", r["iters"], f"{1e3 * r['build']:.0f}", f"{1e3 * r['solve']:.0f}",
-                 f"{1e3 * r['solve'] / max(r['iters'], 1):.1f}"])
+    for label, switch_times in (("hp to 1e-6", False), ("switch times + hp", True)):
+        r = refined(switch_times)
+        rows.append([f"structured, {label} ({r['meshes']} meshes, verified={r['verified']})", "8x8 ->",
+                     f"{r['J']:.8f}", r["iters"], f"{1e3 * r['build']:.0f}", f"{1e3 * r['solve']:.0f}",
+                     f"{1e3 * r['solve'] / max(r['iters'], 1):.1f}"])
     return rows
 
 

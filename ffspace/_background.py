@@ -20,7 +20,7 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
 from typing import Any
 
-__all__ = ["Background"]
+__all__ = ["Background", "collect"]
 
 
 def _preload(modules: Sequence[str]) -> None:
@@ -95,3 +95,16 @@ class Background:
 
     def __exit__(self, *exc_info: Any) -> None:
         self.shutdown()
+
+
+def collect(futures: dict[str, Future]) -> dict[str, Any]:
+    """Wait for every future; their results by key, or the first exception raised.
+
+    Every task finishes before anything is raised, so none is left writing
+    into a directory the caller is about to discard.
+    """
+    errors = [f.exception() for f in futures.values()]  # waits for every task
+    for exc in errors:
+        if exc is not None:
+            raise exc
+    return {key: f.result() for key, f in futures.items()}

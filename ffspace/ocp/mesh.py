@@ -36,6 +36,10 @@ __all__ = ["Mesh", "MeshRefinement", "IntervalError", "refine_mesh"]
 _EDGE = 1e-5
 
 
+def _splittable(position: float | None) -> bool:
+    return position is not None and _EDGE < position < 1.0 - _EDGE
+
+
 @dataclass(frozen=True)
 class Mesh:
     """Interval fractions and Legendre–Gauss points per interval.
@@ -125,11 +129,11 @@ class MeshRefinement:
     max_intervals
         Safety cap on the number of intervals.
     switch_times
-        After the first mesh, when a bound's activity changes inside the horizon
-        (a bang-bang control, a constrained arc), make the switch times unknowns
-        of the NLP (:mod:`ffspace.ocp.switching`) and refine within the arcs;
-        when that solve fails, fall back to plain hp refinement.  Needs a
-        fixed ``t0``.
+        After the first mesh, when a control jumps from one bound to the other
+        (bang-bang), make the switch times unknowns of the NLP
+        (:mod:`ffspace.ocp.switching`) and refine within the arcs; when that
+        solve fails, or does not improve on the first mesh, fall back to plain
+        hp refinement.  Needs a fixed ``t0``.
     kinks
         Treat a control with curvature in the Hamiltonian that reaches a bound
         as continuous: split at the junction extrapolated from its free LG
@@ -229,9 +233,10 @@ def refine_mesh(mesh: Mesh, errors: Sequence[IntervalError], settings: MeshRefin
         if not np.isfinite(e):
             e = 1.0
         violated = not (est.violation <= bound_tol)  # NaN counts as violated
-        if est.junction is not None and _EDGE < est.junction < 1.0 - _EDGE:
+        keep = max(deg, settings.min_degree)
+        if _splittable(est.junction):  # a misplaced kink junction, whatever the error
             fractions.extend((frac * est.junction, frac * (1.0 - est.junction)))
-            degrees.extend((max(deg, settings.min_degree),) * 2)
+            degrees.extend((keep, keep))
             continue
         if e <= settings.tol and not violated:
             fractions.append(frac)
@@ -252,12 +257,12 @@ def refine_mesh(mesh: Mesh, errors: Sequence[IntervalError], settings: MeshRefin
             for part in parts:
                 fractions.append(frac * part)
                 # the switching interval keeps the degree: a finer bracket next time
-                degrees.append(max(deg, settings.min_degree) if part == hi - lo else settings.min_degree)
+                degrees.append(keep if part == hi - lo else settings.min_degree)
             continue
-        if est.switch is not None and _EDGE < est.switch < 1.0 - _EDGE:
+        if _splittable(est.switch):
             # a kink at an estimated junction: both sides are smooth, keep the degree
             fractions.extend((frac * est.switch, frac * (1.0 - est.switch)))
-            degrees.extend((max(deg, settings.min_degree),) * 2)
+            degrees.extend((keep, keep))
             continue
         n_parts = max(2, math.ceil((deg + extra) / settings.min_degree)) if est.smooth else 2
         n_parts = min(n_parts, 4)

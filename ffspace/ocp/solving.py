@@ -103,10 +103,12 @@ def _solve_switch_times(problem, first, settings, solver, scaling, solver_option
     """Solve with the switch structure of ``first`` enforced and its times free.
 
     Returns the solution mapped to the original problem (not verified), or None
-    when ``first`` has no switch.  The mesh is refined within the arcs (kinks of
+    when it does not apply (a free ``t0``, no jump, a singular arc).  The mesh is refined within the arcs (kinks of
     controls that enter or leave a bound are split there), so that the switch
     times are those of a converged discretisation.
     """
+    if problem.t0_box[0] != problem.t0_box[1]:
+        return None  # the arcs' clock starts at a fixed t0
     structure = detect_switches(first)
     if structure.times.size == 0:
         return None
@@ -245,7 +247,7 @@ def solve(
         converged = max_err <= settings.tol and max_viol <= bound_tol and not misplaced if settings else True
         if not settings or not success or converged or iteration >= settings.max_iterations:
             break
-        if iteration == 0 and settings.switch_times and problem.t0_box[0] == problem.t0_box[1]:
+        if iteration == 0 and settings.switch_times:
             arcs = _solve_switch_times(problem, sol, settings, solver, scaling, solver_options,
                                        expand, derivatives, verbose, callback)
             if arcs is not None:

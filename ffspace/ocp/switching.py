@@ -236,7 +236,6 @@ class SwitchTimeProblem:
             )
         self.n_arcs = durations.size
         self.durations_guess = durations
-        self.activity = activity
         # the value each control is held at on each arc (NaN: free there)
         held = np.full(activity.shape, np.nan)
         held[activity > 0] = np.broadcast_to(problem.u_ub, activity.shape)[activity > 0]

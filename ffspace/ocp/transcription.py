@@ -108,11 +108,16 @@ def _kink(taus: np.ndarray, u: np.ndarray, bound: float, on: np.ndarray) -> floa
     if free.size < 2:
         return None
     a, b = sorted((taus[last_on], taus[free[0]]))
-    poly = np.polynomial.Polynomial.fit(taus[free], u[free] - bound, free.size - 1)
-    roots = [r.real for r in poly.roots() if abs(r.imag) < 1e-12 and a <= r.real <= b]
-    if not roots:
+    return _root_nearest(taus[free], u[free] - bound, a, b, taus[last_on])
+
+
+def _root_nearest(x: np.ndarray, y: np.ndarray, lo: float, hi: float, near: float) -> float | None:
+    """The real root in ``[lo, hi]`` nearest ``near`` of the polynomial through ``(x, y)``, or None."""
+    if x.size < 2:
         return None
-    return float(min(roots, key=lambda r: abs(r - taus[last_on])))
+    poly = np.polynomial.Polynomial.fit(x, y, x.size - 1)
+    roots = [z.real for z in poly.roots() if abs(z.imag) < 1e-9 and lo <= z.real <= hi]
+    return float(min(roots, key=lambda z: abs(z - near))) if roots else None
 
 
 #: A junction closer than this (fraction of an interval) to its break is where it belongs.
@@ -837,17 +842,13 @@ class Transcription:
                     else:
                         continue
                     g = lay.gm[j_free]
-                    poly = np.polynomial.Polynomial.fit(g.tau, nodes.U[r, offs[j_free]:offs[j_free + 1]] - bound,
-                                                        g.n - 1) if g.n > 1 else None
-                    if poly is None:
-                        continue
-                    # the root nearest the break, within one neighbour's length either side
+                    # the root nearest the break, within the neighbour's length beyond it
                     reach = 2.0 * fr[j_on] / fr[j_free]
-                    roots = [z.real for z in poly.roots() if abs(z.imag) < 1e-9
-                             and -1.0 - (reach if edge < 0 else 0.0) <= z.real <= 1.0 + (reach if edge > 0 else 0.0)]
-                    if not roots:
+                    tau = _root_nearest(g.tau, nodes.U[r, offs[j_free]:offs[j_free + 1]] - bound,
+                                        -1.0 - (reach if edge < 0 else 0.0), 1.0 + (reach if edge > 0 else 0.0),
+                                        edge)
+                    if tau is None:
                         continue
-                    tau = min(roots, key=lambda z: abs(z - edge))
                     inside = -1.0 < tau < 1.0
                     # position as a fraction of the interval the junction falls in
                     if inside:
@@ -910,7 +911,7 @@ class Transcription:
             # 1% of the range counts as "at the bound": near a switch the LG values
             # approach the bound only slowly
             tol = 1e-2 * span[:, None]
-            curved = self._curved_controls()
+            curved = self._curved_controls() if kinks else np.zeros(pr.nu, dtype=bool)
             for bound, other in ((pr.u_ub, pr.u_lb), (pr.u_lb, pr.u_ub)):
                 near = np.abs(U - bound[:, None]) < tol
                 near_other = np.abs(U - other[:, None]) < tol
@@ -919,7 +920,7 @@ class Transcription:
                     # a control with curvature in H reaches its bound continuously:
                     # its LG values are on the bound or clearly off it, and the
                     # change is a kink; the others jump, and ring on the way
-                    continuous = bool(kinks and curved[r] and not near_other[r].any())
+                    continuous = bool(curved[r] and not near_other[r].any())
                     row = on[r] if continuous else near[r]
                     if not row.any() or row.all():
                         continue

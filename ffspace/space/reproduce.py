@@ -194,7 +194,7 @@ def reproduce(out_dir: str | Path, problem: SpaceProblem | str | Path | None = N
         problem = PAPER_PROBLEM
     if not isinstance(problem, SpaceProblem):
         problem = load_problem(problem)
-    from .._background import Background
+    from .._background import Background, collect
     from ..trajectory import Trajectory
 
     if html:
@@ -275,8 +275,6 @@ def reproduce(out_dir: str | Path, problem: SpaceProblem | str | Path | None = N
                                    all_optimal=all(r.optimal for r in results), out_dir=Path(out_dir),
                                    baseline=base_rec)
         table = format_table(rows)
-        from ..viz.plots import collect
-
         collect(figures)  # every figure written (or its error raised) before the swap
         summary.timing = {"total_s": time.perf_counter() - start}
         write_json(tmp / "summary.json", summary.to_dict())

@@ -16,7 +16,6 @@ from typing import Any
 __all__ = [
     "FIGURE_FILES",
     "paper_figure_jobs",
-    "collect",
     "plot_joint_torques",
     "plot_end_effector_path",
     "plot_reaction_torque",
@@ -277,15 +276,6 @@ def paper_figure_jobs(out_dir: str | Path, optimal: Any, baseline: Any | None = 
     return jobs
 
 
-def collect(futures: dict[str, Any]) -> dict[str, Any]:
-    """Wait for every future; their results by key, or the first exception raised."""
-    errors = [f.exception() for f in futures.values()]  # waits for every job
-    for exc in errors:
-        if exc is not None:
-            raise exc
-    return {key: f.result() for key, f in futures.items()}
-
-
 def write_paper_figures(out_dir: str | Path, optimal: Any, baseline: Any | None = None,
                         others: Sequence[Any] = (), joint_names: Sequence[str] | None = None,
                         tau_max: Sequence[float] | None = None,
@@ -323,4 +313,6 @@ def write_paper_figures(out_dir: str | Path, optimal: Any, baseline: Any | None 
     jobs = paper_figure_jobs(out_dir, optimal, baseline, others, joint_names, tau_max)
     if submit is None:
         return {key: fn(*args) for key, (fn, *args) in jobs.items()}
+    from .._background import collect
+
     return collect({key: submit(fn, *args) for key, (fn, *args) in jobs.items()})
