@@ -23,7 +23,7 @@ from .baseline import BaselineResult, simulate_transpose_jacobian
 from .formulation import PlanarTranscription, build_planar_ocp, initial_full_state
 from .motion import SampledMotion, evaluate_motion
 from .problem_file import SpaceProblem
-from .results import atomic_output_dir, contract_status, verification_record, write_json
+from .results import atomic_output_dir, contract_record, contract_status, write_json
 
 if TYPE_CHECKING:
     from ..trajectory import Trajectory
@@ -168,29 +168,15 @@ class SpaceSolution:
         metrics = self.motion.metrics()
         mesh_history = [asdict(m) for m in sol.mesh_history]
         return {
-            "status": self.status,
-            "objective_name": self.problem.objective.name,
-            "objective": float(sol.objective),
-            "tf": float(self.problem.tf),
-            "t0": float(self.problem.t0),
-            "verified": bool(sol.verified),
-            "verification": verification_record(sol.verification),
-            "timing": dict(self.timing),
+            **contract_record(self.problem, sol, self.status, self.timing, metrics["attitude_final_rad"],
+                              metrics["attitude_max_abs_rad"], self.context.servicer.urdf_path),
             "mesh": {
                 "iterations": len(mesh_history),
                 "final": mesh_history[-1] if mesh_history else None,
                 "history": mesh_history,
             },
-            "attitude": {
-                "final_rad": metrics["attitude_final_rad"],
-                "max_abs_rad": metrics["attitude_max_abs_rad"],
-            },
             "metrics": metrics,
             "formulation": self.transcription.formulation,
-            "nlp_solver": self.problem.solver.nlp_solver,
-            "solver_status": str(sol.status),
-            "urdf": str(self.context.servicer.urdf_path),
-            "problem_file": None if self.problem.path is None else str(self.problem.path),
         }
 
     def trajectory(self) -> Trajectory:

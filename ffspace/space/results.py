@@ -22,7 +22,8 @@ from typing import Any
 
 from ..errors import FFSpaceError
 
-__all__ = ["atomic_output_dir", "write_json", "json_safe", "verification_record", "contract_status"]
+__all__ = ["atomic_output_dir", "write_json", "json_safe", "verification_record", "contract_status",
+           "contract_record"]
 
 _RENAME_EXCHANGE = 2
 _AT_FDCWD = -100
@@ -191,3 +192,44 @@ def contract_status(solution: Any, checks_passed: bool = True) -> str:
     if "infeasib" in raw.lower():
         return "infeasible"
     return raw if raw != "optimal" else "failed"
+
+
+def contract_record(problem: Any, solution: Any, status: str, timing: dict, attitude_final_rad: float,
+                    attitude_max_abs_rad: float, urdf: Any) -> dict:
+    """The keys of ``solution.json`` that planar and spatial bases share.
+
+    Parameters
+    ----------
+    problem
+        The space problem (objective, t0, tf, solver options, path).
+    solution
+        The :class:`ffspace.ocp.Solution`.
+    status
+        From :func:`contract_status`.
+    timing
+        ``build_s``, ``solve_s``, ``total_s``.
+    attitude_final_rad, attitude_max_abs_rad
+        Base attitude displacement at tf and its peak.
+    urdf
+        The servicer's URDF path.
+
+    Returns
+    -------
+    dict
+        The caller adds its base's own entries (mesh, metrics, ...).
+    """
+    return {
+        "status": status,
+        "objective_name": problem.objective.name,
+        "objective": float(solution.objective),
+        "t0": float(problem.t0),
+        "tf": float(problem.tf),
+        "verified": bool(solution.verified),
+        "verification": verification_record(solution.verification),
+        "timing": dict(timing),
+        "attitude": {"final_rad": attitude_final_rad, "max_abs_rad": attitude_max_abs_rad},
+        "nlp_solver": problem.solver.nlp_solver,
+        "solver_status": str(solution.status),
+        "urdf": str(urdf),
+        "problem_file": None if problem.path is None else str(problem.path),
+    }

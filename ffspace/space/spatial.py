@@ -67,7 +67,7 @@ from .formulation import rest_to_rest_blend
 from .motion import trapezoid
 from .objectives import ObjectiveSpec, sum_squares
 from .problem_file import SpaceProblem, is_spatial_problem_file, parse_problem, read_problem_toml  # noqa: F401 (re-exported)
-from .results import atomic_output_dir, contract_status, verification_record, write_json
+from .results import atomic_output_dir, contract_record, contract_status, write_json
 
 if TYPE_CHECKING:
     from ..trajectory import Trajectory
@@ -900,28 +900,17 @@ class SpatialSolution:
         metrics = self.motion.metrics()
         target = self.transcription.ee_target
         return {
-            "status": self.status,
+            **contract_record(self.problem, sol, self.status, self.timing, metrics["attitude_final_rad"],
+                              metrics["attitude_max_rad"], self.servicer.urdf_path),
             "base_kind": "spatial",
             "attitude_handling": "quaternion kinematics in the state; |quat| conserved by Gauss collocation",
-            "objective_name": self.problem.objective.name,
-            "objective": float(sol.objective),
-            "t0": float(self.problem.t0),
-            "tf": float(self.problem.tf),
-            "verified": bool(sol.verified),
-            "verification": verification_record(sol.verification),
             "checks": dict(self.checks),
-            "timing": dict(self.timing),
             "mesh": {"intervals": sol.mesh.intervals, "degrees": list(sol.mesh.degrees),
                      "history": [{"iteration": m.iteration, "intervals": m.intervals, "error": m.error,
                                   "status": m.status, "nlp_iterations": m.nlp_iterations}
                                  for m in sol.mesh_history]},
-            "attitude": {"final_rad": metrics["attitude_final_rad"], "max_abs_rad": metrics["attitude_max_rad"]},
             "metrics": metrics,
             "ee_target": None if target is None else {"position": target.position.tolist(), "rpy": target.rpy()},
-            "nlp_solver": self.problem.solver.nlp_solver,
-            "solver_status": str(sol.status),
-            "urdf": str(self.servicer.urdf_path),
-            "problem_file": None if self.problem.path is None else str(self.problem.path),
         }
 
     def trajectory(self) -> Trajectory:
