@@ -35,9 +35,9 @@ def run(name: str, arm_relpath: str, mount_args: list[str], argv: list[str] | No
     example-robot-data file (e.g. a copy with the gripper held closed), written into ``out_dir``.
     """
     from ffspace.cli import main as ffspace_main
-    from ffspace.dynamics import SymbolicDynamics
     from ffspace.model import load_servicer
-    from ffspace.space.spatial import load_spatial_problem, solve_spatial_problem, write_spatial_solution_dir
+    from ffspace.results import write_results_dir
+    from ffspace.space import load_context, load_problem, solve
 
     parser = argparse.ArgumentParser(description=f"{name} on a free-flying servicer")
     parser.add_argument("--out", type=Path, default=HERE / "out" / name, help="output folder")
@@ -54,18 +54,17 @@ def run(name: str, arm_relpath: str, mount_args: list[str], argv: list[str] | No
     if rc:
         return rc
     problem_file = HERE / f"{name}_servicer.toml"
-    problem, target, pose0 = load_spatial_problem(problem_file, urdf=servicer_urdf)
+    problem = load_problem(problem_file, urdf=servicer_urdf)
     servicer = load_servicer(problem.urdf, ee_frame=problem.ee_frame)
     # the arm's meshes are package://example-robot-data/... URIs: let the viewer find that package
     servicer = replace(servicer, package_dirs=(str(robots_dir().parents[1]),) + tuple(servicer.package_dirs))
-    dynamics = SymbolicDynamics(servicer.model)
+    context = load_context(problem, servicer=servicer)
     results = {}
     # least effort first: its motion is the starting point of the least-disturbance solve
     for label, objective in (("min_effort", "effort"), ("min_disturbance", problem.objective.name)):
         t0 = time.perf_counter()
-        res = solve_spatial_problem(problem.with_objective(objective), servicer, dynamics,
-                                    ee_target=target, base_pose0=pose0, guess=results.get("min_effort"))
-        write_spatial_solution_dir(args.out / label, res, html=not args.no_html)
+        res = solve(problem.with_objective(objective), context, progress=None, guess=results.get("min_effort"))
+        write_results_dir(args.out / label, res, html=not args.no_html)
         results[label] = res
         m = res.motion.metrics()
         print(f"{label:16s} objective {objective!r}: {res.status}, base attitude angle final "

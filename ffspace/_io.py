@@ -1,14 +1,28 @@
-"""Atomic file writes: a reader sees the old file or the complete new one, never half of one."""
+"""Atomic writes of files and whole directories: a reader sees the old or the complete new one.
+
+:func:`atomic_write_text` for one file, :func:`atomic_output_dir` for a
+results directory (written into a temporary sibling that takes the
+directory's place only once everything is in it), :func:`write_json` for the
+JSON files inside.
+"""
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import ctypes.util
+import json
+import math
 import os
+import shutil
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import TextIO
+from typing import Any, TextIO
 
-__all__ = ["atomic_write_text"]
+from .errors import FFSpaceError
+
+__all__ = ["atomic_output_dir", "atomic_write_text", "json_safe", "write_json"]
 
 
 def atomic_write_text(
@@ -62,4 +76,121 @@ def atomic_write_text(
     except BaseException:
         tmp_path.unlink(missing_ok=True)
         raise
+    return path
+
+
+_RENAME_EXCHANGE = 2
+_AT_FDCWD = -100
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two paths in one step with Linux ``renameat2``; False if unsupported."""
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or None, use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    renameat2.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    rc = renameat2(_AT_FDCWD, os.fsencode(a), _AT_FDCWD, os.fsencode(b), _RENAME_EXCHANGE)
+    return rc == 0
+
+
+@contextlib.contextmanager
+def atomic_output_dir(out_dir: str | os.PathLike[str]) -> Iterator[Path]:
+    """Write a results directory atomically.
+
+    Parameters
+    ----------
+    out_dir
+        The directory the results should end up in; it may exist (it is
+        then replaced as a whole) and its parent is created if needed.
+
+    Yields
+    ------
+    pathlib.Path
+        A fresh temporary directory next to ``out_dir`` to write into.
+
+    Raises
+    ------
+    FFSpaceError
+        If ``out_dir`` exists and is not a directory, or cannot be created.
+    """
+    out_dir = Path(out_dir).absolute()
+    if out_dir.exists() and not out_dir.is_dir():
+        raise FFSpaceError(f"{out_dir}: exists and is not a directory")
+    try:
+        out_dir.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".tmp", dir=out_dir.parent))
+    except OSError as exc:
+        raise FFSpaceError(f"{out_dir}: cannot create the results directory: {exc.strerror}") from None
+    try:
+        yield tmp
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    os.chmod(tmp, 0o755)
+    if not out_dir.exists():
+        os.rename(tmp, out_dir)
+        return
+    if _exchange(tmp, out_dir):
+        shutil.rmtree(tmp, ignore_errors=True)  # now holds the old results
+        return
+    old = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".old", dir=out_dir.parent))
+    os.rmdir(old)
+    os.rename(out_dir, old)
+    os.rename(tmp, out_dir)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def json_safe(value: Any) -> Any:
+    """Turn numpy scalars/arrays, paths and non-finite floats into plain JSON values.
+
+    Parameters
+    ----------
+    value
+        Nested dicts, lists and tuples of numbers, strings, numpy values and paths.
+
+    Returns
+    -------
+    object
+        The same structure of JSON types; non-finite floats become ``None``
+        (JSON has no NaN or infinity), paths their text.
+    """
+    import numpy as np
+
+    if isinstance(value, dict):
+        return {str(k): json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return json_safe(value.tolist())
+    if isinstance(value, (np.floating, float)):
+        value = float(value)
+        return value if math.isfinite(value) else None
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (np.bool_,)):
+        return bool(value)
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+def write_json(path: str | os.PathLike[str], data: Any) -> Path:
+    """Write ``data`` as indented JSON (see :func:`json_safe`).
+
+    Parameters
+    ----------
+    path
+        The output file; its folder must exist.
+    data
+        What to write.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
+    path = Path(path)
+    path.write_text(json.dumps(json_safe(data), indent=2) + "\n", encoding="utf-8")
     return path

@@ -29,7 +29,7 @@ from typing import Any, NamedTuple, TextIO
 import numpy as np
 
 from ._io import atomic_write_text
-from .errors import TrajectoryError
+from .errors import ModelError, TrajectoryError
 
 __all__ = [
     "Trajectory",
@@ -464,7 +464,6 @@ class Trajectory:
         """
         self.check_matches(servicer, parts=("q",))
         model = servicer.model
-        n = self.n_samples
         if servicer.base_kind == "spatial":
             q_pin = np.array(self.q, dtype=float, copy=True)
             quat = q_pin[:, 3:7]
@@ -477,31 +476,13 @@ class Trajectory:
             q_pin[:, 3:7] = quat / norm[:, None]
             return q_pin
 
-        x_com = self.q[:, 0]
-        y_com = self.q[:, 1]
-        theta = self.q[:, 2]
-        base_joint = _planar_base_joint_id(model)
-        # Base body CM in the planar joint frame (fixed-attached links lumped).
-        lever = np.asarray(model.inertias[base_joint].lever, dtype=float)
-        cos_t, sin_t = np.cos(theta), np.sin(theta)
-        q_pin = np.zeros((n, model.nq))
-        q_pin[:, 0] = x_com - (cos_t * lever[0] - sin_t * lever[1])
-        q_pin[:, 1] = y_com - (sin_t * lever[0] + cos_t * lever[1])
-        q_pin[:, 2] = cos_t
-        q_pin[:, 3] = sin_t
-        for k, name in enumerate(self.q_names[3:], start=3):
-            joint = model.joints[model.getJointId(name)]
-            if joint.nq == 1:
-                q_pin[:, joint.idx_q] = self.q[:, k]
-            elif joint.nq == 2 and joint.nv == 1:
-                q_pin[:, joint.idx_q] = np.cos(self.q[:, k])
-                q_pin[:, joint.idx_q + 1] = np.sin(self.q[:, k])
-            else:
-                raise TrajectoryError(
-                    f"joint {name!r} has {joint.nq} configuration entries; "
-                    "a planar-base trajectory gives one angle per joint"
-                )
-        return q_pin
+        from .dynamics.coordinates import minimal_to_pinocchio_configuration
+
+        _planar_base_joint_id(model)  # refuses a model without a planar root joint
+        try:
+            return minimal_to_pinocchio_configuration(model, self.q)
+        except ModelError as exc:
+            raise TrajectoryError(f"{self._where('trajectory')}: {exc}") from None
 
     @classmethod
     def from_arrays(

@@ -82,18 +82,6 @@ def test_cli_infeasible_writes_status_and_exits_one(tmp_path, capsys):
     assert math.isfinite(rec["objective"])
 
 
-def test_solve_dispatches_spatial_problem_files(tmp_path):
-    from ffspace.commands.solve import _is_spatial
-
-    assert not _is_spatial(str(PAPER))
-    spatial = tmp_path / "s.toml"
-    spatial.write_text('[model]\nurdf = "x.urdf"\n[target]\nee_position = [0, 0, 1]\n', encoding="utf-8")
-    assert _is_spatial(str(spatial))
-    broken = tmp_path / "b.toml"
-    broken.write_text("[model\n", encoding="utf-8")
-    assert not _is_spatial(str(broken))  # the planar loader reports the TOML error
-
-
 def _yourdfpy_rejects(path):
     return "simulated yourdfpy failure"
 
@@ -130,11 +118,18 @@ def test_cli_solve_writes_the_figures_from_helpers(tmp_path, capsys, monkeypatch
     assert all(p.stat().st_size > 10_000 for p in out.glob("*.png"))
 
 
-def test_formulation_is_refused_for_a_spatial_problem(tmp_path, capsys):
+def test_formulation_is_refused_for_a_spatial_problem(tmp_path, capsys, erd_arm_urdfs):
+    from ffspace.model.mount import mount_arm
+
+    urdf = mount_arm(erd_arm_urdfs["ur5"], 100.0, (16.0, 16.0, 16.0), (0.0, 0.0, 0.5),
+                     out_path=tmp_path / "servicer.urdf", base_kind="spatial")
     spatial = tmp_path / "s.toml"
-    spatial.write_text('[model]\nurdf = "x.urdf"\n[target]\nee_position = [0, 0, 1]\n', encoding="utf-8")
+    spatial.write_text(f'[model]\nurdf = "{urdf}"\n[time]\ntf = 2.0\n[initial]\n'
+                       'joints = { shoulder_pan_joint = 0.0, shoulder_lift_joint = -1.2, elbow_joint = 1.5, '
+                       'wrist_1_joint = -1.8, wrist_2_joint = -1.57, wrist_3_joint = 0.0 }\n'
+                       '[target]\nee_position = [0, 0, 1]\n', encoding="utf-8")
     out = tmp_path / "res"
     rc = main(["solve", str(spatial), "--out", str(out), "--formulation", "full"])
     err = capsys.readouterr().err
-    assert rc == 2 and "--formulation: applies to a planar base only" in err
+    assert rc == 2 and "solver.formulation: applies to a planar base only" in err
     assert not out.exists()

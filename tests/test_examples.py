@@ -18,7 +18,7 @@ import pytest
 
 from ffspace.model import load_servicer
 from ffspace.model.mount import mount_arm
-from ffspace.space.spatial import load_spatial_problem
+from ffspace.space import load_problem
 
 EXAMPLES_DIR = Path(__file__).resolve().parents[1] / "examples"
 
@@ -63,8 +63,10 @@ def test_problem_file_fits_the_mounted_servicer(name, examples, erd_robots_dir, 
     if prepare is not None:
         arm = prepare(arm, tmp_path)
     urdf = _mount(example, arm, tmp_path)
-    problem, target, _ = load_spatial_problem(EXAMPLES_DIR / f"{name}_servicer.toml", urdf=urdf)
+    problem = load_problem(EXAMPLES_DIR / f"{name}_servicer.toml", urdf=urdf)
+    target = problem.ee_target
     servicer = load_servicer(problem.urdf, ee_frame=problem.ee_frame)
+    problem.bind(servicer)  # the file fits the mounted servicer
     assert set(problem.initial["joints"]) == set(list(servicer.arm_joint_names))
     assert servicer.model.existFrame(problem.ee_frame)
     if target is not None:

@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 
 from ffspace.space.baseline import simulate_transpose_jacobian
-from ffspace.space.planner import load_context, run_baseline
+from ffspace.space import load_context, run_baseline
 from ffspace.space.problem_file import load_problem
 from conftest import REPO_DIR
 
@@ -23,7 +23,7 @@ def setup():
 @pytest.fixture(scope="module")
 def paper_baseline(setup):
     p, ctx = setup
-    return run_baseline(p, ctx, n_samples=801)
+    return run_baseline(ctx, n_samples=801)
 
 
 def test_torques_are_the_saturated_transpose_jacobian_law(setup, paper_baseline):
@@ -63,7 +63,7 @@ def test_free_floating_physics(paper_baseline):
 def test_the_paper_gains_do_not_settle_by_tf_but_soon_after(setup):
     """Documented in the problem file: 1 cm is not reached by 4 s with |tau| <= 3 N m."""
     p, ctx = setup
-    b = run_baseline(p, ctx, n_samples=401, find_settle_time=True)
+    b = run_baseline(ctx, n_samples=401, find_settle_time=True)
     assert not b.settled and b.settle_time is None
     assert 0.005 < b.ee_error[-1] < 0.05
     assert b.settle_time_extended is not None and 4.0 < b.settle_time_extended < 6.0
@@ -72,7 +72,7 @@ def test_the_paper_gains_do_not_settle_by_tf_but_soon_after(setup):
 def test_a_reachable_short_move_settles(setup):
     p, ctx = setup
     q0 = np.array([0.0, 0.0, 0.0, 0.53, 0.778])
-    b = simulate_transpose_jacobian(ctx.coords, "end_effector", q0, np.zeros(5), np.array([0.56, 0.75]),
+    b = simulate_transpose_jacobian(ctx.formulation.coords, "end_effector", q0, np.zeros(5), np.array([0.56, 0.75]),
                                     np.array([3.0, 3.0]), 0.0, 4.0, kp=200.0, kd=170.0, n_samples=401)
     assert b.settled and b.settle_time < 4.0
     assert b.ee_error[-1] < 0.01
@@ -86,7 +86,7 @@ def test_closed_loop_integration_against_an_independent_integrator(setup, paper_
 
     p, ctx = setup
     m = paper_baseline.motion
-    xdot, _law = _closed_loop(ctx.coords, ctx.ee_frame, np.array([0.615, -0.326]), np.array([3.0, 3.0]),
+    xdot, _law = _closed_loop(ctx.formulation.coords, ctx.servicer.ee_frame, np.array([0.615, -0.326]), np.array([3.0, 3.0]),
                               200.0, 170.0)
     x0 = np.concatenate([m.q[0], m.v[0]])
     ref = solve_ivp(lambda _t, x: np.array(xdot(x)).ravel(), (m.t[0], m.t[-1]), x0, method="DOP853",

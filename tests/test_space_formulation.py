@@ -14,13 +14,17 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from ffspace.errors import ProblemFileError
-from ffspace.space.formulation import build_planar_ocp
-from ffspace.space.planner import load_context, solve_space_problem
+from ffspace.space import load_context, solve
 from ffspace.space.problem_file import load_problem, parse_problem
 from conftest import REPO_DIR
 
 PAPER = REPO_DIR / "problems" / "crain_ulrich.toml"
 MESH = dict(intervals=8, degree=8, max_mesh_iterations=1)
+
+
+
+def _transcribe(context, problem, formulation):
+    return context.formulation.transcribe(problem.with_solver(formulation=formulation).bind(context.servicer))
 
 
 @pytest.fixture(scope="module")
@@ -34,14 +38,14 @@ def solved(context):
     base = load_problem(PAPER, objective="effort").with_solver(**MESH)
     out = {}
     for form in ("reduced", "full"):
-        out[form] = solve_space_problem(base.with_solver(formulation=form), context=context)
+        out[form] = solve(base.with_solver(formulation=form), context=context)
     return out
 
 
 def test_reduced_has_four_fewer_states(context):
     p = load_problem(PAPER)
-    full = build_planar_ocp(p, context.coords, context.joint_names, formulation="full")
-    red = build_planar_ocp(p, context.coords, context.joint_names, formulation="reduced")
+    full = _transcribe(context, p, "full")
+    red = _transcribe(context, p, "reduced")
     assert full.ocp.nx == 10 and red.ocp.nx == 6
     assert red.ocp.state_names[0] == "q:base_theta"
 
@@ -68,7 +72,7 @@ def _pinocchio_resimulation(context, result):
     """Integrate numeric pin.aba under the solution's torques, in Pinocchio's coordinates."""
     model = context.servicer.model
     data = model.createData()
-    coords = context.coords
+    coords = context.formulation.coords
     sol = result.solution
     m = result.motion
     q_pin0, v_pin0 = coords.to_pinocchio(m.q[0], m.v[0])
@@ -118,7 +122,7 @@ def test_momentum_stays_zero_and_system_cm_stays_put(context, solved):
     m = solved["reduced"].motion
     coms = []
     for k in range(0, len(m.t), 100):
-        q_pin, v_pin = context.coords.to_pinocchio(m.q[k], m.v[k])
+        q_pin, v_pin = context.formulation.coords.to_pinocchio(m.q[k], m.v[k])
         h = pin.computeCentroidalMomentum(model, data, q_pin, v_pin)
         assert np.abs(h.linear).max() < 1e-9  # exact in the reduced formulation
         assert abs(h.angular[2]) < 1e-3  # 1e-3 N m s against arm momenta of ~10 N m s
@@ -134,14 +138,14 @@ def test_reduced_rejects_a_fixed_final_base_position(context):
            "bounds": {"torque": {"shoulder": 3.0, "elbow": 3.0}}}
     p = parse_problem(raw)
     with pytest.raises(ProblemFileError, match="final.base_pose.*full"):
-        build_planar_ocp(p, context.coords, context.joint_names, formulation="reduced")
-    full = build_planar_ocp(p, context.coords, context.joint_names, formulation="full")
+        _transcribe(context, p, "reduced")
+    full = _transcribe(context, p, "full")
     assert full.ocp.xf_lb[0] == 0.0 and np.isinf(full.ocp.xf_lb[1])
 
 
 def test_attitude_final_is_a_terminal_cost(context):
     p = load_problem(PAPER, objective="attitude_final+1e-05*effort")
-    tr = build_planar_ocp(p, context.coords, context.joint_names, formulation="reduced")
+    tr = _transcribe(context, p, "reduced")
     assert tr.ocp.f_mayer is not None and tr.ocp.f_lagrange is not None
     x0 = np.zeros(6)
     xf = np.zeros(6)
@@ -152,9 +156,9 @@ def test_attitude_final_is_a_terminal_cost(context):
 def test_closed_form_translation_elimination_matches_the_full_forward_dynamics(context):
     import casadi as ca
 
-    from ffspace.space.formulation import _forward_dynamics, _total_mass
+    from ffspace.space.formulations.planar import _forward_dynamics, _total_mass
 
-    coords = context.coords
+    coords = context.formulation.coords
     q = ca.SX.sym("q", 5)
     v = ca.SX.sym("v", 5)
     tau = ca.SX.sym("tau", 2)
@@ -171,9 +175,9 @@ def test_closed_form_translation_elimination_matches_the_full_forward_dynamics(c
 def test_newton_euler_reaction_matches_the_rnea_reaction_wrench(context):
     import casadi as ca
 
-    from ffspace.space.formulation import _planar_base_reaction
+    from ffspace.space.formulations.planar import _planar_base_reaction
 
-    coords = context.coords
+    coords = context.formulation.coords
     q, v, a = (ca.SX.sym(n, 5) for n in "qva")
     f = ca.Function("r", [q, v, a], list(_planar_base_reaction(coords, q, v, a)))
     rng = np.random.default_rng(5)

@@ -6,9 +6,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ffspace.space.motion import SampledMotion, evaluate_motion, trapezoid
+from ffspace.space.motion import PlanarMotion, evaluate_motion, trapezoid
 from ffspace.space.objectives import parse_objective
-from ffspace.space.planner import load_context
+from ffspace.space import load_context
 from ffspace.space.problem_file import load_problem
 from conftest import REPO_DIR
 
@@ -21,7 +21,7 @@ def test_trapezoid_and_metrics_on_an_analytic_motion():
     v = np.zeros((n, 5))
     v[:, 2] = 0.1 * np.pi * np.cos(np.pi * t)
     tau = np.column_stack([np.ones(n), 2 * np.ones(n)])
-    m = SampledMotion(t=t, q=q, v=v, tau=tau, a=np.zeros((n, 5)), tau_r=-tau[:, 0], tau_r_com=t,
+    m = PlanarMotion(t=t, q=q, v=v, tau=tau, a=np.zeros((n, 5)), tau_r=-tau[:, 0], tau_r_com=t,
                       ee_xy=np.zeros((n, 2)), label="x")
     met = m.metrics()
     assert met["integral_tau_r_sq"] == pytest.approx(2.0)
@@ -45,10 +45,10 @@ def test_reaction_moments_against_numeric_pinocchio_rnea():
     q = rng.uniform(-1, 1, (n, 5))
     v = rng.uniform(-0.5, 0.5, (n, 5))
     tau = rng.uniform(-3, 3, (n, 2))
-    m = evaluate_motion(ctx.coords, "end_effector", np.arange(n, dtype=float), q, v, tau)
+    m = evaluate_motion(ctx.formulation.coords, "end_effector", np.arange(n, dtype=float), q, v, tau)
     shoulder = model.getJointId("shoulder")
     for k in range(n):
-        q_pin, v_pin = ctx.coords.to_pinocchio(q[k], m.v[k])
+        q_pin, v_pin = ctx.formulation.coords.to_pinocchio(q[k], m.v[k])
         tau_full = np.concatenate([np.zeros(3), tau[k]])
         a_pin = pin.aba(model, data, q_pin, v_pin, tau_full)
         pin.rnea(model, data, q_pin, v_pin, a_pin)

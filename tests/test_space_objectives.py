@@ -36,10 +36,11 @@ def test_running_cost_numeric_and_symbolic_agree():
     tau_r, tau_c, om = rng.normal(size=3)
     tau = rng.normal(size=2)
     expected = tau_r**2 + 2 * tau_c**2 + 3 * om**2 + 0.5 * float(tau @ tau)
-    got = running_cost(spec, {"tau_r": tau_r, "tau_r_com": tau_c, "omega_base": om, "tau": tau})
+    got = running_cost(spec, {"moment_shoulder": np.array([tau_r]), "moment_base_com": np.array([tau_c]),
+                              "omega_base": np.array([om]), "tau": tau})
     assert got == pytest.approx(expected)
     s = ca.SX.sym("s", 5)
-    expr = running_cost(spec, {"tau_r": s[0], "tau_r_com": s[1], "omega_base": s[2], "tau": s[3:]})
+    expr = running_cost(spec, {"moment_shoulder": s[0], "moment_base_com": s[1], "omega_base": s[2], "tau": s[3:]})
     f = ca.Function("f", [s], [expr])
     assert float(f(np.r_[tau_r, tau_c, om, tau])) == pytest.approx(expected)
     # vectorised over samples

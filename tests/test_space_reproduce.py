@@ -6,7 +6,7 @@ import json
 
 
 from ffspace.space.problem_file import load_problem
-from ffspace.space.reproduce import PAPER_PROBLEM, format_table, reproduce
+from ffspace.results.study import PAPER_PROBLEM, format_table, reproduce
 
 
 def test_reproduce_writes_the_study(tmp_path):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ffspace.space.motion import SampledMotion
+from ffspace.space.motion import PlanarMotion
 from ffspace.viz import plots
 
 
@@ -15,7 +15,7 @@ def _motion(label, scale=1.0):
     q[:, 2] = scale * 0.06 * (1 - np.cos(np.pi * t / 4)) / 2
     tau = np.column_stack([3 * np.cos(t), -3 * np.sin(t)])
     ee = np.column_stack([1.5 + 0.1 * t, 1.0 - 0.2 * t])
-    return SampledMotion(t=t, q=q, v=np.zeros((n, 5)), tau=tau, a=np.zeros((n, 5)), tau_r=-tau[:, 0],
+    return PlanarMotion(t=t, q=q, v=np.zeros((n, 5)), tau=tau, a=np.zeros((n, 5)), tau_r=-tau[:, 0],
                          tau_r_com=0.5 * tau[:, 1], ee_xy=ee, label=label)
 
 

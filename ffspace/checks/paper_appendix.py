@@ -391,7 +391,7 @@ def derive_from_paper_jacobians(params: PaperParameters) -> dict[str, ca.Functio
         ``"M": (q) -> M``, ``"C": (q, v) -> C``,
         ``"reaction": (q, v, a) -> (moment about the shoulder, moment about the base CM)``.
     """
-    from ..model.coordinates import christoffel_coriolis
+    from ..dynamics.coordinates import christoffel_coriolis
 
     p = params
     q = ca.SX.sym("q", 5)
@@ -583,7 +583,7 @@ def run_appendix_check(urdf_path: str | Path, samples: int = 200, seed: int = 0,
     """
     from ..dynamics import SymbolicDynamics
     from ..model import load_servicer
-    from ..model.coordinates import PlanarCoordinates
+    from ..dynamics.coordinates import PlanarCoordinates
 
     servicer = load_servicer(urdf_path)
     params = PaperParameters.from_servicer(servicer)

@@ -25,11 +25,11 @@ def print_json(obj: Any) -> None:
     Parameters
     ----------
     obj
-        Anything :func:`ffspace.space.results.json_safe` turns into plain JSON
+        Anything :func:`ffspace._io.json_safe` turns into plain JSON
         (numpy arrays and scalars, paths; non-finite floats become ``null``).
     """
     # imported here: ffspace.space pulls in the optimiser, which `check`/`eval` do not need
-    from ..space.results import json_safe
+    from .._io import json_safe
 
     json.dump(json_safe(obj), sys.stdout, indent=2)
     sys.stdout.write("\n")

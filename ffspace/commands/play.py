@@ -11,14 +11,11 @@ plays offline, and nothing is served.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-from pathlib import Path
 
-from ..errors import TrajectoryError
 from ._common import add_base_argument
 
-__all__ = ["add_parser", "run", "resolve_inputs"]
+__all__ = ["add_parser", "run"]
 
 
 def add_parser(subparsers) -> None:
@@ -39,85 +36,14 @@ def add_parser(subparsers) -> None:
     parser.set_defaults(func=run)
 
 
-def _read_solution(path: Path) -> dict:
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise TrajectoryError(f"{path}: cannot read: {exc}") from None
-    except json.JSONDecodeError as exc:
-        raise TrajectoryError(f"{path}: not valid JSON: {exc}") from None
-    if not isinstance(data, dict):
-        raise TrajectoryError(f"{path}: expected a JSON object")
-    return data
-
-
-def resolve_inputs(
-    source: str | Path, urdf: str | Path | None = None, base: str | None = None
-) -> tuple[Path, Path, str | None]:
-    """Find the trajectory file, the URDF and the base kind for ``ffspace play``.
-
-    Parameters
-    ----------
-    source
-        A results folder or a ``trajectory.csv`` file.
-    urdf
-        The URDF given on the command line, if any (it wins over solution.json).
-    base
-        ``--base`` from the command line, if any.
-
-    Returns
-    -------
-    tuple
-        ``(trajectory_path, urdf_path, base)``.
-
-    Raises
-    ------
-    TrajectoryError
-        If the folder has no ``trajectory.csv``, or no URDF is known: neither
-        ``--urdf`` nor a ``"urdf"`` key in ``solution.json``, or a named URDF
-        that does not exist.
-    """
-    source = Path(source)
-    if source.is_dir():
-        folder, trajectory_path = source, source / "trajectory.csv"
-        if not trajectory_path.is_file():
-            raise TrajectoryError(f"{source}: results folder has no trajectory.csv")
-    elif source.is_file():
-        folder, trajectory_path = source.parent, source
-    else:
-        raise TrajectoryError(f"{source}: no such results folder or trajectory file")
-    if urdf is not None:
-        urdf_path = Path(urdf)
-        if not urdf_path.is_file():
-            raise TrajectoryError(f"{urdf_path}: --urdf file does not exist")
-        return trajectory_path, urdf_path, base
-    solution_path = folder / "solution.json"
-    if not solution_path.is_file():
-        raise TrajectoryError(
-            f"{trajectory_path}: no solution.json next to it to name the URDF; pass --urdf URDF"
-        )
-    solution = _read_solution(solution_path)
-    named = solution.get("urdf")
-    if not isinstance(named, str) or not named:
-        raise TrajectoryError(f"{solution_path}: no \"urdf\" key naming the URDF; pass --urdf URDF")
-    candidates = [Path(named)] if Path(named).is_absolute() else [folder / named, Path(named)]
-    for candidate in candidates:
-        if candidate.is_file():
-            if base is None and isinstance(solution.get("base"), str):
-                base = solution["base"]
-            return trajectory_path, candidate, base
-    raise TrajectoryError(
-        f"{solution_path}: \"urdf\" names {named!r}, which does not exist "
-        f"(looked at {', '.join(str(c) for c in candidates)}); pass --urdf URDF"
-    )
-
-
 def run(args: argparse.Namespace) -> int:
     from ..model import load_servicer
     from ..trajectory import Trajectory
     from ..viz.playback import export_html, play_live
 
-    trajectory_path, urdf_path, base = resolve_inputs(args.source, args.urdf, args.base)
+    from ..results import resolve_results
+
+    trajectory_path, urdf_path, base = resolve_results(args.source, args.urdf, args.base)
     servicer = load_servicer(urdf_path, base=base)
     trajectory = Trajectory.read_csv(trajectory_path)
     trajectory.check_matches(servicer, parts=("q",))

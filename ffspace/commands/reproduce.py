@@ -18,7 +18,7 @@ __all__ = ["add_parser", "run"]
 
 
 def add_parser(subparsers) -> None:
-    from ..space.reproduce import DEFAULT_OBJECTIVES
+    from ..results.study import DEFAULT_OBJECTIVES
 
     parser = subparsers.add_parser(
         "reproduce",
@@ -41,13 +41,18 @@ def add_parser(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..space.reproduce import format_table, reproduce
+    from .._background import Background
+    from ..results.study import format_table, reproduce
 
     objectives = [o.strip() for o in args.objectives.split(",") if o.strip()]
     progress = None if args.quiet else (lambda line: print(line, flush=True))
-    summary = reproduce(args.out, problem=args.problem, objectives=objectives,
-                        appendix=not args.skip_appendix, progress=progress, plots=not args.no_plots,
-                        html=not args.no_html)
+    # Figures are drawn by two forked helpers while this process goes on solving
+    # (FFSPACE_HELPERS=0 keeps everything in this process, see Background).
+    plots = not args.no_plots
+    with Background(workers=2 if plots else 0, preload=("matplotlib.pyplot",) if plots else ()) as helpers:
+        summary = reproduce(args.out, problem=args.problem, objectives=objectives,
+                            appendix=not args.skip_appendix, progress=progress, plots=plots,
+                            html=not args.no_html, executor=helpers if plots else None)
     if args.quiet:
         print(format_table(summary.rows))
     print(f"-> {args.out} (summary.json, summary.md)")

@@ -41,48 +41,16 @@ def add_parser(subparsers) -> None:
     parser.set_defaults(func=run)
 
 
-def _is_spatial(path: str) -> bool:
-    """Whether a problem file is for a spatial (6-DoF) base (see ``is_spatial_problem_file``)."""
-    from ..errors import FFSpaceError
-    from ..space.problem_file import is_spatial_problem_file
-
-    try:
-        return is_spatial_problem_file(path)
-    except FFSpaceError:
-        return False  # the planar loader reports the file's problem
-
-
-def _run_spatial(args: argparse.Namespace, start: float, say) -> int:
-    from ..errors import ProblemFileError
-    from ..space.spatial import solve_spatial_file, write_spatial_solution_dir
-
-    if args.formulation:
-        raise ProblemFileError(args.problem, "--formulation",
-                               "applies to a planar base only (a spatial base has one formulation: "
-                               "Pinocchio's configuration and velocity as states)")
-
-    say(f"problem {args.problem} (spatial base)")
-    result = solve_spatial_file(args.problem, objective=args.objective, nlp_solver=args.solver,
-                                progress=say)
-    write_spatial_solution_dir(args.out, result)
-    rec = result.record()
-    print(f"{result.status}: objective {rec['objective']:.8g} ({rec['objective_name']}), "
-          f"base attitude final {rec['attitude']['final_rad']:.6f} rad; verified {rec['verified']}; "
-          f"process {time.perf_counter() - start:.2f} s -> {args.out} (no figures for a spatial base)")
-    return _exit_status(result)
-
-
 def run(args: argparse.Namespace) -> int:
     from .._background import Background
     from ..errors import UrdfError
+    from ..model import load_servicer
     from ..model.urdf import yourdfpy_problem
-    from ..space.planner import run_baseline, solve_space_problem, write_solution_dir
-    from ..space.problem_file import load_problem
+    from ..results import write_results_dir
+    from ..space import load_context, load_problem, run_baseline, solve
 
     start = time.perf_counter()
     say = (lambda _line: None) if args.quiet else (lambda line: print(line, flush=True))
-    if _is_spatial(args.problem):
-        return _run_spatial(args, start, say)
     problem = load_problem(args.problem, objective=args.objective)
     changes = {}
     if args.formulation:
@@ -91,32 +59,32 @@ def run(args: argparse.Namespace) -> int:
         changes["nlp_solver"] = args.solver
     if changes:
         problem = problem.with_solver(**changes)
-    say(f"problem {args.problem}: objective {problem.objective.name}, tf = {problem.tf:g} s, "
-        f"{problem.solver.formulation} formulation, {problem.solver.nlp_solver}")
-    # Two helpers (a 2-core machine is the target): one loads the URDF with
-    # yourdfpy, the last validation step, while this process solves; both
-    # import matplotlib meanwhile and then draw the figures in parallel.
-    # (FFSPACE_HELPERS=0 runs everything in this process, see Background)
+    # Two helpers (a 2-core machine is the target): one loads the URDF with yourdfpy, the last
+    # validation step, while this process solves; both import matplotlib meanwhile and then
+    # draw the figures in parallel.  (FFSPACE_HELPERS=0 runs everything in this process.)
     with Background(workers=2, preload=() if args.no_plots else ("matplotlib.pyplot",)) as helpers:
         yourdfpy_check = helpers.submit(yourdfpy_problem, problem.urdf)
-
-        def require_yourdfpy(_tmp) -> None:
-            message = yourdfpy_check.result()
-            if message is not None:
-                raise UrdfError(problem.urdf, None, f"yourdfpy cannot load the file: {message}")
-
-        # Without a context the model build is timed as part of this solve's build.
-        result = solve_space_problem(problem, progress=say, yourdfpy_check=False)
-        baseline = None if args.no_plots else run_baseline(problem, result.context)
-        write_solution_dir(args.out, result, baseline=baseline, plots=not args.no_plots,
-                           extra_files=require_yourdfpy, submit=helpers.submit)
+        servicer = load_servicer(problem.urdf, base=problem.base, ee_frame=problem.ee_frame, yourdfpy_check=False)
+        context = load_context(problem, servicer=servicer)
+        bound = context.bound
+        formulation = bound.solver.formulation if servicer.base_kind == "planar" else "spatial"
+        say(f"problem {args.problem}: {servicer.base_kind} base, objective {problem.objective.name}, "
+            f"tf = {problem.tf:g} s, {formulation} formulation, {problem.solver.nlp_solver}")
+        result = solve(problem, context=context, progress=say)
+        baseline = None
+        if servicer.base_kind == "planar" and not args.no_plots:
+            baseline = run_baseline(context)
+        message = yourdfpy_check.result()
+        if message is not None:
+            raise UrdfError(problem.urdf, None, f"yourdfpy cannot load the file: {message}")
+        write_results_dir(args.out, result, baseline=baseline, figures=not args.no_plots, executor=helpers)
     rec = result.record()
     ver = rec["verification"]
     print(f"{result.status}: objective {rec['objective']:.8g} ({rec['objective_name']}), "
           f"base attitude final {rec['attitude']['final_rad']:.6f} rad, "
           f"peak {rec['attitude']['max_abs_rad']:.6f} rad; "
           f"verified {rec['verified']} (max state error {_fmt(ver['max_state_error'])}); "
-          f"build {rec['timing']['build_s']:.2f} s, solve {rec['timing']['solve_s']:.2f} s, "
+          f"build {rec['timing']['build_s'] + context.build_s:.2f} s, solve {rec['timing']['solve_s']:.2f} s, "
           f"process {time.perf_counter() - start:.2f} s -> {args.out}")
     return _exit_status(result)
 

@@ -5,7 +5,6 @@
 * :func:`load_servicer` — the Pinocchio model with its floating base
   (planar or spatial), as a :class:`ServicerModel`.
 * :func:`mount_arm` — write a servicer URDF from a fixed-base arm URDF.
-* :mod:`ffspace.model.coordinates` — the paper's minimal planar coordinates.
 """
 
 from .mount import mount_arm

@@ -1,27 +1,45 @@
 """ffspace.space: the free-floating manipulation layer, where model and optimiser meet.
 
-Problem files (:mod:`.problem_file`), objectives (:mod:`.objectives`), the
-full and reduced transcriptions of a planar servicer (:mod:`.formulation`),
-the end-to-end solve and results directory (:mod:`.planner`), the
-transpose-Jacobian baseline (:mod:`.baseline`), the paper's study
-(:mod:`.reproduce`) and the spatial (6-DoF) base (:mod:`.spatial`).  See
-``docs/space.md``.
+One pipeline for every base (:mod:`.pipeline`): a problem file
+(:mod:`.problem_file`) gives a :class:`SpaceProblem` (:mod:`.problem`), bound
+once to its servicer as a :class:`BoundProblem`; the formulation of the
+servicer's base kind (:mod:`.formulations`: planar full/reduced, spatial)
+writes it as an optimal control problem; :func:`solve` solves and checks it and
+returns a :class:`SpaceSolution` with its sampled :class:`Motion`
+(:mod:`.motion`).  Objectives (:mod:`.objectives`) are weighted sums of named
+terms over the formulations' named quantities.  The transpose-Jacobian
+baseline is :mod:`.baseline`.  Writing results and figures is done above this
+layer, in :mod:`ffspace.results`.  See ``docs/space.md``.
 """
 
+from .formulations import FORMULATIONS, Formulation, SpaceOCP, formulation_for
+from .motion import Motion, PlanarMotion, SpatialMotion
 from .objectives import OBJECTIVE_TERMS, ObjectiveSpec, parse_objective
-from .planner import (SpaceSolution, load_context, run_baseline, solve_space_problem,
-                      write_solution_dir)
-from .problem_file import SpaceProblem, load_problem
+from .pipeline import (N_SAMPLES, SpaceContext, SpaceSolution, baseline_record, load_context, run_baseline,
+                       solve)
+from .problem import BoundProblem, EETarget, SpaceProblem
+from .problem_file import load_problem
 
 __all__ = [
+    "BoundProblem",
+    "EETarget",
+    "FORMULATIONS",
+    "Formulation",
+    "Motion",
+    "N_SAMPLES",
     "OBJECTIVE_TERMS",
     "ObjectiveSpec",
-    "parse_objective",
+    "PlanarMotion",
+    "SpaceContext",
+    "SpaceOCP",
     "SpaceProblem",
-    "load_problem",
     "SpaceSolution",
+    "SpatialMotion",
+    "baseline_record",
+    "formulation_for",
     "load_context",
-    "solve_space_problem",
+    "load_problem",
+    "parse_objective",
     "run_baseline",
-    "write_solution_dir",
+    "solve",
 ]

@@ -25,10 +25,10 @@ from typing import TYPE_CHECKING
 import casadi as ca
 import numpy as np
 
-from .motion import SampledMotion, evaluate_motion
+from .motion import PlanarMotion, evaluate_motion
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..model.coordinates import PlanarCoordinates
+    from ..dynamics.coordinates import PlanarCoordinates
 
 __all__ = ["BaselineResult", "simulate_transpose_jacobian"]
 
@@ -56,7 +56,7 @@ class BaselineResult:
         ``None`` if it does not settle within that either.
     """
 
-    motion: SampledMotion
+    motion: PlanarMotion
     kp: float
     kd: float
     ee_error: np.ndarray

@@ -1,27 +1,79 @@
-"""A sampled motion of a planar servicer and the figures of merit it has.
+"""Sampled motions of a servicer and the figures of merit they have.
 
-Both the optimal solution and the baseline controller end up as a
-:class:`SampledMotion`: times, minimal coordinates and inertial velocities,
-joint torques, and what the dynamics say about them (accelerations, the
-reaction moment of the arm on the base at the shoulder and about the base
-centre of mass, the end-effector path).  The summary numbers of the paper's
-comparison (integral of tau_r^2, peak |tau_r|, attitude displacement) are
-computed here, in one place, for every row of the table.
+Every solve and the baseline controller end up as a motion: times,
+coordinates, velocities, joint torques, and what the dynamics say about them
+(accelerations, the reaction of the arm on the base at the shoulder and about
+the base centre of mass, the end-effector path, the attitude change).
+:class:`Motion` is the interface the results and figures read;
+:class:`PlanarMotion` (the paper's minimal coordinates, plane-normal moments)
+and :class:`SpatialMotion` (Pinocchio's coordinates, 6-D wrenches) implement
+it.  The summary numbers of a comparison table (integrals, peaks, attitude)
+are computed here, in one place.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from .objectives import ObjectiveSpec, running_cost, terminal_cost
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..model.coordinates import PlanarCoordinates
+    from ..dynamics.coordinates import PlanarCoordinates
 
-__all__ = ["SampledMotion", "evaluate_motion", "trapezoid"]
+__all__ = ["Motion", "PlanarMotion", "SpatialMotion", "evaluate_motion", "trapezoid", "WRENCH_AXES"]
+
+#: Component names of a wrench ``[force; moment]``.
+WRENCH_AXES = ("fx", "fy", "fz", "mx", "my", "mz")
+
+
+@runtime_checkable
+class Motion(Protocol):
+    """What results, tables and figures read of a sampled motion (planar or spatial base).
+
+    Attributes
+    ----------
+    t
+        Times, s, ``(N,)``.
+    q, v
+        Coordinates and velocities of the trajectory.csv contract, ``(N, nq)`` / ``(N, nv)``.
+    tau
+        Joint torques, N m, ``(N, n_arm)``.
+    attitude
+        Base attitude change from t0, rad, ``(N,)`` (planar: signed angle; spatial: rotation angle).
+    ee_xy
+        End-effector position in the inertial x-y plane, m, ``(N, 2)``.
+    moment_com
+        Moment of the arm on the base about the base CM, ``(N,)`` planar or ``(N, 3)`` spatial, N m.
+    label
+        Name of the motion in figures and tables.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    tau: np.ndarray
+    label: str
+
+    @property
+    def attitude(self) -> np.ndarray: ...
+
+    @property
+    def ee_xy(self) -> np.ndarray: ...
+
+    def metrics(self) -> dict[str, Any]: ...
+
+    def extra_columns(self) -> dict[str, np.ndarray]: ...
+
+    def objective_value(self, spec: ObjectiveSpec) -> float: ...
+
+    @property
+    def attitude_final_rad(self) -> float: ...
+
+    @property
+    def attitude_max_abs_rad(self) -> float: ...
 
 
 def trapezoid(y: np.ndarray, t: np.ndarray) -> float:
@@ -45,8 +97,8 @@ def trapezoid(y: np.ndarray, t: np.ndarray) -> float:
 
 
 @dataclass
-class SampledMotion:
-    """One motion sampled on a time grid (planar base, minimal coordinates).
+class PlanarMotion:
+    """One motion of a planar servicer sampled on a time grid (the paper's minimal coordinates).
 
     Attributes
     ----------
@@ -99,10 +151,29 @@ class SampledMotion:
         float
             Its value on this motion.
         """
-        values = running_cost(spec, {"tau_r": self.tau_r, "tau_r_com": self.tau_r_com,
-                                     "omega_base": self.v[:, 2], "tau": self.tau})
+        values = running_cost(spec, {"moment_shoulder": self.tau_r[:, None], "moment_base_com": self.tau_r_com[:, None],
+                                     "omega_base": self.v[:, 2:3], "tau": self.tau})
         integral = trapezoid(np.broadcast_to(values, self.t.shape), self.t)
-        return integral + float(terminal_cost(spec, self.q[0, 2], self.q[-1, 2]))
+        return integral + float(terminal_cost(spec, {"attitude_change_sq": (self.q[-1, 2] - self.q[0, 2]) ** 2}))
+
+    @property
+    def attitude_final_rad(self) -> float:
+        """Attitude change at tf, rad (signed)."""
+        return float(self.attitude[-1])
+
+    @property
+    def attitude_max_abs_rad(self) -> float:
+        """Largest attitude change, rad."""
+        return float(np.max(np.abs(self.attitude)))
+
+    @property
+    def moment_com(self) -> np.ndarray:
+        """Plane-normal moment of the arm on the base about the base CM, N m."""
+        return self.tau_r_com
+
+    def extra_columns(self) -> dict[str, np.ndarray]:
+        """Extra ``trajectory.csv`` columns: the reaction moments about the shoulder and the base CM."""
+        return {"tau_r": self.tau_r, "tau_r_com": self.tau_r_com}
 
     def metrics(self) -> dict[str, float]:
         """The comparison-table numbers.
@@ -128,7 +199,7 @@ class SampledMotion:
 
 
 def evaluate_motion(coords: "PlanarCoordinates", ee_frame: str, t: np.ndarray, q: np.ndarray,
-                    v: np.ndarray, tau: np.ndarray, label: str = "") -> SampledMotion:
+                    v: np.ndarray, tau: np.ndarray, label: str = "") -> PlanarMotion:
     """Complete sampled states and torques with the dynamics' quantities.
 
     Parameters
@@ -148,7 +219,7 @@ def evaluate_motion(coords: "PlanarCoordinates", ee_frame: str, t: np.ndarray, q
 
     Returns
     -------
-    SampledMotion
+    PlanarMotion
         With accelerations, reaction moments and the end-effector path.
     """
     t = np.asarray(t, dtype=float)
@@ -161,9 +232,126 @@ def evaluate_motion(coords: "PlanarCoordinates", ee_frame: str, t: np.ndarray, q
     reaction = coords.reaction_wrench.map(n_samples)
     w_shoulder, w_com = reaction(q.T, v.T, a.T)
     ee = np.array(coords.frame_position(ee_frame).map(n_samples)(q.T)).T
-    return SampledMotion(
+    return PlanarMotion(
         t=t, q=q, v=v, tau=tau, a=a,
         tau_r=np.array(w_shoulder)[5, :].copy(),
         tau_r_com=np.array(w_com)[5, :].copy(),
         ee_xy=ee[:, :2].copy(), label=label,
     )
+
+
+@dataclass
+class SpatialMotion:
+    """A sampled motion of a spatial (6-DoF base) servicer.
+
+    Attributes
+    ----------
+    t
+        Times, s, ``(N,)``.
+    q, v
+        Pinocchio configuration (base quaternion normalised) and velocity,
+        ``(N, nq)`` and ``(N, nv)``.
+    tau
+        Joint torques, N m, ``(N, n_arm)``.
+    a
+        Accelerations, ``(N, nv)``.
+    w_shoulder, w_com
+        Wrench of the arm on the base, ``[force; moment]`` in base-body axes,
+        moment about the shoulder / base CM, ``(N, 6)``, N and N m.
+    ee_position
+        End-effector position, world frame, m, ``(N, 3)``.
+    momentum
+        Total ``[linear; angular about the world origin]``, world axes, ``(N, 6)``.
+    attitude
+        Base attitude disturbance angle from t0, rad, ``(N,)``.
+    quat_norm_error_samples
+        ``max | |quat| - 1 |`` of the state polynomial on the samples (before normalising).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    tau: np.ndarray
+    a: np.ndarray
+    w_shoulder: np.ndarray
+    w_com: np.ndarray
+    ee_position: np.ndarray
+    momentum: np.ndarray
+    attitude: np.ndarray
+    quat_norm_error_samples: float = 0.0
+    label: str = ""
+
+    @property
+    def ee_xy(self) -> np.ndarray:
+        """End-effector position projected on the inertial x-y plane, m."""
+        return self.ee_position[:, :2]
+
+    @property
+    def moment_com(self) -> np.ndarray:
+        """Moment of the arm on the base about the base CM, base axes, N m, ``(N, 3)``."""
+        return self.w_com[:, 3:]
+
+    @property
+    def attitude_final_rad(self) -> float:
+        """Rotation angle of the base at tf from its initial attitude, rad."""
+        return float(self.attitude[-1])
+
+    @property
+    def attitude_max_abs_rad(self) -> float:
+        """Largest rotation angle of the base, rad."""
+        return float(self.attitude.max())
+
+    def objective_value(self, spec: ObjectiveSpec) -> float:
+        """An objective evaluated on the samples (trapezoidal integral plus end-point terms).
+
+        Parameters
+        ----------
+        spec
+            The objective.
+
+        Returns
+        -------
+        float
+            Its value on this motion.
+        """
+        values = running_cost(spec, {"moment_shoulder": self.w_shoulder[:, 3:], "moment_base_com": self.w_com[:, 3:],
+                                     "omega_base": self.v[:, 3:6], "tau": self.tau})
+        integral = trapezoid(np.broadcast_to(values, self.t.shape), self.t)
+        return integral + float(terminal_cost(spec, {"attitude_change_sq": 4.0 * np.sin(self.attitude[-1] / 2) ** 2}))
+
+    def metrics(self) -> dict[str, Any]:
+        """Summary numbers: integrals (trapezoid), peaks, attitude angle, momentum.
+
+        Returns
+        -------
+        dict
+            ``integral_m_shoulder_sq`` and ``integral_m_com_sq`` (N^2 m^2 s),
+            ``peak_m_shoulder``, ``peak_m_com`` (N m), ``integral_omega_sq``
+            (rad^2/s), ``integral_effort`` (N^2 m^2 s), ``attitude_final_rad``,
+            ``attitude_max_rad``, ``max_abs_momentum``, ``ee_final`` (m, list).
+        """
+        m_sh = np.linalg.norm(self.w_shoulder[:, 3:], axis=1)
+        m_com = np.linalg.norm(self.w_com[:, 3:], axis=1)
+        return {
+            "integral_m_shoulder_sq": trapezoid(m_sh**2, self.t),
+            "peak_m_shoulder": float(m_sh.max()),
+            "integral_m_com_sq": trapezoid(m_com**2, self.t),
+            "peak_m_com": float(m_com.max()),
+            "integral_omega_sq": trapezoid(np.sum(self.v[:, 3:6] ** 2, axis=1), self.t),
+            "integral_effort": trapezoid(np.sum(self.tau**2, axis=1), self.t),
+            "attitude_final_rad": float(self.attitude[-1]),
+            "attitude_max_rad": float(self.attitude.max()),
+            "max_abs_momentum": float(np.abs(self.momentum).max()),
+            "ee_final": self.ee_position[-1].tolist(),
+        }
+
+    def extra_columns(self) -> dict[str, np.ndarray]:
+        """Extra ``trajectory.csv`` columns: reaction wrenches, attitude angle, end effector."""
+        out: dict[str, np.ndarray] = {}
+        for name, w in (("w_com", self.w_com), ("w_shoulder", self.w_shoulder)):
+            for k, axis in enumerate(WRENCH_AXES):
+                out[f"{name}:{axis}"] = w[:, k]
+        out["attitude_rad"] = self.attitude
+        for k, axis in enumerate("xyz"):
+            out[f"ee:{axis}"] = self.ee_position[:, k]
+        return out

@@ -37,7 +37,7 @@ from typing import Any
 from ..errors import ChoiceError
 
 __all__ = ["OBJECTIVE_TERMS", "TERMINAL_TERMS", "ObjectiveSpec", "parse_objective", "running_cost",
-           "terminal_cost", "sum_squares"]
+           "terminal_cost", "sum_squares", "TERM_QUANTITIES"]
 
 #: The named objective terms and what each integrand is.
 OBJECTIVE_TERMS: dict[str, str] = {
@@ -50,6 +50,15 @@ OBJECTIVE_TERMS: dict[str, str] = {
 
 #: Terms evaluated at the end points rather than integrated.
 TERMINAL_TERMS = frozenset({"attitude_final"})
+
+#: The named quantity of a formulation that each term squares (running terms) or is (end-point terms).
+TERM_QUANTITIES: dict[str, str] = {
+    "shoulder": "moment_shoulder",
+    "base_com": "moment_base_com",
+    "attitude": "omega_base",
+    "effort": "tau",
+    "attitude_final": "attitude_change_sq",
+}
 
 _TERM_RE = re.compile(r"^\s*(?:([0-9]*\.?[0-9]+(?:[eE][+-]?[0-9]+)?)\s*\*\s*)?([A-Za-z_]+)\s*$")
 
@@ -152,61 +161,57 @@ def parse_objective(text: str) -> ObjectiveSpec:
 
 
 def running_cost(spec: ObjectiveSpec, quantities: Mapping[str, Any]) -> Any:
-    """The objective's integrand from named per-time quantities.
+    """The objective's integrand from the named physical quantities of a formulation.
 
-    Works on CasADi expressions and on numpy arrays alike (the integrand is a
-    polynomial of the quantities).
+    Every running term is the sum of squares of one quantity
+    (:data:`TERM_QUANTITIES`), so a term is written once for every base:
+    each formulation provides the quantities, planar ones as scalars (the
+    plane-normal moment and rate), spatial ones as 3-vectors.  Works on
+    CasADi expressions and on numpy samples alike (one row per sample, the
+    vector along the last axis).
 
     Parameters
     ----------
     spec
         The objective.
     quantities
-        ``tau_r`` (shoulder reaction moment about the plane normal, N m),
-        ``tau_r_com`` (about the base CM, N m), ``omega_base`` (rad/s) and
-        ``tau`` (joint torques, a vector or an ``(N, n)`` array).
+        ``moment_shoulder``, ``moment_base_com`` (moment of the arm on the
+        base about the shoulder / the base CM, N m), ``omega_base`` (rad/s)
+        and ``tau`` (joint torques, N m).
 
     Returns
     -------
     object
         The weighted integrand, same kind as the inputs.
     """
-    total = 0
+    total: Any = 0
     for name, weight in spec.terms:
-        if name in TERMINAL_TERMS:
-            continue
-        if name == "shoulder":
-            term = quantities["tau_r"] ** 2
-        elif name == "base_com":
-            term = quantities["tau_r_com"] ** 2
-        elif name == "attitude":
-            term = quantities["omega_base"] ** 2
-        else:
-            tau = quantities["tau"]
-            term = sum_squares(tau)
-        total = total + weight * term
+        if name not in TERMINAL_TERMS:
+            total = total + weight * sum_squares(quantities[TERM_QUANTITIES[name]])
     return total
 
 
-def terminal_cost(spec: ObjectiveSpec, theta_initial: Any, theta_final: Any) -> Any:
-    """The objective's end-point terms.
+def terminal_cost(spec: ObjectiveSpec, quantities: Mapping[str, Any]) -> Any:
+    """The objective's end-point terms from the named end-point quantities.
 
     Parameters
     ----------
     spec
         The objective.
-    theta_initial, theta_final
-        Base attitude at t0 and tf, rad (CasADi expressions or numbers).
+    quantities
+        ``attitude_change_sq``: the squared attitude change from t0 to tf
+        (planar ``(theta_f - theta_0)^2``; spatial ``4 sin^2(angle / 2)``,
+        a smooth function equal to ``angle^2`` to second order), rad^2.
 
     Returns
     -------
     object
         The weighted end-point cost (0 when the objective has none).
     """
-    total = 0
+    total: Any = 0
     for name, weight in spec.terms:
-        if name == "attitude_final":
-            total = total + weight * (theta_final - theta_initial) ** 2
+        if name in TERMINAL_TERMS:
+            total = total + weight * quantities[TERM_QUANTITIES[name]]
     return total
 
 

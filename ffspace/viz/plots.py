@@ -11,10 +11,17 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..space.motion import Motion, SpatialMotion
 
 __all__ = [
     "FIGURE_FILES",
+    "SPATIAL_FIGURE_FILES",
+    "plot_attitude_angle",
+    "plot_reaction_wrench",
+    "spatial_figure_jobs",
     "paper_figure_jobs",
     "plot_joint_torques",
     "plot_end_effector_path",
@@ -35,6 +42,14 @@ FIGURE_FILES = {
     "fig6": "fig6_baseline_attitude.png",
     "fig7": "fig7_baseline_reaction_torque.png",
     "overlay": "attitude_all_objectives.png",
+}
+
+#: File names of a spatial base's figures.
+SPATIAL_FIGURE_FILES = {
+    "torques": "joint_torques.png",
+    "ee_path": "end_effector_path.png",
+    "attitude": "base_attitude_angle.png",
+    "wrench": "reaction_wrench_base_com.png",
 }
 
 
@@ -78,7 +93,7 @@ def _plot_over_time(path: str | Path, curves: Sequence[tuple[Any, Any, dict]], y
     return _finish(fig, ax, path, title)
 
 
-def plot_joint_torques(motion: Any, path: str | Path, joint_names: Sequence[str] | None = None,
+def plot_joint_torques(motion: Motion, path: str | Path, joint_names: Sequence[str] | None = None,
                        tau_max: Sequence[float] | None = None) -> Path:
     """Figure 2: the joint torques over time.
 
@@ -105,7 +120,7 @@ def plot_joint_torques(motion: Any, path: str | Path, joint_names: Sequence[str]
                            hlines=[level for b in bounds for level in (b, -b)])
 
 
-def plot_end_effector_path(motions: Any | Sequence[Any], path: str | Path) -> Path:
+def plot_end_effector_path(motions: Motion | Sequence[Motion], path: str | Path) -> Path:
     """Figure 3: the end-effector path in the inertial plane.
 
     Parameters
@@ -316,3 +331,96 @@ def write_paper_figures(out_dir: str | Path, optimal: Any, baseline: Any | None 
     from .._background import collect
 
     return collect({key: submit(fn, *args) for key, (fn, *args) in jobs.items()})
+
+
+def plot_attitude_angle(motion: Motion, path: str | Path) -> Path:
+    """The rotation angle of a spatial base from its initial attitude.
+
+    Parameters
+    ----------
+    motion
+        The sampled motion (``attitude``: the angle of ``quat_0^-1 quat(t)``, rad).
+    path
+        PNG file to write.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
+    return _plot_over_time(path, [(motion.t, motion.attitude, {"label": motion.label})],
+                           "base rotation angle from t0 (rad)", "Base attitude disturbance")
+
+
+def plot_reaction_wrench(motion: SpatialMotion, path: str | Path) -> Path:
+    """The six components of the wrench the arm exerts on the base, about the base CM.
+
+    Forces (N) and moments (N m) on two axes: the moments are what turn the base.
+
+    Parameters
+    ----------
+    motion
+        A spatial motion (``w_com``: ``[force; moment]`` in base-body axes).
+    path
+        PNG file to write.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
+    plt = _pyplot()
+    fig, (ax_f, ax_m) = plt.subplots(2, 1, figsize=(6.4, 5.6), sharex=True)
+    for k, axis in enumerate("xyz"):
+        ax_f.plot(motion.t, motion.w_com[:, k], label=f"f{axis}")
+        ax_m.plot(motion.t, motion.w_com[:, 3 + k], label=f"m{axis}")
+    ax_f.set_ylabel("force on the base (N)")
+    ax_f.grid(True, alpha=0.3)
+    ax_f.legend()
+    ax_m.set_xlabel("time t (s)")
+    ax_m.set_ylabel("moment about the base CM (N m)")
+    return _finish_two(fig, ax_f, ax_m, path, f"Reaction wrench on the base, base axes ({motion.label})")
+
+
+def _finish_two(fig: Any, ax_top: Any, ax_bottom: Any, path: str | Path, title: str) -> Path:
+    ax_top.set_title(title)
+    ax_bottom.grid(True, alpha=0.3)
+    ax_bottom.legend()
+    w, h = fig.get_size_inches()
+    fig.subplots_adjust(left=0.95 / w, right=1 - 0.2 / w, bottom=0.6 / h, top=1 - 0.4 / h)
+    fig.savefig(path, dpi=110)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    return Path(path)
+
+
+def spatial_figure_jobs(out_dir: str | Path, motion: SpatialMotion, joint_names: Sequence[str] | None = None,
+                        tau_max: Sequence[float] | None = None) -> dict[str, tuple[Any, ...]]:
+    """The figures of a spatial base's solution, as ``key -> (function, *arguments)`` jobs.
+
+    Joint torques, the end-effector path (x-y projection), the base rotation
+    angle and the six components of the reaction wrench about the base CM.
+
+    Parameters
+    ----------
+    out_dir
+        Existing directory.
+    motion
+        The sampled spatial motion.
+    joint_names, tau_max
+        For the torque figure.
+
+    Returns
+    -------
+    dict
+        Figure key (of :data:`SPATIAL_FIGURE_FILES`) -> job.
+    """
+    out_dir = Path(out_dir)
+    files = SPATIAL_FIGURE_FILES
+    return {
+        "torques": (plot_joint_torques, motion, out_dir / files["torques"], joint_names, tau_max),
+        "ee_path": (plot_end_effector_path, [motion], out_dir / files["ee_path"]),
+        "attitude": (plot_attitude_angle, motion, out_dir / files["attitude"]),
+        "wrench": (plot_reaction_wrench, motion, out_dir / files["wrench"]),
+    }

@@ -21,9 +21,12 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .planner import (SpaceSolution, baseline_record, load_context, run_baseline, solve_space_problem)
-from .problem_file import SpaceProblem, load_problem
-from .results import atomic_output_dir, write_json
+from typing import Any
+
+from .._io import atomic_output_dir, write_json
+from ..space import SpaceProblem, SpaceSolution, baseline_record, load_context, load_problem, run_baseline, solve
+from .directory import write_solution_files
+from .figures import Executor, run_jobs, wait_for
 
 __all__ = ["DEFAULT_OBJECTIVES", "OBJECTIVE_SOLVER_OVERRIDES", "PAPER_PROBLEM", "ReproduceSummary", "reproduce", "format_table"]
 
@@ -152,7 +155,8 @@ def format_table(rows: Sequence[dict], markdown: bool = False) -> str:
 def reproduce(out_dir: str | Path, problem: SpaceProblem | str | Path | None = None,
               objectives: Sequence[str] = DEFAULT_OBJECTIVES, appendix: bool = True,
               appendix_samples: int = 200, progress: Callable[[str], None] | None = print,
-              plots: bool = True, html: bool = True, **solve_options) -> ReproduceSummary:
+              plots: bool = True, html: bool = True, executor: Executor | None = None,
+              **solve_options: Any) -> ReproduceSummary:
     """Run the paper's study and write it to ``out_dir``.
 
     Parameters
@@ -175,6 +179,10 @@ def reproduce(out_dir: str | Path, problem: SpaceProblem | str | Path | None = N
     html
         Write a self-contained meshcat page (``playback.html``) for every
         objective and for the baseline.
+    executor
+        Where to draw the figures while the next objectives solve (anything
+        with ``submit(fn, *args) -> Future``, e.g. the command's helper
+        processes); default here, after each solve.
     **solve_options
         Passed to :func:`ffspace.ocp.solve` (e.g. ``mesh=``).
 
@@ -194,25 +202,24 @@ def reproduce(out_dir: str | Path, problem: SpaceProblem | str | Path | None = N
         problem = PAPER_PROBLEM
     if not isinstance(problem, SpaceProblem):
         problem = load_problem(problem)
-    from .._background import Background, collect
     from ..trajectory import Trajectory
+    from ..viz.plots import paper_figure_jobs
 
     if html:
         from ..viz.playback import export_html
-    # Figures are drawn by two forked helpers while this process goes on solving
-    # (the helpers finish inside the output directory's context, so a failure
-    # anywhere leaves out_dir untouched and no helper writing into a removed tree).
-    with atomic_output_dir(out_dir) as tmp, \
-            Background(workers=2 if plots else 0, preload=("matplotlib.pyplot",) if plots else ()) as helpers:
-        figures: dict[str, object] = {}
+    # With an executor the figures are drawn while this process goes on solving; they are all
+    # finished inside the output directory's context, so a failure anywhere leaves out_dir untouched.
+    with atomic_output_dir(out_dir) as tmp:
+        figures: dict[str, Any] = {}
 
         def draw(directory: Path, optimal, others=(), tau_max=None) -> None:
-            from ..viz.plots import paper_figure_jobs
-
             jobs = paper_figure_jobs(directory, optimal, base.motion, others=others,
-                                     joint_names=context.joint_names, tau_max=tau_max)
-            for key, (fn, *args) in jobs.items():
-                figures[f"{directory.name}/{key}"] = helpers.submit(fn, *args)
+                                     joint_names=list(context.bound.joint_names), tau_max=tau_max)
+            if executor is None:
+                run_jobs(jobs)
+            else:
+                figures.update({f"{directory.name}/{key}": executor.submit(fn, *args)
+                                for key, (fn, *args) in jobs.items()})
 
         report = None
         if appendix:
@@ -226,7 +233,7 @@ def reproduce(out_dir: str | Path, problem: SpaceProblem | str | Path | None = N
         context = load_context(problem)
         # the baseline first: its motion is in every objective's Figures 3, 6 and 7
         say("--- baseline: transpose-Jacobian PD")
-        base = run_baseline(problem, context, find_settle_time=True)
+        base = run_baseline(context, find_settle_time=True)
         base_rec = baseline_record(base)
         say(f"baseline: kp = {base.kp:g} N/m, kd = {base.kd:g} N s/m, end-effector error at tf "
             f"{base.ee_error[-1]:.4f} m, settled within tf: {base.settled} "
@@ -240,29 +247,27 @@ def reproduce(out_dir: str | Path, problem: SpaceProblem | str | Path | None = N
             if overrides:
                 say(f"solver settings for this objective: {overrides}")
                 spec_problem = spec_problem.with_solver(**overrides)
-            r = solve_space_problem(spec_problem, context=context, progress=say, **solve_options)
+            r = solve(spec_problem, context=context, progress=say, **solve_options)
             say(f"{r.status}: objective {r.solution.objective:.8g}, solve {r.timing['solve_s']:.2f} s")
             results.append(r)
             sub = tmp / _slug(r.problem.objective.name)
             sub.mkdir()
-            write_json(sub / "solution.json", r.record())
-            trajectory = r.trajectory()
-            trajectory.write_csv(sub / "trajectory.csv")
+            write_solution_files(sub, r)
             if plots:
                 draw(sub, r.motion)
             if html:
-                export_html(context.servicer, trajectory, sub / "playback.html")
+                export_html(context.servicer, r.trajectory(), sub / "playback.html")
 
         bdir = tmp / "baseline"
         bdir.mkdir()
         write_json(bdir / "baseline.json", base_rec)
         base_trajectory = Trajectory.from_arrays(
             context.servicer, base.motion.t, base.motion.q, base.motion.v, base.motion.tau,
-            extra={"tau_r": base.motion.tau_r, "tau_r_com": base.motion.tau_r_com})
+            extra=base.motion.extra_columns())
         base_trajectory.write_csv(bdir / "trajectory.csv")
         if plots and results:
-            tau_max = problem.effective_torque_bounds(context.joint_names, context.effort_limits)
-            draw(tmp, results[0].motion, others=[r.motion for r in results[1:]], tau_max=list(tau_max.values()))
+            draw(tmp, results[0].motion, others=[r.motion for r in results[1:]],
+                 tau_max=[float(x) for x in context.bound.torque_max])
         if html:
             export_html(context.servicer, base_trajectory, bdir / "playback.html")
 
@@ -275,7 +280,7 @@ def reproduce(out_dir: str | Path, problem: SpaceProblem | str | Path | None = N
                                    all_optimal=all(r.optimal for r in results), out_dir=Path(out_dir),
                                    baseline=base_rec)
         table = format_table(rows)
-        collect(figures)  # every figure written (or its error raised) before the swap
+        wait_for(figures)  # every figure written (or its error raised) before the swap
         summary.timing = {"total_s": time.perf_counter() - start}
         write_json(tmp / "summary.json", summary.to_dict())
         (tmp / "summary.md").write_text(_markdown(summary, problem), encoding="utf-8")

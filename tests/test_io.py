@@ -1,4 +1,4 @@
-"""Tests of ffspace.space.results: atomic results directories and JSON output."""
+"""Tests of ffspace._io: atomic results directories and JSON output."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from ffspace.errors import FFSpaceError
-from ffspace.space.results import atomic_output_dir, json_safe, write_json
+from ffspace._io import atomic_output_dir, json_safe, write_json
 
 
 def test_new_dir_appears_only_at_the_end(tmp_path):
@@ -55,17 +55,3 @@ def test_json_safe(tmp_path):
     path = write_json(tmp_path / "x.json", data)
     assert json.loads(path.read_text()) == {"a": 1.5, "b": [0, 1, 2], "c": None, "d": True, "e": [2]}
     assert json_safe(float("nan")) is None
-
-
-def test_contract_status_words():
-    from types import SimpleNamespace as NS
-
-    from ffspace.space.results import contract_status
-
-    assert contract_status(NS(success=True, verified=True, status="Solve_Succeeded")) == "optimal"
-    assert contract_status(NS(success=True, verified=True, status="x"), checks_passed=False) == "unverified"
-    assert contract_status(NS(success=True, verified=False, status="Solve_Succeeded")) == "unverified"
-    assert contract_status(NS(success=False, verified=False, status="Infeasible_Problem_Detected")) == "infeasible"
-    assert contract_status(NS(success=False, verified=False, status="Maximum_Iterations_Exceeded")) \
-        == "Maximum_Iterations_Exceeded"
-    assert contract_status(NS(success=False, verified=True, status="optimal")) == "failed"

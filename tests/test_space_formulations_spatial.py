@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -10,22 +11,16 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from ffspace.dynamics import SymbolicDynamics
-from ffspace.errors import ModelError, ProblemFileError
+from ffspace.errors import ProblemFileError
 from ffspace.model import load_servicer
 from ffspace.model.mount import mount_arm
 from ffspace.ocp import Mesh
+from ffspace.results import write_results_dir
+from ffspace.space import EETarget, load_context, load_problem, solve
+from ffspace.space._quaternion import attitude_angle
+from ffspace.space.formulations import PlanarFormulation, SpatialFormulation
 from ffspace.space.problem_file import parse_problem
-from ffspace.space.spatial import (
-    EETarget,
-    attitude_angle,
-    build_spatial_ocp,
-    is_spatial_problem_file,
-    load_spatial_problem,
-    resimulate_pinocchio,
-    solve_spatial_file,
-    solve_spatial_problem,
-    write_spatial_solution_dir,
-)
+from ffspace.space.resimulation import resimulate_pinocchio
 from ffspace.trajectory import Trajectory
 
 JOINTS = ("j1", "j2", "j3")
@@ -86,19 +81,22 @@ def _problem(servicer, objective="effort", final=True, tf=3.0, intervals=3, degr
     return parse_problem(raw)
 
 
+def _solve(problem, servicer, **options):
+    return solve(problem, load_context(problem, servicer=servicer), **options)
+
+
 @pytest.fixture(scope="module")
 def effort_result(model_side):
-    servicer, dynamics = model_side
-    return solve_spatial_problem(_problem(servicer, "effort"), servicer, dynamics, n_samples=301,
-                                 mesh=Mesh.uniform(3, 8), refine=False)
+    servicer, _ = model_side
+    return _solve(_problem(servicer, "effort"), servicer, n_samples=301, mesh=Mesh.uniform(3, 8), refine=False)
 
 
 @pytest.fixture(scope="module")
 def attitude_result(model_side, effort_result):
-    servicer, dynamics = model_side
+    servicer, _ = model_side
     # warm-started from the least-effort motion, as the examples do
-    return solve_spatial_problem(_problem(servicer, "attitude+0.01*effort"), servicer, dynamics, n_samples=301,
-                                 mesh=Mesh.uniform(3, 8), refine=False, guess=effort_result)
+    return _solve(_problem(servicer, "attitude+0.01*effort"), servicer, n_samples=301,
+                  mesh=Mesh.uniform(3, 8), refine=False, guess=effort_result)
 
 
 def test_dynamics_do_not_depend_on_base_pose(model_side):
@@ -180,7 +178,7 @@ def test_resimulation_with_numeric_pinocchio_matches(effort_result, model_side):
     model = servicer.model
     sol = effort_result.solution
     breaks = sol.t0 + (sol.tf - sol.t0) * sol.mesh.breaks
-    q0, v0 = effort_result.transcription.q0, effort_result.transcription.v0
+    q0, v0 = effort_result.space_ocp.data["q0"], effort_result.space_ocp.data["v0"]
     ts, q_sim, v_sim = resimulate_pinocchio(servicer, q0, v0, sol.u, breaks, 150)
     x = sol.x(ts)
     q_pol = x[:, :model.nq].copy()
@@ -199,7 +197,7 @@ def test_momentum_stays_zero(effort_result, model_side):
     data = model.createData()
     assert effort_result.checks["max_abs_momentum"] < 1e-5
     sol = effort_result.solution
-    q0, v0 = effort_result.transcription.q0, effort_result.transcription.v0
+    q0, v0 = effort_result.space_ocp.data["q0"], effort_result.space_ocp.data["v0"]
     _, q_sim, v_sim = resimulate_pinocchio(servicer, q0, v0, sol.u,
                                            sol.t0 + (sol.tf - sol.t0) * sol.mesh.breaks, 50)
     h = np.array([np.asarray(pin.computeCentroidalMomentum(model, data, q, v).vector)
@@ -220,7 +218,7 @@ def test_minimising_attitude_disturbance_beats_effort(effort_result, attitude_re
 
 def test_trajectory_csv_has_pinocchio_columns(effort_result, model_side, tmp_path):
     servicer, _ = model_side
-    out = write_spatial_solution_dir(tmp_path / "run", effort_result)
+    out = write_results_dir(tmp_path / "run", effort_result, figures=False)
     traj = Trajectory.read_csv(out / "trajectory.csv")
     assert traj.q_names == servicer.q_names
     assert traj.v_names == servicer.v_names
@@ -242,8 +240,8 @@ def test_ee_target_reached(model_side, effort_result):
     # a target the arm can reach: the end pose of the effort solution, joints free at tf
     p_target = effort_result.motion.ee_position[-1] + np.array([0.0, 0.05, -0.05])
     target = EETarget.from_rpy(p_target)
-    res = solve_spatial_problem(_problem(servicer, "effort", final=False), servicer, dynamics,
-                                ee_target=target, n_samples=101, mesh=Mesh.uniform(3, 8), refine=False)
+    res = _solve(replace(_problem(servicer, "effort", final=False), ee_target=target), servicer,
+                 n_samples=101, mesh=Mesh.uniform(3, 8), refine=False)
     assert res.optimal, res.status
     np.testing.assert_allclose(res.motion.ee_position[-1], p_target, atol=1e-6)
     assert res.checks["pinocchio_final_ee_error_m"] < 1e-5
@@ -252,9 +250,8 @@ def test_ee_target_reached(model_side, effort_result):
 def test_unreachable_target_is_reported_not_optimal(model_side):
     servicer, dynamics = model_side
     target = EETarget.from_rpy([5.0, 0.0, 0.0])  # the arm reaches about 1.2 m
-    res = solve_spatial_problem(_problem(servicer, "effort", final=False, intervals=2, degree=4),
-                                servicer, dynamics, ee_target=target, n_samples=51, refine=False,
-                                solver_options={"ipopt": {"max_iter": 60}})
+    res = _solve(replace(_problem(servicer, "effort", final=False, intervals=2, degree=4), ee_target=target),
+                 servicer, n_samples=51, refine=False, solver_options={"ipopt": {"max_iter": 60}})
     assert not res.optimal
     assert res.status != "optimal"
     assert res.record()["status"] == res.status
@@ -265,14 +262,20 @@ def test_bad_input_is_reported(model_side, tmp_path):
     bad = _problem(servicer)
     bad = type(bad)(**{**bad.__dict__, "torque_bounds": {"wrist": 1.0}})
     with pytest.raises(ProblemFileError, match="no arm joint 'wrist'"):
-        build_spatial_ocp(bad, servicer, dynamics)
+        bad.bind(servicer)
     with pytest.raises(ProblemFileError, match="final.joints"):
-        build_spatial_ocp(_problem(servicer, final=False), servicer, dynamics)
-    with pytest.raises(ModelError, match="unit quaternion"):
-        build_spatial_ocp(_problem(servicer), servicer, dynamics, base_pose0=[0, 0, 0, 0, 0, 0, 2])
+        _problem(servicer, final=False).bind(servicer)
+    not_unit = _problem(servicer, initial={"joints": dict(Q0), "base_pose": {"qw": 2.0}})
+    with pytest.raises(ProblemFileError, match="initial.base_pose.*must be unit"):
+        not_unit.bind(servicer)
     planar_base = _problem(servicer, initial={"joints": dict(Q0), "base_twist": {"omega": 0.1}})
     with pytest.raises(ProblemFileError, match="initial.base_twist"):
-        build_spatial_ocp(planar_base, servicer, dynamics)
+        planar_base.bind(servicer)
+    planar_pose = _problem(servicer, initial={"joints": dict(Q0), "base_pose": {"theta": 0.1}})
+    with pytest.raises(ProblemFileError, match="initial.base_pose.theta.*x, y, z, qx, qy, qz, qw"):
+        planar_pose.bind(servicer)
+    with pytest.raises(ProblemFileError, match="solver.formulation"):
+        _problem(servicer, solver={"formulation": "full"}).bind(servicer)
 
 
 def test_problem_file_spatial_keys(model_side, tmp_path):
@@ -295,24 +298,24 @@ torque = {{ j1 = 4.0, j2 = 4.0, j3 = 4.0 }}
 """
     path = tmp_path / "p.toml"
     path.write_text(text.replace('"pi/2"', "1.5707963267948966"))
-    problem, target, pose0 = load_spatial_problem(path)
+    problem = load_problem(path)
+    target = problem.ee_target
     assert problem.objective.weights == {"base_com": 1.0, "effort": 0.01}
     np.testing.assert_allclose(target.position, [0.5, 0.2, 0.8])
     np.testing.assert_allclose(target.rpy(), [0.0, np.pi / 2, 0.0], atol=1e-9)
-    np.testing.assert_allclose(pose0, [1.0, 0, 0, 0, 0, 0.6, 0.8])
+    np.testing.assert_allclose(problem.bind(servicer).base_pose0, [1.0, 0, 0, 0, 0, 0.6, 0.8])
     path.write_text(text.replace('"pi/2"', "1.0").replace("qz = 0.6", "qz = 0.7"))
     with pytest.raises(ProblemFileError, match="initial.base_pose"):
-        load_spatial_problem(path)
+        load_problem(path).bind(servicer)
     path.write_text(text.replace('"pi/2"', "1.0").replace("ee_position", "ee_place"))
     with pytest.raises(ProblemFileError, match="target.ee_place"):
-        load_spatial_problem(path)
+        load_problem(path)
 
 
 def test_ur5_smoke(erd_arm_urdfs, tmp_path):
     out = mount_arm(erd_arm_urdfs["ur5"], 200.0, (20.0, 20.0, 20.0), (0.0, 0.0, 0.5),
                     out_path=tmp_path / "ur5_servicer.urdf", base_kind="spatial")
     servicer = load_servicer(out)
-    dynamics = SymbolicDynamics(servicer.model)
     joints = servicer.arm_joint_names
     q0 = dict(zip(joints, [0.0, -1.2, 1.5, -1.8, -1.57, 0.0]))
     qf = dict(zip(joints, [0.8, -1.0, 1.2, -1.6, -1.57, 0.3]))
@@ -321,7 +324,7 @@ def test_ur5_smoke(erd_arm_urdfs, tmp_path):
         "initial": {"joints": q0}, "final": {"joints": qf, "joint_rates": {j: 0.0 for j in joints}},
         "bounds": {"torque": {j: 30.0 for j in joints}},
         "solver": {"intervals": 2, "degree": 6}})
-    res = solve_spatial_problem(problem, servicer, dynamics, n_samples=101, refine=False)
+    res = _solve(problem, servicer, n_samples=101, refine=False)
     assert res.solution.success
     assert res.checks["quat_norm_error_mesh"] < 1e-8
     assert res.checks["pinocchio_max_q_error"] < 1e-4
@@ -350,9 +353,18 @@ degree = 8
 """
     path = tmp_path / "spatial.toml"
     path.write_text(text)
-    # the URDF's floating root joint makes it spatial; the paper's problem is planar
-    assert is_spatial_problem_file(path)
-    assert not is_spatial_problem_file(Path(__file__).resolve().parents[1] / "problems" / "crain_ulrich.toml")
-    result = solve_spatial_file(path, refine=False, n_samples=51)
+    # the URDF's floating root joint makes it spatial (the model decides, not the file's keys);
+    # the paper's problem is planar
+    assert isinstance(load_context(load_problem(path)).formulation, SpatialFormulation)
+    paper = Path(__file__).resolve().parents[1] / "problems" / "crain_ulrich.toml"
+    assert isinstance(load_context(load_problem(paper)).formulation, PlanarFormulation)
+    result = solve(load_problem(path), refine=False, n_samples=51)
     assert result.optimal, result.status
     np.testing.assert_allclose(result.motion.q[-1, 7:], [QF[j] for j in JOINTS], atol=1e-7)
+
+
+def test_spatial_solve_writes_its_figures(effort_result, tmp_path):
+    out = write_results_dir(tmp_path / "run", effort_result)
+    for name in ("joint_torques.png", "end_effector_path.png", "base_attitude_angle.png",
+                 "reaction_wrench_base_com.png"):
+        assert (out / name).stat().st_size > 1000, name

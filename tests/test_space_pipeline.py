@@ -1,4 +1,5 @@
-"""Tests of ffspace.space.planner (``ffspace solve`` itself: tests/test_commands_solve.py).
+"""Tests of ffspace.space.pipeline, planar base (``ffspace solve`` itself: tests/test_commands_solve.py;
+the spatial base: tests/test_space_formulations_spatial.py).
 
 Quick settings throughout: the smooth ``effort`` objective on an 8 x 8 mesh.
 """
@@ -11,8 +12,8 @@ import numpy as np
 import pytest
 
 from ffspace.ocp import Mesh
-from ffspace.space.planner import (N_SAMPLES, load_context, run_baseline, solve_space_problem,
-                                   write_solution_dir)
+from ffspace.results import write_results_dir
+from ffspace.space import N_SAMPLES, load_context, run_baseline, solve
 from ffspace.space.problem_file import load_problem
 from ffspace.trajectory import Trajectory
 from conftest import REPO_DIR
@@ -29,7 +30,7 @@ def context():
 @pytest.fixture(scope="module")
 def effort(context):
     p = load_problem(PAPER, objective="effort").with_solver(**QUICK)
-    return solve_space_problem(p, context=context)
+    return solve(p, context=context)
 
 
 def test_effort_solve_is_optimal_and_verified(effort):
@@ -41,8 +42,8 @@ def test_effort_solve_is_optimal_and_verified(effort):
 
 
 def test_solution_json_and_trajectory_csv_follow_the_contract(tmp_path, context, effort):
-    baseline = run_baseline(effort.problem, context, n_samples=501)
-    out = write_solution_dir(tmp_path / "out", effort, baseline=baseline, plots=True)
+    baseline = run_baseline(context, n_samples=501)
+    out = write_results_dir(tmp_path / "out", effort, baseline=baseline, figures=True)
     rec = json.loads((out / "solution.json").read_text())
     for key, kind in [("status", str), ("objective_name", str), ("objective", float), ("tf", float),
                       ("verified", bool), ("verification", dict), ("timing", dict), ("mesh", dict),
@@ -73,7 +74,7 @@ def test_solution_json_and_trajectory_csv_follow_the_contract(tmp_path, context,
 
 def test_unverified_is_never_optimal(context):
     p = load_problem(PAPER, objective="effort").with_solver(max_mesh_iterations=0)
-    r = solve_space_problem(p, context=context, mesh=Mesh.uniform(1, 4))
+    r = solve(p, context=context, mesh=Mesh.uniform(1, 4))
     assert r.solution.success  # the NLP converged ...
     assert not r.record()["verified"]  # ... but a 4-point polynomial does not re-simulate
     assert r.status == "unverified" and not r.optimal
@@ -85,7 +86,7 @@ def test_infeasible_problem_is_reported(context):
     from dataclasses import replace
 
     p = replace(p, torque_bounds={"shoulder": 0.01, "elbow": 0.01})
-    r = solve_space_problem(p, context=context)
+    r = solve(p, context=context)
     assert not r.optimal
     assert "infeasible" in r.status.lower()
 
@@ -93,8 +94,8 @@ def test_infeasible_problem_is_reported(context):
 def test_paper_objective_switch_times_land_on_the_elbow_switches(context):
     """The paper's own objective: switch times as unknowns, against hp refinement alone."""
     p = load_problem(PAPER)
-    arcs = solve_space_problem(p, context=context)
-    hp = solve_space_problem(p.with_solver(switch_times=False), context=context)
+    arcs = solve(p, context=context)
+    hp = solve(p.with_solver(switch_times=False), context=context)
     assert arcs.optimal and hp.optimal
     # the same optimum (both within their 1e-6 refinement tolerance)
     assert arcs.solution.objective == pytest.approx(hp.solution.objective, rel=1e-7)
@@ -110,3 +111,44 @@ def test_paper_objective_switch_times_land_on_the_elbow_switches(context):
     for a, b in jumps:  # a mesh break separates the LG points on either side of each jump
         assert np.any((breaks > a) & (breaks < b))
     assert sol.verification.max_state_error < 1e-5
+
+
+@pytest.mark.parametrize("base_kind", ["planar", "spatial"])
+def test_solver_options_of_the_file_reach_the_optimiser(base_kind, context, spatial_servicer, monkeypatch):
+    """Every base reads [solver] switch_times and verify_tolerance (the 6-DoF path once ignored both)."""
+    import ffspace.ocp
+    from ffspace.space.problem_file import parse_problem
+
+    seen = {}
+
+    def spy(ocp, **kwargs):
+        seen.update(kwargs)
+        raise RuntimeError("stop after the call")
+
+    monkeypatch.setattr(ffspace.ocp, "solve", spy)
+    if base_kind == "planar":
+        problem, ctx = load_problem(PAPER), context
+    else:
+        servicer, joints = spatial_servicer
+        problem = parse_problem({
+            "model": {"urdf": str(servicer.urdf_path)}, "time": {"tf": 2.0},
+            "initial": {"joints": {j: 0.0 for j in joints}}, "final": {"joints": {j: 0.1 for j in joints}},
+            "bounds": {"torque": {j: 5.0 for j in joints}}})
+        ctx = load_context(problem, servicer=servicer)
+    for switch in (True, False):
+        problem = problem.with_solver(switch_times=switch, verify_tolerance=3e-4)
+        with pytest.raises(RuntimeError, match="stop after the call"):
+            solve(problem, context=ctx)
+        assert seen["refine"].switch_times is switch
+        assert seen["verify"].state_tol == 3e-4
+
+
+@pytest.fixture(scope="module")
+def spatial_servicer(tmp_path_factory, erd_arm_urdfs):
+    from ffspace.model import load_servicer
+    from ffspace.model.mount import mount_arm
+
+    out = mount_arm(erd_arm_urdfs["ur5"], 200.0, (20.0, 20.0, 20.0), (0.0, 0.0, 0.5),
+                    out_path=tmp_path_factory.mktemp("ur5") / "servicer.urdf", base_kind="spatial")
+    servicer = load_servicer(out)
+    return servicer, servicer.arm_joint_names

@@ -20,7 +20,8 @@ these coordinates, exactly as the paper does (eqs. 12-15).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
@@ -28,10 +29,54 @@ import numpy as np
 from ..errors import ModelError
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..dynamics import SymbolicDynamics
-    from .servicer import ServicerModel
+    from .symbolic import SymbolicDynamics
+    from ..model.servicer import ServicerModel
 
-__all__ = ["PlanarCoordinates", "christoffel_coriolis"]
+__all__ = ["PlanarCoordinates", "christoffel_coriolis", "minimal_to_pinocchio_configuration"]
+
+
+def _configuration_entries(q: list[Any], com_base: np.ndarray, arm_layout: list[tuple[int, int, int]],
+                           cos: Callable[[Any], Any], sin: Callable[[Any], Any]) -> list[Any]:
+    """Pinocchio's planar configuration entries from the minimal coordinates ``q`` (any array kind).
+
+    The base frame origin sits at the base CM minus ``R(theta) c``; the attitude
+    becomes ``(cos, sin)``, and so does the angle of a continuous arm joint.
+    Written once for CasADi scalars and numpy sample columns alike.
+    """
+    cos_t, sin_t = cos(q[2]), sin(q[2])
+    entries = [q[0] - (cos_t * com_base[0] - sin_t * com_base[1]),
+               q[1] - (sin_t * com_base[0] + cos_t * com_base[1]), cos_t, sin_t]
+    for _idx_q, idx_v, kind in arm_layout:
+        angle = q[idx_v]
+        entries.extend([angle] if kind == 1 else [cos(angle), sin(angle)])
+    return entries
+
+
+def minimal_to_pinocchio_configuration(model: Any, q: np.ndarray) -> np.ndarray:
+    """Pinocchio configurations of a planar-base model at samples of the paper's minimal coordinates.
+
+    Parameters
+    ----------
+    model
+        The ``pin.Model`` (its joint 1 the planar base).
+    q
+        Minimal coordinates ``(base_x, base_y, base_theta, joints...)``, shape ``(N, nv)``.
+
+    Returns
+    -------
+    numpy.ndarray
+        Shape ``(N, nq)``.
+
+    Raises
+    ------
+    ModelError
+        If an arm joint has no minimal planar coordinate.
+    """
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    com_base = np.array(model.inertias[1].lever[:2], dtype=float)
+    entries = _configuration_entries([q[:, i] for i in range(q.shape[1])], com_base,
+                                     PlanarCoordinates._arm_joint_layout(model), np.cos, np.sin)
+    return np.column_stack(entries)
 
 
 def christoffel_coriolis(mass_matrix: ca.SX, q: ca.SX, v: ca.SX) -> ca.SX:
@@ -183,14 +228,8 @@ class PlanarCoordinates:
         return layout
 
     def _q_to_pinocchio_sx(self, q: ca.SX) -> ca.SX:
-        cos_t, sin_t = ca.cos(q[2]), ca.sin(q[2])
-        rot = ca.vertcat(ca.horzcat(cos_t, -sin_t), ca.horzcat(sin_t, cos_t))
-        p_origin = q[0:2] - rot @ self._com_base
-        parts = [p_origin, cos_t, sin_t]
-        for _idx_q, idx_v, kind in self._arm_layout:
-            angle = q[idx_v]
-            parts.extend([angle] if kind == 1 else [ca.cos(angle), ca.sin(angle)])
-        return ca.vertcat(*parts)
+        return ca.vertcat(*_configuration_entries([q[i] for i in range(self.n)], self._com_base,
+                                                  self._arm_layout, ca.cos, ca.sin))
 
     def _velocity_map_sx(self, theta: ca.SX) -> ca.SX:
         cos_t, sin_t = ca.cos(theta), ca.sin(theta)

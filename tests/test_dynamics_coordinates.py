@@ -10,7 +10,7 @@ import pytest
 from ffspace.dynamics import SymbolicDynamics
 from ffspace.errors import ModelError
 from ffspace.model import load_servicer
-from ffspace.model.coordinates import PlanarCoordinates, christoffel_coriolis
+from ffspace.dynamics.coordinates import PlanarCoordinates, christoffel_coriolis
 
 ROBOT = Path(__file__).resolve().parents[1] / "robots" / "crain_ulrich_2dof.urdf"
 

@@ -1,0 +1,325 @@
+"""The planar base: the paper's minimal coordinates, full or reduced.
+
+Full formulation
+    States ``x = [q; v]`` in the paper's minimal coordinates (base CM
+    position, base attitude, joints) with inertial velocities; controls the
+    joint torques; ``x' = [v; a(q, v, tau)]`` with the base unactuated.
+
+Reduced formulation
+    No external force acts on a free-floating servicer, so its linear
+    momentum ``p = M_bb v_b + M_br v_r`` (``b`` = base translation, ``r`` =
+    attitude and joints) is constant, and the base translation is cyclic (the
+    mass matrix does not depend on it).  On the invariant set ``p = p0`` the
+    base velocity is ``v_b = M_bb^-1 (p0 - M_br v_r)`` and the rows ``r`` of
+    the full dynamics close on themselves: the states are
+    ``[theta, joints, omega, joint rates]`` only, four fewer for a planar
+    base.  The base position is recovered afterwards from the system centre
+    of mass, which moves uniformly (it stays put when ``p0 = 0``): nothing is
+    approximated, so both formulations have the same optimum.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import casadi as ca
+import numpy as np
+
+from ...errors import ChoiceError, ProblemFileError
+from ..motion import PlanarMotion, evaluate_motion
+from .base import Formulation, SpaceOCP, objective_functions
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ...dynamics import SymbolicDynamics
+    from ...dynamics.coordinates import PlanarCoordinates
+    from ...model import ServicerModel
+    from ..problem import BoundProblem
+
+__all__ = ["PlanarFormulation", "rest_to_rest_blend", "initial_full_state"]
+
+
+def rest_to_rest_blend(t_s: np.ndarray, t0_s: float, duration_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """The smooth rest-to-rest profile of the initial guesses, and its rate.
+
+    ``b(s) = 3 s^2 - 2 s^3`` with ``s = (t - t0) / duration`` goes from 0 to 1
+    with zero slope at both ends, so a joint moved along ``q0 + b (qf - q0)``
+    starts and ends at rest and never leaves the interval between ``q0`` and
+    ``qf`` (which keeps the guess inside the bounds).
+
+    Parameters
+    ----------
+    t_s
+        Times, s, shape ``(N,)``.
+    t0_s
+        Start time, s.
+    duration_s
+        ``tf - t0``, s, > 0.
+
+    Returns
+    -------
+    blend : numpy.ndarray
+        ``b``, shape ``(N,)``.
+    blend_rate : numpy.ndarray
+        ``db/dt``, 1/s, shape ``(N,)``.
+    """
+    s = (t_s - t0_s) / duration_s
+    return 3 * s**2 - 2 * s**3, (6 * s - 6 * s**2) / duration_s
+
+
+def initial_full_state(bound: BoundProblem) -> tuple[np.ndarray, np.ndarray]:
+    """The full initial state ``(q0, v0)`` of a planar problem in the paper's coordinates.
+
+    Parameters
+    ----------
+    bound
+        The bound problem (base pose and twist default to rest at the origin,
+        joint rates to zero).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``q0`` and ``v0``, shape ``(n,)`` each.
+    """
+    assert bound.base_twist0 is not None  # a planar binding always has one
+    return (np.concatenate([bound.base_pose0, bound.q_arm0]),
+            np.concatenate([bound.base_twist0, bound.v_arm0]))
+
+
+def _total_mass(coords: "PlanarCoordinates", m_at_q0: np.ndarray) -> float:
+    """The servicer's mass, checked against the translation block of M.
+
+    In the minimal coordinates (base *CM* position) that block is
+    ``m_total * I`` at every configuration; the forward dynamics below rely
+    on it, so it is checked here rather than assumed.
+    """
+    m_total = float(sum(inertia.mass for inertia in coords.servicer.model.inertias))
+    rng = np.random.default_rng(0)
+    for m_q in (m_at_q0, np.array(coords.mass_matrix(rng.uniform(-1, 1, coords.n)))):
+        if not np.allclose(m_q[0:2, 0:2], m_total * np.eye(2), rtol=1e-10, atol=1e-9):
+            raise ValueError("the translation block of the mass matrix is not m_total * I; "
+                             "the minimal coordinates are not those of the base CM")
+    return m_total
+
+
+def _forward_dynamics(coords: "PlanarCoordinates", q: ca.SX, v: ca.SX, tau_arm: ca.SX,
+                      m_total: float) -> ca.SX:
+    """Free-floating forward dynamics with the translation block eliminated in closed form.
+
+    With ``b`` the base translation (block ``m_total * I``) and ``r`` the rest,
+    the translation rows give ``a_b = -(M_br a_r + nle_b) / m_total``, and
+    the remaining rows ``(M_rr - M_rb M_br / m_total) a_r = tau_r - nle_r +
+    M_rb nle_b / m_total``: an ``(n - 2)``-square solve instead of an
+    ``n``-square one, which keeps the NLP's Hessian small.  Exactly the
+    same accelerations as ``coords.forward_dynamics``.
+    """
+    m_q = coords.mass_matrix(q)
+    nle = coords.nonlinear_effects(q, v)
+    m_br = m_q[0:2, 2:]
+    m_red = m_q[2:, 2:] - (m_br.T @ m_br) / m_total
+    tau_r = ca.vertcat(0, tau_arm)  # base rotation unactuated
+    a_r = ca.solve(m_red, tau_r - nle[2:] + m_br.T @ nle[0:2] / m_total)
+    a_b = -(m_br @ a_r + nle[0:2]) / m_total
+    return ca.vertcat(a_b, a_r)
+
+
+def _planar_base_reaction(coords: "PlanarCoordinates", q: ca.SX, v: ca.SX, a: ca.SX) -> tuple:
+    """Plane-normal reaction moments of the arm on the base, at the shoulder and about the base CM.
+
+    When the arm is the base body's only child, the arm's wrench is the only
+    one on the base body, so it is the base's Newton-Euler rate of momentum:
+    the force is ``m_0`` times the base-CM acceleration ``a[0:2]`` (these are
+    CM coordinates) and the moment about the base CM is ``I_0 a[2]`` (planar:
+    no gyroscopic term).  The shoulder moment moves that wrench to the first
+    arm joint.  This is the same quantity as ``coords.reaction_wrench`` (the
+    RNEA joint force; the tests compare them) at a fraction of its expression
+    size, which matters in the NLP Hessian.  Otherwise that function is used.
+    """
+    model = coords.servicer.model
+    base_joint = 1
+    children = [j for j in range(2, model.njoints) if model.parents[j] == base_joint]
+    if len(children) != 1:
+        w_shoulder, w_com = coords.reaction_wrench(q, v, a)
+        return w_shoulder[5], w_com[5]
+    inertia = model.inertias[base_joint]
+    m_base = float(inertia.mass)
+    i_base = float(inertia.inertia[2, 2])  # about the base body's CM, plane normal
+    lever = np.asarray(inertia.lever[:2], dtype=float)
+    shoulder_xy = np.asarray(model.jointPlacements[children[0]].translation[:2], dtype=float)
+    d_base = ca.DM(shoulder_xy - lever)  # base CM -> shoulder, base axes
+    cos_t, sin_t = ca.cos(q[2]), ca.sin(q[2])
+    d_world = ca.vertcat(cos_t * d_base[0] - sin_t * d_base[1], sin_t * d_base[0] + cos_t * d_base[1])
+    force = m_base * a[0:2]
+    tau_com = i_base * a[2]
+    tau_shoulder = tau_com - (d_world[0] * force[1] - d_world[1] * force[0])
+    return tau_shoulder, tau_com
+
+
+class PlanarFormulation(Formulation):
+    """A planar servicer in the paper's minimal coordinates (see the module notes).
+
+    Parameters
+    ----------
+    servicer
+        A servicer with a planar base.
+    dynamics
+        Its symbolic dynamics.
+    """
+
+    base_kind: ClassVar[str] = "planar"
+    names: ClassVar[tuple[str, ...]] = ("reduced", "full")
+
+    def __init__(self, servicer: ServicerModel, dynamics: SymbolicDynamics) -> None:
+        from ...dynamics.coordinates import PlanarCoordinates
+
+        super().__init__(servicer, dynamics)
+        self.coords = PlanarCoordinates(servicer, dynamics)
+
+    def motion(self, space_ocp: SpaceOCP, t: np.ndarray, xs: np.ndarray, us: np.ndarray,
+               label: str = "") -> PlanarMotion:
+        """The sampled motion in minimal coordinates, with reaction moments and end-effector path."""
+        q, v = space_ocp.data["to_full"](t, xs)
+        return evaluate_motion(self.coords, self.servicer.ee_frame, t, q, v, us, label=label)
+
+    def record(self, space_ocp: SpaceOCP) -> dict[str, Any]:
+        """``base_kind`` and ``formulation``."""
+        return {"base_kind": "planar", "formulation": space_ocp.formulation}
+
+    def transcribe(self, bound: BoundProblem) -> SpaceOCP:
+        """Transcribe a bound planar problem into an optimal control problem.
+
+        Parameters
+        ----------
+        bound
+            The bound problem; ``bound.solver.formulation`` picks full or reduced.
+
+        Returns
+        -------
+        SpaceOCP
+            The OCP, its guess and the map back to the minimal coordinates
+            (``data["to_full"]: (t[N], x[N, nx]) -> (q[N, n], v[N, n])``).
+
+        Raises
+        ------
+        ChoiceError
+            On an unknown formulation.
+        ProblemFileError
+            If the reduced formulation is asked for a problem that fixes the
+            final base position (the reduced states do not contain it).
+        """
+        coords = self.coords
+        formulation = bound.solver.formulation
+        from ...ocp import OptimalControlProblem
+
+        problem = bound.problem
+        joint_names = bound.joint_names
+        n, n_arm = coords.n, coords.n_arm
+        names = coords.names
+        q0, v0 = initial_full_state(bound)
+        assert bound.base_posef is not None and bound.base_twistf is not None
+        xf_full = np.concatenate([bound.base_posef, bound.q_armf, bound.base_twistf, bound.v_armf])
+        q_lb = np.concatenate([[-np.inf] * 3, bound.position_lb])
+        q_ub = np.concatenate([[np.inf] * 3, bound.position_ub])
+        v_ub = np.concatenate([[np.inf] * 3, bound.rate_max])
+        u_ub = np.array(bound.torque_max)
+
+        m0 = np.array(coords.mass_matrix(q0))
+        m_total = _total_mass(coords, m0)
+
+        q_sym = ca.SX.sym("q", n)
+        v_sym = ca.SX.sym("v", n)
+        tau = ca.SX.sym("tau", n_arm)
+
+        if formulation == "full":
+            x = ca.vertcat(q_sym, v_sym)
+            q_full, v_full = q_sym, v_sym
+            state_names = [f"q:{c}" for c in names] + [f"v:{c}" for c in names]
+            x_lb = np.concatenate([q_lb, -v_ub])
+            x_ub = np.concatenate([q_ub, v_ub])
+            x0 = np.concatenate([q0, v0])
+            xf = xf_full
+            keep = slice(0, n)
+        elif formulation == "reduced":
+            if not (np.isnan(xf_full[0:2]).all() and np.isnan(xf_full[n:n + 2]).all()):
+                raise ProblemFileError(problem.path, "final.base_pose",
+                                       "the reduced formulation leaves the base translation free at tf; "
+                                       "use solver.formulation = 'full' to fix it")
+            # Linear momentum at t0, conserved throughout.
+            p0 = m_total * np.eye(2) @ v0[0:2] + m0[0:2, 2:] @ v0[2:]
+            q_r = ca.SX.sym("q_r", n - 2)
+            v_r = ca.SX.sym("v_r", n - 2)
+            m_full = coords.mass_matrix(ca.vertcat(0, 0, q_r))
+            v_b = (ca.DM(p0) - m_full[0:2, 2:] @ v_r) / m_total
+            x = ca.vertcat(q_r, v_r)
+            q_full = ca.vertcat(0, 0, q_r)  # base translation does not enter M, nle, reactions
+            v_full = ca.vertcat(v_b, v_r)
+            state_names = [f"q:{c}" for c in names[2:]] + [f"v:{c}" for c in names[2:]]
+            x_lb = np.concatenate([q_lb[2:], -v_ub[2:]])
+            x_ub = np.concatenate([q_ub[2:], v_ub[2:]])
+            x0 = np.concatenate([q0[2:], v0[2:]])
+            xf = np.concatenate([xf_full[2:n], xf_full[n + 2:]])
+            keep = slice(2, n)
+        else:
+            raise ChoiceError("solver.formulation", formulation, list(self.names))
+
+        a_full = _forward_dynamics(coords, q_full, v_full, tau, m_total)
+        tau_r, tau_r_com = _planar_base_reaction(coords, q_full, v_full, a_full)
+        xdot = ca.vertcat(v_full[keep], a_full[keep])
+        f_dyn = ca.Function("space_dynamics", [x, tau], [xdot], ["x", "u"], ["xdot"])
+        x_a = ca.SX.sym("x0", x.numel())
+        x_b = ca.SX.sym("xf", x.numel())
+        i_theta = 2 if formulation == "full" else 0
+        f_cost, f_mayer = objective_functions(
+            problem.objective, x, tau,
+            {"moment_shoulder": tau_r, "moment_base_com": tau_r_com, "omega_base": v_full[2], "tau": tau},
+            x_a, x_b, {"attitude_change_sq": (x_b[i_theta] - x_a[i_theta]) ** 2})
+        ocp = OptimalControlProblem(
+            dynamics=f_dyn, states=state_names, controls=[f"tau:{j}" for j in joint_names],
+            lagrange=f_cost, mayer=f_mayer,
+            x_lb=x_lb, x_ub=x_ub, u_lb=-u_ub, u_ub=u_ub,
+            t0=problem.t0, tf=problem.tf, x0=x0, xf=xf, name=problem.objective.name,
+        )
+
+        if formulation == "full":
+            def to_full(t, xs):
+                xs = np.atleast_2d(xs)
+                return xs[:, :n].copy(), xs[:, n:].copy()
+        else:
+            com = ca.Function("com_offset", [q_sym, v_sym],
+                              [coords.dynamics.com(coords.to_pinocchio_function(q_sym, v_sym)[0])[0:2]])
+            vb_fun = ca.Function("v_base", [q_r, v_r], [v_b])
+            zero_v = np.zeros(n)
+            c0 = np.array(com(q0, zero_v)).ravel()
+            v_com = p0 / m_total
+
+            def to_full(t, xs):
+                xs = np.atleast_2d(xs)
+                t = np.asarray(t, dtype=float).reshape(-1)
+                n_s = xs.shape[0]
+                q_r_s, v_r_s = xs[:, :n - 2], xs[:, n - 2:]
+                q_rel = np.column_stack([np.zeros((n_s, 2)), q_r_s])
+                # System CM moves uniformly; the base CM sits at CM - offset(q).
+                offset = np.array(com.map(n_s)(q_rel.T, np.zeros((n, n_s)))).T
+                c_t = c0[None, :] + (t - problem.t0)[:, None] * v_com[None, :]
+                q_out = np.column_stack([c_t - offset, q_r_s])
+                vb = np.array(vb_fun.map(n_s)(q_r_s.T, v_r_s.T)).T
+                v_out = np.column_stack([vb, v_r_s])
+                return q_out, v_out
+
+        qa0 = q0[3:]
+        qaf = np.array(bound.q_armf)
+        duration = problem.tf - problem.t0
+
+        def guess(t):
+            t = np.asarray(t, dtype=float).reshape(-1)
+            blend, blend_dot = rest_to_rest_blend(t, problem.t0, duration)
+            q_arm = qa0[None, :] + blend[:, None] * (qaf - qa0)[None, :]
+            v_arm = blend_dot[:, None] * (qaf - qa0)[None, :]
+            base_q = np.tile(q0[:3], (len(t), 1))
+            base_v = np.zeros((len(t), 3))
+            q_g = np.column_stack([base_q, q_arm])
+            v_g = np.column_stack([base_v, v_arm])
+            xs = np.column_stack([q_g[:, keep], v_g[:, keep]])
+            return xs, np.zeros((len(t), n_arm))
+
+        return SpaceOCP(bound=bound, ocp=ocp, formulation=formulation, guess=guess,
+                        data={"to_full": to_full, "x0_full": np.concatenate([q0, v0])})

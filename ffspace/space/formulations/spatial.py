@@ -1,0 +1,356 @@
+"""The spatial (6-DoF) base: Pinocchio's configuration and velocity as states.
+
+States are Pinocchio's own configuration and velocity, ``x = [q; v]``:
+``q = [p_base (3), quat_base (qx, qy, qz, qw), joints]`` and
+``v = [v_base (3), omega_base (3), joint rates]``, the base twist in base-body
+axes.  The controls are the joint torques; the base is unactuated.
+
+How the attitude is handled (see ``docs/spatial.md`` for the argument)
+    The base quaternion is integrated by its exact kinematics
+    ``quat' = 1/2 quat (x) (omega, 0)``, which is linear in ``quat`` and keeps
+    ``|quat|`` constant for *any* ``omega(t)``: ``|quat|^2`` is a quadratic
+    invariant.  The Gauss pseudospectral transcription is the Gauss-Legendre
+    collocation method (the end state of an interval is the Gauss quadrature
+    of the collocated derivative), and Gauss-Legendre collocation conserves
+    quadratic invariants exactly.  So ``|quat| = 1`` holds at every mesh point
+    to the NLP's feasibility tolerance with no extra constraint (a unit-norm
+    constraint would be redundant there and degrade the NLP's constraint
+    qualification); between mesh points the state polynomial may drift from
+    the unit sphere by the discretisation error, which is why nothing that
+    matters is computed from an un-normalised quaternion:
+
+    * the dynamics of a free-floating body in base-body coordinates do not
+      depend on the base pose at all (no gravity, no external force), so
+      ``M``, ``nle``, the accelerations and the reaction wrench are evaluated
+      at the base pose ``identity`` - exactly, and cheaper;
+    * the base position rate ``R(quat) v_base`` uses the rotation of
+      ``quat / |quat|`` (the homogeneous quadratic form divided by
+      ``|quat|^2``), a true rotation for any non-zero ``quat``.
+
+Objectives (weighted sums of the names of :mod:`ffspace.space.objectives`,
+spatial meaning here):
+
+``shoulder``
+    ``|m_shoulder|^2``: squared norm of the moment (3-vector) that the arm
+    exerts on the base about the first arm joint.  N^2 m^2.
+``base_com``
+    ``|m_com|^2``: the same moment about the base centre of mass (what turns
+    the base).  N^2 m^2.
+``attitude``
+    ``|omega_base|^2``, squared base angular rate.  rad^2/s^2.
+``effort``
+    ``tau^T tau``.  N^2 m^2.
+``attitude_final``
+    ``4 |vec(quat_0^-1 (x) quat_f)|^2 = 4 sin^2(theta_f / 2)``, a smooth
+    increasing function of the final attitude disturbance angle
+    ``theta_f`` (~ ``theta_f^2`` for small angles).
+
+The attitude disturbance is reported as an angle:
+``theta(t) = 2 acos(|quat_0^-1 (x) quat(t)|_w|)``, the rotation angle of the base
+relative to its initial attitude.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+
+from ...errors import ModelError
+from .._quaternion import attitude_angle, quat_rate, relative_vector, rotation_normalised
+from ..motion import SpatialMotion
+from ..problem import EETarget
+from ..resimulation import resimulate_pinocchio
+from .base import Formulation, SpaceOCP, objective_functions
+from .planar import rest_to_rest_blend
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ...dynamics import SymbolicDynamics
+    from ...model import ServicerModel
+    from ...ocp import Solution
+    from ..motion import Motion
+    from ..problem import BoundProblem
+
+__all__ = ["SpatialFormulation"]
+
+_IDENTITY_POSE = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])
+
+
+def _ik_guess(servicer: ServicerModel, q_start: np.ndarray, target: EETarget, lo: np.ndarray,
+              hi: np.ndarray) -> np.ndarray:
+    """Joint angles placing the end effector at the target with the base held still (a guess only)."""
+    model = servicer.model
+    data = model.createData()
+    fid = servicer.ee_frame_id
+    q = q_start.copy()
+    n_arm = servicer.n_arm
+    for _ in range(300):
+        pin.forwardKinematics(model, data, q)
+        oMf = pin.updateFramePlacement(model, data, fid)
+        err_p = target.position - oMf.translation
+        err = [err_p]
+        if target.rotation is not None:
+            err.append(oMf.rotation @ pin.log3(oMf.rotation.T @ target.rotation))
+        err = np.concatenate(err)
+        if np.linalg.norm(err) < 1e-9:
+            break
+        J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:, 6:]
+        J = J if target.rotation is not None else J[:3]
+        dq = J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(J.shape[0]), err)
+        step = min(1.0, 0.5 / max(np.abs(dq).max(), 1e-12))
+        q[7:] = np.clip(q[7:] + step * dq, lo, hi)
+    return q[7:7 + n_arm]
+
+
+def _mesh_point_quat_error(solution, nq: int) -> float:
+    # state points: per interval its start and LG points, then the final point;
+    # interval starts and the final point are where Gauss quadrature conserves |quat|
+    X = solution.nodes.X
+    idx, offset = [], 0
+    for n in solution.mesh.degrees:
+        idx.append(offset)
+        offset += n + 1
+    idx.append(X.shape[1] - 1)
+    norms = np.linalg.norm(X[3:7, idx], axis=0)
+    return float(np.abs(norms - 1.0).max())
+
+
+class SpatialFormulation(Formulation):
+    """A servicer on a free-flying (6-DoF) base (see the module notes).
+
+    Parameters
+    ----------
+    servicer
+        A servicer with a spatial base; its arm joints revolute or prismatic.
+    dynamics
+        Its symbolic dynamics.
+    pinocchio_tol
+        Largest accepted numeric-Pinocchio re-simulation error, relative to
+        ``max(1, max |x|)`` like the optimiser's own check.
+    steps_per_interval
+        RK steps per mesh interval of that re-simulation.
+
+    Raises
+    ------
+    ModelError
+        If an arm joint is continuous (two configuration entries).
+    """
+
+    base_kind: ClassVar[str] = "spatial"
+    names: ClassVar[tuple[str, ...]] = ("spatial",)
+
+    def __init__(self, servicer: ServicerModel, dynamics: SymbolicDynamics, pinocchio_tol: float = 1e-5,
+                 steps_per_interval: int = 100) -> None:
+        super().__init__(servicer, dynamics)
+        for j in servicer.arm_joint_ids:
+            jm = servicer.model.joints[j]
+            if jm.nq != jm.nv:
+                raise ModelError(f"{servicer.urdf_path}: joint {servicer.model.names[j]!r} is continuous "
+                                 f"({jm.nq} configuration entries for {jm.nv} velocity); the spatial solver "
+                                 "handles revolute and prismatic arm joints (give it limits)")
+        self.pinocchio_tol = pinocchio_tol
+        self.steps_per_interval = steps_per_interval
+
+    def transcribe(self, bound: BoundProblem) -> SpaceOCP:
+        """Transcribe a bound spatial problem into an optimal control problem.
+
+        Parameters
+        ----------
+        bound
+            The bound problem; ``[final] joints`` may be partial or absent
+            when it has an end-effector target.
+
+        Returns
+        -------
+        SpaceOCP
+            The OCP and its guess; ``data`` holds the initial state ``q0``,
+            ``v0`` (zero total momentum) and ``quantities``, ``(x, u) -> (a,
+            w_shoulder, w_com)``.
+        """
+        servicer, dynamics = self.servicer, self.dynamics
+        problem = bound.problem
+        ee_target = bound.ee_target
+        from ...ocp import OptimalControlProblem
+
+        joints = bound.joint_names
+        model = servicer.model
+        nq, nv, n_arm = model.nq, model.nv, servicer.n_arm
+        pose0 = np.array(bound.base_pose0)
+
+        # initial state: joints as given, base twist for zero total momentum
+        q0 = np.concatenate([pose0, bound.q_arm0])
+        v_arm0 = np.array(bound.v_arm0)
+        M0 = pin.crba(model, model.createData(), q0)
+        v_base0 = -np.linalg.solve(M0[:6, :6], M0[:6, 6:] @ v_arm0)
+        v0 = np.concatenate([v_base0, v_arm0])
+
+        # state box: joints inside their bounds, rates inside the rate bounds
+        x_lb = np.full(nq + nv, -np.inf)
+        x_ub = np.full(nq + nv, np.inf)
+        # no box on the quaternion: its values at the LG points (the collocation stages) leave the unit
+        # sphere by the discretisation error, and a box at |q_i| <= 1 would bend the solution there
+        x_lb[7:nq], x_ub[7:nq] = bound.position_lb, bound.position_ub
+        x_lb[nq + 6:], x_ub[nq + 6:] = -bound.rate_max, bound.rate_max
+        u_ub = np.array(bound.torque_max)
+
+        xf = np.full(nq + nv, np.nan)
+        xf[7:nq] = bound.q_armf
+        xf[nq + 6:] = bound.v_armf
+
+        # dynamics: exact, evaluated at the base pose identity (the dynamics are invariant under it)
+        x = ca.SX.sym("x", nq + nv)
+        u = ca.SX.sym("tau", n_arm)
+        q, v = x[:nq], x[nq:]
+        q_dyn = ca.vertcat(ca.DM(_IDENTITY_POSE), q[7:])
+        tau_full = ca.vertcat(ca.SX.zeros(6), u)
+        a = dynamics.forward_dynamics(q_dyn, v, tau_full)
+        w_shoulder, w_com = dynamics.reaction_wrench(q_dyn, v, a)
+        quat = q[3:7]
+        qdot = ca.vertcat(ca.mtimes(rotation_normalised(quat), v[0:3]), quat_rate(quat, v[3:6]), v[6:])
+        f_dyn = ca.Function("spatial_dynamics", [x, u], [ca.vertcat(qdot, a)], ["x", "u"], ["xdot"])
+        quantities = ca.Function("spatial_quantities", [x, u], [a, w_shoulder, w_com],
+                                 ["x", "u"], ["a", "w_shoulder", "w_com"])
+
+        spec = problem.objective
+        xa, xb = ca.SX.sym("x0", nq + nv), ca.SX.sym("xf", nq + nv)
+        # 4 |vec(quat0^-1 quat_f)|^2 = 4 sin^2(angle / 2): smooth where the angle itself is not (at 0)
+        lagrange, mayer = objective_functions(
+            spec, x, u, {"moment_shoulder": w_shoulder[3:6], "moment_base_com": w_com[3:6], "omega_base": v[3:6],
+                         "tau": u},
+            xa, xb, {"attitude_change_sq": 4.0 * ca.sumsqr(relative_vector(pose0[3:], xb[3:7]))})
+
+        boundary = boundary_lb = boundary_ub = None
+        if ee_target is not None:
+            xb = ca.SX.sym("xf", nq + nv)
+            p_ee, R_ee = dynamics.frame_placement(servicer.ee_frame)(xb[:nq])
+            rows = [p_ee - ca.DM(ee_target.position)]
+            lb, ub = [0.0] * 3, [0.0] * 3
+            if ee_target.rotation is not None:
+                E = ca.mtimes(ca.DM(ee_target.rotation).T, R_ee)
+                # the skew part of R_t^T R vanishes at theta = 0 and pi; the trace row excludes pi
+                rows.append(0.5 * ca.vertcat(E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]))
+                rows.append(ca.trace(E) - 1.0)
+                lb += [0.0] * 3 + [0.0]
+                ub += [0.0] * 3 + [np.inf]
+            f_b = ca.Function("ee_target", [xb], [ca.vertcat(*rows)])
+            boundary = (lambda x0_, t0_, xf_, tf_, p_: f_b(xf_))
+            boundary_lb, boundary_ub = lb, ub
+
+        state_names = [f"q:{c}" for c in servicer.q_names] + [f"v:{c}" for c in servicer.v_names]
+        ocp = OptimalControlProblem(
+            dynamics=f_dyn, states=state_names, controls=[f"tau:{j}" for j in joints],
+            lagrange=lagrange, mayer=mayer, boundary=boundary, boundary_lb=boundary_lb, boundary_ub=boundary_ub,
+            x_lb=x_lb, x_ub=x_ub, u_lb=-u_ub, u_ub=u_ub, t0=problem.t0, tf=problem.tf,
+            x0=np.concatenate([q0, v0]), xf=xf, name=f"spatial {spec.name}",
+        )
+
+        qa0 = q0[7:]
+        lo, hi = bound.position_lb, bound.position_ub
+        qaf = np.array(bound.q_armf)
+        if ee_target is not None:
+            q_ik = _ik_guess(servicer, q0, ee_target, lo, hi)
+            qaf = np.where(np.isnan(qaf), q_ik, qaf)
+        qaf = np.where(np.isnan(qaf), qa0, qaf)
+        duration = problem.tf - problem.t0
+
+        def guess(t):
+            t = np.asarray(t, dtype=float).reshape(-1)
+            blend, blend_dot = rest_to_rest_blend(t, problem.t0, duration)
+            q_g = np.tile(q0, (t.size, 1))
+            q_g[:, 7:] = qa0 + blend[:, None] * (qaf - qa0)
+            v_g = np.zeros((t.size, nv))
+            v_g[:, 6:] = blend_dot[:, None] * (qaf - qa0)
+            return np.column_stack([q_g, v_g]), np.zeros((t.size, n_arm))
+
+        return SpaceOCP(bound=bound, ocp=ocp, formulation="spatial", guess=guess,
+                        data={"q0": q0, "v0": v0, "quantities": quantities})
+
+    def motion(self, space_ocp: SpaceOCP, t: np.ndarray, xs: np.ndarray, us: np.ndarray,
+               label: str = "") -> SpatialMotion:
+        """Complete sampled states and torques with the dynamics' quantities (see :class:`SpatialMotion`).
+
+        The sampled quaternions are renormalised (their largest deviation from
+        unit norm is kept as ``quat_norm_error_samples``).
+        """
+        servicer, dynamics = self.servicer, self.dynamics
+        quantities = space_ocp.data["quantities"]
+        nq = servicer.model.nq
+        n = len(t)
+        q = np.array(xs[:, :nq], dtype=float)
+        norm = np.linalg.norm(q[:, 3:7], axis=1)
+        norm_err = float(np.abs(norm - 1.0).max())
+        q[:, 3:7] /= norm[:, None]
+        v = np.array(xs[:, nq:], dtype=float)
+        x_norm = np.column_stack([q, v])
+        a, w_sh, w_com = (np.array(z).T for z in quantities.map(n)(x_norm.T, us.T))
+        p_ee = np.array(dynamics.frame_placement(servicer.ee_frame).map(n)(q.T)[0]).T
+        h = np.array(dynamics.momentum.map(n)(q.T, v.T)).T
+        return SpatialMotion(t=t, q=q, v=v, tau=us, a=a, w_shoulder=w_sh, w_com=w_com, ee_position=p_ee,
+                             momentum=h, attitude=attitude_angle(space_ocp.data["q0"][3:7], q[:, 3:7]),
+                             quat_norm_error_samples=norm_err, label=label)
+
+    def check(self, space_ocp: SpaceOCP, solution: Solution, motion: Motion) -> dict[str, Any]:
+        """Re-simulate with numeric Pinocchio on the Lie group under the interpolated torques.
+
+        Returns
+        -------
+        dict
+            ``quat_norm_error_mesh`` (at the mesh points, where the collocation
+            conserves it), ``quat_norm_error_pinocchio``, the re-simulation
+            errors ``pinocchio_max_q_error`` (``|difference(q_sim, q)|``) and
+            ``pinocchio_max_v_error``, ``pinocchio_final_ee_error_m`` (with a
+            target), ``pinocchio_tol``, ``pinocchio_ok`` and ``ok``.
+        """
+        assert isinstance(motion, SpatialMotion)  # this formulation's own motion()
+        servicer = self.servicer
+        sol = solution
+        ee_target = space_ocp.bound.ee_target
+        steps_per_interval = self.steps_per_interval
+        pinocchio_tol = self.pinocchio_tol
+        # independent check: numeric Pinocchio on the Lie group under the interpolated torques
+        nq = servicer.model.nq
+        breaks = sol.t0 + (sol.tf - sol.t0) * sol.mesh.breaks
+        x_start = sol.x(sol.t0)
+        q_start = x_start[:nq] / np.r_[np.ones(3), np.full(4, np.linalg.norm(x_start[3:7])),
+                                       np.ones(nq - 7)]
+        ts, q_sim, v_sim = resimulate_pinocchio(servicer, q_start, x_start[nq:], sol.u, breaks,
+                                                steps_per_interval)
+        x_pol = sol.x(ts)
+        q_pol = x_pol[:, :nq].copy()
+        q_pol[:, 3:7] /= np.linalg.norm(q_pol[:, 3:7], axis=1, keepdims=True)
+        model = servicer.model
+        dq = np.array([pin.difference(model, a, b) for a, b in zip(q_sim, q_pol)])
+        scale_q = max(1.0, float(np.abs(x_pol[:, :nq]).max()))
+        scale_v = np.maximum(1.0, np.abs(x_pol[:, nq:]).max(axis=0))
+        q_err = float(np.abs(dq).max() / scale_q)
+        v_err = float((np.abs(v_sim - x_pol[:, nq:]) / scale_v).max())
+        checks = {
+            "quat_norm_error_mesh": _mesh_point_quat_error(sol, nq),
+            "quat_norm_error_samples": motion.quat_norm_error_samples,
+            "quat_norm_error_pinocchio": float(np.abs(np.linalg.norm(q_sim[:, 3:7], axis=1) - 1.0).max()),
+            "pinocchio_max_q_error": q_err,
+            "pinocchio_max_v_error": v_err,
+            "pinocchio_final_ee_error_m": None,
+            "pinocchio_tol": pinocchio_tol,
+            "pinocchio_ok": bool(q_err <= pinocchio_tol and v_err <= pinocchio_tol),
+            "max_abs_momentum": float(np.abs(motion.momentum).max()),
+        }
+        if ee_target is not None:
+            data = model.createData()
+            pin.framesForwardKinematics(model, data, q_sim[-1])
+            checks["pinocchio_final_ee_error_m"] = float(
+                np.linalg.norm(data.oMf[servicer.ee_frame_id].translation - ee_target.position))
+        checks["ok"] = checks["pinocchio_ok"]
+        return checks
+
+    def record(self, space_ocp: SpaceOCP) -> dict[str, Any]:
+        """``base_kind``, ``formulation``, how the attitude is handled, the end-effector target."""
+        target = space_ocp.bound.ee_target
+        return {
+            "base_kind": "spatial",
+            "formulation": "spatial",
+            "attitude_handling": "quaternion kinematics in the state; |quat| conserved by Gauss collocation",
+            "ee_target": None if target is None else {"position": target.position.tolist(), "rpy": target.rpy()},
+        }

@@ -1,0 +1,352 @@
+"""One pipeline for every base: problem -> servicer -> formulation -> GPM solve -> checked motion.
+
+``SpaceProblem --bind--> BoundProblem --Formulation.transcribe--> SpaceOCP
+--ffspace.ocp.solve--> Solution --Formulation.motion/check--> SpaceSolution``
+
+:func:`load_context` does the model work once (URDF, dynamics, formulation,
+binding), so that several objectives can be solved on one servicer;
+:func:`solve` builds and solves one problem.  The formulation is picked from
+the servicer's base kind, never from the problem file's keys.  Writing
+results and drawing figures is done above this layer (:mod:`ffspace.results`).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..errors import ChoiceError
+from .baseline import BaselineResult, simulate_transpose_jacobian
+from .formulations import Formulation, PlanarFormulation, SpaceOCP, formulation_for
+from .formulations.planar import initial_full_state
+from .problem import BoundProblem, SpaceProblem
+from .record import contract_record, contract_status
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..dynamics import SymbolicDynamics
+    from ..model import ServicerModel
+    from ..ocp import Mesh, Solution
+    from ..trajectory import Trajectory
+    from .motion import Motion
+
+__all__ = ["N_SAMPLES", "SpaceContext", "SpaceSolution", "baseline_record", "load_context", "run_baseline",
+           "solve"]
+
+#: Uniform samples of a solved motion (trajectory.csv; the contract asks for >= 2000).
+N_SAMPLES = 2001
+
+
+@dataclass(frozen=True, eq=False)
+class SpaceContext:
+    """The model side of a problem, built once: servicer, dynamics, formulation, binding.
+
+    Attributes
+    ----------
+    servicer
+        The loaded servicer.
+    dynamics
+        Its symbolic dynamics.
+    formulation
+        The formulation of its base kind.
+    bound
+        The problem bound to the servicer.
+    build_s
+        Wall time spent building all this, s.
+    """
+
+    servicer: ServicerModel
+    dynamics: SymbolicDynamics
+    formulation: Formulation
+    bound: BoundProblem
+    build_s: float
+
+
+def load_context(problem: SpaceProblem, servicer: ServicerModel | None = None) -> SpaceContext:
+    """Load the servicer of a problem, build its dynamics and formulation, bind the problem.
+
+    Parameters
+    ----------
+    problem
+        The space problem.
+    servicer
+        The servicer, if the caller has loaded it already (e.g. with its own
+        yourdfpy check elsewhere); default loaded from ``problem.urdf``.
+
+    Returns
+    -------
+    SpaceContext
+
+    Raises
+    ------
+    UrdfError
+        If the URDF is not a valid servicer.
+    ProblemFileError
+        If the problem does not fit the servicer (see :meth:`SpaceProblem.bind`).
+    ChoiceError
+        If the problem's formulation is not one of the base kind's.
+    """
+    from ..dynamics import SymbolicDynamics
+    from ..model import load_servicer
+
+    start = time.perf_counter()
+    if servicer is None:
+        servicer = load_servicer(problem.urdf, base=problem.base, ee_frame=problem.ee_frame)
+    bound = problem.bind(servicer)
+    dynamics = SymbolicDynamics(servicer.model)
+    formulation = formulation_for(servicer, dynamics)
+    _check_formulation(formulation, bound)
+    return SpaceContext(servicer=servicer, dynamics=dynamics, formulation=formulation, bound=bound,
+                        build_s=time.perf_counter() - start)
+
+
+def _check_formulation(formulation: Formulation, bound: BoundProblem) -> None:
+    if formulation.base_kind == "planar" and bound.solver.formulation not in formulation.names:
+        raise ChoiceError("solver.formulation", bound.solver.formulation, formulation.names)
+
+
+@dataclass
+class SpaceSolution:
+    """One solved space problem, planar or spatial base.
+
+    Attributes
+    ----------
+    context
+        Its model side.
+    space_ocp
+        The bound problem as an OCP (formulation, guess, maps).
+    solution
+        The :class:`ffspace.ocp.Solution`.
+    motion
+        The solution sampled uniformly, completed with the dynamics' quantities.
+    checks
+        The formulation's independent checks (spatial: numeric-Pinocchio
+        re-simulation); empty for a planar base.
+    status
+        ``"optimal"`` only when the solver converged and every verification
+        passed; else what happened (``"infeasible"``, ``"unverified"``, ...).
+    timing
+        ``build_s`` (model, dynamics and OCP), ``solve_s``, ``verify_s``, ``total_s``.
+    """
+
+    context: SpaceContext
+    space_ocp: SpaceOCP
+    solution: Solution
+    motion: Motion
+    checks: dict[str, Any]
+    status: str
+    timing: dict[str, float]
+    info: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def problem(self) -> SpaceProblem:
+        """The problem as solved (objective and solver options included)."""
+        return self.space_ocp.bound.problem
+
+    @property
+    def bound(self) -> BoundProblem:
+        """The bound problem as solved."""
+        return self.space_ocp.bound
+
+    @property
+    def servicer(self) -> ServicerModel:
+        """The servicer."""
+        return self.context.servicer
+
+    @property
+    def optimal(self) -> bool:
+        """Whether the solve converged and was verified."""
+        return self.status == "optimal"
+
+    def record(self) -> dict[str, Any]:
+        """The ``solution.json`` object."""
+        sol = self.solution
+        motion = self.motion
+        mesh_history = [asdict(m) for m in sol.mesh_history]
+        record = {
+            **contract_record(self.problem, sol, self.status, self.timing, motion.attitude_final_rad,
+                              motion.attitude_max_abs_rad, self.servicer.urdf_path),
+            "mesh": {
+                "iterations": len(mesh_history),
+                "intervals": sol.mesh.intervals,
+                "degrees": list(sol.mesh.degrees),
+                "final": mesh_history[-1] if mesh_history else None,
+                "history": mesh_history,
+            },
+            "metrics": motion.metrics(),
+            **self.context.formulation.record(self.space_ocp),
+        }
+        if self.checks:
+            record["checks"] = {k: v for k, v in self.checks.items() if k != "ok"}
+        return record
+
+    def trajectory(self) -> Trajectory:
+        """The :class:`ffspace.trajectory.Trajectory` of the sampled motion."""
+        from ..trajectory import Trajectory
+
+        m = self.motion
+        return Trajectory.from_arrays(self.servicer, m.t, m.q, m.v, m.tau, extra=m.extra_columns())
+
+
+def solve(problem: SpaceProblem, context: SpaceContext | None = None, *,
+          guess: SpaceSolution | Solution | dict[str, Any] | None = None,
+          progress: Callable[[str], None] | None = None, n_samples: int = N_SAMPLES, mesh: Mesh | None = None,
+          refine: bool = True, **solve_options: Any) -> SpaceSolution:
+    """Solve a space problem (any base) with the Gauss pseudospectral method and check it.
+
+    Parameters
+    ----------
+    problem
+        The space problem.
+    context
+        The model side from :func:`load_context` of this servicer (the problem
+        may differ from the context's; it is bound to the servicer again);
+        built (and timed) here if not given.
+    guess
+        Where to start: a previous :class:`SpaceSolution` or
+        :class:`ffspace.ocp.Solution` of the same servicer and boundary
+        conditions (e.g. the least-effort motion), a guess dict as
+        :func:`ffspace.ocp.solve` takes it, or ``None`` for the formulation's
+        guess (a smooth joint blend, towards an inverse-kinematics solution
+        for an end-effector target, base at rest).
+    progress
+        Called with one line of text per mesh iteration.
+    n_samples
+        Uniform samples of the returned motion.
+    mesh
+        Initial mesh; default ``Mesh.uniform(intervals, degree)`` from the
+        problem's solver options.
+    refine
+        Refine the mesh to the problem's tolerance (at most
+        ``max_mesh_iterations`` times).
+    **solve_options
+        Passed on to :func:`ffspace.ocp.solve`.
+
+    Returns
+    -------
+    SpaceSolution
+        Never raises on an unconverged or unverified solve: ``status`` says so.
+
+    Raises
+    ------
+    FFSpaceError
+        On bad input (see :func:`load_context`) or a solver that cannot run.
+    """
+    from ..ocp import Mesh, MeshRefinement, VerifyOptions
+    from ..ocp import solve as solve_ocp
+
+    start = time.perf_counter()
+    if context is None:
+        context = load_context(problem)
+        model_s = context.build_s
+        bound = context.bound
+    else:
+        model_s = 0.0
+        bound = problem.bind(context.servicer)  # cheap, and right whatever the problem changed
+        _check_formulation(context.formulation, bound)
+    t_build = time.perf_counter()
+    space_ocp = context.formulation.transcribe(bound)
+    opts = bound.solver
+    mesh = mesh if mesh is not None else Mesh.uniform(opts.intervals, opts.degree)
+    refinement: bool | MeshRefinement = MeshRefinement(
+        tol=opts.tolerance, max_iterations=opts.max_mesh_iterations, switch_times=opts.switch_times,
+        min_degree=min(4, min(mesh.degrees))) if refine else False
+    if opts.verify_tolerance is not None and "verify" not in solve_options:
+        solve_options["verify"] = VerifyOptions(state_tol=float(opts.verify_tolerance))
+    if guess is None:
+        t_guess = np.linspace(bound.t0, bound.tf, 41)
+        x_guess, u_guess = space_ocp.guess(t_guess)
+        guess = {"t": t_guess, "x": x_guess, "u": u_guess}
+    elif isinstance(guess, SpaceSolution):
+        guess = guess.solution
+    ocp_build_s = time.perf_counter() - t_build
+    sol = solve_ocp(space_ocp.ocp, mesh=mesh, solver=opts.nlp_solver, refine=refinement, guess=guess,
+                    callback=None if progress is None else _progress_line(progress), **solve_options)
+    t = np.linspace(bound.t0, bound.tf, n_samples)
+    xs = np.atleast_2d(np.asarray(sol.x(t), dtype=float))
+    us = np.asarray(sol.u(t), dtype=float).reshape(n_samples, -1)
+    motion = context.formulation.motion(space_ocp, t, xs, us, label=bound.objective.name)
+    checks = context.formulation.check(space_ocp, sol, motion)
+    status = contract_status(sol, checks_passed=bool(checks.get("ok", True)))
+    timing = {"build_s": model_s + ocp_build_s + float(sol.timing.get("build_s", 0.0) or 0.0),
+              "solve_s": float(sol.timing.get("solve_s", 0.0) or 0.0),
+              "verify_s": float(sol.timing.get("verify_s", 0.0) or 0.0),
+              "total_s": time.perf_counter() - start}
+    return SpaceSolution(context=context, space_ocp=space_ocp, solution=sol, motion=motion, checks=checks,
+                         status=status, timing=timing)
+
+
+def _progress_line(progress: Callable[[str], None]) -> Callable[[Any], None]:
+    def callback(record: Any) -> None:
+        progress(f"mesh {record.iteration}: {record.intervals} intervals, "
+                 f"{sum(record.degrees)} LG points, {record.n_variables} variables; "
+                 f"{record.nlp_iterations} solver iterations ({record.status}), "
+                 f"objective {record.objective:.8g}, max rel. error {record.error:.2e}, "
+                 f"{record.build_s + record.solve_s:.2f} s")
+    return callback
+
+
+def run_baseline(context: SpaceContext, n_samples: int = N_SAMPLES, find_settle_time: bool = False
+                 ) -> BaselineResult:
+    """Simulate the transpose-Jacobian baseline of a planar problem (its gains from ``[baseline]``).
+
+    Parameters
+    ----------
+    context
+        The model side; its bound problem gives the initial state, the final
+        joint angles, the torque bounds and the horizon.
+    n_samples
+        Uniform output samples.
+    find_settle_time
+        If it has not settled by ``tf``, run on to ``4 (tf - t0)`` to find when.
+
+    Returns
+    -------
+    BaselineResult
+        The closed-loop motion.
+
+    Raises
+    ------
+    ChoiceError
+        If the base is not planar (the baseline is the paper's planar controller).
+    """
+    if not isinstance(context.formulation, PlanarFormulation):
+        raise ChoiceError("baseline base kind", context.servicer.base_kind, ["planar"])
+    bound = context.bound
+    q0, v0 = initial_full_state(bound)
+    opts = bound.problem.baseline
+    return simulate_transpose_jacobian(
+        context.formulation.coords, context.servicer.ee_frame, q0, v0, np.array(bound.q_armf),
+        np.array(bound.torque_max), bound.t0, bound.tf, kp=opts.kp, kd=opts.kd,
+        settle_tolerance=opts.settle_tolerance, n_samples=n_samples,
+        settle_horizon=bound.t0 + 4.0 * (bound.tf - bound.t0) if find_settle_time else None)
+
+
+def baseline_record(baseline: BaselineResult) -> dict[str, Any]:
+    """The ``baseline`` entry of ``solution.json``: gains, settling and metrics.
+
+    Parameters
+    ----------
+    baseline
+        A transpose-Jacobian run (see :func:`run_baseline`).
+
+    Returns
+    -------
+    dict
+        Controller, gains (N/m, N s/m), settling tolerance and times (s),
+        the final end-effector error (m) and the motion's metrics.
+    """
+    return {
+        "controller": "transpose-Jacobian PD, torques saturated at the box bounds",
+        "kp_N_per_m": baseline.kp,
+        "kd_Ns_per_m": baseline.kd,
+        "settle_tolerance_m": baseline.settle_tolerance,
+        "settle_time_s": baseline.settle_time,
+        "settled_within_tf": baseline.settled,
+        "settle_time_extended_s": baseline.settle_time_extended,
+        "final_ee_error_m": float(baseline.ee_error[-1]),
+        "metrics": baseline.motion.metrics(),
+    }

@@ -1,0 +1,466 @@
+"""A free-floating manipulation problem, and the same problem bound to its servicer.
+
+:class:`SpaceProblem` is what a problem file says, keyed by the URDF's joint
+names and not yet checked against the model.  :meth:`SpaceProblem.bind` checks
+it against a loaded :class:`~ffspace.model.ServicerModel` once and returns a
+frozen :class:`BoundProblem`: the joint order, the bound arrays (the file's
+bounds, else the URDF's limits), the boundary values and the targets, which
+every later step (formulations, baseline, results) reads instead of
+re-deriving them from name-keyed dictionaries.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..errors import ModelError, ProblemFileError
+from .objectives import ObjectiveSpec, parse_objective
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..model import ServicerModel
+
+__all__ = [
+    "BaselineOptions",
+    "BoundProblem",
+    "EETarget",
+    "SolverOptions",
+    "SpaceProblem",
+    "PLANAR_BASE_POSE_KEYS",
+    "PLANAR_BASE_TWIST_KEYS",
+    "SPATIAL_BASE_POSE_KEYS",
+]
+
+#: Keys of the planar base pose (CM position and attitude, inertial frame): m, m, rad.
+PLANAR_BASE_POSE_KEYS = ("x", "y", "theta")
+#: Keys of the planar base twist (CM velocity and angular rate, inertial frame).
+PLANAR_BASE_TWIST_KEYS = ("vx", "vy", "omega")
+#: Keys of a spatial base pose: position (m) and unit quaternion (Pinocchio order).
+SPATIAL_BASE_POSE_KEYS = ("x", "y", "z", "qx", "qy", "qz", "qw")
+
+_IDENTITY_POSE = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """How to transcribe and solve the problem (the ``[solver]`` table).
+
+    Attributes
+    ----------
+    formulation
+        Planar base: ``"reduced"`` (base translation eliminated through
+        linear-momentum conservation) or ``"full"``.  A spatial base has one
+        formulation and refuses any other value than the default.
+    nlp_solver
+        NLP back end passed to :func:`ffspace.ocp.solve`.
+    tolerance
+        Mesh-refinement tolerance (relative defect of the collocated dynamics).
+    intervals
+        Number of mesh intervals of the initial mesh.
+    degree
+        Collocation points per interval of the initial mesh.
+    max_mesh_iterations
+        Cap on mesh-refinement iterations.
+    verify_tolerance
+        Largest relative state error of the re-simulation for the solution
+        to count as verified; ``None`` keeps :class:`ffspace.ocp.VerifyOptions`'
+        default.
+    switch_times
+        Re-solve once with the switch times of bang-bang torques as unknowns
+        before refining further (:mod:`ffspace.ocp.switching`).
+    """
+
+    formulation: str = "reduced"
+    nlp_solver: str = "ipopt"
+    tolerance: float = 1e-6
+    intervals: int = 4
+    degree: int = 10
+    max_mesh_iterations: int = 8
+    verify_tolerance: float | None = None
+    switch_times: bool = True
+
+
+@dataclass(frozen=True)
+class BaselineOptions:
+    """Gains of the transpose-Jacobian PD baseline (see :mod:`.baseline`).
+
+    Attributes
+    ----------
+    kp
+        Cartesian stiffness on the end-effector position error, N/m.
+    kd
+        Cartesian damping on the end-effector velocity, N s/m.
+    settle_tolerance
+        The end effector has settled once its position error stays below
+        this distance, m.
+    """
+
+    kp: float = 200.0
+    kd: float = 170.0
+    settle_tolerance: float = 0.01
+
+
+@dataclass(frozen=True)
+class EETarget:
+    """End-effector pose to reach at ``tf``, in the inertial (world) frame.
+
+    Attributes
+    ----------
+    position
+        Target position of the end-effector frame origin, m, shape ``(3,)``.
+    rotation
+        Target orientation as a rotation matrix (world from frame), or
+        ``None`` to leave the orientation free.
+    """
+
+    position: np.ndarray
+    rotation: np.ndarray | None = None
+
+    @classmethod
+    def from_rpy(cls, position: Sequence[float], rpy: Sequence[float] | None = None) -> EETarget:
+        """Build from a position (m) and optional roll-pitch-yaw angles (rad, URDF convention).
+
+        Parameters
+        ----------
+        position
+            ``(x, y, z)``, m.
+        rpy
+            ``(roll, pitch, yaw)``, rad, or ``None``.
+
+        Returns
+        -------
+        EETarget
+
+        Raises
+        ------
+        ModelError
+            If a vector does not have three finite entries.
+        """
+        import pinocchio as pin
+
+        p = _finite3(position, "end-effector target position")
+        rot = None if rpy is None else pin.rpy.rpyToMatrix(*_finite3(rpy, "end-effector target rpy"))
+        return cls(position=p, rotation=rot)
+
+    def rpy(self) -> list[float] | None:
+        """Roll-pitch-yaw of :attr:`rotation` (rad), or ``None``."""
+        import pinocchio as pin
+
+        return None if self.rotation is None else pin.rpy.matrixToRpy(self.rotation).tolist()
+
+
+def _finite3(values: Any, what: str) -> np.ndarray:
+    arr = np.asarray(values, dtype=float).ravel()
+    if arr.size != 3 or not np.all(np.isfinite(arr)):
+        raise ModelError(f"{what}: expected three finite numbers, got {list(np.ravel(values))}")
+    return arr
+
+
+@dataclass(frozen=True)
+class SpaceProblem:
+    """A free-floating manipulation problem, as read from a problem file.
+
+    Joint-keyed dictionaries use the URDF joint names.  Nothing here is
+    checked against the URDF yet: :meth:`bind` does that.
+
+    Attributes
+    ----------
+    path
+        The problem file (``None`` for a problem built in code).
+    urdf
+        The servicer URDF, absolute.
+    base
+        Floating-base kind to add to a plain arm URDF, or ``None``.
+    ee_frame
+        End-effector frame name, or ``None`` for the model's default.
+    t0, tf
+        Time horizon, s.
+    objective
+        The objective (a weighted sum of named terms).
+    initial, final
+        Boundary conditions: ``{"joints": {...}, "joint_rates": {...},
+        "base_pose": {...}, "base_twist": {...}}``; an absent entry is free.
+    torque_bounds
+        ``{joint: max_abs}``, N m.
+    position_bounds
+        ``{joint: (lo, hi)}``, rad.
+    rate_bounds
+        ``{joint: max_abs}``, rad/s.
+    ee_target
+        End-effector pose at tf (``[target]``), or ``None``.
+    solver, baseline
+        Options.
+    """
+
+    path: Path | None
+    urdf: Path
+    base: str | None
+    ee_frame: str | None
+    t0: float
+    tf: float
+    objective: ObjectiveSpec
+    initial: dict[str, dict[str, float]]
+    final: dict[str, dict[str, float]]
+    torque_bounds: dict[str, float]
+    position_bounds: dict[str, tuple[float, float]]
+    rate_bounds: dict[str, float] = field(default_factory=dict)
+    ee_target: EETarget | None = None
+    solver: SolverOptions = SolverOptions()
+    baseline: BaselineOptions = BaselineOptions()
+
+    def with_objective(self, objective: str | ObjectiveSpec) -> SpaceProblem:
+        """Return a copy with another objective.
+
+        Parameters
+        ----------
+        objective
+            An objective name, a weighted-sum expression, or a spec.
+
+        Returns
+        -------
+        SpaceProblem
+            The same problem with the new objective.
+
+        Raises
+        ------
+        ChoiceError
+            If a term of the objective is unknown.
+        """
+        spec = objective if isinstance(objective, ObjectiveSpec) else parse_objective(objective)
+        return replace(self, objective=spec)
+
+    def with_solver(self, **changes: Any) -> SpaceProblem:
+        """Return a copy with some solver options changed (keyword names of :class:`SolverOptions`)."""
+        return replace(self, solver=replace(self.solver, **changes))
+
+    def bind(self, servicer: ServicerModel) -> BoundProblem:
+        """Check the problem against its servicer and fix everything the later steps read.
+
+        Every joint named in the file must be an arm joint; every joint needs
+        an initial position and a final one (unless an end-effector target
+        fixes the final pose); boundary positions lie inside the position
+        bounds (the file's, else the URDF's); every joint has a positive
+        torque bound (the file's, else the URDF's effort limit); the base
+        keys fit the servicer's base kind.
+
+        Parameters
+        ----------
+        servicer
+            The loaded servicer model.
+
+        Returns
+        -------
+        BoundProblem
+            The frozen, checked problem.
+
+        Raises
+        ------
+        ProblemFileError
+            Naming the file, the key and the problem.
+        """
+        joints = tuple(servicer.arm_joint_names)
+        self._check_joint_names(joints)
+        initial_joints = self.initial.get("joints", {})
+        final_joints = self.final.get("joints", {})
+        missing = [j for j in joints if j not in initial_joints]
+        if missing:
+            raise ProblemFileError(self.path, "initial.joints",
+                                   f"no initial position for joint(s) {', '.join(missing)}")
+        missing = [j for j in joints if j not in final_joints]
+        if missing and self.ee_target is None:
+            raise ProblemFileError(self.path, "final.joints",
+                                   f"no final position for joint(s) {', '.join(missing)}"
+                                   + (" (and no end-effector [target])" if servicer.base_kind == "spatial" else ""))
+        lo_urdf, hi_urdf = servicer.position_limits_arm
+        effort = servicer.effort_limits_arm
+        lo = np.empty(len(joints))
+        hi = np.empty(len(joints))
+        torque = np.empty(len(joints))
+        for i, name in enumerate(joints):
+            lo[i], hi[i] = self.position_bounds.get(name, (float(lo_urdf[i]), float(hi_urdf[i])))
+            if name in self.torque_bounds:
+                torque[i] = self.torque_bounds[name]
+            elif math.isfinite(float(effort[i])) and effort[i] > 0:
+                torque[i] = float(effort[i])
+            else:
+                raise ProblemFileError(self.path, f"bounds.torque.{name}",
+                                       "no torque bound in the file and no positive effort limit in the URDF")
+        for side, values in (("initial", initial_joints), ("final", final_joints)):
+            for i, name in enumerate(joints):
+                if name in values and not lo[i] <= values[name] <= hi[i]:
+                    raise ProblemFileError(
+                        self.path, f"{side}.joints.{name}",
+                        f"{values[name]:g} rad is outside the joint's position bounds [{lo[i]:g}, {hi[i]:g}] rad")
+        rate = np.array([self.rate_bounds.get(j, math.inf) for j in joints])
+        q_arm0 = np.array([initial_joints[j] for j in joints])
+        v_arm0 = np.array([self.initial.get("joint_rates", {}).get(j, 0.0) for j in joints])
+        q_armf = np.array([final_joints.get(j, math.nan) for j in joints])
+        v_armf = np.array([self.final.get("joint_rates", {}).get(j, math.nan) for j in joints])
+        if servicer.base_kind == "planar":
+            base = self._planar_base()
+        else:
+            base = self._spatial_base()
+        return BoundProblem(problem=self, base_kind=servicer.base_kind, joint_names=joints,
+                            q_arm0=q_arm0, v_arm0=v_arm0, q_armf=q_armf, v_armf=v_armf,
+                            position_lb=lo, position_ub=hi, rate_max=rate, torque_max=torque, **base)
+
+    def _check_joint_names(self, joint_names: tuple[str, ...]) -> None:
+        known = set(joint_names)
+        listed = ", ".join(joint_names)
+        tables = [(f"{side}.{key}", getattr(self, side).get(key, {}))
+                  for side in ("initial", "final") for key in ("joints", "joint_rates")]
+        tables += [("bounds.torque", self.torque_bounds), ("bounds.position", self.position_bounds),
+                   ("bounds.rate", self.rate_bounds)]
+        for where, table in tables:
+            for name in table:
+                if name not in known:
+                    raise ProblemFileError(self.path, f"{where}.{name}",
+                                           f"the URDF has no arm joint {name!r}; its arm joints are: {listed}")
+
+    def _base_values(self, side: str, key: str, allowed: tuple[str, ...], kind: str) -> dict[str, float]:
+        values = getattr(self, side).get(key, {})
+        unknown = sorted(set(values) - set(allowed))
+        if unknown:
+            raise ProblemFileError(self.path, f"{side}.{key}.{unknown[0]}",
+                                   f"unknown key; a {kind} base's {key} has {', '.join(allowed)}")
+        return dict(values)
+
+    def _planar_base(self) -> dict[str, Any]:
+        if self.ee_target is not None:
+            raise ProblemFileError(self.path, "target",
+                                   "an end-effector [target] is supported for a spatial base only; "
+                                   "give [final] joints for a planar base")
+        pose0 = self._base_values("initial", "base_pose", PLANAR_BASE_POSE_KEYS, "planar")
+        twist0 = self._base_values("initial", "base_twist", PLANAR_BASE_TWIST_KEYS, "planar")
+        posef = self._base_values("final", "base_pose", PLANAR_BASE_POSE_KEYS, "planar")
+        twistf = self._base_values("final", "base_twist", PLANAR_BASE_TWIST_KEYS, "planar")
+        return {
+            "base_pose0": np.array([pose0.get(k, 0.0) for k in PLANAR_BASE_POSE_KEYS]),
+            "base_twist0": np.array([twist0.get(k, 0.0) for k in PLANAR_BASE_TWIST_KEYS]),
+            "base_posef": np.array([posef.get(k, math.nan) for k in PLANAR_BASE_POSE_KEYS]),
+            "base_twistf": np.array([twistf.get(k, math.nan) for k in PLANAR_BASE_TWIST_KEYS]),
+        }
+
+    def _spatial_base(self) -> dict[str, Any]:
+        for side, key in (("initial", "base_twist"), ("final", "base_pose"), ("final", "base_twist")):
+            if key in getattr(self, side):
+                raise ProblemFileError(self.path, f"{side}.{key}",
+                                       "not supported for a spatial base: the base is unactuated, starts with "
+                                       "zero momentum and ends where the motion takes it")
+        if self.solver.formulation != SolverOptions.formulation:
+            raise ProblemFileError(self.path, "solver.formulation",
+                                   "applies to a planar base only (a spatial base has one formulation: "
+                                   "Pinocchio's configuration and velocity as states)")
+        raw = self._base_values("initial", "base_pose", SPATIAL_BASE_POSE_KEYS, "spatial")
+        values = dict(zip(SPATIAL_BASE_POSE_KEYS, _IDENTITY_POSE))
+        values.update(raw)
+        pose = np.array([values[k] for k in SPATIAL_BASE_POSE_KEYS])
+        norm = float(np.linalg.norm(pose[3:]))
+        if not abs(norm - 1.0) < 1e-6:
+            raise ProblemFileError(self.path, "initial.base_pose",
+                                   f"the quaternion (qx, qy, qz, qw) must be unit, its norm is {norm:.9g}")
+        return {"base_pose0": pose, "base_twist0": None, "base_posef": None, "base_twistf": None,
+                "ee_target": self.ee_target}
+
+
+@dataclass(frozen=True, eq=False)
+class BoundProblem:
+    """A :class:`SpaceProblem` checked against its servicer (from :meth:`SpaceProblem.bind`).
+
+    Arrays follow the servicer's arm joints in Pinocchio order.
+
+    Attributes
+    ----------
+    problem
+        The unbound problem (file, objective, horizon, options).
+    base_kind
+        ``"planar"`` or ``"spatial"``.
+    joint_names
+        Arm joints, Pinocchio order.
+    q_arm0, v_arm0
+        Initial joint positions (rad or m) and rates (default rest).
+    q_armf, v_armf
+        Final joint positions and rates, NaN where free.
+    position_lb, position_ub
+        Joint position bounds (the file's, else the URDF's; may be infinite).
+    rate_max
+        Joint rate bounds, ``inf`` where none.
+    torque_max
+        Joint torque bounds, N m (positive, finite).
+    base_pose0
+        Planar: ``(x, y, theta)`` of the base CM; spatial: ``(x, y, z, qx,
+        qy, qz, qw)`` of the base frame.
+    base_twist0
+        Planar: ``(vx, vy, omega)`` of the base CM, inertial; spatial ``None``
+        (the base twist that makes the total momentum zero).
+    base_posef, base_twistf
+        Planar: final base pose and twist, NaN where free; spatial ``None``.
+    ee_target
+        End-effector target at tf (spatial), or ``None``.
+    """
+
+    problem: SpaceProblem
+    base_kind: str
+    joint_names: tuple[str, ...]
+    q_arm0: np.ndarray
+    v_arm0: np.ndarray
+    q_armf: np.ndarray
+    v_armf: np.ndarray
+    position_lb: np.ndarray
+    position_ub: np.ndarray
+    rate_max: np.ndarray
+    torque_max: np.ndarray
+    base_pose0: np.ndarray
+    base_twist0: np.ndarray | None = None
+    base_posef: np.ndarray | None = None
+    base_twistf: np.ndarray | None = None
+    ee_target: EETarget | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("q_arm0", "v_arm0", "q_armf", "v_armf", "position_lb", "position_ub", "rate_max",
+                     "torque_max", "base_pose0", "base_twist0", "base_posef", "base_twistf"):
+            value = getattr(self, name)
+            if value is not None:
+                value.setflags(write=False)  # frozen means frozen: later steps cannot edit the bounds
+
+    @property
+    def t0(self) -> float:
+        """Start time, s."""
+        return self.problem.t0
+
+    @property
+    def tf(self) -> float:
+        """Final time, s."""
+        return self.problem.tf
+
+    @property
+    def objective(self) -> ObjectiveSpec:
+        """The objective."""
+        return self.problem.objective
+
+    @property
+    def solver(self) -> SolverOptions:
+        """Solver options."""
+        return self.problem.solver
+
+    @property
+    def n_arm(self) -> int:
+        """Number of arm joints."""
+        return len(self.joint_names)
+
+    def with_objective(self, objective: str | ObjectiveSpec) -> BoundProblem:
+        """The same bound problem with another objective (the binding does not depend on it)."""
+        return replace(self, problem=self.problem.with_objective(objective))
+
+    def with_solver(self, **changes: Any) -> BoundProblem:
+        """The same bound problem with some solver options changed."""
+        return replace(self, problem=self.problem.with_solver(**changes))
+
+    def torque_bounds(self) -> Mapping[str, float]:
+        """``{joint: max_abs}``, N m, for reports and figures."""
+        return dict(zip(self.joint_names, (float(x) for x in self.torque_max)))
