@@ -36,6 +36,7 @@ def effort(context):
 def test_effort_solve_is_optimal_and_verified(effort):
     assert effort.status == "optimal" and effort.optimal
     rec = effort.record()
+    assert rec["reason"] is None and rec["advice"] == []
     assert rec["verified"] is True
     assert rec["verification"]["max_state_error"] <= 1e-4
     assert rec["objective"] == pytest.approx(effort.motion.objective_value(effort.problem.objective), rel=1e-3)
@@ -78,6 +79,11 @@ def test_unverified_is_never_optimal(context):
     assert r.solution.success  # the NLP converged ...
     assert not r.record()["verified"]  # ... but a 4-point polynomial does not re-simulate
     assert r.status == "unverified" and not r.optimal
+    rec = r.record()
+    # the record says why, with the numbers and the keys to change
+    assert "cap of 0 iterations" in rec["reason"] and "[solver] tolerance" in rec["reason"]
+    assert "state error" in rec["reason"]
+    assert any("max_mesh_iterations" in line for line in rec["advice"])
 
 
 def test_infeasible_problem_is_reported(context):
@@ -89,6 +95,7 @@ def test_infeasible_problem_is_reported(context):
     r = solve(p, context=context)
     assert not r.optimal
     assert "infeasible" in r.status.lower()
+    assert "Infeasible" in r.record()["reason"] and "tf" in r.record()["advice"][0]
 
 
 def test_paper_objective_switch_times_land_on_the_elbow_switches(context):

@@ -90,11 +90,14 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _exit_status(result) -> int:
-    """0 for an optimal solution; else 1, saying so on stderr (the files are written either way)."""
+    """0 for an optimal solution; else 1, saying why and what to change on stderr (files are written)."""
     if result.optimal:
         return 0
-    print(f"ffspace solve: the solution is not optimal (status {result.status!r}); "
+    reason, advice = result.diagnosis()
+    print(f"ffspace solve: the solution is not optimal (status {result.status!r}): {reason}; "
           f"files written with that status", file=sys.stderr)
+    for line in advice:
+        print(f"  try: {line}", file=sys.stderr)
     return 1
 
 

@@ -24,7 +24,7 @@ from .baseline import BaselineResult, simulate_transpose_jacobian
 from .formulations import Formulation, PlanarFormulation, SpaceOCP, formulation_for
 from .formulations.planar import initial_full_state
 from .problem import BoundProblem, SpaceProblem
-from .record import contract_record, contract_status
+from .record import contract_record, contract_status, diagnose
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..dynamics import SymbolicDynamics
@@ -181,7 +181,15 @@ class SpaceSolution:
         }
         if self.checks:
             record["checks"] = {k: v for k, v in self.checks.items() if k != "ok"}
+        record["reason"], record["advice"] = self.diagnosis()
         return record
+
+    def diagnosis(self) -> tuple[str | None, list[str]]:
+        """Why the solve is not optimal (``None`` if it is) and what to change (see :func:`.record.diagnose`)."""
+        if self.optimal:
+            return None, []
+        opts = self.bound.solver
+        return diagnose(self.solution, self.checks, opts.tolerance, opts.max_mesh_iterations)
 
     def trajectory(self) -> Trajectory:
         """The :class:`ffspace.trajectory.Trajectory` of the sampled motion."""

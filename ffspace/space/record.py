@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["verification_record", "contract_status", "contract_record"]
+__all__ = ["verification_record", "contract_status", "contract_record", "diagnose"]
 
 
 def verification_record(verification: Any) -> dict[str, float | None]:
@@ -103,3 +103,72 @@ def contract_record(problem: Any, solution: Any, status: str, timing: dict, atti
         "urdf": str(urdf),
         "problem_file": None if problem.path is None else str(problem.path),
     }
+
+
+def diagnose(solution: Any, checks: dict[str, Any], tolerance: float, max_mesh_iterations: int
+             ) -> tuple[str | None, list[str]]:
+    """Why a solve is not optimal, and what to change: the ``reason`` and ``advice`` of solution.json.
+
+    Parameters
+    ----------
+    solution
+        The :class:`ffspace.ocp.Solution`.
+    checks
+        The formulation's independent checks (``pinocchio_ok`` and errors for a spatial base).
+    tolerance
+        The mesh-refinement tolerance (``[solver] tolerance``).
+    max_mesh_iterations
+        The mesh-refinement cap (``[solver] max_mesh_iterations``).
+
+    Returns
+    -------
+    reason : str or None
+        One sentence with the measured numbers and the tolerances they missed;
+        ``None`` for an optimal solution.
+    advice : list of str
+        What to try, naming the problem-file keys.
+    """
+    reasons: list[str] = []
+    advice: list[str] = []
+    history = list(solution.mesh_history)
+    last = history[-1] if history else None
+    if not solution.success:
+        where = f" on mesh {last.iteration}" if last is not None else ""
+        reasons.append(f"the NLP solver stopped with status {solution.status!r}{where}")
+        if "infeasib" in str(solution.status).lower():
+            advice.append("check that the boundary values can be reached within [bounds] torque/rate "
+                          "and the time horizon (a longer [time] tf, wider bounds)")
+        else:
+            advice.append("start from another guess (ffspace solve --guess DIR with a related solution) "
+                          "or add a small effort term to the objective (e.g. '+ 0.01*effort')")
+        return "; ".join(reasons), advice
+    if last is not None and last.error > tolerance:
+        reasons.append(f"mesh refinement stopped at its cap of {max_mesh_iterations} iterations with error "
+                       f"estimate {last.error:.2g} > [solver] tolerance {tolerance:.2g}")
+        advice.append(f"raise [solver] max_mesh_iterations (now {max_mesh_iterations}) or loosen "
+                      f"[solver] tolerance (now {tolerance:g})")
+    ver = solution.verification
+    if ver is not None and not ver.verified:
+        tol = ver.tolerances
+        parts = []
+        if ver.max_state_error > tol.get("state", float("inf")):
+            parts.append(f"state error {ver.max_state_error:.2g} > verify tolerance {tol['state']:.2g}")
+        if ver.max_path_violation > tol.get("path", float("inf")):
+            parts.append(f"bound/path violation {ver.max_path_violation:.2g} > {tol['path']:.2g}")
+        if ver.max_boundary_violation > tol.get("boundary", float("inf")):
+            parts.append(f"boundary violation {ver.max_boundary_violation:.2g} > {tol['boundary']:.2g}")
+        if parts:
+            reasons.append("the re-simulation under the solution's torques misses it: " + ", ".join(parts))
+            advice.append("a finer mesh (lower [solver] tolerance, more max_mesh_iterations) usually closes "
+                          "it; where torques saturate or chatter, add a small effort term or a torque-rate "
+                          "penalty; [solver] verify_tolerance sets the accepted error")
+    if checks and not checks.get("ok", True):
+        reasons.append(f"the numeric-Pinocchio re-simulation misses it: q error "
+                       f"{checks.get('pinocchio_max_q_error', float('nan')):.2g}, v error "
+                       f"{checks.get('pinocchio_max_v_error', float('nan')):.2g} > "
+                       f"{checks.get('pinocchio_tol', float('nan')):.2g}")
+        advice.append("a finer mesh (lower [solver] tolerance) makes the interpolated torques reproduce "
+                      "the states")
+    if not reasons:
+        return None, []
+    return "; ".join(reasons), advice
