@@ -58,19 +58,23 @@ class ChoiceError(FFSpaceError, ValueError):
     Parameters
     ----------
     what
-        The name of the option, e.g. ``"objective"``.
+        The name of the option, e.g. ``"objective"`` or a problem-file key.
     value
         The value that was given.
     choices
         The valid values.
+    path
+        The file the value came from, if any (named first in the message).
     """
 
-    def __init__(self, what: str, value: object, choices: Iterable[object]):
+    def __init__(self, what: str, value: object, choices: Iterable[object], path: str | Path | None = None):
         self.what = what
         self.value = value
         self.choices = list(choices)
+        self.path = None if path is None else str(path)
         listed = ", ".join(repr(c) for c in self.choices)
-        super().__init__(f"unknown {what} {value!r}; valid choices: {listed}")
+        where = f"{self.path}: " if self.path else ""
+        super().__init__(f"{where}unknown {what} {value!r}; valid choices: {listed}")
 
 
 class ProblemDefinitionError(FFSpaceError, ValueError):

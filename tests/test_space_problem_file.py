@@ -105,8 +105,9 @@ def test_spatial_base_keys_are_refused_for_a_planar_base_with_the_planar_keys(se
     with pytest.raises(ProblemFileError, match="initial.base_pose.z: unknown key; a planar base's base_pose has x, y, theta"):
         p.bind(servicer)
     target = parse_problem(_raw(target={"ee_position": [1.0, 0.0, 0.0]}))
-    with pytest.raises(ProblemFileError, match="target: .*spatial base only"):
+    with pytest.raises(ProblemFileError, match=r"target: a planar base's end-effector target is ee_position = \[x, y\]"):
         target.bind(servicer)
+    assert parse_problem(_raw(target={"ee_position": [1.0, 0.5]})).bind(servicer).ee_target is not None
 
 
 def test_boundary_outside_position_bounds(servicer):
@@ -155,3 +156,58 @@ def test_torque_bound_falls_back_to_urdf_effort():
     assert bound.torque_bounds() == {"shoulder": 3.0, "elbow": 2.0}
     with pytest.raises(ProblemFileError, match="bounds.torque.shoulder"):
         p.bind(_stub_servicer([-2, -2], [2, 2], [0.0, 2.0]))
+
+
+@pytest.mark.parametrize("changes, match", [
+    # values of the wrong type or out of range are refused naming the key (never a traceback)
+    ({"solver": {"intervals": "four"}}, r"solver.intervals: expected a whole number from 1 to 200, got 'four'"),
+    ({"solver": {"intervals": 2.5}}, r"solver.intervals: expected a whole number"),
+    ({"solver": {"degree": 100000}}, r"solver.degree: expected a whole number from 2 to 40, got 100000"),
+    ({"solver": {"tolerance": "tight"}}, r"solver.tolerance: expected a positive number"),
+    ({"solver": {"verify_tolerance": "loose"}}, r"solver.verify_tolerance: expected a positive number"),
+    ({"solver": {"verify_tolerance": -1e-4}}, r"solver.verify_tolerance: expected a positive finite number"),
+    ({"solver": {"max_mesh_iterations": 0}}, r"solver.max_mesh_iterations: expected a whole number from 1"),
+    ({"baseline": {"kp": "stiff"}}, r"baseline.kp: expected a positive number \(N/m\), got 'stiff'"),
+    ({"baseline": {"kp": [200.0]}}, r"baseline.kp: expected a positive number"),
+    ({"baseline": {"kp": math.nan}}, r"baseline.kp: expected a positive finite number"),
+    ({"baseline": {"kd": -170}}, r"baseline.kd: expected a positive finite number"),
+    ({"baseline": {"settle_tolerance": 0}}, r"baseline.settle_tolerance: expected a positive finite number"),
+    ({"bounds": {"torque": {"shoulder": 3.0}, "position": {"shoulder": ["-pi/0", "pi"]}}},
+     r"bounds.position.shoulder: division by zero in '-pi/0'"),
+    ({"bounds": {"torque": {"shoulder": 3.0}, "rate": {"shoulder": -1.0}}}, r"bounds.rate.shoulder: needs a positive"),
+    ({"time": {"tf": [5.0, 2.0]}}, r"time.tf: need t0 = 0 s < lower 5 s < upper 2 s"),
+    ({"constraints": {"attitude_final_max": -0.1}}, r"constraints.attitude_final_max: expected a positive"),
+    ({"constraints": {"keep_out": [{"center": [0, 0], "radius": 0.1}]}}, r"constraints.keep_out\[0\].center"),
+    ({"constraints": {"keep_out": [{"center": [0, 0, 0], "radius": 0}]}}, r"constraints.keep_out\[0\].radius"),
+])
+def test_bad_values_name_the_file_and_key(changes, match):
+    with pytest.raises(ProblemFileError, match=f"x.toml: {match}"):
+        parse_problem(_raw(**changes), path=Path("x.toml"))
+
+
+@pytest.mark.parametrize("changes, match", [
+    ({"model": {"urdf": str(URDF), "base": "wobbly"}}, r"x.toml: unknown model.base 'wobbly'; valid choices"),
+    ({"solver": {"nlp_solver": "gurobi"}}, r"x.toml: unknown solver.nlp_solver 'gurobi'; valid choices: 'ipopt'"),
+    ({"objective": {"name": "1e999*effort"}}, r"x.toml: unknown objective.name: objective weight of effort inf"),
+    ({"objective": {"name": "0.0*effort"}}, r"x.toml: unknown objective.name: objective weight of effort 0.0"),
+])
+def test_bad_choices_name_the_file_and_key(changes, match):
+    with pytest.raises(ChoiceError, match=match):
+        parse_problem(_raw(**changes), path=Path("x.toml"))
+
+
+def test_non_utf8_file_is_refused(tmp_path):
+    bad = tmp_path / "latin1.toml"
+    bad.write_bytes("# caf\xe9\n[model]\n".encode("latin-1"))
+    with pytest.raises(ProblemFileError, match="latin1.toml: not UTF-8 text"):
+        load_problem(bad)
+
+
+def test_free_final_time_and_constraints_are_read():
+    p = parse_problem(_raw(time={"tf": [2.0, 6.0]}, objective={"name": "time + 0.01*effort"},
+                           constraints={"attitude_final_max": "pi/180", "attitude_max": 0.05,
+                                        "keep_out": [{"center": [1.0, 0.0, 0.0], "radius": 0.2}]}))
+    assert p.tf_bounds == (2.0, 6.0) and p.tf == 4.0
+    assert p.objective.weights == {"time": 1.0, "effort": 0.01}
+    assert p.constraints.attitude_final_max == pytest.approx(math.pi / 180)
+    assert p.constraints.keep_out[0].radius == 0.2 and p.constraints.active

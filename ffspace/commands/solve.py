@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from pathlib import Path
 
 __all__ = ["add_parser", "run"]
 
@@ -35,6 +36,9 @@ def add_parser(subparsers) -> None:
                         help="override the file's formulation (reduced: base translation eliminated "
                              "by momentum conservation)")
     parser.add_argument("--solver", default=None, help="NLP solver: ipopt, sqp-proxqp or snopt")
+    parser.add_argument("--guess", metavar="DIR", default=None,
+                        help="start from a previous results directory (or its trajectory.csv) of the same "
+                             "servicer, e.g. the least-effort motion before a least-disturbance solve")
     parser.add_argument("--no-plots", action="store_true",
                         help="skip the figures (and the baseline they need)")
     parser.add_argument("--quiet", action="store_true", help="print only the final summary")
@@ -46,8 +50,9 @@ def run(args: argparse.Namespace) -> int:
     from ..errors import UrdfError
     from ..model import load_servicer
     from ..model.urdf import yourdfpy_problem
-    from ..results import write_results_dir
+    from ..results import TRAJECTORY_FILE, write_results_dir
     from ..space import load_context, load_problem, run_baseline, solve
+    from ..trajectory import Trajectory
 
     start = time.perf_counter()
     say = (lambda _line: None) if args.quiet else (lambda line: print(line, flush=True))
@@ -59,6 +64,10 @@ def run(args: argparse.Namespace) -> int:
         changes["nlp_solver"] = args.solver
     if changes:
         problem = problem.with_solver(**changes)
+    guess = None
+    if args.guess is not None:
+        source = Path(args.guess)
+        guess = Trajectory.read_csv(source / TRAJECTORY_FILE if source.is_dir() else source)
     # Two helpers (a 2-core machine is the target): one loads the URDF with yourdfpy, the last
     # validation step, while this process solves; both import matplotlib meanwhile and then
     # draw the figures in parallel.  (FFSPACE_HELPERS=0 runs everything in this process.)
@@ -70,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
         formulation = bound.solver.formulation if servicer.base_kind == "planar" else "spatial"
         say(f"problem {args.problem}: {servicer.base_kind} base, objective {problem.objective.name}, "
             f"tf = {problem.tf:g} s, {formulation} formulation, {problem.solver.nlp_solver}")
-        result = solve(problem, context=context, progress=say)
+        result = solve(problem, context=context, progress=say, guess=guess)
         baseline = None
         if servicer.base_kind == "planar" and not args.no_plots:
             baseline = run_baseline(context)

@@ -29,6 +29,7 @@ An objective is a weighted sum of terms, written ``"shoulder"``,
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -46,10 +47,11 @@ OBJECTIVE_TERMS: dict[str, str] = {
     "attitude": "integral of omega_base^2, squared base angular rate",
     "effort": "integral of tau^T tau, joint effort",
     "attitude_final": "(theta(tf) - theta(t0))^2, terminal base attitude displacement squared",
+    "time": "tf - t0, the manoeuvre time (give [time] tf = [lower, upper] to free it)",
 }
 
 #: Terms evaluated at the end points rather than integrated.
-TERMINAL_TERMS = frozenset({"attitude_final"})
+TERMINAL_TERMS = frozenset({"attitude_final", "time"})
 
 #: The named quantity of a formulation that each term squares (running terms) or is (end-point terms).
 TERM_QUANTITIES: dict[str, str] = {
@@ -58,6 +60,7 @@ TERM_QUANTITIES: dict[str, str] = {
     "attitude": "omega_base",
     "effort": "tau",
     "attitude_final": "attitude_change_sq",
+    "time": "duration",
 }
 
 _TERM_RE = re.compile(r"^\s*(?:([0-9]*\.?[0-9]+(?:[eE][+-]?[0-9]+)?)\s*\*\s*)?([A-Za-z_]+)\s*$")
@@ -99,8 +102,8 @@ class ObjectiveSpec:
             if name not in OBJECTIVE_TERMS:
                 raise ChoiceError("objective", name, OBJECTIVE_TERMS)
             weight = float(weight)
-            if not weight > 0.0:
-                raise ChoiceError("objective weight", weight, ["a positive number"])
+            if not (weight > 0.0 and math.isfinite(weight)):
+                raise ChoiceError(f"objective weight of {name}", weight, ["a positive finite number"])
             terms.append((name, weight))
         if not terms:
             raise ChoiceError("objective", "", OBJECTIVE_TERMS)
@@ -154,8 +157,8 @@ def parse_objective(text: str) -> ObjectiveSpec:
         if not match or match.group(2) not in OBJECTIVE_TERMS:
             raise ChoiceError("objective", part.strip() if match is None else match.group(2), OBJECTIVE_TERMS)
         weight = float(match.group(1)) if match.group(1) else 1.0
-        if not weight > 0.0:
-            raise ChoiceError("objective weight", weight, ["a positive number"])
+        if not (weight > 0.0 and math.isfinite(weight)):
+            raise ChoiceError(f"objective weight of {match.group(2)}", weight, ["a positive finite number"])
         weights[match.group(2)] = weights.get(match.group(2), 0.0) + weight
     return ObjectiveSpec.from_weights(weights)
 
@@ -201,7 +204,8 @@ def terminal_cost(spec: ObjectiveSpec, quantities: Mapping[str, Any]) -> Any:
     quantities
         ``attitude_change_sq``: the squared attitude change from t0 to tf
         (planar ``(theta_f - theta_0)^2``; spatial ``4 sin^2(angle / 2)``,
-        a smooth function equal to ``angle^2`` to second order), rad^2.
+        a smooth function equal to ``angle^2`` to second order), rad^2;
+        ``duration``: ``tf - t0``, s.
 
     Returns
     -------

@@ -20,8 +20,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import ChoiceError
+from ..trajectory import Trajectory
 from .baseline import BaselineResult, simulate_transpose_jacobian
 from .formulations import Formulation, PlanarFormulation, SpaceOCP, formulation_for
+from .formulations.base import clipped_guess
 from .formulations.planar import initial_full_state
 from .problem import BoundProblem, SpaceProblem
 from .record import contract_record, contract_status, diagnose
@@ -30,7 +32,6 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..dynamics import SymbolicDynamics
     from ..model import ServicerModel
     from ..ocp import Mesh, Solution
-    from ..trajectory import Trajectory
     from .motion import Motion
 
 __all__ = ["N_SAMPLES", "SpaceContext", "SpaceSolution", "baseline_record", "load_context", "run_baseline",
@@ -200,7 +201,7 @@ class SpaceSolution:
 
 
 def solve(problem: SpaceProblem, context: SpaceContext | None = None, *,
-          guess: SpaceSolution | Solution | dict[str, Any] | None = None,
+          guess: SpaceSolution | Solution | Trajectory | dict[str, Any] | None = None,
           progress: Callable[[str], None] | None = None, n_samples: int = N_SAMPLES, mesh: Mesh | None = None,
           refine: bool = True, **solve_options: Any) -> SpaceSolution:
     """Solve a space problem (any base) with the Gauss pseudospectral method and check it.
@@ -216,7 +217,9 @@ def solve(problem: SpaceProblem, context: SpaceContext | None = None, *,
     guess
         Where to start: a previous :class:`SpaceSolution` or
         :class:`ffspace.ocp.Solution` of the same servicer and boundary
-        conditions (e.g. the least-effort motion), a guess dict as
+        conditions (e.g. the least-effort motion), the
+        :class:`~ffspace.trajectory.Trajectory` of a results directory
+        (``ffspace solve --guess DIR``), a guess dict as
         :func:`ffspace.ocp.solve` takes it, or ``None`` for the formulation's
         guess (a smooth joint blend, towards an inverse-kinematics solution
         for an end-effector target, base at rest).
@@ -265,15 +268,17 @@ def solve(problem: SpaceProblem, context: SpaceContext | None = None, *,
     if opts.verify_tolerance is not None and "verify" not in solve_options:
         solve_options["verify"] = VerifyOptions(state_tol=float(opts.verify_tolerance))
     if guess is None:
-        t_guess = np.linspace(bound.t0, bound.tf, 41)
-        x_guess, u_guess = space_ocp.guess(t_guess)
-        guess = {"t": t_guess, "x": x_guess, "u": u_guess}
+        guess = clipped_guess(space_ocp, np.linspace(bound.t0, bound.tf, 41))
     elif isinstance(guess, SpaceSolution):
         guess = guess.solution
+    elif isinstance(guess, Trajectory):
+        guess.check_matches(context.servicer)
+        guess = {"t": guess.t, "x": context.formulation.state_from_trajectory(space_ocp, guess.q, guess.v),
+                 "u": guess.tau, "t0": float(guess.t[0]), "tf": float(guess.t[-1])}
     ocp_build_s = time.perf_counter() - t_build
     sol = solve_ocp(space_ocp.ocp, mesh=mesh, solver=opts.nlp_solver, refine=refinement, guess=guess,
                     callback=None if progress is None else _progress_line(progress), **solve_options)
-    t = np.linspace(bound.t0, bound.tf, n_samples)
+    t = np.linspace(sol.t0, sol.tf, n_samples)
     xs = np.atleast_2d(np.asarray(sol.x(t), dtype=float))
     us = np.asarray(sol.u(t), dtype=float).reshape(n_samples, -1)
     motion = context.formulation.motion(space_ocp, t, xs, us, label=bound.objective.name)

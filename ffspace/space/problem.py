@@ -28,6 +28,9 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = [
     "BaselineOptions",
     "BoundProblem",
+    "ConstraintOptions",
+    "KeepOutSphere",
+    "NLP_SOLVERS",
     "EETarget",
     "SolverOptions",
     "SpaceProblem",
@@ -44,6 +47,9 @@ PLANAR_BASE_TWIST_KEYS = ("vx", "vy", "omega")
 SPATIAL_BASE_POSE_KEYS = ("x", "y", "z", "qx", "qy", "qz", "qw")
 
 _IDENTITY_POSE = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+
+#: NLP back ends a problem file may name (``[solver] nlp_solver``).
+NLP_SOLVERS = ("ipopt", "sqp-proxqp", "snopt")
 
 
 @dataclass(frozen=True)
@@ -106,16 +112,60 @@ class BaselineOptions:
 
 
 @dataclass(frozen=True)
+class KeepOutSphere:
+    """A ball the end-effector frame origin must stay out of, fixed in the base link's frame.
+
+    Attributes
+    ----------
+    center
+        Centre in the base link frame (the URDF's base link), m, shape ``(3,)``
+        (for a planar base the plane is the base frame's x-y plane).
+    radius
+        m, > 0.
+    """
+
+    center: tuple[float, float, float]
+    radius: float
+
+
+@dataclass(frozen=True)
+class ConstraintOptions:
+    """Constraints beyond the bounds (the ``[constraints]`` table).
+
+    Attributes
+    ----------
+    attitude_final_max
+        Largest accepted base attitude change at tf, rad (planar ``|theta_f -
+        theta_0|``, spatial the rotation angle), or ``None``.
+    attitude_max
+        Largest accepted base attitude change at any time, rad (a path
+        constraint at the collocation points), or ``None``.
+    keep_out
+        Balls the end effector stays out of, in the base frame.
+    """
+
+    attitude_final_max: float | None = None
+    attitude_max: float | None = None
+    keep_out: tuple[KeepOutSphere, ...] = ()
+
+    @property
+    def active(self) -> bool:
+        """Whether any constraint is set."""
+        return self.attitude_final_max is not None or self.attitude_max is not None or bool(self.keep_out)
+
+
+@dataclass(frozen=True)
 class EETarget:
     """End-effector pose to reach at ``tf``, in the inertial (world) frame.
 
     Attributes
     ----------
     position
-        Target position of the end-effector frame origin, m, shape ``(3,)``.
+        Target position of the end-effector frame origin, m: shape ``(3,)``
+        for a spatial base, ``(2,)`` (inertial x, y) for a planar one.
     rotation
         Target orientation as a rotation matrix (world from frame), or
-        ``None`` to leave the orientation free.
+        ``None`` to leave the orientation free (spatial base only).
     """
 
     position: np.ndarray
@@ -128,7 +178,7 @@ class EETarget:
         Parameters
         ----------
         position
-            ``(x, y, z)``, m.
+            ``(x, y, z)``, m; ``(x, y)`` for a planar base.
         rpy
             ``(roll, pitch, yaw)``, rad, or ``None``.
 
@@ -139,11 +189,12 @@ class EETarget:
         Raises
         ------
         ModelError
-            If a vector does not have three finite entries.
+            If a vector does not have three (position: two or three) finite entries.
         """
         import pinocchio as pin
 
-        p = _finite3(position, "end-effector target position")
+        arr = np.asarray(position, dtype=float).ravel()
+        p = arr if arr.size == 2 and np.all(np.isfinite(arr)) else _finite3(position, "end-effector target position")
         rot = None if rpy is None else pin.rpy.rpyToMatrix(*_finite3(rpy, "end-effector target rpy"))
         return cls(position=p, rotation=rot)
 
@@ -193,6 +244,11 @@ class SpaceProblem:
         ``{joint: max_abs}``, rad/s.
     ee_target
         End-effector pose at tf (``[target]``), or ``None``.
+    tf_bounds
+        ``(lower, upper)`` for a free final time (``[time] tf = [lo, hi]``; ``tf``
+        is then the midpoint, the first guess), or ``None`` for a fixed one.
+    constraints
+        The ``[constraints]`` table.
     solver, baseline
         Options.
     """
@@ -210,6 +266,8 @@ class SpaceProblem:
     position_bounds: dict[str, tuple[float, float]]
     rate_bounds: dict[str, float] = field(default_factory=dict)
     ee_target: EETarget | None = None
+    tf_bounds: tuple[float, float] | None = None
+    constraints: ConstraintOptions = ConstraintOptions()
     solver: SolverOptions = SolverOptions()
     baseline: BaselineOptions = BaselineOptions()
 
@@ -331,10 +389,11 @@ class SpaceProblem:
         return dict(values)
 
     def _planar_base(self) -> dict[str, Any]:
-        if self.ee_target is not None:
+        target = self.ee_target
+        if target is not None and (target.position.size != 2 or target.rotation is not None):
             raise ProblemFileError(self.path, "target",
-                                   "an end-effector [target] is supported for a spatial base only; "
-                                   "give [final] joints for a planar base")
+                                   "a planar base's end-effector target is ee_position = [x, y] (m, inertial "
+                                   "plane) without ee_rpy")
         pose0 = self._base_values("initial", "base_pose", PLANAR_BASE_POSE_KEYS, "planar")
         twist0 = self._base_values("initial", "base_twist", PLANAR_BASE_TWIST_KEYS, "planar")
         posef = self._base_values("final", "base_pose", PLANAR_BASE_POSE_KEYS, "planar")
@@ -344,6 +403,7 @@ class SpaceProblem:
             "base_twist0": np.array([twist0.get(k, 0.0) for k in PLANAR_BASE_TWIST_KEYS]),
             "base_posef": np.array([posef.get(k, math.nan) for k in PLANAR_BASE_POSE_KEYS]),
             "base_twistf": np.array([twistf.get(k, math.nan) for k in PLANAR_BASE_TWIST_KEYS]),
+            "ee_target": target,
         }
 
     def _spatial_base(self) -> dict[str, Any]:
@@ -352,6 +412,9 @@ class SpaceProblem:
                 raise ProblemFileError(self.path, f"{side}.{key}",
                                        "not supported for a spatial base: the base is unactuated, starts with "
                                        "zero momentum and ends where the motion takes it")
+        if self.ee_target is not None and self.ee_target.position.size != 3:
+            raise ProblemFileError(self.path, "target.ee_position",
+                                   "a spatial base's end-effector target needs [x, y, z] (m, world frame)")
         if self.solver.formulation != SolverOptions.formulation:
             raise ProblemFileError(self.path, "solver.formulation",
                                    "applies to a planar base only (a spatial base has one formulation: "
@@ -447,6 +510,16 @@ class BoundProblem:
     def solver(self) -> SolverOptions:
         """Solver options."""
         return self.problem.solver
+
+    @property
+    def tf_bounds(self) -> tuple[float, float] | None:
+        """``(lower, upper)`` of a free final time, or ``None``."""
+        return self.problem.tf_bounds
+
+    @property
+    def constraints(self) -> ConstraintOptions:
+        """The ``[constraints]`` table."""
+        return self.problem.constraints
 
     @property
     def n_arm(self) -> int:

@@ -11,7 +11,7 @@ The schema (all tables but ``[model]``, ``[time]``, ``[initial]`` and
 
     [model]      urdf = "path, relative to the file"; base = "planar" (only
                  for a plain arm URDF); ee_frame = "frame name"
-    [time]       t0 = 0.0; tf = 4.0
+    [time]       t0 = 0.0; tf = 4.0, or tf = [2.0, 6.0] for a free final time
     [objective]  name = "shoulder" | "base_com" | "attitude" | "effort" |
                  "shoulder + 0.1*effort" ...; or weights = {shoulder = 1.0, ...}
     [initial]    joints = {...}; joint_rates = {...};
@@ -27,6 +27,8 @@ The schema (all tables but ``[model]``, ``[time]``, ``[initial]`` and
     [solver]     formulation = "reduced" | "full"; nlp_solver; tolerance;
                  intervals; degree; max_mesh_iterations; verify_tolerance;
                  switch_times
+    [constraints] attitude_final_max = rad; attitude_max = rad;
+                 keep_out = [{center = [x, y, z], radius = r}, ...] (base frame, m)
     [baseline]   kp; kd; settle_tolerance
 
 Angles may be written as numbers or as strings such as ``"pi/2"``,
@@ -41,14 +43,19 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from ..errors import ModelError, ProblemFileError
+from ..errors import ChoiceError, ModelError, ProblemFileError
 from .objectives import ObjectiveSpec, parse_objective
-from .problem import (PLANAR_BASE_POSE_KEYS, PLANAR_BASE_TWIST_KEYS, SPATIAL_BASE_POSE_KEYS, BaselineOptions,
-                      EETarget, SolverOptions, SpaceProblem)
+from .problem import (NLP_SOLVERS, PLANAR_BASE_POSE_KEYS, PLANAR_BASE_TWIST_KEYS, SPATIAL_BASE_POSE_KEYS,
+                      BaselineOptions, ConstraintOptions, EETarget, KeepOutSphere, SolverOptions, SpaceProblem)
 
 __all__ = ["load_problem", "parse_problem", "read_problem_toml"]
 
-_TOP_KEYS = {"model", "time", "objective", "initial", "final", "bounds", "solver", "baseline", "target"}
+_TOP_KEYS = {"model", "time", "objective", "initial", "final", "bounds", "solver", "baseline", "target",
+             "constraints"}
+
+#: Limits of the initial mesh a file may ask for (beyond them the NLP would not fit in memory).
+MAX_INTERVALS = 200
+MAX_DEGREE = 40
 _BOUNDARY_KEYS = {"joints", "joint_rates", "base_pose", "base_twist"}
 _ANGLE_RE = re.compile(r"^\s*([+-]?)\s*(?:(\d+(?:\.\d*)?|\.\d+)\s*\*?\s*)?pi\s*(?:/\s*(\d+(?:\.\d*)?))?\s*$")
 
@@ -64,6 +71,8 @@ def _angle(value: Any, path: Path | None, key: str) -> float:
         if not match:
             raise ProblemFileError(path, key, f"expected a number or a multiple of pi such as 'pi/2', got {value!r}")
         sign, factor, divisor = match.groups()
+        if divisor is not None and float(divisor) == 0.0:
+            raise ProblemFileError(path, key, f"division by zero in {value!r}")
         x = (float(factor) if factor else 1.0) * math.pi / (float(divisor) if divisor else 1.0)
         x = -x if sign == "-" else x
     else:
@@ -148,8 +157,6 @@ def parse_problem(raw: dict, path: Path | None = None, base_dir: Path | None = N
     ChoiceError
         On an unknown objective or solver option.
     """
-    from ..errors import ChoiceError
-
     base_dir = base_dir if base_dir is not None else (path.parent if path else Path.cwd())
     _check_keys(raw, _TOP_KEYS, path, "")
     model = _table(raw, "model", path, "")
@@ -163,26 +170,25 @@ def parse_problem(raw: dict, path: Path | None = None, base_dir: Path | None = N
         raise ProblemFileError(path, "model.urdf", f"no such file: {urdf}")
     base = model.get("base")
     if base is not None and base not in ("planar", "spatial"):
-        raise ChoiceError("model.base", base, ["planar", "spatial"])
+        raise ChoiceError("model.base", base, ["planar", "spatial"], path=path)
+    if "ee_frame" in model and not isinstance(model["ee_frame"], str):
+        raise ProblemFileError(path, "model.ee_frame", f"expected a frame name, got {model['ee_frame']!r}")
 
-    time = _table(raw, "time", path, "")
-    _check_keys(time, {"t0", "tf"}, path, "time.")
-    if "tf" not in time:
-        raise ProblemFileError(path, "time.tf", "missing: the final time, s")
-    t0 = _angle(time.get("t0", 0.0), path, "time.t0")
-    tf = _angle(time["tf"], path, "time.tf")
-    if not tf > t0:
-        raise ProblemFileError(path, "time.tf", f"the final time {tf:g} s must exceed t0 = {t0:g} s")
+    t0, tf, tf_bounds = _time(raw, path)
 
     obj = _table(raw, "objective", path, "")
     _check_keys(obj, {"name", "weights"}, path, "objective.")
     if "weights" in obj and "name" in obj:
         raise ProblemFileError(path, "objective", "give either 'name' or 'weights', not both")
-    if "weights" in obj:
-        weights = _numbers(obj["weights"], path, "objective.weights")
-        objective = ObjectiveSpec.from_weights(weights)
-    else:
-        objective = parse_objective(obj.get("name", "shoulder"))
+    try:
+        if "weights" in obj:
+            weights = _numbers(obj["weights"], path, "objective.weights")
+            objective = ObjectiveSpec.from_weights(weights)
+        else:
+            objective = parse_objective(obj.get("name", "shoulder"))
+    except ChoiceError as exc:
+        key = "objective.weights" if "weights" in obj else "objective.name"
+        raise ChoiceError(f"{key}: {exc.what}", exc.value, exc.choices, path=path) from None
 
     initial = _boundary(raw, "initial", path)
     final = _boundary(raw, "final", path)
@@ -194,7 +200,12 @@ def parse_problem(raw: dict, path: Path | None = None, base_dir: Path | None = N
         if value <= 0:
             raise ProblemFileError(path, f"bounds.torque.{name}", f"needs a positive bound (N m), got {value:g}")
     rate = _numbers(bounds.get("rate", {}), path, "bounds.rate")
+    for name, value in rate.items():
+        if value <= 0:
+            raise ProblemFileError(path, f"bounds.rate.{name}", f"needs a positive bound (rad/s), got {value:g}")
     position: dict[str, tuple[float, float]] = {}
+    if not isinstance(bounds.get("position", {}), dict):
+        raise ProblemFileError(path, "bounds.position", "expected a table {joint = [lower, upper]}")
     for name, pair in (bounds.get("position", {}) or {}).items():
         key = f"bounds.position.{name}"
         if not isinstance(pair, list) or len(pair) != 2:
@@ -204,24 +215,110 @@ def parse_problem(raw: dict, path: Path | None = None, base_dir: Path | None = N
             raise ProblemFileError(path, key, f"lower bound {lo:g} is not below upper bound {hi:g}")
         position[name] = (lo, hi)
 
-    solver_raw = _table(raw, "solver", path, "")
-    _check_keys(solver_raw, set(SolverOptions.__dataclass_fields__), path, "solver.")
-    if not isinstance(solver_raw.get("switch_times", True), bool):
-        raise ProblemFileError(path, "solver.switch_times",
-                               f"expected true or false, got {solver_raw['switch_times']!r}")
-    solver = SolverOptions(**solver_raw)
-    if solver.formulation not in ("reduced", "full"):
-        raise ChoiceError("solver.formulation", solver.formulation, ["reduced", "full"])
+    solver = _solver(raw, path)
     baseline_raw = _table(raw, "baseline", path, "")
     _check_keys(baseline_raw, set(BaselineOptions.__dataclass_fields__), path, "baseline.")
-    baseline = BaselineOptions(**{k: float(v) for k, v in baseline_raw.items()})
+    baseline = BaselineOptions(**{k: _positive(v, path, f"baseline.{k}", unit)
+                                  for k, v in baseline_raw.items()
+                                  for unit in [{"kp": "N/m", "kd": "N s/m", "settle_tolerance": "m"}[k]]})
 
     return SpaceProblem(
         path=path, urdf=urdf, base=base, ee_frame=model.get("ee_frame"), t0=t0, tf=tf,
         objective=objective, initial=initial, final=final, torque_bounds=torque,
-        position_bounds=position, rate_bounds=rate, ee_target=_target(raw, path), solver=solver,
-        baseline=baseline,
+        position_bounds=position, rate_bounds=rate, ee_target=_target(raw, path), tf_bounds=tf_bounds,
+        constraints=_constraints(raw, path), solver=solver, baseline=baseline,
     )
+
+
+def _time(raw: dict, path: Path | None) -> tuple[float, float, tuple[float, float] | None]:
+    time = _table(raw, "time", path, "")
+    _check_keys(time, {"t0", "tf"}, path, "time.")
+    if "tf" not in time:
+        raise ProblemFileError(path, "time.tf", "missing: the final time, s (a number, or [lower, upper] if free)")
+    t0 = _angle(time.get("t0", 0.0), path, "time.t0")
+    if isinstance(time["tf"], list):
+        if len(time["tf"]) != 2:
+            raise ProblemFileError(path, "time.tf", "a free final time is [lower, upper] in s")
+        lo, hi = (_angle(v, path, "time.tf") for v in time["tf"])
+        if not t0 < lo < hi:
+            raise ProblemFileError(path, "time.tf", f"need t0 = {t0:g} s < lower {lo:g} s < upper {hi:g} s")
+        return t0, 0.5 * (lo + hi), (lo, hi)
+    tf = _angle(time["tf"], path, "time.tf")
+    if not tf > t0:
+        raise ProblemFileError(path, "time.tf", f"the final time {tf:g} s must exceed t0 = {t0:g} s")
+    return t0, tf, None
+
+
+def _positive(value: Any, path: Path | None, key: str, unit: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ProblemFileError(path, key, f"expected a positive number ({unit}), got {value!r}")
+    x = float(value)
+    if not (math.isfinite(x) and x > 0):
+        raise ProblemFileError(path, key, f"expected a positive finite number ({unit}), got {value!r}")
+    return x
+
+
+def _integer(value: Any, path: Path | None, key: str, lo: int, hi: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ProblemFileError(path, key, f"expected a whole number from {lo} to {hi}, got {value!r}")
+    if not lo <= value <= hi:
+        raise ProblemFileError(path, key, f"expected a whole number from {lo} to {hi}, got {value}")
+    return value
+
+
+def _solver(raw: dict, path: Path | None) -> SolverOptions:
+    table = _table(raw, "solver", path, "")
+    _check_keys(table, set(SolverOptions.__dataclass_fields__), path, "solver.")
+    values: dict[str, Any] = {}
+    for key, value in table.items():
+        where = f"solver.{key}"
+        if key == "formulation":
+            if value not in ("reduced", "full"):
+                raise ChoiceError(where, value, ["reduced", "full"], path=path)
+            values[key] = value
+        elif key == "nlp_solver":
+            if value not in NLP_SOLVERS:
+                raise ChoiceError(where, value, NLP_SOLVERS, path=path)
+            values[key] = value
+        elif key in ("tolerance", "verify_tolerance"):
+            values[key] = _positive(value, path, where, "relative error")
+        elif key == "intervals":
+            values[key] = _integer(value, path, where, 1, MAX_INTERVALS)
+        elif key == "degree":
+            values[key] = _integer(value, path, where, 2, MAX_DEGREE)
+        elif key == "max_mesh_iterations":
+            values[key] = _integer(value, path, where, 1, 100)
+        elif key == "switch_times":
+            if not isinstance(value, bool):
+                raise ProblemFileError(path, where, f"expected true or false, got {value!r}")
+            values[key] = value
+    return SolverOptions(**values)
+
+
+def _constraints(raw: dict, path: Path | None) -> ConstraintOptions:
+    table = _table(raw, "constraints", path, "")
+    _check_keys(table, {"attitude_final_max", "attitude_max", "keep_out"}, path, "constraints.")
+    angles = {key: _positive(_angle(table[key], path, f"constraints.{key}"), path, f"constraints.{key}", "rad")
+              for key in ("attitude_final_max", "attitude_max") if key in table}
+    spheres = []
+    keep_out = table.get("keep_out", [])
+    if isinstance(keep_out, dict):
+        keep_out = [keep_out]
+    if not isinstance(keep_out, list):
+        raise ProblemFileError(path, "constraints.keep_out", "expected [{center = [x, y, z], radius = r}, ...]")
+    for k, item in enumerate(keep_out):
+        where = f"constraints.keep_out[{k}]"
+        if not isinstance(item, dict):
+            raise ProblemFileError(path, where, "expected {center = [x, y, z], radius = r} (m, base frame)")
+        _check_keys(item, {"center", "radius"}, path, f"{where}.")
+        center = item.get("center")
+        if not isinstance(center, list) or len(center) != 3:
+            raise ProblemFileError(path, f"{where}.center", "expected [x, y, z] in m, base frame")
+        c = tuple(_angle(v, path, f"{where}.center") for v in center)
+        spheres.append(KeepOutSphere(center=(c[0], c[1], c[2]),
+                                     radius=_positive(item.get("radius"), path, f"{where}.radius", "m")))
+    return ConstraintOptions(attitude_final_max=angles.get("attitude_final_max"),
+                             attitude_max=angles.get("attitude_max"), keep_out=tuple(spheres))
 
 
 def read_problem_toml(path: str | Path) -> dict[str, Any]:
@@ -250,6 +347,9 @@ def read_problem_toml(path: str | Path) -> dict[str, Any]:
         raise ProblemFileError(path, None, "no such problem file") from None
     except tomllib.TOMLDecodeError as exc:
         raise ProblemFileError(path, None, f"not valid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ProblemFileError(path, None, f"not UTF-8 text (TOML files are UTF-8): {exc.reason} at byte "
+                               f"{exc.start}") from None
     except OSError as exc:
         raise ProblemFileError(path, None, f"cannot read: {exc.strerror}") from None
 

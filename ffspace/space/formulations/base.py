@@ -26,9 +26,10 @@ if TYPE_CHECKING:  # pragma: no cover
     from ...model import ServicerModel
     from ...ocp import OptimalControlProblem, Solution
     from ..motion import Motion
-    from ..problem import BoundProblem
+    from ..problem import BoundProblem, ConstraintOptions
 
-__all__ = ["Formulation", "SpaceOCP", "objective_functions"]
+__all__ = ["Formulation", "SpaceOCP", "clipped_guess", "constraint_rows", "objective_functions", "ocp_constraints",
+           "time_arguments"]
 
 #: ``t[N] -> (x[N, nx], u[N, nu])``.
 GuessFunction = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
@@ -84,6 +85,10 @@ class Formulation(ABC):
         """Build the optimal control problem of a bound problem (its objective included)."""
 
     @abstractmethod
+    def state_from_trajectory(self, space_ocp: SpaceOCP, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """States ``x[N, nx]`` of this formulation from trajectory.csv's ``q:``/``v:`` columns."""
+
+    @abstractmethod
     def motion(self, space_ocp: SpaceOCP, t: np.ndarray, xs: np.ndarray, us: np.ndarray,
                label: str = "") -> Motion:
         """Complete sampled states and torques with the dynamics' quantities."""
@@ -104,6 +109,10 @@ class Formulation(ABC):
         return {}
 
 
+#: One constraint row: an expression, its lower and its upper bound.
+Row = tuple[Any, float, float]
+
+
 def objective_functions(spec: ObjectiveSpec, x: ca.SX, u: ca.SX, quantities: Mapping[str, Any],
                         x_initial: ca.SX, x_final: ca.SX, end_quantities: Mapping[str, Any]
                         ) -> tuple[ca.Function | None, Callable[..., Any] | None]:
@@ -121,7 +130,7 @@ def objective_functions(spec: ObjectiveSpec, x: ca.SX, u: ca.SX, quantities: Map
         Symbols of the state at t0 and tf.
     end_quantities
         End-point quantities of ``x_initial`` and ``x_final`` (see
-        :func:`~ffspace.space.objectives.terminal_cost`).
+        :func:`~ffspace.space.objectives.terminal_cost`); ``duration`` (``tf - t0``) is added here.
 
     Returns
     -------
@@ -135,8 +144,96 @@ def objective_functions(spec: ObjectiveSpec, x: ca.SX, u: ca.SX, quantities: Map
         lagrange = ca.Function("space_cost", [x, u], [ca.SX(running_cost(spec, quantities))], ["x", "u"], ["L"])
     if not spec.has_terminal_cost:
         return lagrange, None
-    f_phi = ca.Function("space_terminal", [x_initial, x_final], [ca.SX(terminal_cost(spec, end_quantities))])
+    t_a, t_b = ca.SX.sym("t0"), ca.SX.sym("tf")
+    phi = terminal_cost(spec, {**end_quantities, "duration": t_b - t_a})
+    f_phi = ca.Function("space_terminal", [x_initial, t_a, x_final, t_b], [ca.SX(phi)])
+    return lagrange, f_phi
 
-    def mayer(x0: Any, t0: Any, xf: Any, tf: Any, p: Any) -> Any:
-        return f_phi(x0, xf)
-    return lagrange, mayer
+
+def constraint_rows(constraints: ConstraintOptions, attitude_measure: Callable[[float], float],
+                    attitude_change_sq_final: Any, attitude_change_sq: Any, ee_position_base: Any
+                    ) -> tuple[list[Row], list[Row]]:
+    """The ``[constraints]`` table as path and end-point constraint rows, written once for every base.
+
+    Parameters
+    ----------
+    constraints
+        The problem's constraints.
+    attitude_measure
+        The formulation's ``attitude_change_sq`` of a given angle (rad -> rad^2): planar
+        ``angle^2``, spatial ``4 sin^2(angle / 2)``.
+    attitude_change_sq_final
+        Expression of the end-point symbols: the attitude change measure at tf.
+    attitude_change_sq
+        Expression of the state: the attitude change measure from t0.
+    ee_position_base
+        Expression of the state: the end-effector position in the base link frame, m, 3-vector.
+
+    Returns
+    -------
+    path_rows, end_rows : list
+        ``(expression, lower, upper)`` rows.
+    """
+    path: list[Row] = []
+    end: list[Row] = []
+    if constraints.attitude_final_max is not None:
+        end.append((attitude_change_sq_final, -np.inf, attitude_measure(constraints.attitude_final_max)))
+    if constraints.attitude_max is not None:
+        path.append((attitude_change_sq, -np.inf, attitude_measure(constraints.attitude_max)))
+    for sphere in constraints.keep_out:
+        gap = ee_position_base - ca.DM(sphere.center)
+        path.append((ca.sumsqr(gap), sphere.radius**2, np.inf))
+    return path, end
+
+
+def ocp_constraints(x: ca.SX, u: ca.SX, path_rows: list[Row], x_initial: ca.SX, x_final: ca.SX, t_final: ca.SX,
+                    end_rows: list[Row]) -> dict[str, Any]:
+    """Keyword arguments of :class:`ffspace.ocp.OptimalControlProblem` for path and end-point rows.
+
+    Parameters
+    ----------
+    x, u
+        State and control symbols of the path rows.
+    path_rows
+        ``(expression of x and u, lower, upper)``.
+    x_initial, x_final, t_final
+        Symbols of the end-point rows.
+    end_rows
+        ``(expression of x_initial, x_final, t_final, lower, upper)``.
+
+    Returns
+    -------
+    dict
+        ``path``, ``path_lb``, ``path_ub``, ``boundary``, ``boundary_lb``, ``boundary_ub`` (those present).
+    """
+    out: dict[str, Any] = {}
+    if path_rows:
+        out["path"] = ca.Function("space_path", [x, u], [ca.vertcat(*[r[0] for r in path_rows])])
+        out["path_lb"] = [r[1] for r in path_rows]
+        out["path_ub"] = [r[2] for r in path_rows]
+    if end_rows:
+        t_initial = ca.SX.sym("t0")
+        out["boundary"] = ca.Function("space_boundary", [x_initial, t_initial, x_final, t_final],
+                                      [ca.vertcat(*[r[0] for r in end_rows])])
+        out["boundary_lb"] = [r[1] for r in end_rows]
+        out["boundary_ub"] = [r[2] for r in end_rows]
+    return out
+
+
+def time_arguments(bound: BoundProblem) -> dict[str, Any]:
+    """``t0``/``tf`` of the OCP: fixed, or ``tf`` a box for a free final time."""
+    return {"t0": bound.t0, "tf": bound.tf if bound.tf_bounds is None else tuple(bound.tf_bounds)}
+
+
+def clipped_guess(space_ocp: SpaceOCP, t: np.ndarray) -> dict[str, Any]:
+    """The formulation's guess on ``t``, clipped into the box bounds (a guess is not a constraint).
+
+    A smooth rest-to-rest blend can exceed a tight rate bound; the NLP then starts from the
+    nearest point of the box instead of refusing the guess as bad input.
+    """
+    ocp = space_ocp.ocp
+    xs, us = space_ocp.guess(t)
+    guess: dict[str, Any] = {"t": t, "x": np.clip(xs, ocp.x_lb, ocp.x_ub), "u": np.clip(us, ocp.u_lb, ocp.u_ub)}
+    if space_ocp.bound.tf_bounds is not None:
+        guess["tf"] = float(t[-1])
+    return guess

@@ -27,7 +27,8 @@ import numpy as np
 
 from ...errors import ChoiceError, ProblemFileError
 from ..motion import PlanarMotion, evaluate_motion
-from .base import Formulation, SpaceOCP, objective_functions
+from .._ik import ik_joint_guess
+from .base import Formulation, SpaceOCP, constraint_rows, objective_functions, ocp_constraints, time_arguments
 
 if TYPE_CHECKING:  # pragma: no cover
     from ...dynamics import SymbolicDynamics
@@ -174,6 +175,11 @@ class PlanarFormulation(Formulation):
         super().__init__(servicer, dynamics)
         self.coords = PlanarCoordinates(servicer, dynamics)
 
+    def state_from_trajectory(self, space_ocp: SpaceOCP, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """States from minimal coordinates and inertial velocities (the reduced states drop x, y)."""
+        keep = space_ocp.data["keep"]
+        return np.column_stack([q[:, keep], v[:, keep]])
+
     def motion(self, space_ocp: SpaceOCP, t: np.ndarray, xs: np.ndarray, us: np.ndarray,
                label: str = "") -> PlanarMotion:
         """The sampled motion in minimal coordinates, with reaction moments and end-effector path."""
@@ -238,6 +244,9 @@ class PlanarFormulation(Formulation):
             x0 = np.concatenate([q0, v0])
             xf = xf_full
             keep = slice(0, n)
+
+            def q_world(x_s: ca.SX, t_s: ca.SX) -> ca.SX:
+                return x_s[:n]
         elif formulation == "reduced":
             if not (np.isnan(xf_full[0:2]).all() and np.isnan(xf_full[n:n + 2]).all()):
                 raise ProblemFileError(problem.path, "final.base_pose",
@@ -258,6 +267,16 @@ class PlanarFormulation(Formulation):
             x0 = np.concatenate([q0[2:], v0[2:]])
             xf = np.concatenate([xf_full[2:n], xf_full[n + 2:]])
             keep = slice(2, n)
+            # the system CM moves uniformly (it stays put at zero momentum); the base CM is the
+            # system CM minus the configuration's CM offset, so the world pose is known from x and t
+            offset_sx = coords.dynamics.com(coords.to_pinocchio_function(ca.vertcat(0, 0, q_r), ca.SX.zeros(n))[0])[0:2]
+            com_offset = ca.Function("com_offset", [q_r], [offset_sx])
+            c0 = np.array(com_offset(q0[2:])).ravel() + q0[0:2]
+            v_com = p0 / m_total
+
+            def q_world(x_s: ca.SX, t_s: ca.SX) -> ca.SX:
+                q_r_s = x_s[:n - 2]
+                return ca.vertcat(ca.DM(c0) + ca.DM(v_com) * (t_s - problem.t0) - com_offset(q_r_s), q_r_s)
         else:
             raise ChoiceError("solver.formulation", formulation, list(self.names))
 
@@ -267,16 +286,30 @@ class PlanarFormulation(Formulation):
         f_dyn = ca.Function("space_dynamics", [x, tau], [xdot], ["x", "u"], ["xdot"])
         x_a = ca.SX.sym("x0", x.numel())
         x_b = ca.SX.sym("xf", x.numel())
+        t_b = ca.SX.sym("tf")
         i_theta = 2 if formulation == "full" else 0
+        attitude_final_sq = (x_b[i_theta] - x_a[i_theta]) ** 2
         f_cost, f_mayer = objective_functions(
             problem.objective, x, tau,
             {"moment_shoulder": tau_r, "moment_base_com": tau_r_com, "omega_base": v_full[2], "tau": tau},
-            x_a, x_b, {"attitude_change_sq": (x_b[i_theta] - x_a[i_theta]) ** 2})
+            x_a, x_b, {"attitude_change_sq": attitude_final_sq})
+        # the end effector in the base link frame: the configuration with the base CM at the
+        # origin and zero attitude, shifted by the base CM's offset in the base link frame
+        ee = coords.frame_position(self.servicer.ee_frame)
+        q_base_frame = ca.vertcat(0, 0, 0, x[i_theta + 1:i_theta + 1 + n_arm])
+        com_base = np.array(self.servicer.model.inertias[1].lever, dtype=float)
+        ee_base = ee(q_base_frame) + ca.DM([com_base[0], com_base[1], 0.0])
+        path_rows, end_rows = constraint_rows(bound.constraints, lambda angle: angle**2, attitude_final_sq,
+                                              (x[i_theta] - q0[2]) ** 2, ee_base)
+        if bound.ee_target is not None:
+            p_ee_final = ee(q_world(x_b, t_b))[0:2]
+            for k in range(2):
+                end_rows.append((p_ee_final[k] - float(bound.ee_target.position[k]), 0.0, 0.0))
         ocp = OptimalControlProblem(
             dynamics=f_dyn, states=state_names, controls=[f"tau:{j}" for j in joint_names],
             lagrange=f_cost, mayer=f_mayer,
-            x_lb=x_lb, x_ub=x_ub, u_lb=-u_ub, u_ub=u_ub,
-            t0=problem.t0, tf=problem.tf, x0=x0, xf=xf, name=problem.objective.name,
+            x_lb=x_lb, x_ub=x_ub, u_lb=-u_ub, u_ub=u_ub, x0=x0, xf=xf, name=problem.objective.name,
+            **time_arguments(bound), **ocp_constraints(x, tau, path_rows, x_a, x_b, t_b, end_rows),
         )
 
         if formulation == "full":
@@ -284,21 +317,15 @@ class PlanarFormulation(Formulation):
                 xs = np.atleast_2d(xs)
                 return xs[:, :n].copy(), xs[:, n:].copy()
         else:
-            com = ca.Function("com_offset", [q_sym, v_sym],
-                              [coords.dynamics.com(coords.to_pinocchio_function(q_sym, v_sym)[0])[0:2]])
             vb_fun = ca.Function("v_base", [q_r, v_r], [v_b])
-            zero_v = np.zeros(n)
-            c0 = np.array(com(q0, zero_v)).ravel()
-            v_com = p0 / m_total
 
             def to_full(t, xs):
                 xs = np.atleast_2d(xs)
                 t = np.asarray(t, dtype=float).reshape(-1)
                 n_s = xs.shape[0]
                 q_r_s, v_r_s = xs[:, :n - 2], xs[:, n - 2:]
-                q_rel = np.column_stack([np.zeros((n_s, 2)), q_r_s])
                 # System CM moves uniformly; the base CM sits at CM - offset(q).
-                offset = np.array(com.map(n_s)(q_rel.T, np.zeros((n, n_s)))).T
+                offset = np.array(com_offset.map(n_s)(q_r_s.T)).T
                 c_t = c0[None, :] + (t - problem.t0)[:, None] * v_com[None, :]
                 q_out = np.column_stack([c_t - offset, q_r_s])
                 vb = np.array(vb_fun.map(n_s)(q_r_s.T, v_r_s.T)).T
@@ -307,6 +334,12 @@ class PlanarFormulation(Formulation):
 
         qa0 = q0[3:]
         qaf = np.array(bound.q_armf)
+        if bound.ee_target is not None and np.isnan(qaf).any():
+            q_pin0, _ = coords.to_pinocchio(q0)
+            q_ik = ik_joint_guess(self.servicer, q_pin0, bound.ee_target.position, bound.position_lb,
+                                  bound.position_ub)
+            qaf = np.where(np.isnan(qaf), q_ik, qaf)
+        qaf = np.where(np.isnan(qaf), qa0, qaf)
         duration = problem.tf - problem.t0
 
         def guess(t):
@@ -322,4 +355,4 @@ class PlanarFormulation(Formulation):
             return xs, np.zeros((len(t), n_arm))
 
         return SpaceOCP(bound=bound, ocp=ocp, formulation=formulation, guess=guess,
-                        data={"to_full": to_full, "x0_full": np.concatenate([q0, v0])})
+                        data={"to_full": to_full, "x0_full": np.concatenate([q0, v0]), "keep": keep})

@@ -61,9 +61,9 @@ import pinocchio as pin
 from ...errors import ModelError
 from .._quaternion import attitude_angle, quat_rate, relative_vector, rotation_normalised
 from ..motion import SpatialMotion
-from ..problem import EETarget
 from ..resimulation import resimulate_pinocchio
-from .base import Formulation, SpaceOCP, objective_functions
+from .._ik import ik_joint_guess
+from .base import Formulation, SpaceOCP, constraint_rows, objective_functions, ocp_constraints, time_arguments
 from .planar import rest_to_rest_blend
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -76,32 +76,6 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["SpatialFormulation"]
 
 _IDENTITY_POSE = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])
-
-
-def _ik_guess(servicer: ServicerModel, q_start: np.ndarray, target: EETarget, lo: np.ndarray,
-              hi: np.ndarray) -> np.ndarray:
-    """Joint angles placing the end effector at the target with the base held still (a guess only)."""
-    model = servicer.model
-    data = model.createData()
-    fid = servicer.ee_frame_id
-    q = q_start.copy()
-    n_arm = servicer.n_arm
-    for _ in range(300):
-        pin.forwardKinematics(model, data, q)
-        oMf = pin.updateFramePlacement(model, data, fid)
-        err_p = target.position - oMf.translation
-        err = [err_p]
-        if target.rotation is not None:
-            err.append(oMf.rotation @ pin.log3(oMf.rotation.T @ target.rotation))
-        err = np.concatenate(err)
-        if np.linalg.norm(err) < 1e-9:
-            break
-        J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:, 6:]
-        J = J if target.rotation is not None else J[:3]
-        dq = J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(J.shape[0]), err)
-        step = min(1.0, 0.5 / max(np.abs(dq).max(), 1e-12))
-        q[7:] = np.clip(q[7:] + step * dq, lo, hi)
-    return q[7:7 + n_arm]
 
 
 def _mesh_point_quat_error(solution, nq: int) -> float:
@@ -215,42 +189,41 @@ class SpatialFormulation(Formulation):
 
         spec = problem.objective
         xa, xb = ca.SX.sym("x0", nq + nv), ca.SX.sym("xf", nq + nv)
+        t_b = ca.SX.sym("tf")
         # 4 |vec(quat0^-1 quat_f)|^2 = 4 sin^2(angle / 2): smooth where the angle itself is not (at 0)
+        attitude_final_sq = 4.0 * ca.sumsqr(relative_vector(pose0[3:], xb[3:7]))
         lagrange, mayer = objective_functions(
             spec, x, u, {"moment_shoulder": w_shoulder[3:6], "moment_base_com": w_com[3:6], "omega_base": v[3:6],
                          "tau": u},
-            xa, xb, {"attitude_change_sq": 4.0 * ca.sumsqr(relative_vector(pose0[3:], xb[3:7]))})
-
-        boundary = boundary_lb = boundary_ub = None
+            xa, xb, {"attitude_change_sq": attitude_final_sq})
+        # the end effector in the base link frame: the configuration at the identity base pose
+        ee_base = dynamics.frame_placement(servicer.ee_frame)(q_dyn)[0]
+        path_rows, end_rows = constraint_rows(
+            bound.constraints, lambda angle: 4.0 * np.sin(angle / 2.0) ** 2, attitude_final_sq,
+            4.0 * ca.sumsqr(relative_vector(pose0[3:], quat)), ee_base)
         if ee_target is not None:
-            xb = ca.SX.sym("xf", nq + nv)
             p_ee, R_ee = dynamics.frame_placement(servicer.ee_frame)(xb[:nq])
-            rows = [p_ee - ca.DM(ee_target.position)]
-            lb, ub = [0.0] * 3, [0.0] * 3
+            end_rows += [(p_ee[k] - float(ee_target.position[k]), 0.0, 0.0) for k in range(3)]
             if ee_target.rotation is not None:
                 E = ca.mtimes(ca.DM(ee_target.rotation).T, R_ee)
                 # the skew part of R_t^T R vanishes at theta = 0 and pi; the trace row excludes pi
-                rows.append(0.5 * ca.vertcat(E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]))
-                rows.append(ca.trace(E) - 1.0)
-                lb += [0.0] * 3 + [0.0]
-                ub += [0.0] * 3 + [np.inf]
-            f_b = ca.Function("ee_target", [xb], [ca.vertcat(*rows)])
-            boundary = (lambda x0_, t0_, xf_, tf_, p_: f_b(xf_))
-            boundary_lb, boundary_ub = lb, ub
+                skew = 0.5 * ca.vertcat(E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1])
+                end_rows += [(skew[k], 0.0, 0.0) for k in range(3)]
+                end_rows.append((ca.trace(E) - 1.0, 0.0, np.inf))
 
         state_names = [f"q:{c}" for c in servicer.q_names] + [f"v:{c}" for c in servicer.v_names]
         ocp = OptimalControlProblem(
             dynamics=f_dyn, states=state_names, controls=[f"tau:{j}" for j in joints],
-            lagrange=lagrange, mayer=mayer, boundary=boundary, boundary_lb=boundary_lb, boundary_ub=boundary_ub,
-            x_lb=x_lb, x_ub=x_ub, u_lb=-u_ub, u_ub=u_ub, t0=problem.t0, tf=problem.tf,
+            lagrange=lagrange, mayer=mayer, x_lb=x_lb, x_ub=x_ub, u_lb=-u_ub, u_ub=u_ub,
             x0=np.concatenate([q0, v0]), xf=xf, name=f"spatial {spec.name}",
+            **time_arguments(bound), **ocp_constraints(x, u, path_rows, xa, xb, t_b, end_rows),
         )
 
         qa0 = q0[7:]
         lo, hi = bound.position_lb, bound.position_ub
         qaf = np.array(bound.q_armf)
         if ee_target is not None:
-            q_ik = _ik_guess(servicer, q0, ee_target, lo, hi)
+            q_ik = ik_joint_guess(servicer, q0, ee_target.position, lo, hi, rotation=ee_target.rotation)
             qaf = np.where(np.isnan(qaf), q_ik, qaf)
         qaf = np.where(np.isnan(qaf), qa0, qaf)
         duration = problem.tf - problem.t0
@@ -266,6 +239,10 @@ class SpatialFormulation(Formulation):
 
         return SpaceOCP(bound=bound, ocp=ocp, formulation="spatial", guess=guess,
                         data={"q0": q0, "v0": v0, "quantities": quantities})
+
+    def state_from_trajectory(self, space_ocp: SpaceOCP, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """States are Pinocchio's configuration and velocity, as trajectory.csv has them."""
+        return np.column_stack([q, v])
 
     def motion(self, space_ocp: SpaceOCP, t: np.ndarray, xs: np.ndarray, us: np.ndarray,
                label: str = "") -> SpatialMotion:
