@@ -7,7 +7,8 @@ import pytest
 from ffspace.errors import ChoiceError
 from ffspace.ocp import Mesh, OptimalControlProblem, solve
 from ffspace.ocp._derivatives import node_functions
-from ffspace.ocp.transcription import Transcription, guess_nodes
+from ffspace.ocp.guess import guess_nodes
+from ffspace.ocp.transcription import Transcription
 
 
 def _generic(sym_kind="callable"):

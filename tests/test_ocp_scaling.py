@@ -6,7 +6,8 @@ import pytest
 
 from ffspace.errors import ChoiceError, ProblemDefinitionError
 from ffspace.ocp import Mesh, OptimalControlProblem, Scaling, solve
-from ffspace.ocp.transcription import Transcription, guess_nodes
+from ffspace.ocp.guess import guess_nodes
+from ffspace.ocp.transcription import Transcription
 
 M_BASE, M_LINK = 1100.0, 25.0
 

@@ -24,16 +24,38 @@ per node instead of CasADi's AD through the whole graph.
 from __future__ import annotations
 
 import weakref
-from typing import TYPE_CHECKING
+from typing import Any, Protocol
 
 import casadi as ca
 import numpy as np
 
-if TYPE_CHECKING:  # pragma: no cover
-    from .problem import OptimalControlProblem
-    from .transcription import Transcription
+from .layout import MeshLayout
+from .mesh import Mesh
+from .problem import OptimalControlProblem
 
-__all__ = ["NodeFunctions", "node_functions", "StructuredDerivatives"]
+__all__ = ["NodeFunctions", "node_functions", "StructuredDerivatives", "ScaledNLP"]
+
+
+class ScaledNLP(Protocol):
+    """What :class:`StructuredDerivatives` reads of a transcription (:class:`~ffspace.ocp.transcription.Transcription`).
+
+    Its variables ``nlp["x"]`` are the scaled unknowns ``zs``; the unscaled
+    ones are ``z_scale * zs + z_shift``, laid out by ``slices``; the rows of
+    ``nlp["g"]`` are divided by ``g_scale`` and the cost by ``obj_scale``.
+    """
+
+    problem: OptimalControlProblem
+    mesh: Mesh
+    layout: MeshLayout
+    nlp: dict[str, Any]
+    slices: dict[str, Any]
+    nz: int
+    n_constraints: int
+    z_scale: np.ndarray
+    z_shift: np.ndarray
+    g_scale: np.ndarray
+    obj_scale: float
+    has_duration_row: bool
 
 
 def _pattern(expr) -> tuple[np.ndarray, np.ndarray]:
@@ -67,7 +89,7 @@ class NodeFunctions:
         cost (None when absent).
     """
 
-    def __init__(self, problem: "OptimalControlProblem"):
+    def __init__(self, problem: OptimalControlProblem) -> None:
         pr = problem
         nx, nu, npar, nc, nb = pr.nx, pr.nu, pr.np, pr.nc, pr.nb
         node_funs = [f for f in (pr.f_dynamics, pr.f_lagrange, pr.f_path) if f is not None]
@@ -151,7 +173,7 @@ class NodeFunctions:
 _CACHE: dict[int, NodeFunctions] = {}
 
 
-def node_functions(problem: "OptimalControlProblem") -> NodeFunctions:
+def node_functions(problem: OptimalControlProblem) -> NodeFunctions:
     """The (cached) :class:`NodeFunctions` of a problem.
 
     Parameters
@@ -225,7 +247,7 @@ class StructuredDerivatives:
     Parameters
     ----------
     tr
-        The transcription (its variables, scaling and row layout).
+        The transcription (its variables, scaling and row layout; see :class:`ScaledNLP`).
 
     Attributes
     ----------
@@ -237,7 +259,7 @@ class StructuredDerivatives:
         and the whole symmetric matrix (sqpmethod).
     """
 
-    def __init__(self, tr: "Transcription"):
+    def __init__(self, tr: ScaledNLP) -> None:
         pr, lay = tr.problem, tr.layout
         nf = node_functions(pr)
         self.node = nf

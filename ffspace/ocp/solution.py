@@ -9,7 +9,7 @@ import numpy as np
 
 from .mesh import Mesh
 from .nodes import gauss_matrices, interpolation_matrix
-from .transcription import NodeValues
+from .layout import MeshLayout, NodeValues
 
 __all__ = ["Solution", "MeshRecord", "Verification"]
 
@@ -25,7 +25,7 @@ class MeshRecord:
     degrees : tuple of int
     error : float
         Max estimated relative error over intervals (see
-        :meth:`~ffspace.ocp.transcription.Transcription.interval_errors`).
+        :func:`~ffspace.ocp.error_estimate.interval_errors`).
     violation : float
         Max relative violation of the boxes and path constraints by the
         interpolated solution on the same fine points (0 when none).
@@ -256,6 +256,5 @@ class Solution:
     @property
     def t_collocation(self) -> np.ndarray:
         """Times of the LG (collocation) points."""
-        from .transcription import _Layout
-        lay = _Layout(self.mesh)
+        lay = MeshLayout(self.mesh)
         return self.t0 + (self.tf - self.t0) * lay.s_lg

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import time
-from dataclasses import replace
 from collections.abc import Callable
+from dataclasses import dataclass, replace
 from typing import Any
 
 import casadi as ca
@@ -14,11 +14,14 @@ from ..errors import ChoiceError, ProblemDefinitionError
 from .mesh import Mesh, MeshRefinement, refine_mesh
 from .problem import OptimalControlProblem
 from .scaling import Scaling
-from .solution import MeshRecord, Solution
 from ._derivatives import node_functions
-from .switching import SwitchTimeProblem, detect_switches
+from .error_estimate import interval_errors
+from .guess import check_guess, guess_nodes
+from .layout import NodeValues
+from .solution import MeshRecord, Solution
 from .solvers import _merge, available_solvers, make_solver, solver_outcome
-from .transcription import DERIVATIVES, Transcription, check_guess, guess_nodes
+from .switching import SwitchTimeProblem, detect_switches
+from .transcription import DERIVATIVES, Transcription
 from .verify import VerifyOptions, verify_solution
 
 __all__ = ["solve"]
@@ -65,8 +68,45 @@ _IPOPT_WARM = {"ipopt": {"warm_start_init_point": "yes", "mu_init": 1e-4,
                          "warm_start_slack_bound_frac": 1e-6}}
 
 
+@dataclass(frozen=True)
+class _MeshSolve:
+    """The outcome of one mesh's NLP solve.
+
+    Attributes
+    ----------
+    transcription
+        The NLP of the mesh.
+    solver
+        The CasADi solver function (its ``stats()``).
+    z_scaled
+        The solver's (scaled) final point.
+    nodes
+        Its node values.
+    objective
+        The unscaled objective value there.
+    lam_g
+        The (scaled) constraint multipliers returned by the solver.
+    success, status, iterations
+        The solver's verdict, status text and iteration count.
+    build_s, solve_s
+        Wall time building the NLP and solver, and solving (s).
+    """
+
+    transcription: Transcription
+    solver: ca.Function
+    z_scaled: np.ndarray
+    nodes: NodeValues
+    objective: float
+    lam_g: np.ndarray
+    success: bool
+    status: str
+    iterations: int
+    build_s: float
+    solve_s: float
+
+
 def _solve_mesh(problem, mesh, nodes0, solver, scaling, solver_options, expand, derivatives, verbose,
-                previous=None):
+                previous=None) -> _MeshSolve:
     t_start = time.perf_counter()
     tr = Transcription(problem, mesh, nodes0, scaling=scaling, expand=expand, derivatives=derivatives)
     lam_x0 = None
@@ -91,7 +131,7 @@ def _solve_mesh(problem, mesh, nodes0, solver, scaling, solver_options, expand, 
     nodes = tr.unpack(zs)
     objective = float(res["f"]) * tr.obj_scale
     lam = np.array(res["lam_g"]).ravel()
-    return tr, fn, zs, nodes, objective, lam, success, status, iters, build_s, solve_s
+    return _MeshSolve(tr, fn, zs, nodes, objective, lam, success, status, iters, build_s, solve_s)
 
 
 #: Refinements of the switch-time problem before the original problem takes over.
@@ -225,24 +265,26 @@ def solve(
     total_iters = 0
     iteration = 0
     while True:
-        (tr, fn, zs, nodes, objective, lam, success, status, iters,
-         build_s, solve_s) = _solve_mesh(problem, mesh, nodes0, solver, scaling, solver_options,
-                                         expand, derivatives, verbose, previous)
-        totals["build_s"] += build_s
-        totals["solve_s"] += solve_s
-        total_iters += max(iters, 0)
-        errors = tr.interval_errors(nodes, bound_samples, kinks=bool(settings and settings.kinks))
+        run = _solve_mesh(problem, mesh, nodes0, solver, scaling, solver_options,
+                          expand, derivatives, verbose, previous)
+        tr, success = run.transcription, run.success
+        totals["build_s"] += run.build_s
+        totals["solve_s"] += run.solve_s
+        total_iters += max(run.iterations, 0)
+        errors = interval_errors(problem, tr.layout, run.nodes, bound_samples,
+                                 kinks=bool(settings and settings.kinks))
         max_err = float(max(e.error for e in errors))
         max_viol = float(max(e.violation for e in errors))
         record = MeshRecord(iteration, mesh.intervals, mesh.degrees, max_err, max_viol, tr.nz,
-                            tr.n_constraints, status, success, iters, build_s, solve_s, objective)
+                            tr.n_constraints, run.status, success, run.iterations, run.build_s, run.solve_s,
+                            run.objective)
         history.append(record)
         if callback is not None:
             callback(record)
-        sol = Solution(problem=problem, mesh=mesh, nodes=nodes, status=status, success=success,
-                       objective=objective, iterations=total_iters,
-                       costate_nodes=tr.costates(lam, nodes), timing=dict(totals),
-                       mesh_history=history, stats=_stats(fn), solver=solver)
+        sol = Solution(problem=problem, mesh=mesh, nodes=run.nodes, status=run.status, success=success,
+                       objective=run.objective, iterations=total_iters,
+                       costate_nodes=tr.costates(run.lam_g, run.nodes), timing=dict(totals),
+                       mesh_history=history, stats=_stats(run.solver), solver=solver)
         misplaced = any(e.junction is not None for e in errors)
         converged = max_err <= settings.tol and max_viol <= bound_tol and not misplaced if settings else True
         if not settings or not success or converged or iteration >= settings.max_iterations:
@@ -279,7 +321,7 @@ def solve(
         iteration += 1
 
     if not success:
-        sol.violations = tr.violations(zs)
+        sol.violations = tr.violations(run.z_scaled)
     if verify_opts is not None:
         t_start = time.perf_counter()
         sol.verification = verify_solution(sol, verify_opts)

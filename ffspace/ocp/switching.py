@@ -47,7 +47,7 @@ import numpy as np
 from ..errors import ProblemDefinitionError
 from .mesh import Mesh
 from .problem import OptimalControlProblem
-from .transcription import NodeValues, _Layout
+from .layout import MeshLayout, NodeValues
 
 __all__ = ["SwitchStructure", "detect_switches", "SwitchTimeProblem"]
 
@@ -153,7 +153,7 @@ def detect_switches(solution, min_separation: float = 1e-3) -> SwitchStructure:
     """
     pr = solution.problem
     nodes = solution.nodes
-    lay = _Layout(solution.mesh)
+    lay = MeshLayout(solution.mesh)
     T = nodes.tf - nodes.t0
     t = nodes.t0 + T * lay.s_lg
     times: list[float] = []
@@ -366,7 +366,7 @@ class SwitchTimeProblem:
         p_all = np.asarray(sol_sigma.p, dtype=float).ravel()
         durations = p_all[n_p:]
         mesh = self.physical_mesh(sol_sigma.mesh, durations)
-        lay = _Layout(sol_sigma.mesh)
+        lay = MeshLayout(sol_sigma.mesh)
         arc_lg = np.clip(np.floor(self.n_arcs * lay.s_lg).astype(int), 0, self.n_arcs - 1)
         held = self.held[arc_lg].T  # (nu, n_lg)
         U = np.where(np.isfinite(held), held, sol_sigma.nodes.U)
