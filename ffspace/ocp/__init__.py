@@ -10,8 +10,8 @@ from .nodes import differentiation_matrix, gauss_matrices, interpolation_matrix,
 from .problem import OptimalControlProblem
 from .scaling import Scaling
 from .solution import MeshRecord, Solution, Verification
-from .solving import solve
 from .solvers import available_solvers
+from .solving import solve
 from .verify import VerifyOptions, verify_solution
 
 __all__ = [

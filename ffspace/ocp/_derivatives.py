@@ -24,10 +24,12 @@ per node instead of CasADi's AD through the whole graph.
 from __future__ import annotations
 
 import weakref
+from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .layout import MeshLayout
 from .mesh import Mesh
@@ -58,7 +60,11 @@ class ScaledNLP(Protocol):
     has_duration_row: bool
 
 
-def _pattern(expr) -> tuple[np.ndarray, np.ndarray]:
+#: (row, column) indices of the nonzeros of a sparse CasADi expression.
+Pattern = tuple[np.ndarray, np.ndarray]
+
+
+def _pattern(expr: Any) -> Pattern:
     rows, cols = expr.sparsity().get_triplet()
     return np.asarray(rows, dtype=int), np.asarray(cols, dtype=int)
 
@@ -99,8 +105,9 @@ class NodeFunctions:
         self.nw = 2 * nx + 2 + npar
 
         # ---- node share --------------------------------------------------------------
-        sym = ca.SX if all(f.is_a("SXFunction") for f in node_funs) else ca.MX
-        simplify = ca.cse if sym is ca.SX else (lambda e: e)
+        # SX (with common-subexpression elimination) when every function is SX
+        sym: Any = ca.SX if all(f.is_a("SXFunction") for f in node_funs) else ca.MX
+        simplify: Callable[[Any], Any] = ca.cse if sym is ca.SX else _identity
         x, u, p = sym.sym("x", nx), sym.sym("u", nu), sym.sym("p", npar)
         t0, tf, s = sym.sym("t0"), sym.sym("tf"), sym.sym("s")
         mult = sym.sym("mult", self.n_mult)
@@ -109,11 +116,11 @@ class NodeFunctions:
         t = t0 + (tf - t0) * s
         F = half_T * pr.f_dynamics(x, u, p, t)
         rows = [F]
-        if nc:
+        if nc and pr.f_path is not None:
             rows.append(pr.f_path(x, u, p, t))
         G = simplify(ca.vertcat(*rows))
         share = ca.dot(mult[1:1 + nx], F)
-        L = None
+        L: Any = None
         if pr.f_lagrange is not None:
             L = half_T * pr.f_lagrange(x, u, p, t)
             share = share + mult[0] * L
@@ -121,7 +128,7 @@ class NodeFunctions:
             share = share + ca.dot(mult[1 + nx:], G[nx:])
         # one expression for f, L and c: the robot dynamics inside them are shared
         share = simplify(share)
-        H = ca.triu(ca.hessian(share, v)[0])
+        H: Any = ca.triu(ca.hessian(share, v)[0])
         J = ca.jacobian(G, v)
         # (no second elimination on the Hessian itself: on a 6-joint arm it took
         # 0.7 s to save 2.5 % of the instructions)
@@ -134,18 +141,23 @@ class NodeFunctions:
         self.curved_controls = np.array([i in diag for i in u_idx], dtype=bool)
         self.jac = ca.Function("gpm_node_jac", [v, s], [simplify(ca.vec(J.nz[:]))])
         self.jac_rc = _pattern(J)
-        self.grad = self.grad_rc = None
+        self.grad: ca.Function | None = None
+        self.grad_rc: Pattern | None = None
         if L is not None:
             gL = ca.jacobian(simplify(L), v)  # 1 x nv row
             self.grad = ca.Function("gpm_node_grad", [v, s], [simplify(ca.vec(gL.nz[:]))])
             self.grad_rc = _pattern(gL)
 
         # ---- end-point share ---------------------------------------------------------
-        self.end_hess = self.end_jac = self.end_grad = None
-        self.end_hess_rc = self.end_jac_rc = self.end_grad_rc = None
+        self.end_hess: ca.Function | None = None
+        self.end_jac: ca.Function | None = None
+        self.end_grad: ca.Function | None = None
+        self.end_hess_rc: Pattern | None = None
+        self.end_jac_rc: Pattern | None = None
+        self.end_grad_rc: Pattern | None = None
         if end_funs:
             sym = ca.SX if all(f.is_a("SXFunction") for f in end_funs) else ca.MX
-            simplify = ca.cse if sym is ca.SX else (lambda e: e)
+            simplify = ca.cse if sym is ca.SX else _identity
             xa, xb, p = sym.sym("x0", nx), sym.sym("xf", nx), sym.sym("p", npar)
             ta, tb = sym.sym("t0"), sym.sym("tf")
             w = ca.vertcat(xa, ta, xb, tb, p)
@@ -157,13 +169,13 @@ class NodeFunctions:
                 gphi = ca.jacobian(phi, w)
                 self.end_grad = ca.Function("gpm_end_grad", [w], [simplify(ca.vec(gphi.nz[:]))])
                 self.end_grad_rc = _pattern(gphi)
-            if nb:
+            if nb and pr.f_boundary is not None:
                 B = pr.f_boundary(xa, ta, xb, tb, p)
                 share = share + ca.dot(mult_e[1:], B)
                 JB = ca.jacobian(B, w)
                 self.end_jac = ca.Function("gpm_end_jac", [w], [simplify(ca.vec(JB.nz[:]))])
                 self.end_jac_rc = _pattern(JB)
-            He = ca.triu(ca.hessian(share, w)[0])
+            He: Any = ca.triu(ca.hessian(share, w)[0])
             self.end_hess = ca.Function("gpm_end_hess", [w, mult_e], [simplify(ca.vec(He.nz[:]))])
             self.end_hess_rc = _pattern(He)
 
@@ -173,8 +185,12 @@ class NodeFunctions:
 _CACHE: dict[int, NodeFunctions] = {}
 
 
+def _identity(e: Any) -> Any:
+    return e
+
+
 def node_functions(problem: OptimalControlProblem) -> NodeFunctions:
-    """The (cached) :class:`NodeFunctions` of a problem.
+    """Return the (cached) :class:`NodeFunctions` of a problem.
 
     Parameters
     ----------
@@ -197,12 +213,13 @@ def node_functions(problem: OptimalControlProblem) -> NodeFunctions:
 class _Scatter:
     """Triplets ``(row, col, source, weight)``: matrix nonzero (row, col) += weight * source."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         self.parts: list[tuple[np.ndarray, ...]] = []
 
-    def add(self, rows, cols, src, weight):
-        rows, cols, src, weight = np.broadcast_arrays(*(np.asarray(a).ravel() for a in (rows, cols, src, weight)))
-        self.parts.append((rows.astype(int), cols.astype(int), src.astype(int), weight.astype(float)))
+    def add(self, rows: ArrayLike, cols: ArrayLike, src: ArrayLike, weight: ArrayLike) -> None:
+        """Append triplets (broadcast against each other)."""
+        r, c, s, w = np.broadcast_arrays(*(np.asarray(a).ravel() for a in (rows, cols, src, weight)))
+        self.parts.append((r.astype(int), c.astype(int), s.astype(int), w.astype(float)))
 
     def build(self, n_rows: int, n_cols: int, n_src: int) -> tuple[ca.Sparsity, ca.DM]:
         """Sparsity of the matrix and the (nnz x n_src) map from sources to its nonzeros."""
@@ -216,18 +233,20 @@ class _Scatter:
         return sp, _sparse_dm(nz_index, src, weight, (uniq.size, n_src), drop_zeros=True)
 
 
-def _linear_map(rows, srcs, wts, shape) -> ca.DM:
+def _linear_map(rows: Sequence[ArrayLike], srcs: Sequence[ArrayLike], wts: Sequence[ArrayLike],
+                shape: tuple[int, int]) -> ca.DM:
     """Sparse ``shape`` matrix with ``A[rows, srcs] += wts`` (lists of arrays)."""
     return _sparse_dm(np.concatenate([np.asarray(r).ravel() for r in rows]),
                       np.concatenate([np.asarray(c).ravel() for c in srcs]),
                       np.concatenate([np.asarray(w, dtype=float).ravel() for w in wts]), shape)
 
 
-def _sparse_dm(rows, cols, vals, shape, drop_zeros: bool = False) -> ca.DM:
+def _sparse_dm(row_idx: ArrayLike, col_idx: ArrayLike, values: ArrayLike, shape: tuple[int, int],
+               drop_zeros: bool = False) -> ca.DM:
     """``casadi.DM`` of the triplets, duplicates summed (numpy only: SciPy costs 0.2 s to import)."""
-    rows = np.asarray(rows, dtype=np.int64).ravel()
-    cols = np.asarray(cols, dtype=np.int64).ravel()
-    vals = np.asarray(vals, dtype=float).ravel()
+    rows = np.asarray(row_idx, dtype=np.int64).ravel()
+    cols = np.asarray(col_idx, dtype=np.int64).ravel()
+    vals = np.asarray(values, dtype=float).ravel()
     key = cols * shape[0] + rows
     order = np.argsort(key, kind="stable")
     uniq, first = np.unique(key[order], return_index=True)
@@ -289,19 +308,21 @@ class StructuredDerivatives:
         # ---- multipliers: [a; m; n] per node and [sigma; lam_b] at the end points,
         # linear in y = [lam_f; lam_g] (the g rows are scaled by gsc, the cost by os_)
         i_all = np.arange(N)
-        rows, srcs, wts = [i_all * nf.n_mult], [np.zeros(N, dtype=int)], [lay.w_lg * frac / os_]
+        m_rows = [i_all * nf.n_mult]
+        m_srcs = [np.zeros(N, dtype=int)]
+        m_wts = [lay.w_lg * frac / os_]
         for j in range(nx):
             g_def = r_def + i_all * nx + j
             g_q = r_quad + k_of * nx + j
-            rows += [i_all * nf.n_mult + 1 + j] * 2
-            srcs += [1 + g_def, 1 + g_q]
-            wts += [-frac / gsc[g_def], -q_w / gsc[g_q]]
-        for c in range(nc):
-            g_p = r_path + i_all * nc + c
-            rows.append(i_all * nf.n_mult + 1 + nx + c)
-            srcs.append(1 + g_p)
-            wts.append(1.0 / gsc[g_p])
-        self._mult_map = _linear_map(rows, srcs, wts, (nf.n_mult * N, 1 + ng))
+            m_rows += [i_all * nf.n_mult + 1 + j] * 2
+            m_srcs += [1 + g_def, 1 + g_q]
+            m_wts += [-frac / gsc[g_def], -q_w / gsc[g_q]]
+        for i_c in range(nc):
+            g_p = r_path + i_all * nc + i_c
+            m_rows.append(i_all * nf.n_mult + 1 + nx + i_c)
+            m_srcs.append(1 + g_p)
+            m_wts.append(1.0 / gsc[g_p])
+        self._mult_map = _linear_map(m_rows, m_srcs, m_wts, (nf.n_mult * N, 1 + ng))
         b_all = np.arange(nb)
         self._end_mult_map = _linear_map([[0], 1 + b_all], [[0], 1 + r_bnd + b_all],
                                          [[1.0 / os_], 1.0 / gsc[r_bnd + b_all]], (1 + nb, 1 + ng))
@@ -319,7 +340,7 @@ class StructuredDerivatives:
         # ---- gradient of the objective
         src_parts, n_src = [], 0
         Sg = _Scatter()
-        if nf.grad is not None:
+        if nf.grad is not None and nf.grad_rc is not None:
             r, c = nf.grad_rc  # r == 0
             ne = c.size
             src_parts.append(ca.vec(nf.grad.map(N)(V, s_row)))
@@ -327,7 +348,7 @@ class StructuredDerivatives:
             wts = (lay.w_lg * frac / os_)[:, None] * zsc[cols]
             Sg.add(cols, 0, n_src + np.arange(N)[:, None] * ne + np.arange(ne)[None, :], wts)
             n_src += N * ne
-        if nf.end_grad is not None:
+        if nf.end_grad is not None and nf.end_grad_rc is not None:
             r, c = nf.end_grad_rc
             src_parts.append(nf.end_grad(W))
             cols = idx_w[c]
@@ -359,7 +380,7 @@ class StructuredDerivatives:
             g_p = r_path + i_all[:, None] * nc + c_path[None, :]
             Sj.add(g_p, cols[:, ~dyn], src[:, ~dyn], scale_c[:, ~dyn] / gsc[g_p])
         n_src += N * ne
-        if nf.end_jac is not None:
+        if nf.end_jac is not None and nf.end_jac_rc is not None:
             r, c = nf.end_jac_rc
             src_parts.append(nf.end_jac(W))
             rows, cols = r_bnd + r, idx_w[c]
@@ -394,7 +415,7 @@ class StructuredDerivatives:
         ne = r.size
         hess_entries = [(idx_v[:, r], idx_v[:, c], n_src + np.arange(N)[:, None] * ne + np.arange(ne)[None, :])]
         n_src += N * ne
-        if nf.end_hess is not None:
+        if nf.end_hess is not None and nf.end_hess_rc is not None:
             r, c = nf.end_hess_rc
             src_parts.append(nf.end_hess(W, ca.mtimes(self._end_mult_map, y)))
             hess_entries.append((idx_w[r], idx_w[c], n_src + np.arange(r.size)))
@@ -432,8 +453,8 @@ class StructuredDerivatives:
         """``(x, p, lam_f, lam_g) -> hess_gamma_x_x``, the whole symmetric matrix (sqpmethod)."""
         return self._hessian(True)
 
-    def solver_options(self, plugin: str) -> dict:
-        """The ``nlpsol`` options that hand these functions to a plugin.
+    def solver_options(self, plugin: str) -> dict[str, ca.Function]:
+        """Return the ``nlpsol`` options that hand these functions to a plugin.
 
         Parameters
         ----------

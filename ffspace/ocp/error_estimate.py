@@ -68,11 +68,12 @@ def _kink(taus: np.ndarray, u: np.ndarray, bound: float, on: np.ndarray) -> floa
 
 
 def _root_nearest(x: np.ndarray, y: np.ndarray, lo: float, hi: float, near: float) -> float | None:
-    """The real root in ``[lo, hi]`` nearest ``near`` of the polynomial through ``(x, y)``, or None."""
+    """Return the real root in ``[lo, hi]`` nearest ``near`` of the polynomial through ``(x, y)``, or None."""
     if x.size < 2:
         return None
     poly = np.polynomial.Polynomial.fit(x, y, x.size - 1)
-    roots = [z.real for z in poly.roots() if abs(z.imag) < 1e-9 and lo <= z.real <= hi]
+    roots = [float(z.real) for z in np.asarray(poly.roots(), dtype=complex)
+             if abs(z.imag) < 1e-9 and lo <= z.real <= hi]
     return float(min(roots, key=lambda z: abs(z - near))) if roots else None
 
 
@@ -244,14 +245,15 @@ def _fine_violation(problem: OptimalControlProblem, Xf: np.ndarray, Uf: np.ndarr
     v = relative_violation(Xf, pr.x_lb[:, None], pr.x_ub[:, None]).max(axis=0, initial=0.0)
     if pr.nu:
         v = np.maximum(v, relative_violation(U_lg, pr.u_lb[:, None], pr.u_ub[:, None]).max(initial=0.0))
-    if pr.nc:
-        C = np.array(pr.f_path.map(t_fine.size)(Xf, Uf, P, t_fine.reshape(1, -1)), dtype=float)
+    if pr.nc and pr.f_path is not None:
+        C = np.asarray(pr.f_path.map(t_fine.size)(Xf, Uf, P, t_fine.reshape(1, -1)), dtype=float)
         v = np.maximum(v, relative_violation(C, pr.path_lb[:, None], pr.path_ub[:, None]).max(axis=0))
-    return v
+    out: np.ndarray = v
+    return out
 
 
 def _bracket_around(tau_lg: np.ndarray, tau: float) -> tuple[float, float]:
-    """The neighbouring collocation points (normalised to ``[0, 1]``) around ``tau``."""
+    """Return the neighbouring collocation points (normalised to ``[0, 1]``) around ``tau``."""
     pts = np.concatenate(([-1.0], tau_lg, [1.0]))
     c = int(np.clip(np.searchsorted(pts, tau) - 1, 0, pts.size - 2))
     return float((pts[c] + 1) / 2), float((pts[c + 1] + 1) / 2)
@@ -297,7 +299,7 @@ def _smoothness(problem: OptimalControlProblem, layout: MeshLayout, off: int, g:
     span = np.where(np.isfinite(pr.x_ub - pr.x_lb), pr.x_ub - pr.x_lb, 1.0 + np.abs(Xs).max())
     tolx = 1e-3 * span[:, None]
     flags = [np.abs(Xs - pr.x_ub[:, None]) < tolx, np.abs(Xs - pr.x_lb[:, None]) < tolx]
-    if pr.nc:
+    if pr.nc and pr.f_path is not None:
         T = nodes.tf - nodes.t0
         t = nodes.t0 + T * lay.s_lg[off:off + g.n]
         P = np.repeat(nodes.p.reshape(-1, 1), g.n, axis=1)

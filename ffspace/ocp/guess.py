@@ -9,9 +9,11 @@ problem function is not finite, before the NLP is built.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import ProblemDefinitionError
 from .layout import MeshLayout, NodeValues
@@ -42,7 +44,7 @@ def _box_default(lb: np.ndarray, ub: np.ndarray) -> np.ndarray:
 
 
 def default_guess(problem: OptimalControlProblem) -> dict[str, Any]:
-    """The default initial guess: from the boundary conditions and the bounds.
+    """Build the default initial guess from the boundary conditions and the bounds.
 
     States go linearly from the (known or box-middle) initial value to the final
     one; controls and parameters are zero or the middle of their box; free times
@@ -67,7 +69,7 @@ def default_guess(problem: OptimalControlProblem) -> dict[str, Any]:
         tf = t0 + max(1.0, problem.min_duration)
         tf = min(tf, problem.tf_box[1])
 
-    def end_value(lb, ub):
+    def end_value(lb: np.ndarray, ub: np.ndarray) -> np.ndarray:
         v = np.full(problem.nx, np.nan)
         for i in range(problem.nx):
             if np.isfinite(lb[i]) or np.isfinite(ub[i]):
@@ -82,12 +84,13 @@ def default_guess(problem: OptimalControlProblem) -> dict[str, Any]:
     u = _box_default(problem.u_lb, problem.u_ub)
     p = _box_default(problem.p_lb, problem.p_ub)
 
-    def x_of_s(s):
-        s = np.atleast_1d(s)
-        return np.clip(xa[:, None] + (xb - xa)[:, None] * s[None, :],
-                       problem.x_lb[:, None], problem.x_ub[:, None])
+    def x_of_s(s: ArrayLike) -> np.ndarray:
+        s_arr = np.atleast_1d(s)
+        x: np.ndarray = np.clip(xa[:, None] + (xb - xa)[:, None] * s_arr[None, :],
+                                problem.x_lb[:, None], problem.x_ub[:, None])
+        return x
 
-    def u_of_s(s):
+    def u_of_s(s: ArrayLike) -> np.ndarray:
         return np.repeat(u[:, None], np.atleast_1d(s).size, axis=1)
 
     return {"t0": t0, "tf": tf, "p": p, "x": x_of_s, "u": u_of_s}
@@ -148,9 +151,10 @@ def guess_nodes(problem: OptimalControlProblem, layout_mesh: Mesh, guess: Any) -
     if p.size != problem.np:
         raise ProblemDefinitionError(f"initial guess 'p': expected {problem.np} values, got {p.size}")
 
-    def interp(key, n, s_query, fallback):
+    def interp(key: str, n: int, s_query: np.ndarray, fallback: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
         if key not in guess:
             return fallback(s_query)
+        assert isinstance(guess, dict)  # (narrowed above; mypy cannot see it inside the closure)
         vals = np.asarray(guess[key], dtype=float)
         if "t" not in guess:
             vals = vals.reshape(-1)
@@ -199,7 +203,7 @@ def check_guess(problem: OptimalControlProblem, mesh: Mesh, nodes: NodeValues, u
         ):
             excess = np.maximum(lb[:, None] - vals, vals - ub[:, None])
             if (excess > 1e-12).any():
-                i, j = np.unravel_index(np.argmax(excess), excess.shape)  # the worst offender
+                i, j = (int(v) for v in np.unravel_index(np.argmax(excess), excess.shape))  # the worst offender
                 raise ProblemDefinitionError(
                     f"initial guess of {what} '{names[i]}' is {vals[i, j]:g} at t={times[j]:g}, "
                     f"outside its bounds [{lb[i]:g}, {ub[i]:g}]"
@@ -224,7 +228,7 @@ def check_guess(problem: OptimalControlProblem, mesh: Mesh, nodes: NodeValues, u
         vals = np.array(fun.map(lay.n_lg)(Xlg, nodes.U, P, t_lg.reshape(1, -1)))
         bad = ~np.isfinite(vals)
         if bad.any():
-            i, j = np.argwhere(bad)[0]
+            i, j = (int(v) for v in np.argwhere(bad)[0])
             raise ProblemDefinitionError(
                 f"{label} output {i} is {vals[i, j]} at the initial guess (t={t_lg[j]:g}); "
                 "give a guess where the functions are finite"

@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TypeGuard
 
 import numpy as np
 
@@ -36,7 +37,7 @@ __all__ = ["Mesh", "MeshRefinement", "IntervalError", "refine_mesh"]
 _EDGE = 1e-5
 
 
-def _splittable(position: float | None) -> bool:
+def _splittable(position: float | None) -> TypeGuard[float]:
     return position is not None and _EDGE < position < 1.0 - _EDGE
 
 
@@ -61,6 +62,7 @@ class Mesh:
     degrees: tuple[int, ...]
 
     def __post_init__(self) -> None:
+        """Check the lengths, fractions and degrees; normalise the fractions."""
         fr = np.asarray(self.fractions, dtype=float).ravel()
         deg = tuple(int(d) for d in self.degrees)
         if fr.size == 0 or fr.size != len(deg):
@@ -110,6 +112,7 @@ class Mesh:
         return int(sum(self.degrees))
 
     def __str__(self) -> str:
+        """Return ``Mesh(K intervals, degrees [...])``."""
         return f"Mesh({self.intervals} intervals, degrees {list(self.degrees)})"
 
 
@@ -153,6 +156,7 @@ class MeshRefinement:
     kinks: bool = False
 
     def __post_init__(self) -> None:
+        """Check the tolerance and the degree range."""
         if not (self.tol > 0):
             raise ProblemDefinitionError(f"MeshRefinement.tol must be positive, got {self.tol}")
         if self.min_degree < 2 or self.max_degree < self.min_degree:
@@ -202,7 +206,7 @@ class IntervalError:
 
 def refine_mesh(mesh: Mesh, errors: Sequence[IntervalError], settings: MeshRefinement,
                 bound_tol: float = math.inf) -> Mesh:
-    """The next mesh from the error estimate of each interval.
+    """Choose the next mesh from the error estimate of each interval.
 
     Parameters
     ----------

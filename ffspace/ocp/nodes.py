@@ -65,7 +65,8 @@ def barycentric_weights(points: np.ndarray) -> np.ndarray:
     x = np.asarray(points, dtype=float)
     diff = x[:, None] - x[None, :]
     np.fill_diagonal(diff, 1.0)
-    return 1.0 / np.prod(diff, axis=1)
+    weights: np.ndarray = 1.0 / np.prod(diff, axis=1)
+    return weights
 
 
 def interpolation_matrix(points: np.ndarray, targets: np.ndarray) -> np.ndarray:
@@ -97,7 +98,8 @@ def interpolation_matrix(points: np.ndarray, targets: np.ndarray) -> np.ndarray:
     rows = exact.any(axis=1)
     if rows.any():
         mat[rows] = exact[rows].astype(float)
-    return mat
+    out: np.ndarray = mat
+    return out
 
 
 def differentiation_matrix(points: np.ndarray) -> np.ndarray:
@@ -125,7 +127,8 @@ def differentiation_matrix(points: np.ndarray) -> np.ndarray:
     # Rows of a differentiation matrix sum to zero (constants have zero slope);
     # setting the diagonal this way is more accurate than the explicit formula.
     np.fill_diagonal(mat, -mat.sum(axis=1))
-    return mat
+    out: np.ndarray = mat
+    return out
 
 
 class GaussMatrices:
@@ -148,7 +151,7 @@ class GaussMatrices:
         ``(n, n)`` matrix ``A = D[:, 1:]^{-1}``; ``x(tau_i) = x(-1) + A @ xdot``.
     """
 
-    def __init__(self, n: int):
+    def __init__(self, n: int) -> None:
         self.n = int(n)
         self.tau, self.w = legendre_gauss(self.n)
         self.support = np.concatenate(([-1.0], self.tau))
@@ -158,7 +161,7 @@ class GaussMatrices:
 
 @lru_cache(maxsize=128)
 def gauss_matrices(n: int) -> GaussMatrices:
-    """Cached :class:`GaussMatrices` for ``n`` LG points (pure constants, safe to share).
+    """Return the cached :class:`GaussMatrices` for ``n`` LG points (pure constants, safe to share).
 
     Parameters
     ----------

@@ -1,10 +1,10 @@
-"""The continuous-time optimal control problem and its validation.
+r"""The continuous-time optimal control problem and its validation.
 
 A problem is
 
 .. math::
 
-    \\min\\; \\Phi(x(t_0), t_0, x(t_f), t_f, p) + \\int_{t_0}^{t_f} L(x, u, p, t)\\,dt
+    \min\; \Phi(x(t_0), t_0, x(t_f), t_f, p) + \int_{t_0}^{t_f} L(x, u, p, t)\,dt
 
 subject to ``x' = f(x, u, p, t)``, path constraints ``c_lb <= c(x, u, p, t) <= c_ub``,
 boundary constraints ``b_lb <= b(x0, t0, xf, tf, p) <= b_ub``, box bounds on
@@ -24,12 +24,15 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
+from numpy.typing import NDArray
 
 from ..errors import ProblemDefinitionError
 
 __all__ = ["OptimalControlProblem"]
 
 _Fun = Callable[..., Any] | ca.Function | None
+# (inside the class ``np`` is the parameter count: annotations there use this alias)
+_Vector = NDArray[np.float64]
 
 
 def _names(spec: int | Sequence[str] | None, prefix: str, what: str) -> tuple[str, ...]:
@@ -45,8 +48,8 @@ def _names(spec: int | Sequence[str] | None, prefix: str, what: str) -> tuple[st
     return names
 
 
-def _vector(value, n: int, default: float, item: str) -> np.ndarray:
-    """A length-``n`` float vector from a scalar, a sequence or None (-> default)."""
+def _vector(value: Any, n: int, default: float, item: str) -> NDArray[np.float64]:
+    """Return a length-``n`` float vector from a scalar, a sequence or None (-> default)."""
     if value is None:
         return np.full(n, default, dtype=float)
     arr = np.asarray(value, dtype=float).ravel()
@@ -57,7 +60,7 @@ def _vector(value, n: int, default: float, item: str) -> np.ndarray:
     return arr.copy()
 
 
-def _time_box(value, item: str) -> tuple[float, float]:
+def _time_box(value: Any, item: str) -> tuple[float, float]:
     """``t0=`` / ``tf=``: a number (fixed) or a (lb, ub) pair; None inside the pair = unbounded."""
     if value is None:
         return -np.inf, np.inf
@@ -74,7 +77,7 @@ def _time_box(value, item: str) -> tuple[float, float]:
     return lb, ub
 
 
-def _endpoint_box(value, n: int, item: str) -> tuple[np.ndarray, np.ndarray]:
+def _endpoint_box(value: Any, n: int, item: str) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """``x0=`` / ``xf=``: fixed values (NaN/None = free) or an (lb, ub) pair of vectors."""
     if value is None:
         return np.full(n, -np.inf), np.full(n, np.inf)
@@ -93,7 +96,7 @@ def _endpoint_box(value, n: int, item: str) -> tuple[np.ndarray, np.ndarray]:
     return lb, ub
 
 
-def _none_to_nan(value, n):
+def _none_to_nan(value: Any, n: int) -> Any:
     if value is None:
         return np.full(n, np.nan)
     if np.ndim(value) == 0:
@@ -101,12 +104,12 @@ def _none_to_nan(value, n):
     return [np.nan if v is None else v for v in value]
 
 
-def _check_box(lb: np.ndarray, ub: np.ndarray, names: Sequence[str], what: str) -> None:
-    for i in np.flatnonzero(lb > ub):
+def _check_box(lb: NDArray[np.float64], ub: NDArray[np.float64], names: Sequence[str], what: str) -> None:
+    for i in map(int, np.flatnonzero(lb > ub)):
         raise ProblemDefinitionError(
             f"{what} '{names[i]}': lower bound {lb[i]:g} is above upper bound {ub[i]:g}"
         )
-    for i in np.flatnonzero(np.isnan(lb) | np.isnan(ub)):
+    for i in map(int, np.flatnonzero(np.isnan(lb) | np.isnan(ub))):
         raise ProblemDefinitionError(f"{what} '{names[i]}': bound is NaN (use +-inf for none)")
 
 
@@ -135,19 +138,19 @@ def _wrap(fun: _Fun, name: str, arg_names: Sequence[str], sizes: Sequence[int],
                 )
         # an SX function keeps SX symbols so that the wrapper stays an
         # SXFunction (and the NLP can be expanded); anything else goes via MX
-        cls = ca.SX if fun.is_a("SXFunction") else ca.MX
-        syms = [cls.sym(a, s) for a, s in zip(arg_names, sizes)]
+        cls: Any = ca.SX if fun.is_a("SXFunction") else ca.MX
+        syms: list[Any] = [cls.sym(a, s) for a, s in zip(arg_names, sizes)]
         args = [ca.reshape(syms[k], fun.size_in(k)) for k in range(n_in)]
-        out = fun(*args)
+        out: Any = fun(*args)
         out = out[0] if isinstance(out, (list, tuple)) else out
         out = ca.vec(out)
         if n_in == len(sizes) and fun.n_out() == 1 and fun.size_in(0)[1] <= 1:
-            wrapped = fun if fun.size_out(0)[1] == 1 else ca.Function(name, syms, [out], arg_names, ["out"])
+            wrapped = fun if fun.size_out(0)[1] == 1 else ca.Function(name, syms, [out], list(arg_names), ["out"])
         else:
             wrapped = ca.Function(name, syms, [out], list(arg_names), ["out"])
     elif callable(fun):
-        wrapped = None
-        errors = []
+        found: ca.Function | None = None
+        errors: list[str] = []
         for cls in (ca.SX, ca.MX):
             syms = [cls.sym(a, s) for a, s in zip(arg_names, sizes)]
             try:
@@ -155,14 +158,15 @@ def _wrap(fun: _Fun, name: str, arg_names: Sequence[str], sizes: Sequence[int],
                 if isinstance(out, (list, tuple)):
                     out = ca.vertcat(*out)
                 out = ca.vec(cls(out) if not isinstance(out, cls) else out)
-                wrapped = ca.Function(name, syms, [out], list(arg_names), ["out"])
+                found = ca.Function(name, syms, [out], list(arg_names), ["out"])
                 break
             except Exception as exc:  # noqa: BLE001 - try the next symbol type, report both
                 errors.append(f"{cls.__name__}: {exc}")
-        if wrapped is None:
+        if found is None:
             raise ProblemDefinitionError(
                 f"{item}: could not evaluate it on CasADi symbols ({'; '.join(errors)})"
             )
+        wrapped = found
     else:
         raise ProblemDefinitionError(
             f"{item}: expected a callable or a casadi.Function, got {type(fun).__name__}"
@@ -253,6 +257,7 @@ class OptimalControlProblem:
     parameter_names: tuple[str, ...] = field(init=False)
 
     def __post_init__(self) -> None:
+        """Wrap the functions, broadcast the bounds and validate the whole problem."""
         if self.dynamics is None:
             raise ProblemDefinitionError(f"{self.name}: dynamics is required")
         states, controls = self.states, self.controls
@@ -278,11 +283,16 @@ class OptimalControlProblem:
 
         xu = ("x", "u", "p", "t")
         ends = ("x0", "t0", "xf", "tf", "p")
-        self.f_dynamics = _wrap(self.dynamics, "dynamics", xu, (nx, nu, npar, 1), nx, "dynamics")
-        self.f_lagrange = _wrap(self.lagrange, "lagrange", xu, (nx, nu, npar, 1), 1, "lagrange")
-        self.f_mayer = _wrap(self.mayer, "mayer", ends, (nx, 1, nx, 1, npar), 1, "mayer")
-        self.f_path = _wrap(self.path, "path", xu, (nx, nu, npar, 1), None, "path")
-        self.f_boundary = _wrap(self.boundary, "boundary", ends, (nx, 1, nx, 1, npar), None, "boundary")
+        dynamics = _wrap(self.dynamics, "dynamics", xu, (nx, nu, npar, 1), nx, "dynamics")
+        if dynamics is None:  # pragma: no cover - refused above
+            raise ProblemDefinitionError(f"{self.name}: dynamics is required")
+        self.f_dynamics: ca.Function = dynamics
+        self.f_lagrange: ca.Function | None = _wrap(self.lagrange, "lagrange", xu, (nx, nu, npar, 1), 1,
+                                                    "lagrange")
+        self.f_mayer: ca.Function | None = _wrap(self.mayer, "mayer", ends, (nx, 1, nx, 1, npar), 1, "mayer")
+        self.f_path: ca.Function | None = _wrap(self.path, "path", xu, (nx, nu, npar, 1), None, "path")
+        self.f_boundary: ca.Function | None = _wrap(self.boundary, "boundary", ends, (nx, 1, nx, 1, npar), None,
+                                                    "boundary")
         if self.f_lagrange is None and self.f_mayer is None:
             raise ProblemDefinitionError(f"{self.name}: give a 'lagrange' or a 'mayer' cost (or both)")
 
@@ -323,12 +333,12 @@ class OptimalControlProblem:
     @property
     def nc(self) -> int:
         """Number of path constraints."""
-        return self.path_lb.size
+        return int(self.path_lb.size)
 
     @property
     def nb(self) -> int:
         """Number of boundary constraints."""
-        return self.boundary_lb.size
+        return int(self.boundary_lb.size)
 
     @property
     def fixed_time(self) -> bool:
@@ -343,9 +353,9 @@ class OptimalControlProblem:
         _check_box(self.path_lb, self.path_ub, [f"path[{i}]" for i in range(self.nc)], "path constraint")
         _check_box(self.boundary_lb, self.boundary_ub, [f"boundary[{i}]" for i in range(self.nb)],
                    "boundary constraint")
-        for label, (lb, ub) in (("t0", self.t0_box), ("tf", self.tf_box)):
-            if lb > ub:
-                raise ProblemDefinitionError(f"{label}: lower bound {lb:g} is above upper bound {ub:g}")
+        for label, (t_lb, t_ub) in (("t0", self.t0_box), ("tf", self.tf_box)):
+            if t_lb > t_ub:
+                raise ProblemDefinitionError(f"{label}: lower bound {t_lb:g} is above upper bound {t_ub:g}")
         for label, lb, ub in (("x0", self.x0_lb, self.x0_ub), ("xf", self.xf_lb, self.xf_ub)):
             _check_box(lb, ub, self.state_names, f"{label} state")
             for i in range(self.nx):
@@ -364,7 +374,7 @@ class OptimalControlProblem:
                 f"tf (at most {tf_ub:g}) can never exceed t0 (at least {t0_lb:g})"
             )
 
-    def endpoint_bounds(self) -> dict[str, np.ndarray]:
+    def endpoint_bounds(self) -> dict[str, _Vector]:
         """Bounds of x(t0) and x(tf), the end-point boxes intersected with the state box.
 
         Returns

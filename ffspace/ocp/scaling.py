@@ -70,7 +70,7 @@ class Scaling:
                    objective=1.0, shift=False)
 
 
-def _positive(value, n: int, item: str) -> np.ndarray:
+def _positive(value: Any, n: int, item: str) -> np.ndarray:
     arr = np.asarray(value, dtype=float).ravel()
     if arr.size == 1:
         arr = np.full(n, float(arr[0]))
@@ -95,7 +95,7 @@ def _auto(lb: np.ndarray, ub: np.ndarray, guess_mag: np.ndarray, shift: bool) ->
 
 
 def auto_scale(spec: "Scaling | str | None", lb: np.ndarray, ub: np.ndarray, guess_mag: np.ndarray,
-               given, item: str) -> tuple[np.ndarray, np.ndarray]:
+               given: Any, item: str) -> tuple[np.ndarray, np.ndarray]:
     """Scale and shift of one block of variables.
 
     Parameters
@@ -129,8 +129,8 @@ def auto_scale(spec: "Scaling | str | None", lb: np.ndarray, ub: np.ndarray, gue
     return _auto(lb, ub, guess_mag, shift)
 
 
-def constraint_scale(given, lb: np.ndarray, ub: np.ndarray, value: np.ndarray, item: str,
-                     spec) -> np.ndarray:
+def constraint_scale(given: Any, lb: np.ndarray, ub: np.ndarray, value: np.ndarray, item: str,
+                     spec: Scaling | str | None) -> np.ndarray:
     """Row divisors of a block of constraints (see module docstring).
 
     Parameters
@@ -158,4 +158,5 @@ def constraint_scale(given, lb: np.ndarray, ub: np.ndarray, value: np.ndarray, i
     mags = [np.ones(n), np.abs(np.nan_to_num(value, nan=1.0, posinf=1.0, neginf=1.0))]
     for b in (lb, ub):
         mags.append(np.where(np.isfinite(b), np.abs(b), 0.0))
-    return np.max(mags, axis=0)
+    divisors: np.ndarray = np.max(mags, axis=0)
+    return divisors

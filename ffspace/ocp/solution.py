@@ -6,10 +6,12 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
+from .layout import MeshLayout, NodeValues
 from .mesh import Mesh
 from .nodes import gauss_matrices, interpolation_matrix
-from .layout import MeshLayout, NodeValues
+from .problem import OptimalControlProblem
 
 __all__ = ["Solution", "MeshRecord", "Verification"]
 
@@ -81,7 +83,7 @@ class Verification:
     final_state_error: float
     max_path_violation: float
     max_boundary_violation: float
-    tolerances: dict
+    tolerances: dict[str, float]
     verified: bool
     integrator: str = ""
     n_samples: int = 0
@@ -134,19 +136,19 @@ class Solution:
         ``lambda_lg``, ``lambda_start``, ``lambda_end``, ``mu_lg``, ``nu_boundary``.
     """
 
-    problem: Any
+    problem: OptimalControlProblem
     mesh: Mesh
     nodes: NodeValues
     status: str
     success: bool
     objective: float
     iterations: int
-    costate_nodes: dict
-    timing: dict = field(default_factory=dict)
-    mesh_history: list = field(default_factory=list)
+    costate_nodes: dict[str, np.ndarray]
+    timing: dict[str, float] = field(default_factory=dict)
+    mesh_history: list[MeshRecord] = field(default_factory=list)
     verification: Verification | None = None
-    violations: list = field(default_factory=list)
-    stats: dict = field(default_factory=dict)
+    violations: list[dict[str, Any]] = field(default_factory=list)
+    stats: dict[str, Any] = field(default_factory=dict)
     solver: str = "ipopt"
 
     # ---- summary flags ---------------------------------------------------------------
@@ -162,23 +164,27 @@ class Solution:
 
     @property
     def t0(self) -> float:
+        """Initial time (s)."""
         return self.nodes.t0
 
     @property
     def tf(self) -> float:
+        """Final time (s)."""
         return self.nodes.tf
 
     @property
     def p(self) -> np.ndarray:
+        """Static parameters ``(np,)``."""
         return self.nodes.p
 
     def __repr__(self) -> str:
+        """Return a one-line summary: verdict, status, objective, tf and mesh."""
         flag = "optimal" if self.optimal else ("converged, NOT verified" if self.success else "NOT converged")
         return (f"Solution({flag}, status={self.status!r}, objective={self.objective:.10g}, "
                 f"tf={self.tf:.6g}, {self.mesh})")
 
     # ---- interpolation --------------------------------------------------------------
-    def _eval(self, t, which: str) -> np.ndarray:
+    def _eval(self, t: ArrayLike, which: str) -> np.ndarray:
         t_arr = np.asarray(t, dtype=float)
         scalar = t_arr.ndim == 0
         t_arr = np.atleast_1d(t_arr).ravel()
@@ -212,15 +218,15 @@ class Solution:
             out = np.clip(out, self.problem.u_lb, self.problem.u_ub)
         return out[0] if scalar else out
 
-    def x(self, t) -> np.ndarray:
+    def x(self, t: ArrayLike) -> np.ndarray:
         """States at time(s) ``t``: ``(nx,)`` for a scalar, else ``(len(t), nx)``."""
         return self._eval(t, "x")
 
-    def u(self, t) -> np.ndarray:
-        """Controls at time(s) ``t`` (clipped to their bounds): ``(nu,)`` or ``(len(t), nu)``."""
+    def u(self, t: ArrayLike) -> np.ndarray:
+        """Evaluate the controls at time(s) ``t``, clipped to their bounds: ``(nu,)`` or ``(len(t), nu)``."""
         return self._eval(t, "u")
 
-    def costate(self, t) -> np.ndarray:
+    def costate(self, t: ArrayLike) -> np.ndarray:
         """Costates at time(s) ``t``: ``(nx,)`` or ``(len(t), nx)``.
 
         Convention: ``H = L + lambda^T f + mu^T c``, ``lambda' = -dH/dx``,
@@ -228,7 +234,7 @@ class Solution:
         """
         return self._eval(t, "costate")
 
-    def path_multipliers(self, t) -> np.ndarray:
+    def path_multipliers(self, t: ArrayLike) -> np.ndarray:
         """Path-constraint multipliers ``mu(t)``: ``(nc,)`` or ``(len(t), nc)``.
 
         Positive where the upper bound is active, negative at the lower bound.

@@ -22,10 +22,13 @@ from ..errors import ChoiceError, SolverError
 
 __all__ = ["SOLVERS", "available_solvers", "make_solver", "solver_outcome"]
 
-Backend = Callable[[dict, dict | None, bool], ca.Function]
+#: CasADi options and NLP dicts: string keys, values of any kind.
+Options = dict[str, Any]
+
+Backend = Callable[[Options, Options | None, bool], ca.Function]
 
 
-def _merge(base: dict, extra: dict | None) -> dict:
+def _merge(base: Options, extra: Options | None) -> Options:
     out = dict(base)
     for key, value in (extra or {}).items():
         if value is None:  # None removes a default option
@@ -37,7 +40,7 @@ def _merge(base: dict, extra: dict | None) -> dict:
     return out
 
 
-def _with_derivatives(nlp: dict, merged: dict, plugin: str) -> dict:
+def _with_derivatives(nlp: Options, merged: Options, plugin: str) -> Options:
     """Hand the transcription's structured derivatives (``nlp["derivatives"]``) to the plugin.
 
     Functions the caller gave in the options win; a limited-memory Hessian
@@ -55,7 +58,7 @@ def _with_derivatives(nlp: dict, merged: dict, plugin: str) -> dict:
     return merged
 
 
-def _ipopt(nlp: dict, options: dict | None, verbose: bool) -> ca.Function:
+def _ipopt(nlp: Options, options: Options | None, verbose: bool) -> ca.Function:
     """IPOPT (interior point), exact Hessian, MUMPS."""
     base: dict[str, Any] = {
         "print_time": bool(verbose),
@@ -74,7 +77,7 @@ def _ipopt(nlp: dict, options: dict | None, verbose: bool) -> ca.Function:
     return ca.nlpsol("gpm_ipopt", "ipopt", nlp, merged)
 
 
-def _sqp_proxqp(nlp: dict, options: dict | None, verbose: bool) -> ca.Function:
+def _sqp_proxqp(nlp: Options, options: Options | None, verbose: bool) -> ca.Function:
     """CasADi ``sqpmethod`` with ProxQP for the QP subproblems.
 
     Default: a limited-memory BFGS Hessian.  It is positive definite, so every
@@ -112,7 +115,7 @@ def _sqp_proxqp(nlp: dict, options: dict | None, verbose: bool) -> ca.Function:
     return ca.nlpsol("gpm_sqp_proxqp", "sqpmethod", nlp, merged)
 
 
-def _snopt(nlp: dict, options: dict | None, verbose: bool) -> ca.Function:
+def _snopt(nlp: Options, options: Options | None, verbose: bool) -> ca.Function:
     """SNOPT, if the user has it (CasADi plugin + SNOPT library)."""
     if not _snopt_loads():
         raise SolverError("solver 'snopt': CasADi cannot load its SNOPT plugin on this machine")
@@ -156,7 +159,7 @@ def available_solvers() -> list[str]:
     return names
 
 
-def make_solver(name: str, nlp: dict, options: dict | None = None, verbose: bool = False) -> ca.Function:
+def make_solver(name: str, nlp: Options, options: Options | None = None, verbose: bool = False) -> ca.Function:
     """Build the CasADi solver ``name`` for the NLP ``{x, f, g}``.
 
     Parameters

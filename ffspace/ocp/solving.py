@@ -11,15 +11,15 @@ import casadi as ca
 import numpy as np
 
 from ..errors import ChoiceError, ProblemDefinitionError
-from .mesh import Mesh, MeshRefinement, refine_mesh
-from .problem import OptimalControlProblem
-from .scaling import Scaling
 from ._derivatives import node_functions
 from .error_estimate import interval_errors
 from .guess import check_guess, guess_nodes
 from .layout import NodeValues
+from .mesh import Mesh, MeshRefinement, refine_mesh
+from .problem import OptimalControlProblem
+from .scaling import Scaling
 from .solution import MeshRecord, Solution
-from .solvers import _merge, available_solvers, make_solver, solver_outcome
+from .solvers import Options, _merge, available_solvers, make_solver, solver_outcome
 from .switching import SwitchTimeProblem, detect_switches
 from .transcription import DERIVATIVES, Transcription
 from .verify import VerifyOptions, verify_solution
@@ -27,7 +27,7 @@ from .verify import VerifyOptions, verify_solution
 __all__ = ["solve"]
 
 
-def _stats(fn) -> dict:
+def _stats(fn: ca.Function) -> dict[str, Any]:
     try:
         return dict(fn.stats())
     except RuntimeError:  # sqpmethod can fail to report stats after an abort
@@ -105,11 +105,13 @@ class _MeshSolve:
     solve_s: float
 
 
-def _solve_mesh(problem, mesh, nodes0, solver, scaling, solver_options, expand, derivatives, verbose,
-                previous=None) -> _MeshSolve:
+def _solve_mesh(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, solver: str,
+                scaling: str | Scaling, solver_options: Options | None, expand: bool | str, derivatives: str,
+                verbose: bool, previous: Solution | None = None) -> _MeshSolve:
     t_start = time.perf_counter()
     tr = Transcription(problem, mesh, nodes0, scaling=scaling, expand=expand, derivatives=derivatives)
-    lam_x0 = None
+    lam0: np.ndarray | None = None
+    lam_x0: np.ndarray | None = None
     if previous is not None and solver == "ipopt":
         lam0, lam_x0 = tr.warm_multipliers(previous)
         solver_options = _merge(_IPOPT_WARM, solver_options)
@@ -120,7 +122,7 @@ def _solve_mesh(problem, mesh, nodes0, solver, scaling, solver_options, expand, 
     fn = make_solver(solver, nlp, solver_options, verbose)
     build_s = time.perf_counter() - t_start
     lbz, ubz = tr.bounds_scaled()
-    if lam_x0 is None:
+    if lam0 is None or lam_x0 is None:
         lam0 = _multiplier_estimate(tr) if solver == "sqp-proxqp" else np.zeros(tr.n_constraints)
         lam_x0 = np.zeros(tr.nz)
     t_start = time.perf_counter()
@@ -138,8 +140,10 @@ def _solve_mesh(problem, mesh, nodes0, solver, scaling, solver_options, expand, 
 _ARC_REFINEMENTS = 4
 
 
-def _solve_switch_times(problem, first, settings, solver, scaling, solver_options, expand, derivatives,
-                        verbose, callback):
+def _solve_switch_times(problem: OptimalControlProblem, first: Solution, settings: MeshRefinement, solver: str,
+                        scaling: str | Scaling, solver_options: Options | None, expand: bool | str,
+                        derivatives: str, verbose: bool,
+                        callback: Callable[[MeshRecord], None] | None) -> Solution | None:
     """Solve with the switch structure of ``first`` enforced and its times free.
 
     Returns the solution mapped to the original problem (not verified), or None
@@ -161,10 +165,12 @@ def _solve_switch_times(problem, first, settings, solver, scaling, solver_option
     rewritten = SwitchTimeProblem(problem, structure, first.tf,
                                   pin_weight=1e-3 * max(1.0, abs(first.objective)) / structure.n_arcs)
     degree = max(settings.min_degree, min(max(first.mesh.degrees), settings.max_degree))
-    shifted = None
+    shifted: Callable[[MeshRecord], None] | None = None
     if callback is not None:
-        def shifted(record):
-            callback(replace(record, iteration=record.iteration + len(first.mesh_history)))
+        report = callback
+
+        def shifted(record: MeshRecord) -> None:
+            report(replace(record, iteration=record.iteration + len(first.mesh_history)))
     # a few meshes place the switches; what is left (a singular arc, say) is
     # refined on the original problem from the mesh they give
     inner = replace(settings, switch_times=False, kinks=True,
@@ -182,7 +188,7 @@ def solve(
     refine: bool | MeshRefinement = False,
     guess: Any = None,
     scaling: str | Scaling = "auto",
-    solver_options: dict | None = None,
+    solver_options: Options | None = None,
     verify: bool | VerifyOptions = True,
     expand: bool | str = "auto",
     derivatives: str = "auto",

@@ -39,15 +39,19 @@ discontinuity-aware mesh refinement of Agamawi, Hager & Rao (2020).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import Any
 
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import ProblemDefinitionError
+from .layout import MeshLayout, NodeValues
 from .mesh import Mesh
 from .problem import OptimalControlProblem
-from .layout import MeshLayout, NodeValues
+from .solution import MeshRecord, Solution
 
 __all__ = ["SwitchStructure", "detect_switches", "SwitchTimeProblem"]
 
@@ -131,11 +135,12 @@ class SwitchStructure:
 
     @property
     def n_arcs(self) -> int:
+        """Number of arcs (switch times + 1)."""
         return int(self.activity.shape[0])
 
 
-def detect_switches(solution, min_separation: float = 1e-3) -> SwitchStructure:
-    """The bound-activity structure of the controls of a solution.
+def detect_switches(solution: Solution, min_separation: float = 1e-3) -> SwitchStructure:
+    """Read the bound-activity structure of the controls off a solution.
 
     Parameters
     ----------
@@ -250,16 +255,19 @@ class SwitchTimeProblem:
         held = self.held
         span = np.where(np.isfinite(pr.u_ub - pr.u_lb), pr.u_ub - pr.u_lb, 1.0)
 
-        def split(p):
+        # the functions below are called once, on CasADi symbols (SX or MX)
+        def split(p: Any) -> tuple[Any, Any]:
             return p[:n_p], p[n_p:]
 
-        def arc_state(u, p, sigma):
+        def arc_state(u: Any, p: Any, sigma: Any) -> tuple[Any, Any, Any, Any]:
             """(arc duration, physical time, controls as applied, pin cost) at sigma."""
             _, d = split(p)
             k = ca.floor(sigma)
-            dur, start, elapsed = 0, 0, 0
-            hold = [0] * pr.nu      # 1 where control r is held on this arc
-            value = [0] * pr.nu     # the bound it is held at
+            dur: Any = 0
+            start: Any = 0
+            elapsed: Any = 0
+            hold: list[Any] = [0] * pr.nu      # 1 where control r is held on this arc
+            value: list[Any] = [0] * pr.nu     # the bound it is held at
             for j in range(S):
                 on = k == j
                 dur = dur + on * d[j]
@@ -274,30 +282,32 @@ class SwitchTimeProblem:
             pin = sum(hold[r] * ((u[r] - value[r]) / float(span[r])) ** 2 for r in range(pr.nu))
             return dur, t0 + start + (sigma - k) * dur, applied, pin
 
-        def dynamics(x, u, p, sigma):
+        def dynamics(x: Any, u: Any, p: Any, sigma: Any) -> Any:
             dur, t, applied, _ = arc_state(u, p, sigma)
             return dur * pr.f_dynamics(x, applied, split(p)[0], t)
 
-        def lagrange(x, u, p, sigma):
+        def lagrange(x: Any, u: Any, p: Any, sigma: Any) -> Any:
             dur, t, applied, pin = arc_state(u, p, sigma)
             cost = pin_weight * pin
             if pr.f_lagrange is not None:
                 cost = cost + dur * pr.f_lagrange(x, applied, split(p)[0], t)
             return cost
 
-        def path(x, u, p, sigma):
+        def path(x: Any, u: Any, p: Any, sigma: Any) -> Any:
             _, t, applied, _ = arc_state(u, p, sigma)
+            assert pr.f_path is not None  # only passed on when the original has one
             return pr.f_path(x, applied, split(p)[0], t)
 
-        def tf_of(p):
+        def tf_of(p: Any) -> Any:
             return t0 + ca.sum1(split(p)[1])
 
-        def mayer(x0, s0, xf, sf, p):
+        def mayer(x0: Any, s0: Any, xf: Any, sf: Any, p: Any) -> Any:
+            assert pr.f_mayer is not None  # only passed on when the original has one
             return pr.f_mayer(x0, t0, xf, tf_of(p), split(p)[0])
 
-        def boundary(x0, s0, xf, sf, p):
+        def boundary(x0: Any, s0: Any, xf: Any, sf: Any, p: Any) -> Any:
             rows = [tf_of(p)]
-            if pr.nb:
+            if pr.nb and pr.f_boundary is not None:
                 rows.insert(0, pr.f_boundary(x0, t0, xf, tf_of(p), split(p)[0]))
             return ca.vertcat(*rows)
 
@@ -331,21 +341,21 @@ class SwitchTimeProblem:
         fractions = [1.0 / c for c in counts for _ in range(c)]
         return Mesh(tuple(fractions), (int(degree),) * len(fractions))
 
-    def guess(self, solution) -> "_PseudoTimeView":
-        """A warm start from a solution of the original problem (at the estimated switches)."""
+    def guess(self, solution: Solution) -> _PseudoTimeView:
+        """Return a warm start from a solution of the original problem (at the estimated switches)."""
         p = np.concatenate((np.asarray(solution.p, dtype=float).ravel(), self.durations_guess))
         return _PseudoTimeView(solution, self.t0, self.durations_guess, p, self.held)
 
     # ---- back to physical time --------------------------------------------------------------
     def physical_mesh(self, mesh: Mesh, durations: np.ndarray) -> Mesh:
-        """The pseudo-time mesh stretched arc by arc to physical time."""
+        """Stretch a pseudo-time mesh arc by arc to physical time."""
         s_breaks = mesh.breaks * self.n_arcs
         arc = np.clip(np.floor(0.5 * (s_breaks[:-1] + s_breaks[1:])).astype(int), 0, self.n_arcs - 1)
         lengths = np.diff(s_breaks) * durations[arc]
         return Mesh(tuple(lengths.tolist()), mesh.degrees)
 
-    def physical_solution(self, sol_sigma, history_before=()) -> "Solution":
-        """The solution of the rewritten problem as a solution of the original one.
+    def physical_solution(self, sol_sigma: Solution, history_before: Sequence[MeshRecord] = ()) -> Solution:
+        """Map a solution of the rewritten problem to a solution of the original one.
 
         Parameters
         ----------
@@ -360,8 +370,6 @@ class SwitchTimeProblem:
             Of the original problem, on the mesh whose breaks include the
             optimised switch times; not yet verified.
         """
-        from .solution import Solution
-
         n_p = self.original.np
         p_all = np.asarray(sol_sigma.p, dtype=float).ravel()
         durations = p_all[n_p:]
@@ -389,7 +397,8 @@ class SwitchTimeProblem:
 class _PseudoTimeView:
     """A solution of the original problem seen in pseudo-time (a warm start for ``solve``)."""
 
-    def __init__(self, solution, t0: float, durations: np.ndarray, p: np.ndarray, held: np.ndarray):
+    def __init__(self, solution: Solution, t0: float, durations: np.ndarray, p: np.ndarray,
+                 held: np.ndarray) -> None:
         self._sol = solution
         self._starts = t0 + np.concatenate(([0.0], np.cumsum(durations)[:-1]))
         self._durations = durations
@@ -397,17 +406,21 @@ class _PseudoTimeView:
         self.p = p
         self.t0, self.tf = 0.0, float(durations.size)
 
-    def _time(self, sigma) -> np.ndarray:
-        sigma = np.atleast_1d(np.asarray(sigma, dtype=float))
-        k = np.clip(np.floor(sigma).astype(int), 0, self._durations.size - 1)
-        return self._starts[k] + (sigma - k) * self._durations[k]
+    def _time(self, sigma: ArrayLike) -> np.ndarray:
+        s = np.atleast_1d(np.asarray(sigma, dtype=float))
+        k = np.clip(np.floor(s).astype(int), 0, self._durations.size - 1)
+        t: np.ndarray = self._starts[k] + (s - k) * self._durations[k]
+        return t
 
-    def x(self, sigma) -> np.ndarray:
+    def x(self, sigma: ArrayLike) -> np.ndarray:
+        """States of the original solution at pseudo-time(s) ``sigma``."""
         return self._sol.x(self._time(sigma))
 
-    def u(self, sigma) -> np.ndarray:
-        sigma = np.atleast_1d(np.asarray(sigma, dtype=float))
-        k = np.clip(np.floor(sigma).astype(int), 0, self._durations.size - 1)
+    def u(self, sigma: ArrayLike) -> np.ndarray:
+        """Evaluate the controls at pseudo-time(s) ``sigma``: the held bound on an arc where one is held."""
+        s = np.atleast_1d(np.asarray(sigma, dtype=float))
+        k = np.clip(np.floor(s).astype(int), 0, self._durations.size - 1)
         held = self._held[k]
         # a held control starts at its bound, not at the coarse solution's ringing
-        return np.where(np.isfinite(held), held, self._sol.u(self._time(sigma)))
+        u: np.ndarray = np.where(np.isfinite(held), held, self._sol.u(self._time(s)))
+        return u

@@ -110,10 +110,15 @@ class Transcription:
         su, cu = auto_scale(spec, pr.u_lb, pr.u_ub, mag_u, given.controls, "controls")
         sp, cp = auto_scale(spec, pr.p_lb, pr.p_ub, np.abs(guess.p), given.parameters, "parameters")
         t_mag = max(1.0, abs(guess.t0), abs(guess.tf))
-        st = t_mag if (given.time is None and spec != "none") else (1.0 if spec == "none" else float(given.time))
+        if spec == "none":
+            st = 1.0
+        elif given.time is None:
+            st = t_mag
+        else:
+            st = float(given.time)
         self.x_scale, self.u_scale, self.t_scale = sx, su, st
         n_X, n_U = nx * lay.n_points, nu * lay.n_lg
-        self.slices = {
+        self.slices: dict[str, Any] = {
             "X": slice(0, n_X), "U": slice(n_X, n_X + n_U),
             "p": slice(n_X + n_U, n_X + n_U + npar),
             "t0": n_X + n_U + npar, "tf": n_X + n_U + npar + 1,
@@ -138,7 +143,7 @@ class Transcription:
 
     def _expressions(self, zs: ca.MX, guess: NodeValues, spec: Scaling | str,
                      given: Scaling) -> tuple[Any, ca.MX]:
-        """The cost and the scaled constraint vector in the scaled variables ``zs``.
+        """Build the cost and the scaled constraint vector in the scaled variables ``zs``.
 
         Sets the row scales and bounds (``g_scale``, ``lbg``, ``ubg``), the
         objective scale, the row counts per block (``rows``) and whether a
@@ -175,7 +180,7 @@ class Transcription:
         Xg = guess.X
         tg_lg = guess.t0 + (guess.tf - guess.t0) * lay.s_lg
         Pg = np.repeat(guess.p.reshape(-1, 1), lay.n_lg, axis=1)
-        if pr.nc:
+        if pr.nc and pr.f_path is not None:
             C = pr.f_path.map(lay.n_lg)(X_lg, U, P, t_lg)
             Cg = np.array(pr.f_path.map(lay.n_lg)(Xg[:, lay.lg], guess.U, Pg, tg_lg.reshape(1, -1)))
             mag = np.max(np.abs(Cg), axis=1)
@@ -184,7 +189,7 @@ class Transcription:
             ubg.append(np.tile(pr.path_ub, lay.n_lg))
             g_scale.append(np.tile(constraint_scale(given.path, pr.path_lb, pr.path_ub, mag, "path", spec),
                                    lay.n_lg))
-        if pr.nb:
+        if pr.nb and pr.f_boundary is not None:
             B = pr.f_boundary(X[:, 0], t0, X[:, -1], tf, p)
             Bg = np.array(pr.f_boundary(Xg[:, 0], guess.t0, Xg[:, -1], guess.tf, guess.p)).ravel()
             g_blocks.append(ca.vec(B))
@@ -210,7 +215,8 @@ class Transcription:
     def pack(self, nodes: NodeValues) -> np.ndarray:
         """Scaled NLP vector of node values."""
         z = np.concatenate([nodes.X.T.ravel(), nodes.U.T.ravel(), nodes.p, [nodes.t0, nodes.tf]])
-        return (z - self.z_shift) / self.z_scale
+        zs: np.ndarray = (z - self.z_shift) / self.z_scale
+        return zs
 
     def unpack(self, zs: np.ndarray) -> NodeValues:
         """Node values of a scaled NLP vector."""
@@ -333,20 +339,19 @@ class Transcription:
         lb, ub = self.lbg * self.g_scale, self.ubg * self.g_scale
         viol = np.maximum(lb - gv, gv - ub)
         viol = np.where(np.isfinite(viol), viol, 0.0)
-        pr, lay = self.problem, self.layout
         nodes = self.unpack(zs)
         T = nodes.tf - nodes.t0
-        out = []
+        out: list[dict[str, Any]] = []
         z = np.asarray(zs).ravel() * self.z_scale + self.z_shift
         bviol = np.maximum(self.lbz - z, z - self.ubz)
-        for idx in np.flatnonzero(bviol > tol):
+        for idx in map(int, np.flatnonzero(bviol > tol)):
             out.append(self._describe_var(idx, z[idx], bviol[idx], nodes))
-        for idx in np.flatnonzero(viol > tol):
+        for idx in map(int, np.flatnonzero(viol > tol)):
             out.append(self._describe_row(idx, gv[idx], lb[idx], ub[idx], viol[idx], nodes, T))
         out.sort(key=lambda d: -d["violation"])
         return out
 
-    def _describe_var(self, idx, value, violation, nodes):
+    def _describe_var(self, idx: int, value: float, violation: float, nodes: NodeValues) -> dict[str, Any]:
         pr, lay = self.problem, self.layout
         T = nodes.tf - nodes.t0
         if idx < self.slices["X"].stop:
@@ -363,7 +368,8 @@ class Transcription:
         return {"constraint": name, "index": int(idx), "t": t, "value": float(value),
                 "lower": float(self.lbz[idx]), "upper": float(self.ubz[idx]), "violation": float(violation)}
 
-    def _describe_row(self, idx, value, lower, upper, violation, nodes, T):
+    def _describe_row(self, idx: int, value: float, lower: float, upper: float, violation: float,
+                      nodes: NodeValues, T: float) -> dict[str, Any]:
         pr, lay = self.problem, self.layout
         r = idx
         t = None

@@ -15,7 +15,9 @@ equations, so a transcription error shows up as a mismatch.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -23,6 +25,7 @@ import numpy as np
 from ..errors import ChoiceError
 from ._violation import relative_violation
 from .nodes import barycentric_weights, gauss_matrices
+from .problem import OptimalControlProblem
 from .solution import Solution, Verification
 
 __all__ = ["VerifyOptions", "verify_solution"]
@@ -57,6 +60,7 @@ class VerifyOptions:
     integrator: str = "cvodes"
 
     def __post_init__(self) -> None:
+        """Check the integrator name."""
         if self.integrator not in INTEGRATORS:
             raise ChoiceError("VerifyOptions.integrator", self.integrator, list(INTEGRATORS))
 
@@ -76,7 +80,7 @@ class _CvodesIntervals:
     ``[0, 1]`` and the time scaled, so one integrator serves every interval.
     """
 
-    def __init__(self, problem, n_out: int, rtol: float, atol: float):
+    def __init__(self, problem: OptimalControlProblem, n_out: int, rtol: float, atol: float) -> None:
         self.pr = problem
         self.n_out = n_out
         self.opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 100000}
@@ -85,7 +89,7 @@ class _CvodesIntervals:
     def _integrator(self, n: int) -> ca.Function:
         if n not in self._cache:
             pr = self.pr
-            sym = ca.SX if pr.f_dynamics.is_a("SXFunction") else ca.MX
+            sym: Any = ca.SX if pr.f_dynamics.is_a("SXFunction") else ca.MX
             x = sym.sym("x", pr.nx)
             s = sym.sym("s")  # normalised time on the interval, [0, 1]
             a, b = sym.sym("a"), sym.sym("b")
@@ -93,9 +97,9 @@ class _CvodesIntervals:
             p = sym.sym("p", pr.np)
             tau_lg = gauss_matrices(n).tau
             tau = 2 * s - 1
-            u = 0
+            u: Any = 0
             for i in range(n):
-                ell = 1
+                ell: Any = 1
                 for j in range(n):
                     if j != i:
                         ell = ell * (tau - tau_lg[j]) / (tau_lg[i] - tau_lg[j])
@@ -116,7 +120,8 @@ class _CvodesIntervals:
         return np.vstack([x0, xs.T])
 
 
-def _interval_rhs(f, tau_lg, U_k, p, a, b, u_lb, u_ub):
+def _interval_rhs(f: ca.Function, tau_lg: np.ndarray, U_k: np.ndarray, p: np.ndarray, a: float, b: float,
+                  u_lb: np.ndarray, u_ub: np.ndarray) -> Callable[[float, np.ndarray], np.ndarray]:
     """Right-hand side on one interval with the control polynomial evaluated in numpy.
 
     This is the same interpolant as :meth:`Solution.u` (Lagrange through the LG
@@ -128,7 +133,7 @@ def _interval_rhs(f, tau_lg, U_k, p, a, b, u_lb, u_ub):
     fn = f.wrap() if hasattr(f, "wrap") else f
     p_dm = ca.DM(p)
 
-    def rhs(t, y):
+    def rhs(t: float, y: np.ndarray) -> np.ndarray:
         tau = (t - a) * scale - 1.0
         d = tau - tau_lg
         hit = np.flatnonzero(np.abs(d) < 1e-14)
@@ -214,7 +219,7 @@ def verify_solution(sol: Solution, options: VerifyOptions | None = None) -> Veri
     if pr.nu:
         # controls are clipped when interpolated, so check the raw LG values
         path_v.append(relative_violation(sol.nodes.U.T, pr.u_lb, pr.u_ub).max(initial=0.0))
-    if pr.nc:
+    if pr.nc and pr.f_path is not None:
         P = np.repeat(p.reshape(-1, 1), t.size, axis=1)
         C = np.asarray(pr.f_path.map(t.size)(xs.T, us.T, P, t.reshape(1, -1)), dtype=float).T
         path_v.append(relative_violation(C, pr.path_lb, pr.path_ub).max(initial=0.0))
@@ -222,10 +227,11 @@ def verify_solution(sol: Solution, options: VerifyOptions | None = None) -> Veri
         path_v.append(relative_violation(p, pr.p_lb, pr.p_ub).max(initial=0.0))
     max_path = float(max(path_v))
     x0, xf = sol.nodes.X[:, 0], sol.nodes.X[:, -1]
-    bnd_v = [relative_violation(x0, pr.x0_lb, pr.x0_ub).max(initial=0.0), relative_violation(xf, pr.xf_lb, pr.xf_ub).max(initial=0.0),
+    bnd_v = [relative_violation(x0, pr.x0_lb, pr.x0_ub).max(initial=0.0),
+             relative_violation(xf, pr.xf_lb, pr.xf_ub).max(initial=0.0),
              relative_violation(np.array([sol.t0]), np.array([pr.t0_box[0]]), np.array([pr.t0_box[1]])).max(),
              relative_violation(np.array([sol.tf]), np.array([pr.tf_box[0]]), np.array([pr.tf_box[1]])).max()]
-    if pr.nb:
+    if pr.nb and pr.f_boundary is not None:
         B = np.asarray(pr.f_boundary(x0, sol.t0, xf, sol.tf, p), dtype=float).ravel()
         bnd_v.append(relative_violation(B, pr.boundary_lb, pr.boundary_ub).max(initial=0.0))
     max_bnd = float(max(bnd_v))
