@@ -71,7 +71,7 @@ def test_cli_bad_input_leaves_dir_untouched(tmp_path, capsys, args, replace, mat
 def test_cli_infeasible_writes_status_and_exits_one(tmp_path, capsys):
     problem = _quick_problem_file(tmp_path, **{
         "torque = { shoulder = 3.0, elbow = 3.0 }": "torque = { shoulder = 0.01, elbow = 0.01 }",
-        "intervals = 8 ": "intervals = 2 ", "max_mesh_iterations = 2": "max_mesh_iterations = 0"})
+        "intervals = 8 ": "intervals = 2 ", "max_mesh_iterations = 2": "max_mesh_iterations = 1"})
     out = tmp_path / "res"
     rc = main(["solve", str(problem), "--out", str(out), "--no-plots", "--quiet"])
     captured = capsys.readouterr()
