@@ -368,3 +368,15 @@ def test_spatial_solve_writes_its_figures(effort_result, tmp_path):
     for name in ("joint_torques.png", "end_effector_path.png", "base_attitude_angle.png",
                  "reaction_wrench_base_com.png"):
         assert (out / name).stat().st_size > 1000, name
+
+
+def test_lie_bracket_against_cross_products():
+    from ffspace.space.resimulation import _bracket
+
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        x, y = rng.normal(size=9), rng.normal(size=9)
+        expected = np.zeros(9)
+        expected[0:3] = np.cross(x[3:6], y[0:3]) - np.cross(y[3:6], x[0:3])
+        expected[3:6] = np.cross(x[3:6], y[3:6])
+        np.testing.assert_allclose(_bracket(x, y), expected, atol=1e-14)

@@ -23,9 +23,17 @@ __all__ = ["resimulate_pinocchio"]
 def _bracket(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Lie bracket of two velocity vectors: se(3) on the base block, zero on the joints."""
     out = np.zeros_like(y)
-    vx, wx, vy, wy = x[0:3], x[3:6], y[0:3], y[3:6]
-    out[0:3] = np.cross(wx, vy) - np.cross(wy, vx)
-    out[3:6] = np.cross(wx, wy)
+    # written out: np.cross costs ~10 us a call on 3-vectors, and the RK4 re-simulation calls this
+    # 8 times per step (measured: 2.5 s of an 8 s UR5 solve)
+    x0, x1, x2, x3, x4, x5 = x[:6].tolist()
+    y0, y1, y2, y3, y4, y5 = y[:6].tolist()
+    # [w_x x v_y - w_y x v_x; w_x x w_y]
+    out[0] = (x4 * y2 - x5 * y1) - (y4 * x2 - y5 * x1)
+    out[1] = (x5 * y0 - x3 * y2) - (y5 * x0 - y3 * x2)
+    out[2] = (x3 * y1 - x4 * y0) - (y3 * x1 - y4 * x0)
+    out[3] = x4 * y5 - x5 * y4
+    out[4] = x5 * y3 - x3 * y5
+    out[5] = x3 * y4 - x4 * y3
     return out
 
 
