@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from ffspace.errors import ProblemDefinitionError
-from ffspace.ocp import Mesh, OptimalControlProblem, solve
+from ffspace.ocp import Box, Mesh, OptimalControlProblem, solve
 
 
 def _di(**kw):
@@ -104,8 +104,26 @@ def test_inf_in_the_cost_at_the_guess():
         solve(pr, Mesh.uniform(1, 4), guess={"x": [0.0, 1.0]})
 
 
-def test_endpoint_box_as_tuple_and_free_components():
-    pr = _di(x0=([-1, 0.5], [1, 1.5]), xf=[np.nan, -1.0])
+def test_endpoint_box_and_free_components():
+    pr = _di(x0=Box([-1, 0.5], [1, 1.5]), xf=[np.nan, -1.0])
     eb = pr.endpoint_bounds()
     assert eb["x0_lb"].tolist() == [-1, 0.5] and eb["x0_ub"].tolist() == [1, 1.5]
     assert eb["xf_lb"][0] == -np.inf and eb["xf_ub"][1] == -1.0
+    # one side of a box may be open; a scalar broadcasts
+    pr = _di(x0=Box(None, 2.0))
+    assert pr.x0_lb.tolist() == [-np.inf, -np.inf] and pr.x0_ub.tolist() == [2.0, 2.0]
+
+
+@pytest.mark.parametrize("value", [(0.5, 1.0), ([-1, 0.5], [1, 1.5]), (1.0,)])
+def test_a_tuple_end_point_is_refused_as_ambiguous(value):
+    # (0.5, 1.0) used to be a box and [0.5, 1.0] two fixed values (issue 13, item 18)
+    with pytest.raises(ProblemDefinitionError, match=r"x0: a tuple is ambiguous.*list or array.*Box\(lower, upper\)"):
+        _di(x0=value)
+    # the list is the fixed vector it looks like
+    pr = _di(x0=[0.5, 1.0])
+    assert pr.x0_lb.tolist() == pr.x0_ub.tolist() == [0.5, 1.0]
+
+
+def test_free_time_as_box_or_pair():
+    a, b = _di(tf=Box(0.5, 4.0)), _di(tf=(0.5, 4.0))
+    assert a.tf_box == b.tf_box == (0.5, 4.0) and not a.fixed_time

@@ -7,7 +7,7 @@ history and an independent re-simulation check.  See ``docs/ocp.md``.
 
 from .mesh import Mesh, MeshRefinement
 from .nodes import differentiation_matrix, gauss_matrices, interpolation_matrix, legendre_gauss
-from .problem import OptimalControlProblem
+from .problem import Box, OptimalControlProblem
 from .scaling import Scaling
 from .solution import MeshRecord, Solution, Verification
 from .solvers import available_solvers
@@ -16,6 +16,7 @@ from .verify import VerifyOptions, verify_solution
 
 __all__ = [
     "OptimalControlProblem",
+    "Box",
     "Mesh",
     "MeshRefinement",
     "Scaling",

@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 
 from ..errors import ProblemDefinitionError
 
-__all__ = ["OptimalControlProblem"]
+__all__ = ["OptimalControlProblem", "Box"]
 
 _Fun = Callable[..., Any] | ca.Function | None
 # (inside the class ``np`` is the parameter count: annotations there use this alias)
@@ -60,10 +60,31 @@ def _vector(value: Any, n: int, default: float, item: str) -> NDArray[np.float64
     return arr.copy()
 
 
+@dataclass(frozen=True)
+class Box:
+    """A box ``lower <= value <= upper``: the explicit form of a free end point or time.
+
+    ``x0=Box([-1, 0.5], [1, 1.5])`` bounds the initial state between two
+    vectors, where ``x0=[1, 0.5]`` fixes it; ``tf=Box(0.1, 10.0)`` is a free
+    final time (the same as the pair ``(0.1, 10.0)``).
+
+    Parameters
+    ----------
+    lower, upper
+        Scalars (broadcast over the components) or vectors; ``None``, NaN or
+        an infinite value leaves that side of a component unbounded.
+    """
+
+    lower: Any = None
+    upper: Any = None
+
+
 def _time_box(value: Any, item: str) -> tuple[float, float]:
-    """``t0=`` / ``tf=``: a number (fixed) or a (lb, ub) pair; None inside the pair = unbounded."""
+    """``t0=`` / ``tf=``: a number (fixed), a :class:`Box` or a (lb, ub) pair; None inside = unbounded."""
     if value is None:
         return -np.inf, np.inf
+    if isinstance(value, Box):
+        value = (value.lower, value.upper)
     if np.ndim(value) == 0:
         v = float(value)
         if not np.isfinite(v):
@@ -78,14 +99,18 @@ def _time_box(value: Any, item: str) -> tuple[float, float]:
 
 
 def _endpoint_box(value: Any, n: int, item: str) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """``x0=`` / ``xf=``: fixed values (NaN/None = free) or an (lb, ub) pair of vectors."""
+    """``x0=`` / ``xf=``: fixed values (NaN/None = free) or a :class:`Box` of two vectors."""
     if value is None:
         return np.full(n, -np.inf), np.full(n, np.inf)
-    if isinstance(value, tuple):  # a tuple is always a (lower, upper) box
-        if len(value) != 2:
-            raise ProblemDefinitionError(f"{item}: a tuple must be (lower, upper), got {value!r}")
-        lb = _vector(_none_to_nan(value[0], n), n, np.nan, f"{item} lower")
-        ub = _vector(_none_to_nan(value[1], n), n, np.nan, f"{item} upper")
+    if isinstance(value, tuple):
+        # (0.5, 1.0) read as a box and [0.5, 1.0] as two fixed values was a trap
+        raise ProblemDefinitionError(
+            f"{item}: a tuple is ambiguous; give fixed values as a list or array (NaN or None = free "
+            f"component), or a box as ffspace.ocp.Box(lower, upper); got {value!r}"
+        )
+    if isinstance(value, Box):
+        lb = _vector(_none_to_nan(value.lower, n), n, np.nan, f"{item} lower")
+        ub = _vector(_none_to_nan(value.upper, n), n, np.nan, f"{item} upper")
         lb[np.isnan(lb)] = -np.inf
         ub[np.isnan(ub)] = np.inf
         return lb, ub
@@ -204,10 +229,12 @@ class OptimalControlProblem:
     x_lb, x_ub, u_lb, u_ub, p_lb, p_ub
         Box bounds (scalars broadcast; default unbounded).
     t0, tf
-        A number (fixed) or a ``(lower, upper)`` pair (free; ``None`` = unbounded).
+        A number (fixed), or a :class:`Box` or ``(lower, upper)`` pair (free;
+        ``None`` = unbounded).
     x0, xf
         Fixed end-point values as a list or array (``NaN`` or ``None`` = free
-        component), or a *tuple* ``(lower, upper)`` of two vectors (a box).
+        component), or a :class:`Box` ``Box(lower, upper)`` of two vectors.  A
+        tuple is refused: it would read as a box where a list reads as values.
     min_duration
         Smallest ``tf - t0`` accepted when a time is free.
     name
@@ -217,8 +244,9 @@ class OptimalControlProblem:
     ------
     ProblemDefinitionError
         On inconsistent dimensions, inverted bounds, boundary values outside
-        the box bounds, ``tf <= t0`` for a fixed horizon, or a function that
-        cannot be evaluated on symbols.
+        the box bounds, ``tf <= t0`` for a fixed horizon, a tuple for ``x0``
+        or ``xf`` (use a list or a :class:`Box`), or a function that cannot be
+        evaluated on symbols.
 
     Notes
     -----

@@ -74,9 +74,17 @@ class Verification:
     tolerances : dict
         ``state``, ``path``, ``boundary``, ``rtol``, ``atol`` used.
     verified : bool
-        All three below their tolerances.
+        All three below their tolerances, and the mesh refinement (if any)
+        reached its own tolerance.
     integrator : str
     n_samples : int
+    tolerance_reached : bool or None
+        Whether the refinement's error estimate met ``MeshRefinement.tol``
+        (None without refinement); see :attr:`Solution.tolerance_reached`.
+    mesh_error : float or None
+        The final mesh's error estimate (:attr:`MeshRecord.error`).
+    notes : tuple of str
+        Why the check failed beyond the numbers, e.g. ``"tolerance not reached: ..."``.
     """
 
     max_state_error: float
@@ -87,6 +95,33 @@ class Verification:
     verified: bool
     integrator: str = ""
     n_samples: int = 0
+    tolerance_reached: bool | None = None
+    mesh_error: float | None = None
+    notes: tuple[str, ...] = ()
+
+
+def tolerance_shortfall(record: MeshRecord, tol: float, bound_tol: float) -> str:
+    """Say which refinement tolerance a mesh misses: ``"tolerance not reached: ..."`` (empty if none).
+
+    Parameters
+    ----------
+    record
+        The mesh's record (its error estimate and bound violation).
+    tol
+        ``MeshRefinement.tol``.
+    bound_tol
+        The accepted bound violation (the verification's ``path_tol``).
+
+    Returns
+    -------
+    str
+    """
+    parts = []
+    if not record.error <= tol:
+        parts.append(f"mesh error estimate {record.error:.2g} > tol {tol:g}")
+    if not record.violation <= bound_tol:
+        parts.append(f"bound violation between the collocation points {record.violation:.2g} > {bound_tol:g}")
+    return "tolerance not reached: " + ", ".join(parts) if parts else ""
 
 
 def _locate(mesh: Mesh, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -134,6 +169,15 @@ class Solution:
         The solver's statistics of the final mesh.
     costate_nodes : dict
         ``lambda_lg``, ``lambda_start``, ``lambda_end``, ``mu_lg``, ``nu_boundary``.
+    tolerance_reached : bool or None
+        With mesh refinement and a converged solver: whether the final mesh's
+        error estimate and bound violation met ``MeshRefinement.tol`` and the
+        verification's ``path_tol``.  False when refinement stopped at its
+        cap (or could split no further) short of them: the status then says
+        ``"tolerance not reached"`` and the solution is not :attr:`optimal`.
+        None without refinement or when the solver failed.
+    mesh_tol : float or None
+        The refinement's tolerance (None without refinement).
     """
 
     problem: OptimalControlProblem
@@ -150,6 +194,8 @@ class Solution:
     violations: list[dict[str, Any]] = field(default_factory=list)
     stats: dict[str, Any] = field(default_factory=dict)
     solver: str = "ipopt"
+    tolerance_reached: bool | None = None
+    mesh_tol: float | None = None
 
     # ---- summary flags ---------------------------------------------------------------
     @property
@@ -159,8 +205,8 @@ class Solution:
 
     @property
     def optimal(self) -> bool:
-        """Solver converged *and* the solution verified."""
-        return bool(self.success and self.verified)
+        """Solver converged, the solution verified and the mesh tolerance (if any) reached."""
+        return bool(self.success and self.verified and self.tolerance_reached is not False)
 
     @property
     def t0(self) -> float:

@@ -18,7 +18,7 @@ from .layout import NodeValues
 from .mesh import Mesh, MeshRefinement, refine_mesh
 from .problem import OptimalControlProblem
 from .scaling import Scaling
-from .solution import MeshRecord, Solution
+from .solution import MeshRecord, Solution, tolerance_shortfall
 from .solvers import Options, _merge, available_solvers, make_solver, solver_outcome
 from .switching import SwitchTimeProblem, detect_switches
 from .transcription import DERIVATIVES, Transcription
@@ -265,11 +265,12 @@ def solve(
     nodes0, from_user = guess_nodes(problem, mesh, guess)
     check_guess(problem, mesh, nodes0, from_user)
 
-    previous = None  # the last mesh's solution: warm start of the next one
+    previous: Solution | None = None  # the last mesh's solution: warm start of the next one
     history: list[MeshRecord] = []
     totals = {"build_s": 0.0, "solve_s": 0.0, "verify_s": 0.0}
     total_iters = 0
     iteration = 0
+    restored = False  # a failed first mesh is retried once, from a bounded restoration
     while True:
         run = _solve_mesh(problem, mesh, nodes0, solver, scaling, solver_options,
                           expand, derivatives, verbose, previous)
@@ -291,6 +292,23 @@ def solve(
                        objective=run.objective, iterations=total_iters,
                        costate_nodes=tr.costates(run.lam_g, run.nodes), timing=dict(totals),
                        mesh_history=history, stats=_stats(run.solver), solver=solver)
+        if not success and iteration == 0 and not restored and _restorable(run.status):
+            restored = True
+            rest = _solve_restoration(problem, mesh, nodes0, guess, settings, solver, scaling, solver_options,
+                                      expand, derivatives, verbose, callback, len(history))
+            if rest is not None:
+                base = len(history)
+                history.extend(replace(r, iteration=base + i) for i, r in enumerate(rest.mesh_history))
+                for key in ("build_s", "solve_s"):
+                    totals[key] += rest.timing.get(key, 0.0)
+                total_iters += rest.iterations
+                if rest.success:
+                    # the original problem, warm-started from the restoration's solution
+                    iteration = len(history)
+                    mesh = rest.mesh
+                    nodes0, _ = guess_nodes(problem, mesh, rest)
+                    previous = rest
+                    continue
         misplaced = any(e.junction is not None for e in errors)
         converged = max_err <= settings.tol and max_viol <= bound_tol and not misplaced if settings else True
         if not settings or not success or converged or iteration >= settings.max_iterations:
@@ -328,9 +346,91 @@ def solve(
 
     if not success:
         sol.violations = tr.violations(run.z_scaled)
-    if verify_opts is not None:
+    elif settings is not None:
+        # refinement stopped (at its mesh cap, or with nothing left to split)
+        # before the estimate met its tolerance: not an optimal solution
+        sol.mesh_tol = settings.tol
+        shortfall = tolerance_shortfall(record, settings.tol, bound_tol)
+        sol.tolerance_reached = not shortfall
+        if shortfall:
+            sol.status = f"{sol.status}; {shortfall} after {len(history)} meshes"
+    # a failed solve is not re-simulated: its last iterate is no trajectory to
+    # check (integrating it floods stderr with the integrator's warnings)
+    if verify_opts is not None and success:
         t_start = time.perf_counter()
         sol.verification = verify_solution(sol, verify_opts)
         totals["verify_s"] = time.perf_counter() - t_start
     sol.timing = dict(totals)
     return sol
+
+
+#: Solver statuses that a restoration cannot help: boxes only shrink an
+#: infeasible set, and an interrupted or aborted solve must stop.
+_NOT_RESTORABLE = ("infeasib", "exception", "user_requested_stop", "interrupt")
+
+
+def _restorable(status: str) -> bool:
+    """Whether a failed first mesh with this solver status is worth a bounded restoration."""
+    low = status.lower()
+    return not any(word in low for word in _NOT_RESTORABLE)
+
+
+#: Half-width of the temporary box of an unbounded variable in the restoration
+#: of a failed first mesh, in units of the problem's own scale of that variable.
+_RESTORATION_WIDTH = 10.0
+
+
+def _restoration_box(lb: np.ndarray, ub: np.ndarray, values: np.ndarray,
+                     *known: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Finite bounds where ``lb``/``ub`` are infinite: around the guess, ``_RESTORATION_WIDTH`` times its scale.
+
+    ``values`` is ``(n, m)`` (the guess of each component at ``m`` points);
+    ``known`` are further ``(n,)`` vectors (bounds, end-point values) whose
+    finite entries set the scale too.
+    """
+    n = lb.size
+    if n == 0:
+        return lb.copy(), ub.copy()
+    vals = np.asarray(values, dtype=float).reshape(n, -1)
+    scale = np.ones(n)
+    for v in (vals, lb[:, None], ub[:, None], *(np.asarray(k, dtype=float)[:, None] for k in known)):
+        scale = np.maximum(scale, np.where(np.isfinite(v), np.abs(v), 0.0).max(axis=1, initial=0.0))
+    centre = vals.mean(axis=1) if vals.shape[1] else np.zeros(n)
+    half = _RESTORATION_WIDTH * scale
+    return (np.where(np.isfinite(lb), lb, centre - half), np.where(np.isfinite(ub), ub, centre + half))
+
+
+def _solve_restoration(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, guess: Any,
+                       settings: MeshRefinement | None, solver: str, scaling: str | Scaling,
+                       solver_options: Options | None, expand: bool | str, derivatives: str, verbose: bool,
+                       callback: Callable[[MeshRecord], None] | None, history_len: int) -> Solution | None:
+    """Solve the problem with a temporary box on every unbounded state, control and parameter.
+
+    A first mesh that fails from the default guess of a problem without
+    bounds has usually run off along a direction that the coarse
+    discretisation does not penalise (Garg et al.'s problem: the objective to
+    -1e12 on 4 x 4 LG points).  Inside the temporary boxes the same mesh (and
+    its refinement) finds the solution; the caller then re-solves the
+    original problem from it.  Returns None when every variable is bounded
+    already (there is nothing to restore).
+    """
+    pr = problem
+    eb = pr.endpoint_bounds()
+    x_lb, x_ub = _restoration_box(pr.x_lb, pr.x_ub, nodes0.X, eb["x0_lb"], eb["x0_ub"], eb["xf_lb"], eb["xf_ub"])
+    u_lb, u_ub = _restoration_box(pr.u_lb, pr.u_ub, nodes0.U)
+    p_lb, p_ub = _restoration_box(pr.p_lb, pr.p_ub, nodes0.p[:, None])
+    unchanged = all(np.array_equal(a, b) for a, b in ((x_lb, pr.x_lb), (x_ub, pr.x_ub), (u_lb, pr.u_lb),
+                                                       (u_ub, pr.u_ub), (p_lb, pr.p_lb), (p_ub, pr.p_ub)))
+    if unchanged:
+        return None
+    bounded = replace(pr, x_lb=x_lb, x_ub=x_ub, u_lb=u_lb, u_ub=u_ub, p_lb=p_lb, p_ub=p_ub,
+                      name=f"{pr.name} (bounded restoration)")
+    shifted: Callable[[MeshRecord], None] | None = None
+    if callback is not None:
+        report = callback
+
+        def shifted(record: MeshRecord) -> None:
+            report(replace(record, iteration=record.iteration + history_len))
+    return solve(bounded, mesh, solver=solver, refine=settings or False, guess=guess, scaling=scaling,
+                 solver_options=solver_options, verify=False, expand=expand, derivatives=derivatives,
+                 verbose=verbose, callback=shifted)

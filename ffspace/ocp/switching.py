@@ -50,7 +50,7 @@ from numpy.typing import ArrayLike
 from ..errors import ProblemDefinitionError
 from .layout import MeshLayout, NodeValues
 from .mesh import Mesh
-from .problem import OptimalControlProblem
+from .problem import Box, OptimalControlProblem
 from .solution import MeshRecord, Solution
 
 __all__ = ["SwitchStructure", "detect_switches", "SwitchTimeProblem"]
@@ -324,7 +324,7 @@ class SwitchTimeProblem:
             x_lb=pr.x_lb, x_ub=pr.x_ub, u_lb=pr.u_lb, u_ub=pr.u_ub,
             p_lb=np.concatenate((pr.p_lb, np.full(S, d_min))),
             p_ub=np.concatenate((pr.p_ub, np.full(S, d_max))),
-            t0=0.0, tf=float(S), x0=(pr.x0_lb, pr.x0_ub), xf=(pr.xf_lb, pr.xf_ub),
+            t0=0.0, tf=float(S), x0=Box(pr.x0_lb, pr.x0_ub), xf=Box(pr.xf_lb, pr.xf_ub),
             name=f"{pr.name} (switch times)",
         )
 

@@ -26,7 +26,7 @@ from ..errors import ChoiceError
 from ._violation import relative_violation
 from .nodes import barycentric_weights, gauss_matrices
 from .problem import OptimalControlProblem
-from .solution import Solution, Verification
+from .solution import Solution, Verification, tolerance_shortfall
 
 __all__ = ["VerifyOptions", "verify_solution"]
 
@@ -83,7 +83,10 @@ class _CvodesIntervals:
     def __init__(self, problem: OptimalControlProblem, n_out: int, rtol: float, atol: float) -> None:
         self.pr = problem
         self.n_out = n_out
-        self.opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 100000}
+        # a trajectory that blows up is reported by its error, not by a
+        # warning per failed step and per evaluation (hundreds of lines)
+        self.opts = {"abstol": atol, "reltol": rtol, "max_num_steps": 100000,
+                     "show_eval_warnings": False, "disable_internal_warnings": True}
         self._cache: dict[int, ca.Function] = {}
 
     def _integrator(self, n: int) -> ca.Function:
@@ -238,6 +241,18 @@ def verify_solution(sol: Solution, options: VerifyOptions | None = None) -> Veri
     tolerances = {"state": opt.state_tol, "path": opt.path_tol, "boundary": opt.boundary_tol,
                   "rtol": opt.rtol, "atol": opt.atol}
     verified = bool(max_state <= opt.state_tol and max_path <= opt.path_tol and max_bnd <= opt.boundary_tol)
+    notes: list[str] = []
+    if not ok:
+        notes.append("re-simulation failed (the integrator gave up or left the finite numbers)")
+    mesh_error = float(sol.mesh_history[-1].error) if sol.mesh_history else None
+    if sol.tolerance_reached is False:
+        # the solution's own error estimate says the mesh is too coarse
+        verified = False
+        shortfall = ""
+        if sol.mesh_history and sol.mesh_tol is not None:
+            shortfall = tolerance_shortfall(sol.mesh_history[-1], sol.mesh_tol, opt.path_tol)
+        notes.append(shortfall or "tolerance not reached")
     return Verification(max_state, final_state, max_path, max_bnd, tolerances, verified,
                         integrator="CVODES (CasADi)" if cvodes is not None else "scipy DOP853",
-                        n_samples=int(t.size))
+                        n_samples=int(t.size), tolerance_reached=sol.tolerance_reached, mesh_error=mesh_error,
+                        notes=tuple(notes))
