@@ -27,11 +27,11 @@ def bang_bang():
         x0=[X0, V0], xf=[0.0, 0.0], u_lb=-1.0, u_ub=1.0)
 
 
-def bryson_ho(l=1 / 9):
+def bryson_ho(x_max=1 / 9):
     return OptimalControlProblem(
         dynamics=lambda x, u, p, t: ca.vertcat(x[1], u[0]), states=["x", "v"], controls=["u"],
         lagrange=lambda x, u, p, t: 0.5 * u[0] ** 2, t0=0.0, tf=1.0,
-        x0=[0.0, 1.0], xf=[0.0, -1.0], x_ub=[l, np.inf])
+        x0=[0.0, 1.0], xf=[0.0, -1.0], x_ub=[x_max, np.inf])
 
 
 def test_mesh_validation_and_breaks():
@@ -90,9 +90,9 @@ def test_hp_refinement_reaches_tolerance_on_bang_bang_with_fewer_variables():
 
 
 def test_hp_refinement_on_state_constrained_problem():
-    l = 1 / 9
-    exact = 4 / (9 * l)
-    ref = solve(bryson_ho(l), refine=MeshRefinement(tol=1e-7, max_iterations=8))
+    x_max = 1 / 9
+    exact = 4 / (9 * x_max)
+    ref = solve(bryson_ho(x_max), refine=MeshRefinement(tol=1e-7, max_iterations=8))
     assert ref.optimal, ref.verification
     assert abs(ref.objective - exact) / exact < 5e-5
     assert ref.mesh_history[-1].error <= 1e-7
@@ -116,14 +116,14 @@ def test_refine_mesh_splits_an_interval_that_violates_a_bound_at_its_bracket():
 
 
 def test_refinement_removes_a_bound_overshoot_between_collocation_points():
-    # x <= l with 1/6 > l: the bound is active on [3l, 1 - 3l]; on the first
+    # x <= x_max with 1/6 > x_max: the bound is active on [3 x_max, 1 - 3 x_max]; on the first
     # 4 x 4 mesh the dynamics error is already under 1e-5 but the state
-    # polynomial overshoots l between the LG points by more than the
+    # polynomial overshoots x_max between the LG points by more than the
     # verification tolerance, which used to end the refinement unverified
-    l = 1 / 7
-    exact = 4 / (9 * l)
+    x_max = 1 / 7
+    exact = 4 / (9 * x_max)
     bound_tol = VerifyOptions().path_tol
-    sol = solve(bryson_ho(l), refine=MeshRefinement(tol=1e-5, max_iterations=6))
+    sol = solve(bryson_ho(x_max), refine=MeshRefinement(tol=1e-5, max_iterations=6))
     first, last = sol.mesh_history[0], sol.mesh_history[-1]
     assert first.error <= 1e-5 < first.violation  # the overshoot alone asks for refinement
     assert len(sol.mesh_history) > 1
@@ -132,8 +132,8 @@ def test_refinement_removes_a_bound_overshoot_between_collocation_points():
     assert sol.verification.max_path_violation <= bound_tol
     # an independent look at the bound on a dense grid, and the cost
     t = np.linspace(0.0, 1.0, 2001)
-    assert np.max(sol.x(t)[:, 0]) - l <= bound_tol
+    assert np.max(sol.x(t)[:, 0]) - x_max <= bound_tol
     assert abs(sol.objective - exact) / exact < 1e-4
-    # the split went where the constraint becomes active (t = 3l) or inactive (t = 1 - 3l)
+    # the split went where the constraint becomes active (t = 3 x_max) or inactive (t = 1 - 3 x_max)
     t_breaks = sol.mesh.breaks
-    assert min(np.min(np.abs(t_breaks - 3 * l)), np.min(np.abs(t_breaks - (1 - 3 * l)))) < 0.03
+    assert min(np.min(np.abs(t_breaks - 3 * x_max)), np.min(np.abs(t_breaks - (1 - 3 * x_max)))) < 0.03

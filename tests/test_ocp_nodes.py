@@ -3,8 +3,7 @@
 import numpy as np
 import pytest
 
-from ffspace.ocp.nodes import (differentiation_matrix, gauss_matrices, interpolation_matrix,
-                               legendre_gauss)
+from ffspace.ocp.nodes import differentiation_matrix, gauss_matrices, interpolation_matrix, legendre_gauss
 
 
 @pytest.mark.parametrize("n", [1, 2, 5, 12, 25])
