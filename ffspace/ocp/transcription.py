@@ -47,6 +47,7 @@ from .layout import MeshLayout, NodeValues
 from .mesh import Mesh
 from .problem import OptimalControlProblem
 from .scaling import Scaling, auto_scale, constraint_scale
+from .solution import Solution
 
 __all__ = ["Transcription", "DERIVATIVES"]
 
@@ -272,7 +273,7 @@ class Transcription:
         return {"lambda_lg": lam_lg, "lambda_start": lam_start, "lambda_end": lam_end,
                 "mu_lg": mu, "nu_boundary": nu_b}
 
-    def warm_multipliers(self, previous: Any) -> tuple[np.ndarray, np.ndarray]:
+    def warm_multipliers(self, previous: Solution) -> tuple[np.ndarray, np.ndarray]:
         """Scaled ``(lam_g, lam_x)`` on this mesh from a solution on another one.
 
         The inverse of :meth:`costates`: the previous solution's costates and
