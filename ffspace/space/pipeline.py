@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -26,7 +26,9 @@ from .formulations import Formulation, PlanarFormulation, SpaceOCP, formulation_
 from .formulations.base import clipped_guess
 from .formulations.planar import initial_full_state
 from .problem import BoundProblem, SpaceProblem
+from .objectives import parse_objective
 from .record import contract_record, contract_status, diagnose
+from .reference import effective_objective, needs_reference, regularisation_weight, term_values
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..dynamics import SymbolicDynamics
@@ -183,6 +185,8 @@ class SpaceSolution:
         if self.checks:
             record["checks"] = {k: v for k, v in self.checks.items() if k != "ok"}
         record["reason"], record["advice"] = self.diagnosis()
+        if "objective" in self.info:
+            record["objective_terms"] = self.info["objective"]
         return record
 
     def diagnosis(self) -> tuple[str | None, list[str]]:
@@ -246,18 +250,54 @@ def solve(problem: SpaceProblem, context: SpaceContext | None = None, *,
     FFSpaceError
         On bad input (see :func:`load_context`) or a solver that cannot run.
     """
-    from ..ocp import Mesh, MeshRefinement, VerifyOptions
-    from ..ocp import solve as solve_ocp
-
     start = time.perf_counter()
     if context is None:
         context = load_context(problem)
         model_s = context.build_s
-        bound = context.bound
     else:
         model_s = 0.0
-        bound = problem.bind(context.servicer)  # cheap, and right whatever the problem changed
-        _check_formulation(context.formulation, bound)
+    options = {"progress": progress, "n_samples": n_samples, "mesh": mesh, "refine": refine, **solve_options}
+    if not needs_reference(problem.objective, problem.normalise, problem.regularisation):
+        result = _solve_once(problem, context, guess, **options)
+        result.timing["build_s"] += model_s
+        result.timing["total_s"] = time.perf_counter() - start
+        return result
+    # the least-effort motion first: its term values scale the objective (normalisation,
+    # regularisation), and it is where the disturbance solve starts
+    if progress is not None:
+        progress("reference: the least-effort motion (for the objective's scales and the first guess)")
+    reference = _solve_once(replace(problem, objective=parse_objective("effort"), normalise=False,
+                                    regularisation=0.0), context, guess, **options)
+    names = tuple(dict.fromkeys([*problem.objective.weights, "effort"]))
+    values = term_values(reference.motion, names)
+    effective = effective_objective(problem.objective, values, problem.normalise, problem.regularisation)
+    if progress is not None:
+        progress(f"objective minimised: {effective.name}")
+    result = _solve_once(replace(problem, objective=effective, normalise=False, regularisation=0.0), context,
+                         reference if reference.solution.success else guess, **options)
+    result.info["objective"] = {"as_written": problem.objective.name, "minimised": effective.name,
+                                "normalise": problem.normalise,
+                                "regularisation": regularisation_weight(problem.objective, problem.regularisation),
+                                "reference_motion": "effort", "reference_status": reference.status,
+                                "reference_values": values}
+    result.motion.label = problem.objective.name
+    for key in ("build_s", "solve_s", "verify_s"):
+        result.timing[key] += reference.timing[key]
+    result.timing["build_s"] += model_s
+    result.timing["reference_s"] = reference.timing["total_s"]
+    result.timing["total_s"] = time.perf_counter() - start
+    return result
+
+
+def _solve_once(problem: SpaceProblem, context: SpaceContext, guess: Any, *, progress: Callable[[str], None] | None,
+                n_samples: int, mesh: Mesh | None, refine: bool, **solve_options: Any) -> SpaceSolution:
+    """One GPM solve of the problem's objective as written (see :func:`solve`)."""
+    from ..ocp import Mesh, MeshRefinement, VerifyOptions
+    from ..ocp import solve as solve_ocp
+
+    start = time.perf_counter()
+    bound = problem.bind(context.servicer)  # cheap, and right whatever the problem changed
+    _check_formulation(context.formulation, bound)
     t_build = time.perf_counter()
     space_ocp = context.formulation.transcribe(bound)
     opts = bound.solver
@@ -284,7 +324,7 @@ def solve(problem: SpaceProblem, context: SpaceContext | None = None, *,
     motion = context.formulation.motion(space_ocp, t, xs, us, label=bound.objective.name)
     checks = context.formulation.check(space_ocp, sol, motion)
     status = contract_status(sol, checks_passed=bool(checks.get("ok", True)))
-    timing = {"build_s": model_s + ocp_build_s + float(sol.timing.get("build_s", 0.0) or 0.0),
+    timing = {"build_s": ocp_build_s + float(sol.timing.get("build_s", 0.0) or 0.0),
               "solve_s": float(sol.timing.get("solve_s", 0.0) or 0.0),
               "verify_s": float(sol.timing.get("verify_s", 0.0) or 0.0),
               "total_s": time.perf_counter() - start}

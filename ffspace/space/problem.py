@@ -65,17 +65,20 @@ class SolverOptions:
     nlp_solver
         NLP back end passed to :func:`ffspace.ocp.solve`.
     tolerance
-        Mesh-refinement tolerance (relative defect of the collocated dynamics).
+        Mesh-refinement tolerance (relative defect of the collocated dynamics);
+        default 1e-5.
     intervals
         Number of mesh intervals of the initial mesh.
     degree
         Collocation points per interval of the initial mesh.
     max_mesh_iterations
-        Cap on mesh-refinement iterations.
+        Cap on mesh-refinement iterations; default 10.
     verify_tolerance
         Largest relative state error of the re-simulation for the solution
-        to count as verified; ``None`` keeps :class:`ffspace.ocp.VerifyOptions`'
-        default.
+        to count as verified; default 1e-4 (of ``max(1, |x|)``: 1e-4 rad on an
+        attitude, where torques saturate on part of an interval the
+        re-simulation of a GPM solution drifts by a few 1e-5 even when the
+        collocation defect is 1e-7).
     switch_times
         Re-solve once with the switch times of bang-bang torques as unknowns
         before refining further (:mod:`ffspace.ocp.switching`).
@@ -83,11 +86,11 @@ class SolverOptions:
 
     formulation: str = "reduced"
     nlp_solver: str = "ipopt"
-    tolerance: float = 1e-6
+    tolerance: float = 1e-5
     intervals: int = 4
     degree: int = 10
-    max_mesh_iterations: int = 8
-    verify_tolerance: float | None = None
+    max_mesh_iterations: int = 10
+    verify_tolerance: float | None = 1e-4
     switch_times: bool = True
 
 
@@ -249,6 +252,12 @@ class SpaceProblem:
         is then the midpoint, the first guess), or ``None`` for a fixed one.
     constraints
         The ``[constraints]`` table.
+    normalise
+        Divide each objective term by its value at the least-effort motion
+        (``[objective] normalise``, see :mod:`.reference`).
+    regularisation
+        Relative size of the effort term added to a singular objective,
+        ``None`` for automatic (``[objective] regularisation``, see :mod:`.reference`).
     solver, baseline
         Options.
     """
@@ -268,6 +277,8 @@ class SpaceProblem:
     ee_target: EETarget | None = None
     tf_bounds: tuple[float, float] | None = None
     constraints: ConstraintOptions = ConstraintOptions()
+    normalise: bool = False
+    regularisation: float | None = None
     solver: SolverOptions = SolverOptions()
     baseline: BaselineOptions = BaselineOptions()
 

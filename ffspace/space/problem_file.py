@@ -12,8 +12,9 @@ The schema (all tables but ``[model]``, ``[time]``, ``[initial]`` and
     [model]      urdf = "path, relative to the file"; base = "planar" (only
                  for a plain arm URDF); ee_frame = "frame name"
     [time]       t0 = 0.0; tf = 4.0, or tf = [2.0, 6.0] for a free final time
-    [objective]  name = "shoulder" | "base_com" | "attitude" | "effort" |
-                 "shoulder + 0.1*effort" ...; or weights = {shoulder = 1.0, ...}
+    [objective]  name = "shoulder" | "base_com" | "attitude" | "effort" | "time" |
+                 "shoulder + 0.1*effort" ...; or weights = {shoulder = 1.0, ...};
+                 normalise = false; regularisation = "auto" | number (see space.reference)
     [initial]    joints = {...}; joint_rates = {...};
                  base_pose = {x, y, theta} (planar) or {x, y, z, qx, qy, qz, qw}
                  (spatial); base_twist = {vx, vy, omega} (planar only)
@@ -177,7 +178,17 @@ def parse_problem(raw: dict, path: Path | None = None, base_dir: Path | None = N
     t0, tf, tf_bounds = _time(raw, path)
 
     obj = _table(raw, "objective", path, "")
-    _check_keys(obj, {"name", "weights"}, path, "objective.")
+    _check_keys(obj, {"name", "weights", "normalise", "regularisation"}, path, "objective.")
+    normalise = obj.get("normalise", False)
+    if not isinstance(normalise, bool):
+        raise ProblemFileError(path, "objective.normalise", f"expected true or false, got {normalise!r}")
+    regularisation: float | None = None
+    if obj.get("regularisation", "auto") != "auto":
+        value = obj["regularisation"]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not (0 <= value < math.inf):
+            raise ProblemFileError(path, "objective.regularisation",
+                                   f"expected \"auto\" or a number >= 0 (relative size), got {value!r}")
+        regularisation = float(value)
     if "weights" in obj and "name" in obj:
         raise ProblemFileError(path, "objective", "give either 'name' or 'weights', not both")
     try:
@@ -226,7 +237,8 @@ def parse_problem(raw: dict, path: Path | None = None, base_dir: Path | None = N
         path=path, urdf=urdf, base=base, ee_frame=model.get("ee_frame"), t0=t0, tf=tf,
         objective=objective, initial=initial, final=final, torque_bounds=torque,
         position_bounds=position, rate_bounds=rate, ee_target=_target(raw, path), tf_bounds=tf_bounds,
-        constraints=_constraints(raw, path), solver=solver, baseline=baseline,
+        constraints=_constraints(raw, path), normalise=normalise, regularisation=regularisation, solver=solver,
+        baseline=baseline,
     )
 
 

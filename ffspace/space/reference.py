@@ -1,0 +1,126 @@
+"""Reference values of objective terms: weights that carry over between robots, and regularisation.
+
+A weighted sum such as ``attitude_final + 0.05*effort`` mixes units (rad^2 and
+N^2 m^2 s) and magnitudes that change from one arm to the next, so a weight tuned
+on a UR5 means little on a UR10.  Both fixes here use one *reference motion*: the
+least-effort solution of the same problem (smooth, quick to solve and verify, and
+the natural first guess for the disturbance objectives anyway).
+
+Normalisation (``[objective] normalise = true``)
+    Each term ``J_i`` is divided by its value at the reference, so the objective
+    is ``sum_i w_i J_i / J_i(ref)``: at the reference every term contributes its
+    weight, whatever the robot.
+
+Regularisation (``[objective] regularisation``)
+    Terms that do not involve every joint torque strictly convexly --
+    ``base_com``, ``attitude`` (a linear combination of the torques, of rank 1
+    for a planar base and 3 for a spatial one) and ``attitude_final`` (many
+    minimising paths) -- leave the optimum singular on a redundant arm: the
+    torques chatter between their bounds and no mesh verifies.  Without an
+    ``effort`` term, ``"auto"`` (the default) adds ``eps * effort`` with ``eps``
+    such that the added term is :data:`AUTO_REGULARISATION` (1 %) of the
+    objective's value at the reference; a number sets that fraction; ``0``
+    turns it off (the paper's problem file does, to reproduce the paper).
+    Measured on the planar 3-link arm of ``benchmarks/problems``: 0.1 % still
+    chatters (8 meshes, unverified), 1 % verifies in 5 meshes.  The solution
+    record reports the term added and every term's value, so its effect is
+    visible: the regularised optimum trades some of the singular term for smooth
+    torques.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from .objectives import ObjectiveSpec
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .motion import Motion
+
+__all__ = ["AUTO_REGULARISATION", "SINGULAR_TERMS", "effective_objective", "needs_reference", "term_values"]
+
+#: Terms whose minimiser is not unique in the joint torques (see the module notes).
+SINGULAR_TERMS = frozenset({"base_com", "attitude", "attitude_final"})
+#: Default size of the regularising effort term, relative to the objective at the reference.
+AUTO_REGULARISATION = 1e-2
+#: A term smaller than this at the reference is not divided by it (its scale is unknown).
+_NEGLIGIBLE = 1e-12
+
+
+def regularisation_weight(spec: ObjectiveSpec, regularisation: float | None) -> float:
+    """The relative regularisation that applies to an objective (0 when none).
+
+    Parameters
+    ----------
+    spec
+        The objective.
+    regularisation
+        ``None`` for automatic, else the relative size asked for.
+
+    Returns
+    -------
+    float
+        The relative size of the effort term to add.
+    """
+    if "effort" in spec.weights:
+        return 0.0
+    if regularisation is None:
+        return AUTO_REGULARISATION if set(spec.weights) <= SINGULAR_TERMS else 0.0
+    return float(regularisation)
+
+
+def needs_reference(spec: ObjectiveSpec, normalise: bool, regularisation: float | None) -> bool:
+    """Whether solving ``spec`` first needs the least-effort reference motion."""
+    if spec.weights == {"effort": 1.0}:
+        return False
+    return normalise or regularisation_weight(spec, regularisation) > 0.0
+
+
+def term_values(motion: Motion, names: list[str] | tuple[str, ...]) -> dict[str, float]:
+    """Each named term, with weight 1, evaluated on a sampled motion.
+
+    Parameters
+    ----------
+    motion
+        The sampled motion.
+    names
+        Term names of :data:`ffspace.space.objectives.OBJECTIVE_TERMS`.
+
+    Returns
+    -------
+    dict
+        ``{term: value}``.
+    """
+    return {name: motion.objective_value(ObjectiveSpec(((name, 1.0),))) for name in names}
+
+
+def effective_objective(spec: ObjectiveSpec, reference: dict[str, float], normalise: bool,
+                        regularisation: float | None) -> ObjectiveSpec:
+    """The objective actually minimised: normalised and regularised as asked.
+
+    Parameters
+    ----------
+    spec
+        The objective as written.
+    reference
+        Every term of ``spec`` and ``effort`` at the reference motion (see :func:`term_values`).
+    normalise
+        Divide each term by its reference value.
+    regularisation
+        As for :func:`regularisation_weight`.
+
+    Returns
+    -------
+    ObjectiveSpec
+        The weighted sum handed to the optimiser.
+    """
+    weights: dict[str, float] = {}
+    for name, weight in spec.terms:
+        scale = reference[name] if normalise and abs(reference[name]) > _NEGLIGIBLE else 1.0
+        weights[name] = weight / scale
+    eps = regularisation_weight(spec, regularisation)
+    effort_ref = reference.get("effort", 0.0)
+    if eps > 0.0 and effort_ref > _NEGLIGIBLE:
+        at_reference = sum(weights[name] * reference[name] for name in weights)
+        weights["effort"] = eps * max(abs(at_reference), _NEGLIGIBLE) / effort_ref
+    return ObjectiveSpec.from_weights(weights)

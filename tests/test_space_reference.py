@@ -1,0 +1,71 @@
+"""Tests of ffspace.space.reference: normalised weights and the regularisation of singular objectives."""
+
+from __future__ import annotations
+
+import pytest
+
+from ffspace.space import load_context, load_problem, solve
+from ffspace.space.objectives import parse_objective
+from ffspace.space.reference import (AUTO_REGULARISATION, effective_objective, needs_reference,
+                                     regularisation_weight, term_values)
+from conftest import REPO_DIR
+
+PAPER = REPO_DIR / "problems" / "crain_ulrich.toml"
+REFERENCE = {"base_com": 2.0, "attitude_final": 0.004, "effort": 40.0, "attitude": 0.5}
+
+
+def test_singular_objectives_get_the_automatic_regularisation_and_others_do_not():
+    assert regularisation_weight(parse_objective("base_com"), None) == AUTO_REGULARISATION
+    assert regularisation_weight(parse_objective("attitude"), None) == AUTO_REGULARISATION
+    assert regularisation_weight(parse_objective("attitude_final"), None) == AUTO_REGULARISATION
+    assert regularisation_weight(parse_objective("base_com + effort"), None) == 0.0  # already convex
+    assert regularisation_weight(parse_objective("shoulder"), None) == 0.0  # the paper's objective as is
+    assert regularisation_weight(parse_objective("base_com"), 0.0) == 0.0
+    assert regularisation_weight(parse_objective("base_com"), 0.05) == 0.05
+    assert not needs_reference(parse_objective("effort"), True, None)
+    assert not needs_reference(parse_objective("shoulder"), False, None)
+    assert needs_reference(parse_objective("shoulder"), True, None)
+
+
+def test_effective_objective_normalises_and_regularises():
+    spec = parse_objective("attitude_final + 0.05*effort")
+    normalised = effective_objective(spec, REFERENCE, normalise=True, regularisation=None)
+    # every term contributes its weight at the reference
+    assert normalised.weights["attitude_final"] * REFERENCE["attitude_final"] == pytest.approx(1.0)
+    assert normalised.weights["effort"] * REFERENCE["effort"] == pytest.approx(0.05)
+    regularised = effective_objective(parse_objective("base_com"), REFERENCE, normalise=False, regularisation=None)
+    # the effort term is 1 % of the objective at the reference
+    assert regularised.weights["effort"] * REFERENCE["effort"] == pytest.approx(
+        AUTO_REGULARISATION * REFERENCE["base_com"])
+    assert regularised.weights["base_com"] == 1.0
+
+
+@pytest.fixture(scope="module")
+def paper_context():
+    return load_context(load_problem(PAPER))
+
+
+def test_regularised_solve_reports_what_it_minimised(paper_context):
+    from dataclasses import replace
+
+    quick = dict(intervals=6, degree=8, max_mesh_iterations=6)
+    problem = replace(load_problem(PAPER, objective="base_com").with_solver(**quick, tolerance=1e-5), regularisation=None)
+    result = solve(problem, context=paper_context)
+    assert result.optimal, result.record()["reason"]
+    terms = result.record()["objective_terms"]
+    assert terms["as_written"] == "base_com"
+    assert terms["minimised"].startswith("base_com+") and "effort" in terms["minimised"]
+    assert terms["reference_status"] == "optimal"
+    # the added term is 1 % of the objective at the reference (the least-effort motion)
+    ref = terms["reference_values"]
+    weight = result.problem.objective.weights["effort"]
+    assert weight * ref["effort"] == pytest.approx(AUTO_REGULARISATION * ref["base_com"], rel=1e-9)
+    # the reference values are the least-effort motion's own
+    effort = solve(load_problem(PAPER, objective="effort").with_solver(**quick), context=paper_context)
+    assert ref["effort"] == pytest.approx(term_values(effort.motion, ["effort"])["effort"], rel=1e-4)
+    # and the term it was asked to reduce is below its least-effort value
+    assert term_values(result.motion, ["base_com"])["base_com"] < ref["base_com"]
+
+
+def test_paper_file_keeps_its_objectives_unregularised():
+    assert load_problem(PAPER).regularisation == 0.0
