@@ -22,7 +22,7 @@ from ffspace.trajectory import Trajectory
 from conftest import REPO_DIR
 
 PAPER = REPO_DIR / "problems" / "crain_ulrich.toml"
-QUICK = dict(intervals=6, degree=8, max_mesh_iterations=4, verify_tolerance=1e-4)
+QUICK = dict(intervals=6, degree=8, max_mesh_iterations=6, tolerance=1e-5, verify_tolerance=1e-4)
 
 # A single revolute joint on a base a million times heavier: the base barely moves, so the joint is a
 # double integrator with inertia J = I_c + m a^2 about its axis.

@@ -19,12 +19,15 @@ def test_singular_objectives_get_the_automatic_regularisation_and_others_do_not(
     assert regularisation_weight(parse_objective("attitude"), None) == AUTO_REGULARISATION
     assert regularisation_weight(parse_objective("attitude_final"), None) == AUTO_REGULARISATION
     assert regularisation_weight(parse_objective("base_com + effort"), None) == 0.0  # already convex
-    assert regularisation_weight(parse_objective("shoulder"), None) == 0.0  # the paper's objective as is
+    # the paper's objective is singular in the other joints' torques too (its file sets regularisation = 0)
+    assert regularisation_weight(parse_objective("shoulder"), None) == AUTO_REGULARISATION
+    assert regularisation_weight(parse_objective("time"), None) == 0.0  # bang-bang, not singular
     assert regularisation_weight(parse_objective("base_com"), 0.0) == 0.0
     assert regularisation_weight(parse_objective("base_com"), 0.05) == 0.05
     assert not needs_reference(parse_objective("effort"), True, None)
-    assert not needs_reference(parse_objective("shoulder"), False, None)
-    assert needs_reference(parse_objective("shoulder"), True, None)
+    assert not needs_reference(parse_objective("shoulder"), False, 0.0)
+    assert needs_reference(parse_objective("shoulder + effort"), True, None)
+    assert not needs_reference(parse_objective("effort + accel"), True, None)
 
 
 def test_effective_objective_normalises_and_regularises():
@@ -69,3 +72,12 @@ def test_regularised_solve_reports_what_it_minimised(paper_context):
 
 def test_paper_file_keeps_its_objectives_unregularised():
     assert load_problem(PAPER).regularisation == 0.0
+
+
+def test_light_joint_term_follows_the_effort_weight():
+    from ffspace.space.reference import ACCEL_INERTIA_REF, regularised_without_reference
+
+    spec = regularised_without_reference(parse_objective("attitude_final + 0.05*effort"), None)
+    assert spec.weights["accel"] == pytest.approx(0.05 * ACCEL_INERTIA_REF**2)
+    assert "accel" not in regularised_without_reference(parse_objective("effort"), 0.0).weights
+    assert regularised_without_reference(parse_objective("effort + 0.1*accel"), None).weights["accel"] == 0.1

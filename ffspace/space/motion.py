@@ -152,9 +152,10 @@ class PlanarMotion:
             Its value on this motion.
         """
         values = running_cost(spec, {"moment_shoulder": self.tau_r[:, None], "moment_base_com": self.tau_r_com[:, None],
-                                     "omega_base": self.v[:, 2:3], "tau": self.tau})
+                                     "omega_base": self.v[:, 2:3], "tau": self.tau, "accel_arm": self.a[:, 3:]})
         integral = trapezoid(np.broadcast_to(values, self.t.shape), self.t)
-        return integral + float(terminal_cost(spec, {"attitude_change_sq": (self.q[-1, 2] - self.q[0, 2]) ** 2}))
+        return integral + float(terminal_cost(spec, {"attitude_change_sq": (self.q[-1, 2] - self.q[0, 2]) ** 2,
+                                                     "duration": self.t[-1] - self.t[0]}))
 
     @property
     def attitude_final_rad(self) -> float:
@@ -315,9 +316,10 @@ class SpatialMotion:
             Its value on this motion.
         """
         values = running_cost(spec, {"moment_shoulder": self.w_shoulder[:, 3:], "moment_base_com": self.w_com[:, 3:],
-                                     "omega_base": self.v[:, 3:6], "tau": self.tau})
+                                     "omega_base": self.v[:, 3:6], "tau": self.tau, "accel_arm": self.a[:, 6:]})
         integral = trapezoid(np.broadcast_to(values, self.t.shape), self.t)
-        return integral + float(terminal_cost(spec, {"attitude_change_sq": 4.0 * np.sin(self.attitude[-1] / 2) ** 2}))
+        return integral + float(terminal_cost(spec, {"attitude_change_sq": 4.0 * np.sin(self.attitude[-1] / 2) ** 2,
+                                                     "duration": self.t[-1] - self.t[0]}))
 
     def metrics(self) -> dict[str, Any]:
         """Summary numbers: integrals (trapezoid), peaks, attitude angle, momentum.

@@ -48,6 +48,7 @@ OBJECTIVE_TERMS: dict[str, str] = {
     "effort": "integral of tau^T tau, joint effort",
     "attitude_final": "(theta(tf) - theta(t0))^2, terminal base attitude displacement squared",
     "time": "tf - t0, the manoeuvre time (give [time] tf = [lower, upper] to free it)",
+    "accel": "integral of the squared arm joint accelerations (a regulariser for light joints)",
 }
 
 #: Terms evaluated at the end points rather than integrated.
@@ -61,6 +62,7 @@ TERM_QUANTITIES: dict[str, str] = {
     "effort": "tau",
     "attitude_final": "attitude_change_sq",
     "time": "duration",
+    "accel": "accel_arm",
 }
 
 _TERM_RE = re.compile(r"^\s*(?:([0-9]*\.?[0-9]+(?:[eE][+-]?[0-9]+)?)\s*\*\s*)?([A-Za-z_]+)\s*$")

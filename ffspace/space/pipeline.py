@@ -28,7 +28,8 @@ from .formulations.planar import initial_full_state
 from .problem import BoundProblem, SpaceProblem
 from .objectives import parse_objective
 from .record import contract_record, contract_status, diagnose
-from .reference import effective_objective, needs_reference, regularisation_weight, term_values
+from .reference import (effective_objective, needs_reference, regularisation_weight, regularised_without_reference,
+                        term_values)
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..dynamics import SymbolicDynamics
@@ -258,7 +259,13 @@ def solve(problem: SpaceProblem, context: SpaceContext | None = None, *,
         model_s = 0.0
     options = {"progress": progress, "n_samples": n_samples, "mesh": mesh, "refine": refine, **solve_options}
     if not needs_reference(problem.objective, problem.normalise, problem.regularisation):
-        result = _solve_once(problem, context, guess, **options)
+        written = problem.objective
+        minimised = regularised_without_reference(written, problem.regularisation)
+        result = _solve_once(replace(problem, objective=minimised), context, guess, **options)
+        if minimised != written:
+            result.info["objective"] = {"as_written": written.name, "minimised": minimised.name,
+                                        "normalise": False, "regularisation": 0.0, "reference_motion": None}
+            result.motion.label = written.name
         result.timing["build_s"] += model_s
         result.timing["total_s"] = time.perf_counter() - start
         return result
@@ -266,8 +273,9 @@ def solve(problem: SpaceProblem, context: SpaceContext | None = None, *,
     # regularisation), and it is where the disturbance solve starts
     if progress is not None:
         progress("reference: the least-effort motion (for the objective's scales and the first guess)")
-    reference = _solve_once(replace(problem, objective=parse_objective("effort"), normalise=False,
-                                    regularisation=0.0), context, guess, **options)
+    reference = _solve_once(replace(problem, objective=regularised_without_reference(
+        parse_objective("effort"), problem.regularisation), normalise=False, regularisation=0.0), context, guess,
+        **options)
     names = tuple(dict.fromkeys([*problem.objective.weights, "effort"]))
     values = term_values(reference.motion, names)
     effective = effective_objective(problem.objective, values, problem.normalise, problem.regularisation)

@@ -11,21 +11,33 @@ Normalisation (``[objective] normalise = true``)
     is ``sum_i w_i J_i / J_i(ref)``: at the reference every term contributes its
     weight, whatever the robot.
 
-Regularisation (``[objective] regularisation``)
-    Terms that do not involve every joint torque strictly convexly --
-    ``base_com``, ``attitude`` (a linear combination of the torques, of rank 1
-    for a planar base and 3 for a spatial one) and ``attitude_final`` (many
-    minimising paths) -- leave the optimum singular on a redundant arm: the
-    torques chatter between their bounds and no mesh verifies.  Without an
-    ``effort`` term, ``"auto"`` (the default) adds ``eps * effort`` with ``eps``
-    such that the added term is :data:`AUTO_REGULARISATION` (1 %) of the
-    objective's value at the reference; a number sets that fraction; ``0``
-    turns it off (the paper's problem file does, to reproduce the paper).
-    Measured on the planar 3-link arm of ``benchmarks/problems``: 0.1 % still
-    chatters (8 meshes, unverified), 1 % verifies in 5 meshes.  The solution
-    record reports the term added and every term's value, so its effect is
-    visible: the regularised optimum trades some of the singular term for smooth
-    torques.
+Regularisation (``[objective] regularisation``, default ``"auto"``)
+    Two terms are added by default, and reported in the solution record
+    (``objective_terms``), so their effect is visible:
+
+    * Terms that do not involve every joint torque strictly convexly --
+      ``shoulder`` (only the first joint's torque), ``base_com``, ``attitude``
+      (linear combinations of the torques, of rank 1 for a planar base and 3
+      for a spatial one) and ``attitude_final`` (many minimising paths) --
+      leave the optimum singular on a redundant arm: the torques chatter
+      between their bounds and no mesh verifies.  Without an ``effort`` term,
+      ``eps * effort`` is added, ``eps`` such that the added term is
+      :data:`AUTO_REGULARISATION` (5 %) of the objective's value at the
+      reference (a number for ``regularisation`` sets that fraction).  Measured
+      on the planar 3-link arm of ``benchmarks/problems``: 0.1 % still chatters
+      (8 meshes, unverified), 1 % verifies in 5 meshes, 5-10 % in 4 meshes and
+      about a CPU second.
+    * Light joints (wrists of 1e-4 to 1e-2 kg m^2 effective inertia) cost
+      almost no effort to move, so ``effort`` barely constrains them and the
+      first meshes' solutions are wild (UR10: 9 meshes, 277 IPOPT iterations,
+      106 CPU s).  With an effort weight ``w``, ``w * I_ref^2 * accel`` is added
+      (:data:`ACCEL_INERTIA_REF` = 0.05 kg m^2: it penalises the accelerations
+      of joints lighter than that about as much as effort penalises the
+      heavier ones); UR10 then verifies on its first mesh in 2 CPU s, for 5 %
+      more effort.
+
+    ``regularisation = 0`` turns both off (the paper's problem file does, to
+    reproduce the paper).
 """
 
 from __future__ import annotations
@@ -37,12 +49,15 @@ from .objectives import ObjectiveSpec
 if TYPE_CHECKING:  # pragma: no cover
     from .motion import Motion
 
-__all__ = ["AUTO_REGULARISATION", "SINGULAR_TERMS", "effective_objective", "needs_reference", "term_values"]
+__all__ = ["ACCEL_INERTIA_REF", "AUTO_REGULARISATION", "SINGULAR_TERMS", "effective_objective", "needs_reference",
+           "regularisation_weight", "regularised_without_reference", "term_values"]
 
 #: Terms whose minimiser is not unique in the joint torques (see the module notes).
-SINGULAR_TERMS = frozenset({"base_com", "attitude", "attitude_final"})
+SINGULAR_TERMS = frozenset({"shoulder", "base_com", "attitude", "attitude_final"})
 #: Default size of the regularising effort term, relative to the objective at the reference.
-AUTO_REGULARISATION = 1e-2
+AUTO_REGULARISATION = 0.05
+#: Inertia below which a joint counts as light, kg m^2 (the accel term's weight is w_effort times its square).
+ACCEL_INERTIA_REF = 0.05
 #: A term smaller than this at the reference is not divided by it (its scale is unknown).
 _NEGLIGIBLE = 1e-12
 
@@ -62,18 +77,40 @@ def regularisation_weight(spec: ObjectiveSpec, regularisation: float | None) -> 
     float
         The relative size of the effort term to add.
     """
-    if "effort" in spec.weights:
+    if "effort" in spec.weights or not set(spec.weights) <= SINGULAR_TERMS:
         return 0.0
-    if regularisation is None:
-        return AUTO_REGULARISATION if set(spec.weights) <= SINGULAR_TERMS else 0.0
-    return float(regularisation)
+    return AUTO_REGULARISATION if regularisation is None else float(regularisation)
 
 
 def needs_reference(spec: ObjectiveSpec, normalise: bool, regularisation: float | None) -> bool:
     """Whether solving ``spec`` first needs the least-effort reference motion."""
-    if spec.weights == {"effort": 1.0}:
+    if set(spec.weights) <= {"effort", "accel"}:
         return False
     return normalise or regularisation_weight(spec, regularisation) > 0.0
+
+
+def _with_accel(weights: dict[str, float], regularisation: float | None) -> dict[str, float]:
+    if regularisation == 0.0 or "effort" not in weights or "accel" in weights:
+        return weights
+    return {**weights, "accel": weights["effort"] * ACCEL_INERTIA_REF**2}
+
+
+def regularised_without_reference(spec: ObjectiveSpec, regularisation: float | None) -> ObjectiveSpec:
+    """The objective with the light-joint term, for objectives that need no reference motion.
+
+    Parameters
+    ----------
+    spec
+        The objective as written (with an effort term, or none of the singular terms).
+    regularisation
+        ``0`` leaves the objective as written.
+
+    Returns
+    -------
+    ObjectiveSpec
+        ``spec`` plus ``w_effort * I_ref^2 * accel`` when it has an effort term.
+    """
+    return ObjectiveSpec.from_weights(_with_accel(dict(spec.weights), regularisation))
 
 
 def term_values(motion: Motion, names: list[str] | tuple[str, ...]) -> dict[str, float]:
@@ -123,4 +160,4 @@ def effective_objective(spec: ObjectiveSpec, reference: dict[str, float], normal
     if eps > 0.0 and effort_ref > _NEGLIGIBLE:
         at_reference = sum(weights[name] * reference[name] for name in weights)
         weights["effort"] = eps * max(abs(at_reference), _NEGLIGIBLE) / effort_ref
-    return ObjectiveSpec.from_weights(weights)
+    return ObjectiveSpec.from_weights(_with_accel(weights, regularisation))

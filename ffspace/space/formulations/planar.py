@@ -291,7 +291,8 @@ class PlanarFormulation(Formulation):
         attitude_final_sq = (x_b[i_theta] - x_a[i_theta]) ** 2
         f_cost, f_mayer = objective_functions(
             problem.objective, x, tau,
-            {"moment_shoulder": tau_r, "moment_base_com": tau_r_com, "omega_base": v_full[2], "tau": tau},
+            {"moment_shoulder": tau_r, "moment_base_com": tau_r_com, "omega_base": v_full[2], "tau": tau,
+             "accel_arm": a_full[3:]},
             x_a, x_b, {"attitude_change_sq": attitude_final_sq})
         # the end effector in the base link frame: the configuration with the base CM at the
         # origin and zero attitude, shifted by the base CM's offset in the base link frame

@@ -194,7 +194,7 @@ class SpatialFormulation(Formulation):
         attitude_final_sq = 4.0 * ca.sumsqr(relative_vector(pose0[3:], xb[3:7]))
         lagrange, mayer = objective_functions(
             spec, x, u, {"moment_shoulder": w_shoulder[3:6], "moment_base_com": w_com[3:6], "omega_base": v[3:6],
-                         "tau": u},
+                         "tau": u, "accel_arm": a[6:]},
             xa, xb, {"attitude_change_sq": attitude_final_sq})
         # the end effector in the base link frame: the configuration at the identity base pose
         ee_base = dynamics.frame_placement(servicer.ee_frame)(q_dyn)[0]
