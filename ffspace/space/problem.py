@@ -72,7 +72,7 @@ class SolverOptions:
     degree
         Collocation points per interval of the initial mesh.
     max_mesh_iterations
-        Cap on mesh-refinement iterations; default 10.
+        Cap on mesh-refinement iterations; default 12 (free where refinement converges earlier).
     verify_tolerance
         Largest relative state error of the re-simulation for the solution
         to count as verified; default 1e-4 (of ``max(1, |x|)``: 1e-4 rad on an
@@ -89,7 +89,7 @@ class SolverOptions:
     tolerance: float = 1e-5
     intervals: int = 4
     degree: int = 10
-    max_mesh_iterations: int = 10
+    max_mesh_iterations: int = 12
     verify_tolerance: float | None = 1e-4
     switch_times: bool = True
 
