@@ -155,7 +155,7 @@ def test_unsupported_kind_is_a_clear_error(make):
     jid = model.addJoint(jid, joint, pin.SE3.Identity(), "odd_joint")
     model.appendBodyToJoint(jid, pin.Inertia.Random(), pin.SE3.Identity())
     with pytest.raises(ModelError) as info:
-        SymbolicDynamics(model, backend="ffspace")
+        SymbolicDynamics(model, backend="own")
     message = str(info.value)
     assert "odd_joint" in message and joint.shortname() in message
     assert "JointModelRevoluteUnaligned" in message  # the supported kinds are listed

@@ -7,7 +7,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ffspace.dynamics import SymbolicDynamics, pinocchio_casadi_available
+from ffspace.dynamics import SymbolicDynamics
 from ffspace.errors import ChoiceError, FFSpaceError, ModelError
 
 TWO_LINK_URDF = """<?xml version="1.0"?>
@@ -124,7 +124,7 @@ def test_paper_robot_reaction_moment_by_hand(paper):
 def test_functions_follow_the_contract(paper):
     model, dyn = paper
     assert dyn.nq == model.nq == 6 and dyn.nv == model.nv == 5
-    assert dyn.backend in ("ffspace", "pinocchio.casadi")
+    assert dyn.backend == "own"
     expected = {
         "mass_matrix": (["q"], ["M"]),
         "nonlinear_effects": (["q", "v"], ["nle"]),
@@ -137,6 +137,8 @@ def test_functions_follow_the_contract(paper):
         "integrate": (["q", "dv"], ["q_next"]),
         "difference": (["q0", "q1"], ["dv"]),
         "configuration_rate": (["q", "v"], ["qdot"]),
+        "rnea_derivatives": (["q", "v", "a"], ["dtau_dq", "dtau_dv", "dtau_da"]),
+        "aba_derivatives": (["q", "v", "tau"], ["da_dq", "da_dv", "da_dtau"]),
     }
     for name, (ins, outs) in expected.items():
         fn = getattr(dyn, name)
@@ -178,35 +180,9 @@ def test_gravity_is_honoured_like_pinocchio(two_link):
 
 def test_backend_errors(two_link):
     model, _ = two_link
-    with pytest.raises(ChoiceError, match="'auto', 'pinocchio', 'ffspace'"):
+    with pytest.raises(ChoiceError, match="'own', 'pinocchio'"):
         SymbolicDynamics(model, backend="numpy")
-    assert SymbolicDynamics(model, backend="ffspace").backend == "ffspace"
-
-
-def test_pinocchio_backend_agrees_or_explains(paper):
-    """With pinocchio.casadi both backends agree; without it, asking for it is a clear error."""
-    model, dyn = paper
-    if not pinocchio_casadi_available():
-        with pytest.raises(ModelError, match="conda-forge"):
-            SymbolicDynamics(model, backend="pinocchio")
-        assert SymbolicDynamics(model).backend == "ffspace"
-        return
-    other = SymbolicDynamics(model, backend="pinocchio")
-    assert other.backend == "pinocchio.casadi"
-    rng = np.random.default_rng(0)
-    pin.seed(0)
-    q = pin.randomConfiguration(model, -np.ones(6), np.ones(6))
-    v, a = rng.standard_normal(5), rng.standard_normal(5)
-    ours = SymbolicDynamics(model, backend="ffspace")
-    for name, args in [
-        ("mass_matrix", (q,)), ("nonlinear_effects", (q, v)), ("coriolis_matrix", (q, v)),
-        ("forward_dynamics", (q, v, a)), ("momentum", (q, v)), ("com", (q,)),
-        ("reaction_wrench", (q, v, a)), ("integrate", (q, v)),
-    ]:
-        out_a = getattr(ours, name)(*args)
-        out_b = getattr(other, name)(*args)
-        for x, y in zip(out_a if isinstance(out_a, tuple) else [out_a], out_b if isinstance(out_b, tuple) else [out_b]):
-            np.testing.assert_allclose(np.asarray(x), np.asarray(y), atol=1e-10, err_msg=name)
+    assert SymbolicDynamics(model).backend == "own"
 
 
 def test_unknown_frame_is_a_clear_error(paper):

@@ -1,99 +1,121 @@
-"""The ``pinocchio.casadi`` backend: Pinocchio's own algorithms on CasADi SX.
+"""``backend="pinocchio"``: Pinocchio's own C++ algorithms, instantiated on ``casadi::SX``.
 
-Only importable where Pinocchio was built with CasADi support (conda-forge); the PyPI
-``pin`` wheel lacks it (stack-of-tasks/pinocchio#2759).  It offers the same interface
-as :class:`ffspace.dynamics._transcription.Transcription`.  The Lie-group structure
-used by the Christoffel construction (tangent maps and brackets of the joints) is
-still taken from ffspace's joint models, which are exact and do not depend on the
-backend; a joint kind ffspace does not know therefore only blocks ``coriolis_matrix``
-and ``configuration_rate`` here, not the whole model.
-
-Not exercised by ffspace's test suite where ``pinocchio.casadi`` is missing.
+The functions come from ffspace's exporter (:mod:`._pinocchio_build`), compiled once
+against the installed ``pin`` and ``casadi`` wheels.  Each is an SX ``casadi.Function``;
+called on SX symbols it inlines into an expression, so
+:class:`~ffspace.dynamics.SymbolicDynamics` treats this class exactly like ffspace's own
+:class:`~._transcription.Transcription`, whose interface it implements.  Nothing here
+uses ffspace's joint models: the tangent map of the configuration space is the
+derivative of Pinocchio's ``integrate``, the Coriolis matrix Pinocchio's
+``computeCoriolisMatrix``, so every joint kind Pinocchio has is supported.
 """
 
 from __future__ import annotations
 
-import casadi as ca
-import pinocchio.casadi as cpin
+from functools import cached_property
+from typing import Any
 
-from ..errors import ModelError
-from ._transcription import Transcription
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+
+from ._pinocchio_build import export_model
 
 __all__: list[str] = []
 
 
-def _sx(x) -> ca.SX:
-    return ca.SX(x)
+class PinocchioSXTranscription:
+    """The :class:`~._transcription.Transcription` interface, delegated to Pinocchio's C++ code.
 
+    Parameters
+    ----------
+    model
+        The Pinocchio model.
 
-def _placement(M):
-    return _sx(M.rotation), _sx(M.translation)
+    Raises
+    ------
+    ExporterBuildError
+        If the exporter cannot be built (no C++ compiler, ...) or fails on the model.
+    """
 
+    name = "pinocchio"
 
-class PinocchioCasadiTranscription(Transcription):
-    """:class:`Transcription` with the algorithms delegated to ``pinocchio.casadi``."""
+    def __init__(self, model: pin.Model) -> None:
+        self.nq = model.nq
+        self.nv = model.nv
+        self.njoints = model.njoints
+        self.nframes = model.nframes
+        self.parents = [int(p) for p in model.parents]
+        self.levers = [np.asarray(I.lever, dtype=float).copy() for I in model.inertias]
+        self.functions = export_model(model)
 
-    name = "pinocchio.casadi"
+    # -- dynamics ---------------------------------------------------------------------
 
-    def __init__(self, model):
-        super().__init__(model)
-        self._cmodel = cpin.Model(model)
+    def crba(self, q: ca.SX) -> ca.SX:
+        return self.functions["crba"](q)
 
-    def _make_joints(self, model):
-        try:
-            return super()._make_joints(model)
-        except ModelError as error:
-            self._joint_error = error
-            return None
+    def rnea(
+        self, q: ca.SX, v: ca.SX, a: ca.SX, gravity: bool = True
+    ) -> tuple[ca.SX, list[Any], list[Any]]:
+        tau, f, liMi_R, liMi_p = self.functions["rnea"](q, v, a)
+        forces = [None] + [f[:, i - 1] for i in range(1, self.njoints)]
+        liMi = [None] + [
+            (liMi_R[:, 3 * (i - 1) : 3 * i], liMi_p[:, i - 1]) for i in range(1, self.njoints)
+        ]
+        return tau, forces, liMi
 
-    def tangent(self, q):
-        if self.joints is None:
-            raise self._joint_error
-        return super().tangent(q)
+    def nle(self, q: ca.SX, v: ca.SX) -> ca.SX:
+        return self.functions["nle"](q, v)
 
-    def ad(self, v):
-        if self.joints is None:
-            raise self._joint_error
-        return super().ad(v)
+    def aba(self, q: ca.SX, v: ca.SX, tau: ca.SX) -> ca.SX:
+        return self.functions["aba"](q, v, tau)
 
-    def _data(self):
-        # a fresh data per expression, so that symbolic results of different calls never mix
-        return self._cmodel.createData()
+    def coriolis(self, q: ca.SX, v: ca.SX) -> ca.SX:
+        return self.functions["coriolis"](q, v)
 
-    def crba(self, q):
-        M = _sx(cpin.crba(self._cmodel, self._data(), q))
-        # the C++ algorithm fills the upper triangle only
-        return ca.triu(M) + ca.triu(M, False).T
+    def rnea_derivatives(self, q: ca.SX, v: ca.SX, a: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+        return self.functions["rnea_derivatives"](q, v, a)
 
-    def rnea(self, q, v, a, gravity=True):
-        data = self._data()
-        tau = _sx(cpin.rnea(self._cmodel, data, q, v, a))
-        f = [None] + [_sx(data.f[i].vector) for i in range(1, self.njoints)]
-        liMi = [None] + [_placement(data.liMi[i]) for i in range(1, self.njoints)]
-        return tau, f, liMi
+    def aba_derivatives(self, q: ca.SX, v: ca.SX, tau: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+        return self.functions["aba_derivatives"](q, v, tau)
 
-    def momentum(self, q, v):
-        data = self._data()
-        cpin.computeCentroidalMomentum(self._cmodel, data, q, v)
-        c = _sx(data.com[0])
-        h_lin = _sx(data.hg.linear)
-        h_ang = _sx(data.hg.angular) + ca.cross(c, h_lin)
-        return ca.vertcat(h_lin, h_ang)
+    def momentum(self, q: ca.SX, v: ca.SX) -> ca.SX:
+        """``[linear; angular about the world origin]``, from the centroidal momentum."""
+        hg, com = self.functions["centroidal_momentum"](q, v)
+        h_lin = hg[0:3]
+        return ca.vertcat(h_lin, hg[3:6] + ca.cross(com, h_lin))
 
-    def com(self, q):
-        return _sx(cpin.centerOfMass(self._cmodel, self._data(), q))
+    def com(self, q: ca.SX) -> ca.SX:
+        return self.functions["com"](q)
 
-    def joint_kinematics(self, q, v, joint_index):
-        data = self._data()
-        if v is None:
-            cpin.forwardKinematics(self._cmodel, data, q)
-            return _placement(data.oMi[joint_index]), None
-        cpin.forwardKinematics(self._cmodel, data, q, v)
-        return _placement(data.oMi[joint_index]), _sx(data.v[joint_index].vector)
+    # -- frames -------------------------------------------------------------------------
 
-    def integrate(self, q, dv):
-        return _sx(cpin.integrate(self._cmodel, q, dv))
+    def frame_placement(self, q: ca.SX, frame_id: int) -> tuple[ca.SX, ca.SX]:
+        p, R = self.functions["frame_placements"](q)
+        return p[:, frame_id], R[:, 3 * frame_id : 3 * frame_id + 3]
 
-    def difference(self, q0, q1):
-        return _sx(cpin.difference(self._cmodel, q0, q1))
+    def frame_velocity(self, q: ca.SX, v: ca.SX, frame_id: int) -> ca.SX:
+        return self.functions["frame_velocities"](q, v)[:, frame_id]
 
+    def frame_jacobian(self, q: ca.SX, frame_id: int) -> ca.SX:
+        J = self.functions["frame_jacobians"](q)
+        return J[:, self.nv * frame_id : self.nv * (frame_id + 1)]
+
+    # -- Lie-group maps ---------------------------------------------------------------
+
+    def integrate(self, q: ca.SX, dv: ca.SX) -> ca.SX:
+        return self.functions["integrate"](q, dv)
+
+    def difference(self, q0: ca.SX, q1: ca.SX) -> ca.SX:
+        return self.functions["difference"](q0, q1)
+
+    @cached_property
+    def _tangent_function(self) -> ca.Function:
+        q = ca.SX.sym("q", self.nq)
+        dv = ca.SX.sym("dv", self.nv)
+        T = ca.jacobian(self.integrate(q, dv), dv)
+        return ca.Function("tangent", [q], [ca.substitute(T, dv, ca.SX.zeros(self.nv, 1))])
+
+    def tangent(self, q: ca.SX) -> ca.SX:
+        """``d integrate(q, e) / d e`` at ``e = 0``, differentiated from Pinocchio's integrate."""
+        return self._tangent_function(q)

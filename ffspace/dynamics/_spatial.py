@@ -13,20 +13,22 @@ Everything here is private to :mod:`ffspace.dynamics`.
 
 from __future__ import annotations
 
+from typing import Any
+
 import casadi as ca
 import numpy as np
 
 __all__: list[str] = []
 
-Placement = tuple  # (R: SX 3x3, p: SX 3x1)
+Placement = tuple[Any, Any]  # (R: SX 3x3, p: SX 3x1); SX is Any to mypy
 
 
-def _sx(value) -> ca.SX:
+def _sx(value: ca.SX) -> ca.SX:
     """A constant as SX, numeric zeros kept out of the sparsity so products skip them."""
     return ca.SX(ca.sparsify(ca.DM(np.asarray(value, dtype=float))))
 
 
-def skew(w) -> ca.SX:
+def skew(w: ca.SX) -> ca.SX:
     """The cross-product matrix of a 3-vector."""
     return ca.vertcat(
         ca.horzcat(0, -w[2], w[1]),
@@ -42,14 +44,14 @@ def skew(w) -> ca.SX:
 _SNAP = 1e-14
 
 
-def _snapped(value) -> np.ndarray:
+def _snapped(value: ca.SX) -> np.ndarray:
     a = np.array(value, dtype=float)
     a[np.abs(a) < _SNAP] = 0.0
     a[np.abs(np.abs(a) - 1.0) < _SNAP] = np.sign(a[np.abs(np.abs(a) - 1.0) < _SNAP])
     return a
 
 
-def placement_from_se3(M) -> Placement:
+def placement_from_se3(M: ca.SX) -> Placement:
     """A numeric ``pin.SE3`` as an SX placement (rotation and translation snapped, see ``_SNAP``)."""
     R = _snapped(M.rotation)
     p = _snapped(np.asarray(M.translation).reshape(3, 1))
@@ -63,13 +65,13 @@ def compose(aMb: Placement, bMc: Placement) -> Placement:
     return ca.mtimes(R_ab, R_bc), p_ab + ca.mtimes(R_ab, p_bc)
 
 
-def act_point(aMb: Placement, point_b) -> ca.SX:
+def act_point(aMb: Placement, point_b: ca.SX) -> ca.SX:
     """A point given in frame b, expressed in frame a."""
     R, p = aMb
     return p + ca.mtimes(R, point_b)
 
 
-def motion_act_inv(aMb: Placement, m_a) -> ca.SX:
+def motion_act_inv(aMb: Placement, m_a: ca.SX) -> ca.SX:
     """A motion in frame a expressed in frame b."""
     R, p = aMb
     w_a = m_a[3:6]
@@ -77,7 +79,7 @@ def motion_act_inv(aMb: Placement, m_a) -> ca.SX:
     return ca.vertcat(v_b, ca.mtimes(R.T, w_a))
 
 
-def force_act(aMb: Placement, f_b) -> ca.SX:
+def force_act(aMb: Placement, f_b: ca.SX) -> ca.SX:
     """A force in frame b (moment about b's origin) expressed in frame a."""
     R, p = aMb
     f_a = ca.mtimes(R, f_b[0:3])
@@ -85,7 +87,7 @@ def force_act(aMb: Placement, f_b) -> ca.SX:
     return ca.vertcat(f_a, n_a)
 
 
-def force_act_columns(aMb: Placement, F_b) -> ca.SX:
+def force_act_columns(aMb: Placement, F_b: ca.SX) -> ca.SX:
     """:func:`force_act` on each column of a 6xk matrix."""
     R, p = aMb
     F_lin = ca.mtimes(R, F_b[0:3, :])
@@ -93,14 +95,14 @@ def force_act_columns(aMb: Placement, F_b) -> ca.SX:
     return ca.vertcat(F_lin, F_ang)
 
 
-def motion_cross(m1, m2) -> ca.SX:
+def motion_cross(m1: ca.SX, m2: ca.SX) -> ca.SX:
     """The motion cross product ``m1 x m2``."""
     v1, w1 = m1[0:3], m1[3:6]
     v2, w2 = m2[0:3], m2[3:6]
     return ca.vertcat(ca.cross(w1, v2) + ca.cross(v1, w2), ca.cross(w1, w2))
 
 
-def motion_cross_force(m, f) -> ca.SX:
+def motion_cross_force(m: ca.SX, f: ca.SX) -> ca.SX:
     """The dual cross product ``m x* f``."""
     v, w = m[0:3], m[3:6]
     f_lin, f_ang = f[0:3], f[3:6]
@@ -112,13 +114,13 @@ class Inertia:
 
     __slots__ = ("mass", "h", "I_o")
 
-    def __init__(self, mass, h, I_o):
+    def __init__(self, mass: ca.SX, h: ca.SX, I_o: ca.SX) -> None:
         self.mass = mass
         self.h = h
         self.I_o = I_o
 
     @classmethod
-    def from_pinocchio(cls, inertia) -> "Inertia":
+    def from_pinocchio(cls, inertia: Any) -> "Inertia":
         """From a numeric ``pin.Inertia`` (rotational inertia about the CoM)."""
         m = float(inertia.mass)
         c = np.asarray(inertia.lever, dtype=float).reshape(3)
@@ -126,14 +128,14 @@ class Inertia:
         I_o = I_c + m * (np.dot(c, c) * np.eye(3) - np.outer(c, c))
         return cls(ca.SX(m), _sx((m * c).reshape(3, 1)), _sx(I_o))
 
-    def apply(self, m) -> ca.SX:
+    def apply(self, m: ca.SX) -> ca.SX:
         """The momentum ``I m`` of a motion ``m``."""
         v, w = m[0:3], m[3:6]
         f_lin = self.mass * v - ca.cross(self.h, w)
         f_ang = ca.mtimes(self.I_o, w) + ca.cross(self.h, v)
         return ca.vertcat(f_lin, f_ang)
 
-    def apply_columns(self, S) -> ca.SX:
+    def apply_columns(self, S: ca.SX) -> ca.SX:
         """:meth:`apply` on each column of a 6xk matrix."""
         V, W = S[0:3, :], S[3:6, :]
         h_hat = skew(self.h)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
@@ -13,51 +14,12 @@ from ..errors import ChoiceError, ModelError
 from . import _spatial as sp
 from ._transcription import Transcription
 
-__all__ = ["SymbolicDynamics", "BACKENDS", "pinocchio_casadi_available"]
+if TYPE_CHECKING:
+    from ._pinocchio_backend import PinocchioSXTranscription
 
-BACKENDS = ("auto", "pinocchio", "ffspace")
+__all__ = ["SymbolicDynamics", "BACKENDS"]
 
-
-def pinocchio_casadi_available() -> bool:
-    """Whether ``import pinocchio.casadi`` works in this environment."""
-    try:
-        import pinocchio.casadi  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
-def _cholesky_solve(M: ca.SX, b: ca.SX) -> ca.SX:
-    """Solve ``M x = b`` for a symmetric positive definite SX matrix by Cholesky.
-
-    Written out on SX (rather than ``ca.solve``, which falls back to a symbolic QR) so that
-    the graph stays small and the solve exploits symmetry.
-    """
-    n = M.shape[0]
-    L = [[None] * n for _ in range(n)]
-    for j in range(n):
-        s = M[j, j]
-        for k in range(j):
-            s = s - L[j][k] * L[j][k]
-        L[j][j] = ca.sqrt(s)
-        for i in range(j + 1, n):
-            s = M[i, j]
-            for k in range(j):
-                s = s - L[i][k] * L[j][k]
-            L[i][j] = s / L[j][j]
-    y = [None] * n
-    for i in range(n):
-        s = b[i]
-        for k in range(i):
-            s = s - L[i][k] * y[k]
-        y[i] = s / L[i][i]
-    x = [None] * n
-    for i in range(n - 1, -1, -1):
-        s = y[i]
-        for k in range(i + 1, n):
-            s = s - L[k][i] * x[k]
-        x[i] = s / L[i][i]
-    return ca.vertcat(*x)
+BACKENDS = ("own", "pinocchio")
 
 
 class SymbolicDynamics:
@@ -74,21 +36,26 @@ class SymbolicDynamics:
         base and its body the base; the arm is everything below it.  The model's gravity
         is honoured (set it to zero for orbit).
     backend
-        ``"pinocchio"`` uses ``pinocchio.casadi`` (conda-forge Pinocchio), ``"ffspace"``
-        ffspace's own transcription of the same algorithms, ``"auto"`` the former when
-        importable.
+        ``"own"``: ffspace's transcription of the algorithms in Python (no compiler needed;
+        the joint kinds of :data:`~ffspace.dynamics.SUPPORTED_JOINTS`).  ``"pinocchio"``:
+        Pinocchio's C++ algorithms instantiated on ``casadi::SX``, from a small exporter
+        compiled on first use against the installed ``pin`` and ``casadi`` wheels (needs a
+        C++17 compiler; a few minutes once, then cached, see ``docs/pinocchio_backend.md``);
+        every joint kind Pinocchio has.  Both give the same functions, names, shapes and
+        conventions.
 
     Raises
     ------
     ChoiceError
         If ``backend`` is not one of :data:`BACKENDS`.
     ModelError
-        If ``backend="pinocchio"`` but ``pinocchio.casadi`` cannot be imported, or (with the
-        ffspace backend) the model has a joint kind that is not supported, or it has no mass.
+        If the model has no mass, or (``"own"``) a joint kind that is not supported, or
+        (``"pinocchio"``, as its subclass ``ExporterBuildError``) the exporter cannot be
+        built or run (e.g. no C++ compiler: the message says how to get one).
 
     Notes
     -----
-    The Coriolis matrix is built from the Christoffel symbols of ``M`` (Crain & Ulrich,
+    With ``backend="own"`` the Coriolis matrix is built from the Christoffel symbols of ``M`` (Crain & Ulrich,
     eqs. 12-15), ``C_kj = sum_i c_ijk v_i`` with
     ``c_ijk = 1/2 (d_i M_kj + d_j M_ki - d_k M_ij)``, where ``d_i`` differentiates along
     velocity direction ``i`` (``q -> integrate(q, eps e_i)``), i.e. in exponential
@@ -97,31 +64,24 @@ class SymbolicDynamics:
     exponential coordinates then carries the Lie bracket at first order, which adds
     terms in ``ad(v)`` to the classical formula.  With them ``C v = nle`` and
     ``dM/dt - 2 C`` is skew-symmetric; for joints whose directions commute (revolute,
-    prismatic, a base in inertial coordinates) the terms vanish.
+    prismatic, a base in inertial coordinates) the terms vanish.  With
+    ``backend="pinocchio"`` it is Pinocchio's ``computeCoriolisMatrix``, which is the
+    same matrix (checked by :func:`ffspace.checks.compare_backends`).
     """
 
-    def __init__(self, model: pin.Model, backend: str = "auto"):
+    def __init__(self, model: pin.Model, backend: str = "own") -> None:
         if backend not in BACKENDS:
             raise ChoiceError("dynamics backend", backend, BACKENDS)
-        if backend == "auto":
-            backend = "pinocchio" if pinocchio_casadi_available() else "ffspace"
-        if backend == "pinocchio":
-            if not pinocchio_casadi_available():
-                raise ModelError(
-                    "dynamics backend 'pinocchio' needs pinocchio.casadi, which this Pinocchio "
-                    f"({pin.__version__}, probably the PyPI 'pin' wheel) does not provide "
-                    "(stack-of-tasks/pinocchio#2759); install Pinocchio from conda-forge, or use "
-                    "backend='ffspace' (same algorithms, transcribed by ffspace)"
-                )
-            from ._pinocchio_backend import PinocchioCasadiTranscription
-
-            self._tr = PinocchioCasadiTranscription(model)
-            self.backend = "pinocchio.casadi"
-        else:
-            self._tr = Transcription(model)
-            self.backend = "ffspace"
         if sum(float(I.mass) for I in model.inertias) <= 0.0:
             raise ModelError("the model has no mass: every body has zero mass")
+        self._tr: Transcription | PinocchioSXTranscription
+        if backend == "pinocchio":
+            from ._pinocchio_backend import PinocchioSXTranscription
+
+            self._tr = PinocchioSXTranscription(model)
+        else:
+            self._tr = Transcription(model)
+        self.backend = backend
         self.model = model
         self.nq = model.nq
         self.nv = model.nv
@@ -140,11 +100,6 @@ class SymbolicDynamics:
     def _M_expr(self) -> ca.SX:
         return self._tr.crba(self._q)
 
-    @cached_property
-    def _nle_expr(self) -> ca.SX:
-        tau, _, _ = self._tr.rnea(self._q, self._v, ca.SX.zeros(self.nv, 1))
-        return tau
-
     # -- functions ----------------------------------------------------------------------
 
     @cached_property
@@ -155,9 +110,8 @@ class SymbolicDynamics:
     @cached_property
     def nonlinear_effects(self) -> ca.Function:
         """``(q, v) -> nle[nv]``: RNEA with zero acceleration (Coriolis, centrifugal, gravity)."""
-        return ca.Function(
-            "nonlinear_effects", [self._q, self._v], [self._nle_expr], ["q", "v"], ["nle"]
-        )
+        nle = self._tr.nle(self._q, self._v)
+        return ca.Function("nonlinear_effects", [self._q, self._v], [nle], ["q", "v"], ["nle"])
 
     @cached_property
     def inverse_dynamics(self) -> ca.Function:
@@ -169,45 +123,50 @@ class SymbolicDynamics:
 
     @cached_property
     def forward_dynamics(self) -> ca.Function:
-        """``(q, v, tau) -> a[nv]``: solves ``M a = tau - nle`` (Cholesky on SX)."""
-        a = _cholesky_solve(self._M_expr, self._tau - self._nle_expr)
+        """``(q, v, tau) -> a[nv]``: ``M a = tau - nle`` (own: Cholesky on SX; pinocchio: ABA)."""
+        a = self._tr.aba(self._q, self._v, self._tau)
         return ca.Function(
             "forward_dynamics", [self._q, self._v, self._tau], [a], ["q", "v", "tau"], ["a"]
         )
 
     @cached_property
     def coriolis_matrix(self) -> ca.Function:
-        """``(q, v) -> C[nv, nv]``: from the Christoffel symbols of ``M`` (see class notes).
+        """``(q, v) -> C[nv, nv]``: the Christoffel Coriolis matrix (see class notes).
 
         ``C v`` equals the velocity part of :attr:`nonlinear_effects` and ``dM/dt - 2 C`` is
         skew-symmetric.
         """
-        # In exponential coordinates xi about q (q(xi) = integrate(q, xi)) the velocity is
-        # v = J(xi) dxi/dt with J = I - ad(xi)/2 + O(xi^2), so the mass matrix there is
-        # M~(xi) = J^T M(q(xi)) J and its derivatives at xi = 0 are
-        # D_i = d_i M + A_i^T M + M A_i, A_i = -ad(e_i)/2.  The classical Christoffel matrix
-        # of M~ gives C~ with C~ v = nle; C = C~ + M ad(v)/2 keeps C v (ad(v) v = 0) and
-        # makes dM/dt - 2C skew.  Written out with d_i M only:
-        #   C = (Mdot + W - W^T)/2 - ad(v)^T M/2 + (P^T - P)/4 + M ad(v)/2,
-        # W[:, j] = (d_j M) v,  Mdot = sum_i v_i d_i M,  P[k, j] = (M v) . ad(e_j) e_k.
-        q, v = self._q, self._v
-        M = self._M_expr
-        T = self._tr.tangent(q)
-        # W[:, j] = (d_j M) v ;  Mdot = sum_i v_i d_i M
-        W = ca.mtimes(ca.jacobian(ca.mtimes(M, v), q), T)
-        Mdot = ca.jtimes(M, q, ca.mtimes(T, v))
-        ad_v = self._tr.ad(v)
-        p = ca.mtimes(M, v)
-        # P[k, j] = p . [e_j, e_k]
-        ad_basis = ca.Function("ad", [v], [ad_v])
-        P = ca.horzcat(*[ca.mtimes(ad_basis(e).T, p) for e in np.eye(self.nv)])
-        C = (
-            0.5 * (Mdot + W - W.T)
-            - 0.5 * ca.mtimes(ad_v.T, M)
-            + 0.25 * (P.T - P)
-            + 0.5 * ca.mtimes(M, ad_v)
+        C = self._tr.coriolis(self._q, self._v)
+        return ca.Function("coriolis_matrix", [self._q, self._v], [C], ["q", "v"], ["C"])
+
+    @cached_property
+    def rnea_derivatives(self) -> ca.Function:
+        """``(q, v, a) -> (dtau_dq, dtau_dv, dtau_da)``, each ``[nv, nv]``: derivatives of RNEA.
+
+        As Pinocchio's ``computeRNEADerivatives``: ``dtau_dq`` is along the tangent
+        displacement ``q -> integrate(q, dq)`` (for revolute and prismatic joints, the plain
+        partial derivative), ``dtau_da = M``.  Own backend: CasADi's AD of RNEA; pinocchio
+        backend: Pinocchio's analytical derivatives.
+        """
+        out = self._tr.rnea_derivatives(self._q, self._v, self._a)
+        return ca.Function(
+            "rnea_derivatives", [self._q, self._v, self._a], list(out), ["q", "v", "a"],
+            ["dtau_dq", "dtau_dv", "dtau_da"],
         )
-        return ca.Function("coriolis_matrix", [q, v], [C], ["q", "v"], ["C"])
+
+    @cached_property
+    def aba_derivatives(self) -> ca.Function:
+        """``(q, v, tau) -> (da_dq, da_dv, da_dtau)``, each ``[nv, nv]``: derivatives of forward dynamics.
+
+        As Pinocchio's ``computeABADerivatives`` (``da_dq`` along the tangent displacement,
+        ``da_dtau = M^-1``).  Own backend: CasADi's AD of :attr:`forward_dynamics`; pinocchio
+        backend: Pinocchio's analytical derivatives.
+        """
+        out = self._tr.aba_derivatives(self._q, self._v, self._tau)
+        return ca.Function(
+            "aba_derivatives", [self._q, self._v, self._tau], list(out), ["q", "v", "tau"],
+            ["da_dq", "da_dv", "da_dtau"],
+        )
 
     @cached_property
     def momentum(self) -> ca.Function:
@@ -285,14 +244,13 @@ class SymbolicDynamics:
 
     # -- frames -------------------------------------------------------------------------
 
-    def _frame(self, name: str):
+    def _frame_id(self, name: str) -> int:
         frame_id = find_frame_id(self.model, name)
         if frame_id is None:
             names = [f.name for f in self.model.frames]
             shown = ", ".join(repr(n) for n in names[:40]) + (", ..." if len(names) > 40 else "")
             raise ModelError(f"unknown frame {name!r}; frames of the model: {shown}")
-        frame = self.model.frames[frame_id]
-        return int(frame.parentJoint), sp.placement_from_se3(frame.placement)
+        return frame_id
 
     def frame_placement(self, name: str) -> ca.Function:
         """``(q) -> (p[3], R[3, 3])``: placement of frame ``name`` in the world.
@@ -304,22 +262,11 @@ class SymbolicDynamics:
         """
         key = ("placement", name)
         if key not in self._frame_cache:
-            joint, jMf = self._frame(name)
-            oMj, _ = self._tr.joint_kinematics(self._q, None, joint)
-            R, p = sp.compose(oMj, jMf)
+            p, R = self._tr.frame_placement(self._q, self._frame_id(name))
             self._frame_cache[key] = ca.Function(
                 f"placement_{name}", [self._q], [p, R], ["q"], ["p", "R"]
             )
         return self._frame_cache[key]
-
-    def _frame_velocity_expr(self, name: str) -> ca.SX:
-        joint, jMf = self._frame(name)
-        oMj, v_joint = self._tr.joint_kinematics(self._q, self._v, joint)
-        R_j = oMj[0]
-        v_lin, w = v_joint[0:3], v_joint[3:6]
-        r = jMf[1]
-        # LOCAL_WORLD_ALIGNED: velocity of the frame origin and angular velocity, world axes
-        return ca.vertcat(ca.mtimes(R_j, v_lin + ca.cross(w, r)), ca.mtimes(R_j, w))
 
     def frame_velocity(self, name: str) -> ca.Function:
         """``(q, v) -> v[6]``: ``[linear; angular]`` velocity of frame ``name``, LOCAL_WORLD_ALIGNED.
@@ -331,7 +278,7 @@ class SymbolicDynamics:
         """
         key = ("velocity", name)
         if key not in self._frame_cache:
-            vel = self._frame_velocity_expr(name)
+            vel = self._tr.frame_velocity(self._q, self._v, self._frame_id(name))
             self._frame_cache[key] = ca.Function(
                 f"velocity_{name}", [self._q, self._v], [vel], ["q", "v"], ["v_frame"]
             )
@@ -347,8 +294,6 @@ class SymbolicDynamics:
         """
         key = ("jacobian", name)
         if key not in self._frame_cache:
-            vel = self._frame_velocity_expr(name)
-            # the velocity is linear in v, so its Jacobian w.r.t. v does not depend on v
-            J = ca.jacobian(vel, self._v)
+            J = self._tr.frame_jacobian(self._q, self._frame_id(name))
             self._frame_cache[key] = ca.Function(f"jacobian_{name}", [self._q], [J], ["q"], ["J"])
         return self._frame_cache[key]
