@@ -19,12 +19,14 @@ Cache layout, under :func:`cache_dir` (``$FFSPACE_CACHE_DIR``, else
 
 from __future__ import annotations
 
+import atexit
 import fcntl
 import hashlib
 import importlib.metadata
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -232,6 +234,26 @@ def _progress(message: str) -> None:
     print(f"ffspace: {message}", file=sys.stderr, flush=True)
 
 
+# compilers running now: a build in a daemon thread dies with the interpreter, its
+# compilers (in their own sessions) would not
+_live: set[subprocess.Popen[bytes]] = set()
+
+
+@atexit.register
+def _stop_live_compilers() -> None:
+    for proc in list(_live):
+        _kill_group(proc)
+
+
+def _kill_group(proc: subprocess.Popen[bytes]) -> None:
+    """Stop a compiler driver started in its own session, with the compiler proper it runs."""
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    proc.wait()
+
+
 def _compile(cxx: str, workdir: Path, jobs: int) -> dict[str, float]:
     """Compile the translation units, ``jobs`` at a time, and link; seconds per step."""
     compile_flags, link_flags = _flags()
@@ -240,30 +262,36 @@ def _compile(cxx: str, workdir: Path, jobs: int) -> dict[str, float]:
     seconds: dict[str, float] = {}
     objects = []
     failure = None
-    while (pending or running) and failure is None:
-        while pending and len(running) < jobs:
-            unit = pending.pop(0)
-            obj = workdir / (Path(unit).stem + ".o")
-            log = workdir / (Path(unit).stem + ".log")
-            with open(log, "w") as log_handle:
-                proc = subprocess.Popen(
-                    [cxx, *compile_flags, "-c", str(SOURCE_DIR / unit), "-o", str(obj)],
-                    stdout=log_handle, stderr=subprocess.STDOUT,
-                )
-            running[unit] = (proc, time.perf_counter(), log)
-            objects.append(obj)
-        time.sleep(0.2)
-        for unit, (proc, start, log) in list(running.items()):
-            if proc.poll() is None:
-                continue
-            del running[unit]
-            seconds[unit] = time.perf_counter() - start
-            if proc.returncode != 0:
-                failure = (unit, log)
-    if failure is not None:
+    try:
+        while (pending or running) and failure is None:
+            while pending and len(running) < jobs:
+                unit = pending.pop(0)
+                obj = workdir / (Path(unit).stem + ".o")
+                log = workdir / (Path(unit).stem + ".log")
+                with open(log, "w") as log_handle:
+                    # own session, so that stopping a unit stops its cc1plus too
+                    proc = subprocess.Popen(
+                        [cxx, *compile_flags, "-c", str(SOURCE_DIR / unit), "-o", str(obj)],
+                        stdout=log_handle, stderr=subprocess.STDOUT, start_new_session=True,
+                    )
+                running[unit] = (proc, time.perf_counter(), log)
+                _live.add(proc)
+                objects.append(obj)
+            time.sleep(0.2)
+            for unit, (proc, start, log) in list(running.items()):
+                if proc.poll() is None:
+                    continue
+                del running[unit]
+                _live.discard(proc)
+                seconds[unit] = time.perf_counter() - start
+                if proc.returncode != 0:
+                    failure = (unit, log)
+    finally:
+        # a failed unit, an interrupt (Ctrl-C does not reach the compilers' own sessions)
         for proc, _, _ in running.values():
-            proc.kill()
-            proc.wait()
+            _kill_group(proc)
+            _live.discard(proc)
+    if failure is not None:
         unit, log = failure
         tail = log.read_text(errors="replace")[-3000:]
         raise ExporterBuildError(
