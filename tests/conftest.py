@@ -93,3 +93,36 @@ def html_commands(html: str) -> list[dict]:
     import umsgpack
 
     return [umsgpack.unpackb(base64.b64decode(m)) for m in _HTML_COMMAND.findall(html)]
+
+
+# -- the Pinocchio backend's exporter ------------------------------------------------------------
+
+def pytest_collection_finish(session):
+    """Start compiling the Pinocchio backend's exporter now, so it overlaps the other tests.
+
+    Only when a collected test needs it, and only the first run on a machine (per
+    pin/casadi version) compiles; those tests wait through the ``pinocchio_exporter`` fixture.
+    """
+    if not any("pinocchio_exporter" in getattr(item, "fixturenames", ()) for item in session.items):
+        return
+    from ffspace.dynamics import start_build
+
+    try:
+        start_build()
+    except Exception:  # reported by the fixture, which knows whether to fail or skip
+        pass
+
+
+@pytest.fixture(scope="session")
+def pinocchio_exporter() -> Path:
+    """The compiled exporter of ``backend="pinocchio"``; in CI a failed build fails the test."""
+    import os
+
+    from ffspace.dynamics import ExporterBuildError, build_exporter
+
+    try:
+        return build_exporter()
+    except ExporterBuildError as error:
+        if os.environ.get("CI"):
+            pytest.fail(f"CI must build the Pinocchio exporter: {error}")
+        pytest.skip(f"the Pinocchio backend cannot be built here: {error}")

@@ -133,8 +133,8 @@ def check_invariants(
         The Pinocchio model: joint 1 a free flyer or planar joint (the base), gravity
         zero, at least one joint below the base.
     dynamics
-        Its :class:`~ffspace.dynamics.SymbolicDynamics`; built with ``backend="auto"`` if
-        omitted.
+        Its :class:`~ffspace.dynamics.SymbolicDynamics`; built with the default backend
+        (``"own"``) if omitted.
     samples
         Number of random states for the pointwise checks.
     seed

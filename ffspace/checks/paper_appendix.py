@@ -474,6 +474,8 @@ class AppendixReport:
     reference_checks
         ``name -> max abs difference`` of the independent derivation
         (paper Jacobians) against the model: M, C, the corrected eq. (36).
+    backend
+        The dynamics backend of the model side (``"own"`` or ``"pinocchio"``).
     """
 
     urdf: str
@@ -484,6 +486,7 @@ class AppendixReport:
     unexplained: list[str] = field(default_factory=list)
     reference_checks: dict[str, float] = field(default_factory=dict)
     tolerance: float = 1e-9
+    backend: str = "own"
 
     @property
     def disagree(self) -> list[str]:
@@ -499,6 +502,7 @@ class AppendixReport:
         """The ``ffspace check --paper --json`` object."""
         return {
             "urdf": self.urdf,
+            "backend": self.backend,
             "samples": self.samples,
             "entries": [asdict(e) for e in self.entries],
             "disagree": self.disagree,
@@ -514,7 +518,7 @@ class AppendixReport:
     def format_table(self) -> str:
         """A readable entry-by-entry table followed by the errata."""
         lines = [
-            f"Appendix A cross-check: {self.urdf}",
+            f"Appendix A cross-check: {self.urdf} (model: {self.backend} backend)",
             f"{self.samples} random states; agree = max |printed - model| <= "
             f"{self.tolerance:g} x max(1, |model|)",
             "",
@@ -555,8 +559,26 @@ def _random_states(n_samples: int, seed: int, limits: tuple[np.ndarray, np.ndarr
     return q, v, rng
 
 
+def _paper_coriolis_from_pinocchio(coords, dynamics) -> ca.Function:
+    """``computeCoriolisMatrix`` in the paper's coordinates: ``T^T C T + T^T M dT/dt``.
+
+    With ``v_pin = T(q) v`` the equations ``M_pin dv_pin/dt + C_pin v_pin = tau_pin``,
+    premultiplied by ``T^T``, read ``M dv/dt + (T^T C_pin T + T^T M_pin dT/dt) v = T^T tau_pin``,
+    and ``dM/dt - 2 C`` stays skew-symmetric: the Coriolis matrix of the minimal coordinates.
+    """
+    n = coords.n
+    q = ca.SX.sym("q", n)
+    v = ca.SX.sym("v", n)
+    q_pin, v_pin = coords.to_pinocchio_function(q, v)
+    T = ca.jacobian(v_pin, v)
+    T_dot = ca.reshape(ca.jtimes(ca.vec(T), q, v), n, n)
+    M_pin = dynamics.mass_matrix(q_pin)
+    C = T.T @ dynamics.coriolis_matrix(q_pin, v_pin) @ T + T.T @ M_pin @ T_dot
+    return ca.Function("C_paper_from_pinocchio", [q, v], [C], ["q", "v"], ["C"])
+
+
 def run_appendix_check(urdf_path: str | Path, samples: int = 200, seed: int = 0,
-                       tolerance: float = 1e-9) -> AppendixReport:
+                       tolerance: float = 1e-9, backend: str = "own") -> AppendixReport:
     """Compare Appendix A, as printed, with the model built from a URDF.
 
     Parameters
@@ -571,6 +593,11 @@ def run_appendix_check(urdf_path: str | Path, samples: int = 200, seed: int = 0,
         Seed of the random states.
     tolerance
         Relative agreement tolerance.
+    backend
+        Dynamics backend of the model side: ``"own"`` (M from ffspace's CRBA, C from its
+        Christoffel symbols in the paper's coordinates) or ``"pinocchio"`` (M from
+        Pinocchio's C++ CRBA on ``casadi::SX``, C from its ``computeCoriolisMatrix``
+        mapped to the paper's coordinates, see ``_paper_coriolis_from_pinocchio``).
 
     Returns
     -------
@@ -579,7 +606,10 @@ def run_appendix_check(urdf_path: str | Path, samples: int = 200, seed: int = 0,
     Raises
     ------
     UrdfError, ModelError
-        If the URDF is invalid or is not the paper's topology.
+        If the URDF is invalid or is not the paper's topology (or, with
+        ``backend="pinocchio"``, the exporter cannot be built).
+    ChoiceError
+        If ``backend`` is unknown.
     """
     from ..dynamics import SymbolicDynamics
     from ..model import load_servicer
@@ -587,12 +617,15 @@ def run_appendix_check(urdf_path: str | Path, samples: int = 200, seed: int = 0,
 
     servicer = load_servicer(urdf_path)
     params = PaperParameters.from_servicer(servicer)
-    coords = PlanarCoordinates(servicer, SymbolicDynamics(servicer.model))
+    dynamics = SymbolicDynamics(servicer.model, backend=backend)
+    coords = PlanarCoordinates(servicer, dynamics)
+    coriolis = (_paper_coriolis_from_pinocchio(coords, dynamics) if backend == "pinocchio"
+                else coords.coriolis_matrix)
     q, v, rng = _random_states(samples, seed, servicer.position_limits_arm)
 
     # .map stacks the 5x5 outputs horizontally: column block k is sample k.
     m_model = np.array(coords.mass_matrix.map(samples)(q.T)).reshape(5, samples, 5).transpose(0, 2, 1)
-    c_model = np.array(coords.coriolis_matrix.map(samples)(q.T, v.T)).reshape(5, samples, 5).transpose(0, 2, 1)
+    c_model = np.array(coriolis.map(samples)(q.T, v.T)).reshape(5, samples, 5).transpose(0, 2, 1)
 
     def diff_against_model(expression: str, matrix: np.ndarray, row: int, col: int):
         """(max absolute difference, max difference relative to max(1, |model|))."""
@@ -654,4 +687,5 @@ def run_appendix_check(urdf_path: str | Path, samples: int = 200, seed: int = 0,
         unexplained=unexplained,
         reference_checks=reference_checks,
         tolerance=tolerance,
+        backend=backend,
     )

@@ -103,8 +103,8 @@ def compare_with_pinocchio(
     model
         The Pinocchio model.
     dynamics
-        Its :class:`~ffspace.dynamics.SymbolicDynamics`; built with ``backend="auto"`` if
-        omitted.
+        Its :class:`~ffspace.dynamics.SymbolicDynamics`; built with the default backend
+        (``"own"``) if omitted.
     samples
         Number of random states (``pin.randomConfiguration`` within finite limits, normal
         velocities, accelerations and torques).
@@ -124,7 +124,9 @@ def compare_with_pinocchio(
         ``coriolis_times_v`` (C v against ``nonLinearEffects``), ``coriolis_skew``
         (dM/dt - 2C skew, with dM/dt = C_pin + C_pin^T from ``computeCoriolisMatrix``),
         ``coriolis_rnea_derivatives`` (C against 1/2 d nle/dv from
-        ``computeRNEADerivatives`` plus the Lie-bracket term), ``momentum``, ``com``,
+        ``computeRNEADerivatives`` plus the Lie-bracket term), ``coriolis_matrix`` (C
+        against ``computeCoriolisMatrix``), ``rnea_derivatives`` and ``aba_derivatives``
+        (against ``computeRNEADerivatives`` / ``computeABADerivatives``), ``momentum``, ``com``,
         ``integrate``, ``difference``, ``frame_*`` and, when joint 1 has children,
         ``reaction_wrench_shoulder`` / ``reaction_wrench_base_com``.
 
@@ -179,6 +181,15 @@ def compare_with_pinocchio(
         pin.computeRNEADerivatives(model, data, q, v, np.zeros(model.nv))
         C_indep = 0.5 * _arr(data.dtau_dv) + 0.5 * M_ref @ _lie_bracket_matrix(model, v)
         add("coriolis_rnea_derivatives", C, C_indep)
+        # the Christoffel matrix is also the one Pinocchio's recursive algorithm computes
+        add("coriolis_matrix", C, C_pin)
+
+        for got, ref in zip(dynamics.rnea_derivatives(q, v, a),
+                            pin.computeRNEADerivatives(model, data, q, v, a)):
+            add("rnea_derivatives", _arr(got), _arr(ref))
+        aba_ref = pin.computeABADerivatives(model, data, q, v, tau)
+        for got, ref in zip(dynamics.aba_derivatives(q, v, tau), aba_ref):
+            add("aba_derivatives", _arr(got), _arr(ref))
 
         pin.computeCentroidalMomentum(model, data, q, v)
         com_ref = _vec(data.com[0])

@@ -1,9 +1,13 @@
-"""``ffspace check URDF [--paper]``: is the model right?
+"""``ffspace check URDF [--paper] [--backend own|pinocchio|both]``: is the model right?
 
 Without ``--paper``: every symbolic function against numeric Pinocchio, and
 the physical invariants (M symmetric positive definite, dM/dt - 2C skew,
-momentum conserved along a torque-driven free motion).  With ``--paper``: the
-Appendix A matrices of Crain & Ulrich entry by entry, then the errata.
+momentum conserved along a torque-driven free motion).  ``--backend`` picks the
+symbolic dynamics checked: ffspace's own transcription (default), Pinocchio's C++
+algorithms on casadi::SX (compiled on first use, needs a C++ compiler), or both,
+which adds the three-way comparison own vs Pinocchio-SX vs numeric Pinocchio.
+With ``--paper``: the Appendix A matrices of Crain & Ulrich entry by entry, then
+the errata, against the chosen backend's M and C (``both``: each in turn).
 Exit status 1 when a check fails (for ``--paper``: a disagreement no erratum
 explains, or an independent reference that does not match the model).
 """
@@ -11,6 +15,7 @@ explains, or an independent reference that does not match the model).
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 
 from ._common import add_base_argument, print_json
 
@@ -31,6 +36,9 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--samples", type=int, default=None,
                         help="random states (default 200 with --paper, 20 otherwise)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the random states")
+    parser.add_argument("--backend", choices=("own", "pinocchio", "both"), default="own",
+                        help="symbolic dynamics to check: ffspace's own transcription, "
+                             "Pinocchio's C++ algorithms on casadi::SX, or both (three-way)")
     parser.add_argument("--json", action="store_true", help="one JSON object on stdout")
     parser.set_defaults(func=run)
 
@@ -41,34 +49,49 @@ def run(args: argparse.Namespace) -> int:
     return _run_numeric(args)
 
 
+def _backends(args: argparse.Namespace) -> tuple[str, ...]:
+    return ("own", "pinocchio") if args.backend == "both" else (args.backend,)
+
+
 def _run_paper(args: argparse.Namespace) -> int:
     from ..checks.paper_appendix import run_appendix_check
 
-    report = run_appendix_check(args.urdf, samples=args.samples or 200, seed=args.seed)
+    reports = [run_appendix_check(args.urdf, samples=args.samples or 200, seed=args.seed,
+                                  backend=backend) for backend in _backends(args)]
     if args.json:
-        print_json(report.to_dict())
+        dicts = [report.to_dict() for report in reports]
+        print_json(dicts[0] if len(dicts) == 1 else {"backends": dicts})
     else:
-        print(report.format_table())
-    return 0 if not report.unexplained and report.references_agree else 1
+        print("\n\n".join(report.format_table() for report in reports))
+    return 0 if all(not r.unexplained and r.references_agree for r in reports) else 1
 
 
 def _run_numeric(args: argparse.Namespace) -> int:
+    from ..checks.backends import compare_backends
     from ..checks.invariants import check_invariants
     from ..checks.pinocchio_reference import compare_with_pinocchio
     from ..dynamics import SymbolicDynamics
     from ..model import load_servicer
 
     servicer = load_servicer(args.urdf, base=args.base)
-    dynamics = SymbolicDynamics(servicer.model)
     samples = args.samples or 20
-    results = list(compare_with_pinocchio(servicer.model, dynamics, samples=samples, seed=args.seed))
-    results += list(check_invariants(servicer.model, dynamics, samples=samples, seed=args.seed))
+    model = servicer.model
+    backends = [SymbolicDynamics(model, backend=name) for name in _backends(args)]
+    results = []
+    for dynamics in backends:
+        prefix = f"{dynamics.backend}~numeric:" if len(backends) > 1 else ""
+        checks = list(compare_with_pinocchio(model, dynamics, samples=samples, seed=args.seed))
+        checks += list(check_invariants(model, dynamics, samples=samples, seed=args.seed))
+        results += [replace(r, name=prefix + r.name) for r in checks]
+    if len(backends) > 1:
+        results += compare_backends(model, backends[0], backends[1], samples=samples, seed=args.seed)
     passed = all(r.passed for r in results)
+    backend_names = ", ".join(d.backend for d in backends)
     if args.json:
         print_json({
             "urdf": str(args.urdf),
             "base": servicer.base_kind,
-            "backend": dynamics.backend,
+            "backend": args.backend,
             "nq": servicer.nq,
             "nv": servicer.nv,
             "samples": samples,
@@ -82,7 +105,7 @@ def _run_numeric(args: argparse.Namespace) -> int:
     else:
         print(f"ffspace check: {args.urdf}")
         print(f"base {servicer.base_kind}, nq = {servicer.nq}, nv = {servicer.nv}, "
-              f"backend {dynamics.backend}, {samples} random states")
+              f"backend {backend_names}, {samples} random states")
         print()
         width = max(len(r.name) for r in results)
         print(f"{'check':<{width}}  {'max abs err':>12}  {'max rel err':>12}  {'tol':>8}  result")
