@@ -1,27 +1,29 @@
-"""Benchmark of ffspace.dynamics: build time and evaluation time.
+"""Benchmark of ffspace.dynamics, both backends: expression size, build and evaluation time.
 
-Run:  python benchmarks/bench_dynamics.py [--repeat N]
+Run:  python benchmarks/bench_dynamics.py [--repeat N] [--backends own pinocchio]
+
+Models: the paper's 2-link servicer (planar base), a UR5 and a Panda (7 arm joints and
+2 prismatic fingers) mounted on a 6-DoF spatial base with ffspace.model.mount.
 
 Prints two tables of medians:
 
-* build time of every SymbolicDynamics function (mass matrix, nle, Coriolis, inverse and
-  forward dynamics, momentum, CoM, reaction wrench, Lie maps, end-effector frame
-  placement / velocity / Jacobian) for the paper robot (target < 0.3 s) and for a 7-DoF
-  arm on a 6-DoF free flyer (target < 3 s);
-* time per evaluation of M and nle: numeric Pinocchio, CasADi interpreted (SX virtual
-  machine) and CasADi code-generated and compiled with gcc -O2 (skipped when no C
-  compiler is found).  "call" is one call from Python (dominated by CasADi's Python
-  overhead, ~50 us); "in map" is the cost per evaluation inside one ``Function.map`` of
-  1000 evaluations, which is what an optimiser that embeds the functions pays.
+* build: seconds to build the functions below (Python side: the own transcription, or
+  loading Pinocchio's exported functions from the cache and inlining them; the exporter's
+  one-time compile is not included, its time is in ``build.json`` of the cache);
+* per quantity -- M, nle, forward dynamics (own: Cholesky of M on SX; pinocchio: ABA),
+  their Jacobians by CasADi's AD (M w.r.t. q; nle w.r.t. (q, v); forward dynamics
+  w.r.t. (q, v, tau)), and Pinocchio's analytical ABA derivatives -- the number of SX
+  instructions (``n_instructions``) and the time per evaluation inside one
+  ``Function.map`` of 200 evaluations (CasADi's SX virtual machine), which is what an
+  optimiser that embeds the functions pays.  The numbers of instructions are exact and
+  machine-independent; the times are medians on a shared machine.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib.metadata
-import shutil
 import statistics
-import subprocess
 import tempfile
 import time
 from pathlib import Path
@@ -31,132 +33,118 @@ import numpy as np
 import pinocchio as pin
 
 from ffspace.dynamics import SymbolicDynamics
+from ffspace.model import load_servicer
+from ffspace.model.mount import mount_arm
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER_URDF = REPO / "robots" / "crain_ulrich_2dof.urdf"
-BUILD_TARGETS = {"paper 2-link, planar base": 0.3, "panda, free flyer": 3.0, "xarm7, free flyer": 3.0}
-MEMBERS = (
-    "mass_matrix", "nonlinear_effects", "coriolis_matrix", "inverse_dynamics",
-    "forward_dynamics", "momentum", "com", "reaction_wrench", "integrate", "difference",
-)
+N_MAP = 200
 
 
-def _models() -> dict[str, tuple[pin.Model, str]]:
-    models = {}
-    paper = pin.buildModelFromUrdf(str(PAPER_URDF))
-    paper.gravity.setZero()
-    models["paper 2-link, planar base"] = (paper, "end_effector")
+def _models(workdir: Path) -> dict[str, pin.Model]:
+    models = {"paper 2-link, planar": load_servicer(PAPER_URDF).model}
     dist = importlib.metadata.distribution("example-robot-data")
-    robots = Path(dist.locate_file("cmeel.prefix/share/example-robot-data/robots"))
+    robots = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")))
     arms = {
-        "panda, free flyer": ("panda_description/urdf/panda.urdf", "panda_hand_tcp"),  # 7 + 2 fingers
-        "xarm7, free flyer": ("xarm_description/urdf/xarm7.urdf", None),
+        "ur5, spatial": "ur_description/urdf/ur5_robot.urdf",
+        "panda 7+2, spatial": "panda_description/urdf/panda.urdf",
     }
-    for label, (rel, ee) in arms.items():
-        arm = pin.buildModelFromUrdf(str(robots / rel), pin.JointModelFreeFlyer())
-        arm.gravity.setZero()
-        models[label] = (arm, ee or arm.frames[-1].name)
+    for label, rel in arms.items():
+        out = mount_arm(robots / rel, 800.0, (100.0, 120.0, 140.0), (0.4, 0.0, 0.3),
+                        base_kind="spatial", out_path=workdir / f"{label.split(',')[0]}.urdf")
+        models[label] = load_servicer(out).model
     return models
 
 
-def _build_all(model, ee_frame):
-    t0 = time.perf_counter()
-    dyn = SymbolicDynamics(model)
-    for name in MEMBERS:
-        getattr(dyn, name)
-    dyn.frame_placement(ee_frame)
-    dyn.frame_velocity(ee_frame)
-    dyn.frame_jacobian(ee_frame)
-    return time.perf_counter() - t0, dyn
+def _quantities(dyn: SymbolicDynamics) -> dict[str, ca.Function]:
+    nq, nv = dyn.nq, dyn.nv
+    q, v, tau = ca.SX.sym("q", nq), ca.SX.sym("v", nv), ca.SX.sym("tau", nv)
+    M = dyn.mass_matrix(q)
+    nle = dyn.nonlinear_effects(q, v)
+    a = dyn.forward_dynamics(q, v, tau)
+    x = ca.vertcat(q, v, tau)
+    out = {
+        "M": dyn.mass_matrix,
+        "nle": dyn.nonlinear_effects,
+        "fd": dyn.forward_dynamics,
+        "dM/dq": ca.Function("jac_M", [q], [ca.jacobian(ca.vec(M), q)], ["q"], ["J"]),
+        "dnle/d(q,v)": ca.Function("jac_nle", [q, v], [ca.jacobian(nle, ca.vertcat(q, v))],
+                                   ["q", "v"], ["J"]),
+        "dfd/d(q,v,tau)": ca.Function("jac_fd", [q, v, tau], [ca.jacobian(a, x)],
+                                      ["q", "v", "tau"], ["J"]),
+    }
+    if dyn.backend == "pinocchio":
+        out["aba_derivatives"] = dyn.aba_derivatives
+    return out
 
 
-def _per_call(fn, n: int, repeat: int) -> float:
-    """Median over ``repeat`` runs of the mean time of ``n`` calls, in microseconds."""
+def _per_eval_us(fn: ca.Function, args: list[np.ndarray], repeat: int) -> float:
+    """Median over ``repeat`` runs of the time per evaluation inside one map, microseconds."""
+    mapped = fn.map(N_MAP)
+    stacked = [np.column_stack([a] * N_MAP) for a in args]
+    mapped(*stacked)  # warm-up
     times = []
     for _ in range(repeat):
         t0 = time.perf_counter()
-        for _ in range(n):
-            fn()
-        times.append((time.perf_counter() - t0) / n)
+        mapped(*stacked)
+        times.append((time.perf_counter() - t0) / N_MAP)
     return 1e6 * statistics.median(times)
-
-
-def _compiled(fn: ca.Function, workdir: Path) -> ca.Function | None:
-    cc = shutil.which("gcc") or shutil.which("cc")
-    if cc is None:
-        return None
-    c_file = fn.generate(f"{fn.name()}.c", {"with_header": False})
-    src = Path(c_file)
-    target = workdir / f"{fn.name()}.c"
-    shutil.move(str(src), target)
-    lib = workdir / f"lib{fn.name()}.so"
-    subprocess.run([cc, "-O2", "-shared", "-fPIC", str(target), "-o", str(lib)], check=True)
-    return ca.external(fn.name(), str(lib))
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--repeat", type=int, default=5, help="repetitions per measurement")
+    parser.add_argument("--repeat", type=int, default=7, help="repetitions per measurement")
+    parser.add_argument("--backends", nargs="+", default=["own", "pinocchio"],
+                        choices=["own", "pinocchio"], help="backends to measure")
     args = parser.parse_args()
-    models = _models()
+    rng = np.random.default_rng(0)
+    with tempfile.TemporaryDirectory() as tmp:
+        models = _models(Path(tmp))
 
-    print("Build time of all SymbolicDynamics functions (median of %d)" % args.repeat)
-    print(f"{'model':<28s} {'nq':>3s} {'nv':>3s} {'build [s]':>10s} {'target [s]':>10s}  status")
-    built = {}
-    for label, (model, ee) in models.items():
-        times = []
-        for _ in range(args.repeat):
-            elapsed, dyn = _build_all(model, ee)
-            times.append(elapsed)
-        built[label] = dyn
-        median = statistics.median(times)
-        target = BUILD_TARGETS[label]
-        status = "ok" if median < target else "MISSED"
-        print(f"{label:<28s} {model.nq:>3d} {model.nv:>3d} {median:>10.3f} {target:>10.1f}  {status}")
+    print(f"Build of the functions (median of {args.repeat}), s")
+    print(f"{'model':<22s} {'nq':>3s} {'nv':>3s}" + "".join(f" {b:>10s}" for b in args.backends))
+    built: dict[tuple[str, str], dict[str, ca.Function]] = {}
+    for label, model in models.items():
+        cells = []
+        for backend in args.backends:
+            SymbolicDynamics(model, backend)  # the exporter and the model's export, once
+            times = []
+            for _ in range(args.repeat):
+                t0 = time.perf_counter()
+                fns = _quantities(SymbolicDynamics(model, backend))
+                times.append(time.perf_counter() - t0)
+            built[(label, backend)] = fns
+            cells.append(f" {statistics.median(times):>10.3f}")
+        print(f"{label:<22s} {model.nq:>3d} {model.nv:>3d}" + "".join(cells))
 
     print()
-    print("Time per evaluation, microseconds (median of %d runs)" % args.repeat)
-    print(
-        f"{'model':<28s} {'qty':<4s} {'pinocchio':>10s} {'SX call':>9s} {'SX in map':>10s}"
-        f" {'gcc call':>9s} {'gcc in map':>11s}"
-    )
-    rng = np.random.default_rng(0)
-    n_map = 1000
-    with tempfile.TemporaryDirectory() as tmp:
-        workdir = Path(tmp)
-        for label, (model, _) in models.items():
-            dyn = built[label]
-            data = model.createData()
-            pin.seed(0)
-            lower = np.clip(model.lowerPositionLimit, -np.pi, np.pi)
-            upper = np.clip(model.upperPositionLimit, -np.pi, np.pi)
-            q = pin.randomConfiguration(model, lower, upper)
-            v = rng.standard_normal(model.nv)
-            Q = np.column_stack([q] * n_map)
-            V = np.column_stack([v] * n_map)
-            cases = {
-                "M": (lambda: pin.crba(model, data, q), dyn.mass_matrix, (q,), (Q,)),
-                "nle": (lambda: pin.nonLinearEffects(model, data, q, v), dyn.nonlinear_effects, (q, v), (Q, V)),
-            }
-            for quantity, (pin_call, fn, fn_args, map_args) in cases.items():
-                n = 2000
-                t_pin = _per_call(pin_call, n, args.repeat)
-                t_sx = _per_call(lambda: fn(*fn_args), n, args.repeat)
-                mapped = fn.map(n_map)
-                t_sx_map = _per_call(lambda: mapped(*map_args), 20, args.repeat) / n_map
-                try:
-                    compiled = _compiled(fn, workdir)
-                    compiled_map = _compiled(mapped, workdir)
-                except (subprocess.CalledProcessError, OSError):
-                    compiled = compiled_map = None
-                if compiled is not None:
-                    assert np.allclose(np.asarray(compiled(*fn_args)), np.asarray(fn(*fn_args)))
-                    t_c = _per_call(lambda: compiled(*fn_args), n, args.repeat)
-                    t_c_map = _per_call(lambda: compiled_map(*map_args), 20, args.repeat) / n_map
-                    gcc = f"{t_c:>9.1f} {t_c_map:>11.2f}"
-                else:
-                    gcc = f"{'(no gcc)':>9s} {'(no gcc)':>11s}"
-                print(f"{label:<28s} {quantity:<4s} {t_pin:>10.1f} {t_sx:>9.1f} {t_sx_map:>10.2f} {gcc}")
+    print(f"n_instructions and time per evaluation in a map of {N_MAP} "
+          f"(median of {args.repeat}), us")
+    header = f"{'model':<22s} {'quantity':<16s}"
+    for b in args.backends:
+        header += f" {b + ' n_instr':>17s} {b + ' us':>13s}"
+    print(header)
+    for label, model in models.items():
+        pin.seed(0)
+        lower = np.clip(model.lowerPositionLimit, -np.pi, np.pi)
+        upper = np.clip(model.upperPositionLimit, -np.pi, np.pi)
+        q = pin.randomConfiguration(model, lower, upper)
+        v, tau = rng.standard_normal(model.nv), rng.standard_normal(model.nv)
+        values = {"q": q, "v": v, "tau": tau}
+        names = list(built[(label, args.backends[0])])
+        for b in args.backends[1:]:
+            names += [n for n in built[(label, b)] if n not in names]
+        for quantity in names:
+            row = f"{label:<22s} {quantity:<16s}"
+            for backend in args.backends:
+                fn = built[(label, backend)].get(quantity)
+                if fn is None:
+                    row += f" {'-':>17s} {'-':>13s}"
+                    continue
+                fn_args = [values[name] for name in fn.name_in()]
+                t = _per_eval_us(fn, fn_args, args.repeat)
+                row += f" {fn.n_instructions():>17d} {t:>13.2f}"
+            print(row)
     return 0
 
 
