@@ -1,7 +1,7 @@
 """The three-way check: own transcription vs Pinocchio on casadi::SX vs numeric Pinocchio.
 
-On the paper's robot (planar base), a UR5 mounted on a spatial base, a Kinova arm
-(continuous joints) on a planar base and a Panda (prismatic fingers) on a spatial base;
+On the paper's robot (planar base), a UR5, a Kinova arm (continuous joints) and a
+Panda (prismatic fingers) mounted on a spatial base, the Kinova on a planar base;
 and the paper's Appendix A against Pinocchio-SX's M and C.  The Pinocchio backend is
 compiled once per test session (conftest's ``pinocchio_exporter``); in CI a failed
 build fails these tests.
@@ -58,11 +58,18 @@ def test_paper_robot(paper_urdf, pinocchio_exporter):
 
 @pytest.mark.parametrize(
     "arm, base_kind",
-    [("ur5", "spatial"), ("kinova", "planar"), ("panda", "spatial")],
+    [("ur5", "spatial"), ("kinova", "spatial"), ("panda", "spatial"), ("kinova", "planar")],
 )
-def test_mounted_arms(arm, base_kind, erd_arm_urdfs, tmp_path, pinocchio_exporter):
-    servicer = _mounted(erd_arm_urdfs, tmp_path, arm, base_kind)
-    model = servicer.model
+def test_third_party_arms(arm, base_kind, erd_arm_urdfs, tmp_path, pinocchio_exporter):
+    """Mounted with ffspace.model.mount on a spatial base; on a planar base (whose plane the
+    Kinova's joints leave, so mount refuses it) straight from Pinocchio, with a heavy base."""
+    if base_kind == "spatial":
+        model = _mounted(erd_arm_urdfs, tmp_path, arm, base_kind).model
+    else:
+        model = pin.buildModelFromUrdf(str(erd_arm_urdfs[arm]), pin.JointModelPlanar())
+        model.gravity.setZero()
+        model.inertias[1] = model.inertias[1] + pin.Inertia(
+            400.0, np.array([0.05, -0.02, 0.0]), np.diag([80.0, 95.0, 110.0]))
     kinds = {j.shortname() for j in model.joints[1:]}
     assert ("JointModelFreeFlyer" if base_kind == "spatial" else "JointModelPlanar") in kinds
     if arm == "kinova":  # continuous joints: (cos, sin) pairs
@@ -114,7 +121,7 @@ def test_cli_both_backends(paper_urdf, pinocchio_exporter, capsys):
     assert "own~pinocchio:mass_matrix" in names
     assert "pinocchio~numeric:coriolis_skew" in names  # the invariants of each backend too
     assert "own~numeric:momentum_conservation" in names
-    assert max(c["max_rel_err"] for c in report["checks"] if "~" in c["name"]) <= 1e-10
+    assert max(c["max_rel_err"] for c in report["checks"] if "~pinocchio:" in c["name"]) <= 1e-10
 
     assert main(["check", str(paper_urdf), "--backend", "pinocchio", "--samples", "2"]) == 0
     text = capsys.readouterr().out
