@@ -198,3 +198,23 @@ def test_build_compiles_links_and_caches(monkeypatch, tmp_path):
     # a background build of a cached exporter does nothing and reports nothing
     build.start_build()
     assert build.build_exporter(quiet=True) == exe
+    # in a fresh cache: started in the background, waited for by the next build_exporter
+    monkeypatch.setenv(build.CACHE_ENV, str(tmp_path / "cache2"))
+    build.start_build()
+    assert "build" in build._background
+    fresh = build.build_exporter(quiet=True)
+    assert fresh.is_relative_to(tmp_path / "cache2") and fresh.is_file()
+    assert "build" not in build._background
+
+
+def test_a_failed_background_build_is_reported_by_the_next_call(monkeypatch, tmp_path):
+    src = tmp_path / "src"
+    src.mkdir()
+    for unit in build.TRANSLATION_UNITS:
+        (src / unit).write_text("int main() { return 0; }\n" if unit == "main.cpp" else "#error nope\n")
+    monkeypatch.setattr(build, "SOURCE_DIR", src)
+    monkeypatch.setenv(build.CACHE_ENV, str(tmp_path / "cache"))
+    build.start_build()
+    with pytest.raises(build.ExporterBuildError, match="nope"):
+        build.build_exporter(quiet=True)
+    assert "build" not in build._background and not build._background_errors
