@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from ffspace.ocp import Mesh, MeshRefinement, OptimalControlProblem, VerifyOptions, solve, verify_solution
-from ffspace.space.results import contract_status
+from ffspace.space.record import contract_status
 
 GARG_J = -4.0 / (1.0 + 3.0 * np.exp(5.0))
 
@@ -50,7 +50,7 @@ def test_refinement_stopped_at_its_cap_above_tol_is_not_optimal():
     assert ver.notes == (f"tolerance not reached: mesh error estimate {ver.mesh_error:.2g} > tol 1e-13",)
     # the re-simulation itself passed: its numbers are below their tolerances
     assert ver.max_state_error <= loose.state_tol
-    # solution.json's status word follows (space/results.py reads `verified`)
+    # solution.json's status word follows (space/record.py reads `verified`)
     assert contract_status(sol) == "unverified"
     assert "NOT verified" in repr(sol)
 
