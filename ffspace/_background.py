@@ -15,15 +15,55 @@ from __future__ import annotations
 import importlib
 import multiprocessing
 import os
+import signal
 import sys
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
 from typing import Any
 
-__all__ = ["Background", "collect"]
+__all__ = ["Background", "collect", "die_with_parent"]
+
+_PR_SET_PDEATHSIG = 1
 
 
-def _preload(modules: Sequence[str]) -> None:
+def die_with_parent(parent_pid: int, signum: int = signal.SIGKILL) -> None:
+    """Have the kernel send ``signum`` to this process when its parent dies (Linux).
+
+    Parameters
+    ----------
+    parent_pid
+        The PID the parent had when it started this process: if the parent is
+        already gone (the process was re-parented before the request took
+        effect), exit at once.
+    signum
+        The signal to receive.
+
+    Notes
+    -----
+    ``PR_SET_PDEATHSIG`` fires when the *thread* that forked the process
+    ends; :class:`Background` and the viewer fork from the main thread.  A
+    no-op where ``prctl`` is unavailable (not Linux); there the parent's own
+    clean-up is all there is.
+    """
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, int(signum), 0, 0, 0)
+        except (OSError, AttributeError):
+            return
+    if os.getppid() != parent_pid:
+        os._exit(1)
+
+
+def _helper_start(parent_pid: int, modules: Sequence[str]) -> None:
+    # A helper dies with the parent (a SIGKILLed `ffspace solve` must not leave
+    # 100 MB processes behind), and leaves Ctrl-C and SIGTERM to the parent,
+    # which stops it (a terminal sends SIGINT to the whole process group).
+    die_with_parent(parent_pid)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     for name in modules:
         try:
             importlib.import_module(name)
@@ -60,7 +100,7 @@ class Background:
         if workers > 0 and sys.platform.startswith("linux") and \
                 "fork" in multiprocessing.get_all_start_methods():
             self._pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork"),
-                                             initializer=_preload, initargs=(tuple(preload),))
+                                             initializer=_helper_start, initargs=(os.getpid(), tuple(preload)))
             # the first submit forks every helper (the 'fork' context launches them all up front)
             self._pool.submit(_noop)
 
@@ -90,11 +130,34 @@ class Background:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
 
+    def terminate(self) -> None:
+        """Stop the helpers now, abandoning their tasks (after an error or Ctrl-C)."""
+        if self._pool is None:
+            return
+        # ProcessPoolExecutor has no public way to stop running tasks before
+        # Python 3.14; its worker processes are terminated directly.
+        processes = list((getattr(self._pool, "_processes", None) or {}).values())
+        for proc in processes:
+            if proc.is_alive():
+                proc.terminate()
+        for proc in processes:
+            proc.join(timeout=2.0)
+            if proc.is_alive():
+                proc.kill()
+                proc.join()
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        self._pool = None
+
     def __enter__(self) -> "Background":
         return self
 
-    def __exit__(self, *exc_info: Any) -> None:
-        self.shutdown()
+    def __exit__(self, exc_type: Any, *exc_info: Any) -> None:
+        # On an exception (Ctrl-C above all) nothing waits for a figure that
+        # will be discarded; otherwise every task finishes first.
+        if exc_type is not None:
+            self.terminate()
+        else:
+            self.shutdown()
 
 
 def collect(futures: dict[str, Future]) -> dict[str, Any]:

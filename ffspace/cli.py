@@ -9,10 +9,14 @@ stderr with exit status 2, never as a traceback.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import re
 import sys
-from collections.abc import Sequence
+import warnings
+from collections.abc import Iterator, Sequence
 
+from ._interrupt import exit_status, handling_signals
 from .errors import FFSpaceError
 
 __all__ = ["main", "build_parser"]
@@ -26,6 +30,37 @@ def _load_command_modules() -> list:
     return [importlib.import_module(f"ffspace.commands.{name}") for name in _COMMAND_MODULES]
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with every spelling of a negative number read as a value.
+
+    Python 3.11's argparse takes ``-1e-05`` (and ``-inf``) in a list such as
+    ``--v 0 -1e-05`` for an unknown option; no ffspace option looks like a
+    number, so any token that reads as one is a value (a non-finite one is
+    then refused by the command with a message).
+    """
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(
+            r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
+
+
+@contextlib.contextmanager
+def _one_line_warnings(command: str) -> Iterator[None]:
+    # A warning (a refused mesh, a capped frame count) reads like the error
+    # lines: "ffspace play: warning: ...", without Python's source line.
+    previous = warnings.formatwarning
+
+    def fmt(message, category, filename, lineno, line=None) -> str:
+        return f"ffspace {command}: warning: {message}\n"
+
+    warnings.formatwarning = fmt
+    try:
+        yield
+    finally:
+        warnings.formatwarning = previous
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The top-level parser with every available subcommand.
 
@@ -34,7 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
     argparse.ArgumentParser
         One subparser per module of :mod:`ffspace.commands`.
     """
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="ffspace",
         description="Optimal motion planning for free-floating space manipulators.",
     )
@@ -61,18 +96,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     int
         The process exit status: the subcommand's, 2 on bad input (an
         :class:`ffspace.errors.FFSpaceError`, printed as one line), 130 on
-        Ctrl-C.
+        Ctrl-C (SIGINT), 143 on SIGTERM; on either, "interrupted" is printed
+        and any results directory is left as it was.
     """
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.func(args) or 0)
+        with handling_signals(), _one_line_warnings(args.command):
+            return int(args.func(args) or 0)
     except FFSpaceError as exc:
         print(f"ffspace {args.command}: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        print(f"ffspace {args.command}: interrupted", file=sys.stderr)
+        return exit_status(exc)
     except BrokenPipeError:
         # Output piped into `head` and the like: not an error of ours.
         sys.stderr.close()

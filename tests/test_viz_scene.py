@@ -78,7 +78,7 @@ def test_missing_meshes_warn_and_get_a_stand_in(write_urdf, paper_urdf):
 def test_unreadable_mesh_format_warns(write_urdf, paper_urdf, tmp_path):
     (tmp_path / "part.ply").write_text("ply\n")
     servicer = load_servicer(write_urdf(_with_link2_visual(paper_urdf, '<mesh filename="part.ply"/>')))
-    with pytest.warns(UserWarning, match=r"link 'link2'.*part\.ply.*format meshcat cannot draw"):
+    with pytest.warns(UserWarning, match=r"part\.ply.*format meshcat cannot draw.*link 'link2'"):
         scene = build_robot_scene(servicer)
     assert [v.link for v in scene.visuals if v.stand_in] == ["link2"]
 

@@ -41,6 +41,8 @@ def add_parser(subparsers) -> None:
                       help="planar base: motion in the world x-y plane")
     kind.add_argument("--spatial", dest="base_kind", action="store_const", const="spatial",
                       help="spatial (free-flying) base")
+    parser.add_argument("--mesh-dir", action="append", default=[], metavar="DIR",
+                        help="a further folder the arm's meshes may come from (repeatable)")
     parser.add_argument("-o", "--output", required=True, metavar="SERVICER.urdf",
                         help="the servicer URDF to write")
     parser.set_defaults(func=run)
@@ -59,6 +61,7 @@ def run(args: argparse.Namespace) -> int:
         mount_rpy=args.mount_rpy,
         base_kind=args.base_kind,
         base_size=args.base_size,
+        mesh_dirs=args.mesh_dir,
     )
     servicer = load_servicer(out_path)
     print(

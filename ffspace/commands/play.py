@@ -36,6 +36,13 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--fps", type=float, default=30.0, help="animation frames per second (default 30)")
     parser.add_argument("--no-browser", action="store_true",
                         help="live mode: do not open a web browser, only print the URL")
+    parser.add_argument("--mesh-dir", action="append", default=[], metavar="DIR",
+                        help="a further folder meshes may come from (repeatable); by default only "
+                             "the URDF's folder tree and ROS packages (package://) are read")
+    parser.add_argument("--host", default="127.0.0.1", metavar="ADDR",
+                        help="live mode: address the viewer listens on (default 127.0.0.1, "
+                             "loopback only; another address is reachable from the network "
+                             "and warned about)")
     parser.set_defaults(func=run)
 
 
@@ -122,8 +129,9 @@ def run(args: argparse.Namespace) -> int:
     trajectory = Trajectory.read_csv(trajectory_path)
     trajectory.check_matches(servicer, parts=("q",))
     if args.html is not None:
-        path = export_html(servicer, trajectory, args.html, fps=args.fps)
+        path = export_html(servicer, trajectory, args.html, fps=args.fps, mesh_dirs=args.mesh_dir)
         print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB); open it in a browser to play")
         return 0
-    play_live(servicer, trajectory, fps=args.fps, open_browser=not args.no_browser, out=sys.stdout)
+    play_live(servicer, trajectory, fps=args.fps, open_browser=not args.no_browser, out=sys.stdout,
+              host=args.host, mesh_dirs=args.mesh_dir)
     return 0

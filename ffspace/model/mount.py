@@ -4,8 +4,11 @@ The servicer file has a massless root link ``world`` (the inertial frame), a
 ``planar`` or ``floating`` joint to a new ``servicer_base`` link (the
 spacecraft bus: given mass and inertia, CM at its origin, a box visual), and
 a fixed joint from ``servicer_base`` to the arm's root link at the mount pose.
-Everything else of the arm file is copied as it is, except relative mesh
-paths, rewritten so they still resolve from the output file's folder.
+Everything else of the arm file is copied as it is, except mesh references:
+those :class:`~ffspace.model.meshes.MeshPolicy` allows are rewritten so they
+still resolve from the output file's folder, the others (traversal paths,
+``file:///etc/...``, files that are not meshes) are warned about and replaced
+by a small sphere.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from __future__ import annotations
 import copy
 import math
 import os
+import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from pathlib import Path
@@ -22,6 +26,7 @@ import pinocchio as pin
 
 from .._io import atomic_write_text
 from ..errors import ChoiceError, FFSpaceError, ModelError, UrdfError
+from .meshes import MeshPolicy, MeshRefused
 from .servicer import BASE_KINDS, load_servicer
 from .urdf import _parse_tree, validate_urdf
 
@@ -30,6 +35,7 @@ __all__ = [
     "BASE_LINK",
     "BASE_JOINT",
     "MOUNT_JOINT",
+    "STAND_IN_RADIUS_M",
     "mount_arm",
 ]
 
@@ -40,6 +46,9 @@ BASE_JOINT = "servicer_float"
 MOUNT_JOINT = "servicer_mount"
 
 _URDF_BASE_JOINT = {"planar": "planar", "spatial": "floating"}
+
+#: Radius of the sphere written in place of a refused mesh, m.
+STAND_IN_RADIUS_M = 0.05
 
 # Smallest box side written for a derived visual, so a flat bus still shows.
 _MIN_BOX_SIDE_M = 0.01
@@ -97,38 +106,41 @@ def _compose(
     return np.array(pose.translation), np.array(pin.rpy.matrixToRpy(pose.rotation))
 
 
-def _resolve_package_uri(filename: str, arm_dir: Path) -> Path | None:
-    """The file a ``package://NAME/rest`` URI names, looked up as the arm's own loader would.
-
-    ``NAME`` is searched for in the arm file's ancestor folders (the
-    example-robot-data and ROS layouts); None if no ancestor holds it.
-    """
-    package, _, rest = filename[len("package://"):].partition("/")
-    for folder in (arm_dir, *arm_dir.parents):
-        candidate = folder / package / rest
-        if candidate.is_file():
-            return candidate.resolve()
-    return None
-
-
-def _rewrite_mesh_paths(robot: ET.Element, arm_dir: Path, out_dir: Path) -> None:
+def _rewrite_mesh_paths(
+    robot: ET.Element, arm_urdf: Path, out_dir: Path, mesh_dirs: Sequence[str | os.PathLike[str]] = ()
+) -> None:
     # The servicer file usually lives elsewhere than the arm's package tree, so
-    # every mesh reference that resolves from the arm's location is rewritten
-    # relative to the output folder; what cannot be resolved is kept as is
-    # (the viewer then warns and draws a stand-in).
-    for mesh in robot.iter("mesh"):
-        filename = mesh.get("filename")
-        if not filename or filename.startswith("file://") or os.path.isabs(filename):
-            continue  # file:// and absolute paths resolve the same anywhere
-        if filename.startswith("package://"):
-            target = _resolve_package_uri(filename, arm_dir)
-            if target is None:
-                continue
-        elif "://" in filename:
+    # every mesh the policy allows is rewritten relative to the output folder.
+    # A mesh it refuses (not found, outside the arm's folder, its packages and
+    # mesh_dirs, or not a mesh) is named in a warning and replaced by a small
+    # sphere, so the servicer file never points at a file the arm did not own.
+    policy = MeshPolicy(arm_urdf, (), tuple(mesh_dirs))
+    out_real = out_dir.resolve()
+    outside: set[Path] = set()
+    for geometry in robot.iter("geometry"):
+        mesh = geometry.find("mesh")
+        if mesh is None:
             continue
-        else:
-            target = (arm_dir / filename).resolve()
-        mesh.set("filename", os.path.relpath(target, out_dir.resolve()))
+        filename = mesh.get("filename") or ""
+        try:
+            target = policy.resolve(filename)
+        except MeshRefused as exc:
+            warnings.warn(f"{exc}; the servicer gets a sphere of radius {STAND_IN_RADIUS_M:g} m "
+                          "in its place", stacklevel=3)
+            geometry.remove(mesh)
+            ET.SubElement(geometry, "sphere", radius=repr(STAND_IN_RADIUS_M))
+            continue
+        mesh.set("filename", os.path.relpath(target, out_real))
+        allowed = [out_real] + [Path(d).resolve() for d in mesh_dirs]
+        if not any(target == r or r in target.parents for r in allowed) and \
+                not any((folder / "package.xml").is_file() for folder in target.parents):
+            outside.add(target.parent)
+    if outside:
+        dirs = " ".join(f"--mesh-dir {d}" for d in sorted(outside)[:3])
+        warnings.warn(
+            f"{len(outside)} mesh folder(s) of the arm lie outside the servicer's folder "
+            f"{out_real} and outside any ROS package; ffspace play reads them only when told "
+            f"to, e.g. {dirs}", stacklevel=3)
 
 
 def _base_link_element(
@@ -177,6 +189,7 @@ def mount_arm(
     mount_rpy: Sequence[float] = (0.0, 0.0, 0.0),
     base_kind: str = "planar",
     base_size: Sequence[float] | None = None,
+    mesh_dirs: Sequence[str | os.PathLike[str]] = (),
 ) -> Path:
     """Write a servicer URDF: the arm mounted on a free-floating spacecraft base.
 
@@ -210,11 +223,20 @@ def mount_arm(
     base_size
         Sides (x, y, z) of the base's box visual, m.  Default: the
         homogeneous box with the given mass and inertia.
+    mesh_dirs
+        Further folders the arm's meshes may come from (see
+        :class:`ffspace.model.meshes.MeshPolicy`).
 
     Returns
     -------
     Path
         ``out_path``.
+
+    Warns
+    -----
+    UserWarning
+        For each mesh the policy refuses (replaced by a sphere), and when
+        kept meshes lie where ``ffspace play`` needs ``--mesh-dir`` to read them.
 
     Raises
     ------
@@ -293,7 +315,7 @@ def mount_arm(
     robot = _servicer_tree(
         tree, drop_root, xyz, rpy, base_kind, float(base_mass_kg), inertia_diag, size
     )
-    _rewrite_mesh_paths(robot, arm_urdf.resolve().parent, out_dir)
+    _rewrite_mesh_paths(robot, arm_urdf, out_dir, mesh_dirs)
     ET.indent(robot, space="  ")
     text = ET.tostring(robot, encoding="unicode")
     header = (

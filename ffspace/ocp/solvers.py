@@ -203,7 +203,17 @@ def solver_outcome(solver: ca.Function) -> tuple[bool, str, int]:
     Returns
     -------
     tuple
+
+    Raises
+    ------
+    KeyboardInterrupt
+        If Ctrl-C or SIGTERM arrived during the call: CasADi reports it as a
+        failed solve (``NonIpopt_Exception_Thrown``), which must not be taken
+        for a failed mesh.
     """
+    from .._interrupt import raise_if_interrupted
+
+    raise_if_interrupted()
     try:
         stats = solver.stats()
     except RuntimeError:  # CasADi can fail to report the stats of an aborted sqpmethod

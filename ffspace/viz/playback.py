@@ -15,7 +15,7 @@ import contextlib
 import os
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -27,6 +27,7 @@ from meshcat.path import Path as MeshcatPath
 from ..errors import FFSpaceError, TrajectoryError
 from .._io import atomic_write_text
 from ..trajectory import Trajectory
+from ._meshcat_server import LOOPBACK_HOST, is_loopback, start_server
 from .scene import ROOT_PATH, RobotScene, build_robot_scene, ee_trace_object, triad_object
 
 __all__ = [
@@ -286,16 +287,25 @@ def populate(
     return animation
 
 
-def start_visualizer() -> Any:
-    """Start a meshcat server on loopback and connect to it.
+def start_visualizer(host: str = LOOPBACK_HOST) -> Any:
+    """Start a meshcat server and connect to it; the web server listens on ``host`` only.
 
-    meshcat 0.3.2 binds its ZMQ socket from port 6000 and its web server
-    from port 7000 upwards, taking the first free port of each, so a busy
-    port is skipped rather than fatal.
+    meshcat's own server would listen on every interface; ffspace starts the
+    same bridge with its web server bound to ``host`` (loopback by default;
+    ZMQ always on 127.0.0.1), as a child process that dies with this one.
+    The first free port from 7000 (web) and 6000 (ZMQ) upwards is taken.
+
+    Parameters
+    ----------
+    host
+        Address the web server binds to.  Anything but loopback is announced
+        with a :class:`UserWarning`: whoever reaches that address can watch
+        and drive the viewer.
 
     Returns
     -------
     meshcat.Visualizer
+        Its ``window.server_proc`` is the server process.
 
     Raises
     ------
@@ -303,36 +313,56 @@ def start_visualizer() -> Any:
         If the server process cannot be started.
     """
     import io
+    import warnings
 
     import meshcat
 
-    # meshcat prints its URL itself; the callers print it their own way.
+    if not is_loopback(host):
+        warnings.warn(f"the meshcat viewer listens on {host}, not only on loopback: anyone who "
+                      "can reach that address can watch and change the scene", stacklevel=2)
     try:
-        with contextlib.redirect_stdout(io.StringIO()):
-            return meshcat.Visualizer()
-    except Exception as exc:  # the server subprocess failed; say why
+        proc, zmq_url, web_url = start_server(host)
+    except (OSError, RuntimeError) as exc:
         raise FFSpaceError(f"cannot start the meshcat server: {exc}") from None
+    try:
+        # meshcat prints its URL itself; the callers print it their own way.
+        with contextlib.redirect_stdout(io.StringIO()):
+            vis = meshcat.Visualizer(zmq_url=zmq_url)
+    except BaseException:
+        _stop_process(proc)
+        raise
+    vis.window.server_proc = proc
+    vis.window.web_url = web_url
+    return vis
 
 
 @contextlib.contextmanager
-def _running_visualizer() -> Iterator[Any]:
+def _running_visualizer(host: str = LOOPBACK_HOST) -> Iterator[Any]:
     """A started visualizer whose meshcat server is stopped on the way out, error or not."""
-    vis = start_visualizer()
+    vis = start_visualizer(host)
     try:
         yield vis
     finally:
         _stop_visualizer(vis)
 
 
-def _stop_visualizer(vis: Any) -> None:
-    proc = getattr(vis.window, "server_proc", None)
-    if proc is not None and proc.poll() is None:
+def _stop_process(proc: Any) -> None:
+    if proc.poll() is None:
         proc.terminate()
         try:
             proc.wait(timeout=5)
         except Exception:
             proc.kill()
             proc.wait()
+    for stream in (proc.stdout, proc.stderr):
+        if stream is not None:
+            stream.close()
+
+
+def _stop_visualizer(vis: Any) -> None:
+    proc = getattr(vis.window, "server_proc", None)
+    if proc is not None:
+        _stop_process(proc)
 
 
 def export_html(
@@ -341,6 +371,7 @@ def export_html(
     path: str | os.PathLike[str],
     fps: float = DEFAULT_FPS,
     play: bool = True,
+    mesh_dirs: Sequence[str | os.PathLike[str]] = (),
 ) -> Path:
     """Write the playback as one self-contained HTML file, atomically.
 
@@ -359,6 +390,10 @@ def export_html(
         Animation frame rate.
     play
         Start playing when the page loads.
+    mesh_dirs
+        Further folders meshes may come from (see
+        :class:`ffspace.model.meshes.MeshPolicy`); a refused mesh is warned
+        about and drawn as a stand-in, never embedded.
 
     Returns
     -------
@@ -373,7 +408,7 @@ def export_html(
         If the meshcat server cannot be started or the file cannot be written.
     """
     path = Path(path)
-    scene = build_robot_scene(servicer)
+    scene = build_robot_scene(servicer, mesh_dirs=mesh_dirs)
     trajectory.check_matches(servicer, parts=("q",))
     with _running_visualizer() as vis:
         populate(vis, servicer, trajectory, fps=fps, play=play, scene=scene)
@@ -419,6 +454,8 @@ def play_live(
     open_browser: bool = True,
     out: TextIO | None = None,
     wait: Callable[[], None] | None = None,
+    host: str = LOOPBACK_HOST,
+    mesh_dirs: Sequence[str | os.PathLike[str]] = (),
 ) -> str:
     """Serve the playback on a local meshcat server until Ctrl-C.
 
@@ -437,6 +474,11 @@ def play_live(
     wait
         Called once the scene is up, returns when the viewer should stop;
         by default sleeps until Ctrl-C.  Tests pass a function that returns.
+    host
+        Address the viewer's web server listens on (loopback by default; see
+        :func:`start_visualizer`).
+    mesh_dirs
+        Further folders meshes may come from (see :func:`export_html`).
 
     Returns
     -------
@@ -451,9 +493,9 @@ def play_live(
         If the meshcat server cannot be started.
     """
     out = sys.stdout if out is None else out
-    scene = build_robot_scene(servicer)
+    scene = build_robot_scene(servicer, mesh_dirs=mesh_dirs)
     trajectory.check_matches(servicer, parts=("q",))
-    with _running_visualizer() as vis:
+    with _running_visualizer(host) as vis:
         url = vis.url()
         populate(vis, servicer, trajectory, fps=fps, scene=scene)
         print(f"meshcat viewer: {url}", file=out)

@@ -11,9 +11,12 @@ motion in the viewer, see :mod:`ffspace.viz.playback`):
 ``/ffspace/ee_trace``                 the end-effector path over the motion
 
 Boxes, cylinders, spheres and .stl/.dae/.obj meshes are drawn with their URDF
-colours.  A mesh that cannot be found, or whose format meshcat cannot read,
-gives a :func:`warnings.warn` naming the file and the link and a small
-magenta stand-in sphere, so one missing file never stops the playback.
+colours.  A mesh that cannot be found, whose format meshcat cannot read, or
+that :class:`ffspace.model.meshes.MeshPolicy` refuses (outside the allowed
+folders, or not parsing as the format it claims) gives a
+:func:`warnings.warn` naming the file and the link and a small magenta
+stand-in sphere, so one bad file never stops the playback and no other local
+file ends up in a scene or an exported page.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ import pinocchio as pin
 
 from .._frames import find_frame_id
 from ..errors import ModelError
+from ..model.meshes import MeshPolicy, MeshRefused
 
 __all__ = [
     "VisualGeometry",
@@ -110,15 +114,18 @@ def _material(rgba: Sequence[float]) -> mg.MeshPhongMaterial:
 
 
 def resolve_mesh_path(
-    filename: str, urdf_path: str | os.PathLike[str], package_dirs: Iterable[str | os.PathLike[str]] = ()
+    filename: str,
+    urdf_path: str | os.PathLike[str],
+    package_dirs: Iterable[str | os.PathLike[str]] = (),
+    mesh_dirs: Iterable[str | os.PathLike[str]] = (),
 ) -> Path | None:
-    """Find the file a URDF mesh ``filename`` refers to.
+    """The file a URDF mesh ``filename`` refers to, if the mesh policy allows it.
 
-    ``package://<pkg>/<rest>`` is looked up as ``<dir>/<pkg>/<rest>`` for each
-    of ``package_dirs`` and the ``ROS_PACKAGE_PATH`` entries, then in the URDF's
-    ancestor folders (a folder named ``<pkg>``, or one holding ``<pkg>/``).
-    ``file://`` and absolute paths are used as they are; relative paths are
-    relative to the URDF's folder.
+    See :class:`ffspace.model.meshes.MeshPolicy`: ``package://<pkg>/<rest>``
+    is looked up in ``package_dirs``, ``ROS_PACKAGE_PATH`` and the URDF's
+    ancestor folders (never climbing out of the package); relative,
+    absolute and ``file://`` paths must lie in the URDF's folder tree, a
+    ROS package or one of ``mesh_dirs``.  The content is not parsed here.
 
     Parameters
     ----------
@@ -128,32 +135,19 @@ def resolve_mesh_path(
         The URDF file the name comes from.
     package_dirs
         Folders that hold packages.
+    mesh_dirs
+        Further allowed folders.
 
     Returns
     -------
     pathlib.Path or None
-        The existing file, or None if none was found.
+        The existing, allowed file (symbolic links resolved), or None.
     """
-    urdf_dir = Path(urdf_path).resolve().parent
-    if filename.startswith("package://"):
-        package, _, rest = filename[len("package://"):].partition("/")
-        roots = [Path(d) for d in package_dirs]
-        roots += [Path(d) for d in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if d]
-        candidates = [root / package / rest for root in roots]
-        candidates += [root / rest for root in roots if root.name == package]
-        for ancestor in [urdf_dir, *urdf_dir.parents]:
-            if ancestor.name == package:
-                candidates.append(ancestor / rest)
-            candidates.append(ancestor / package / rest)
-    elif filename.startswith("file://"):
-        candidates = [Path(filename[len("file://"):])]
-    else:
-        path = Path(filename)
-        candidates = [path if path.is_absolute() else urdf_dir / path]
-    for candidate in candidates:
-        if candidate.is_file():
-            return candidate
-    return None
+    policy = MeshPolicy(Path(urdf_path), tuple(package_dirs), tuple(mesh_dirs), check_content=False)
+    try:
+        return policy.resolve(filename)
+    except MeshRefused:
+        return None
 
 
 def _visual_rgba(visual: Any, materials: dict[str, Any]) -> tuple[float, float, float, float]:
@@ -181,7 +175,7 @@ def _stand_in(link: str, name: str, origin: np.ndarray, why: str) -> VisualGeome
 
 
 def _load_visual(
-    link: str, index: int, visual: Any, materials: dict[str, Any], urdf_path: Path, package_dirs: Sequence[str]
+    link: str, index: int, visual: Any, materials: dict[str, Any], urdf_path: Path, policy: MeshPolicy
 ) -> VisualGeometry | None:
     name = f"visual_{index}"
     origin = np.eye(4) if visual.origin is None else np.array(visual.origin, dtype=float)
@@ -200,19 +194,11 @@ def _load_visual(
         return VisualGeometry(link, name, mg.Sphere(float(geometry.sphere.radius)), rgba, origin)
     if geometry.mesh is not None:
         filename = geometry.mesh.filename
-        path = resolve_mesh_path(filename, urdf_path, package_dirs)
-        if path is None:
-            return _stand_in(
-                link, name, origin,
-                f"{urdf_path}: link {link!r}: mesh file {filename!r} not found",
-            )
-        loader = _MESH_LOADERS.get(path.suffix.lower())
-        if loader is None:
-            return _stand_in(
-                link, name, origin,
-                f"{urdf_path}: link {link!r}: mesh file {str(path)!r} has a format meshcat "
-                f"cannot draw (valid: {', '.join(sorted(_MESH_LOADERS))})",
-            )
+        try:
+            path = policy.resolve(filename)
+        except MeshRefused as exc:
+            return _stand_in(link, name, origin, f"{exc} (link {link!r})")
+        loader = _MESH_LOADERS[path.suffix.lower()]
         try:
             mesh = loader.from_file(str(path))
         except (OSError, UnicodeDecodeError, ValueError) as exc:
@@ -308,7 +294,9 @@ def _frame_id(model: Any, link: str) -> int | None:
 
 
 def build_robot_scene(
-    servicer: Any, package_dirs: Sequence[str | os.PathLike[str]] | None = None
+    servicer: Any,
+    package_dirs: Sequence[str | os.PathLike[str]] | None = None,
+    mesh_dirs: Sequence[str | os.PathLike[str]] = (),
 ) -> RobotScene:
     """Read a servicer's URDF visuals into a :class:`RobotScene`.
 
@@ -319,6 +307,9 @@ def build_robot_scene(
         ``base_link``; ``package_dirs`` is used when present).
     package_dirs
         Extra folders to resolve ``package://`` mesh names in.
+    mesh_dirs
+        Further folders meshes may come from (``--mesh-dir``); see
+        :class:`ffspace.model.meshes.MeshPolicy` for what is allowed.
 
     Returns
     -------
@@ -333,7 +324,8 @@ def build_robot_scene(
     Warns
     -----
     UserWarning
-        For each mesh that cannot be found or read (a stand-in is drawn).
+        For each mesh that cannot be found or read, or that the mesh policy
+        refuses (a stand-in is drawn).
     """
     import yourdfpy
 
@@ -345,6 +337,7 @@ def build_robot_scene(
     except Exception as exc:  # yourdfpy raises a variety of parser errors
         raise ModelError(f"{urdf_path}: cannot read the URDF visuals: {exc}") from None
     materials = {m.name: m for m in (urdf.robot.materials or []) if m.name}
+    policy = MeshPolicy(urdf_path, dirs, tuple(mesh_dirs))
     model = servicer.model
     visuals: list[VisualGeometry] = []
     link_frames: dict[str, int] = {}
@@ -352,7 +345,7 @@ def build_robot_scene(
         items = [
             v
             for i, visual in enumerate(link.visuals or [])
-            if (v := _load_visual(link.name, i, visual, materials, urdf_path, dirs)) is not None
+            if (v := _load_visual(link.name, i, visual, materials, urdf_path, policy)) is not None
         ]
         if not items:
             continue

@@ -1,0 +1,89 @@
+"""Ctrl-C and SIGTERM that stop a run, even from inside a solver that swallows exceptions.
+
+CasADi checks for signals while IPOPT iterates; the ``KeyboardInterrupt``
+that Python's handler raises there is turned into IPOPT's
+``NonIpopt_Exception_Thrown`` status and lost, so the caller would take it
+for a failed mesh and go on.  :func:`handling_signals` installs handlers that
+also *remember* the signal, and :func:`raise_if_interrupted`, called after
+each solver call, raises it again where Python can see it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import sys
+import threading
+from collections.abc import Iterator
+
+__all__ = ["Terminated", "handling_signals", "raise_if_interrupted", "exit_status"]
+
+_received: list[int] = []
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C so that the same clean-up runs."""
+
+
+def _exception(signum: int) -> KeyboardInterrupt:
+    return Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
+def _handler(signum: int, frame) -> None:
+    _received.append(signum)
+    raise _exception(signum)
+
+
+@contextlib.contextmanager
+def handling_signals() -> Iterator[None]:
+    """SIGINT and SIGTERM raise (and are remembered) while the block runs.
+
+    Outside the main thread (where handlers cannot be set) this does nothing.
+    A SIGINT that the process inherited as ignored (a background job of a
+    non-interactive shell) stays ignored.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {}
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        if signal.getsignal(signum) is signal.SIG_IGN and signum == signal.SIGINT:
+            continue
+        previous[signum] = signal.signal(signum, _handler)
+    _received.clear()
+    # A signal that lands in a weakref or __del__ callback cannot propagate;
+    # Python would print "Exception ignored ... KeyboardInterrupt" with a
+    # traceback.  It is remembered and raised again, so that print is noise.
+    previous_hook = sys.unraisablehook
+
+    def hook(unraisable) -> None:
+        if not isinstance(unraisable.exc_value, KeyboardInterrupt):
+            previous_hook(unraisable)
+
+    sys.unraisablehook = hook
+    try:
+        yield
+    finally:
+        sys.unraisablehook = previous_hook
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        _received.clear()
+
+
+def raise_if_interrupted() -> None:
+    """Raise ``KeyboardInterrupt`` (or :class:`Terminated`) if a signal arrived and was swallowed.
+
+    Raises
+    ------
+    KeyboardInterrupt
+        After SIGINT.
+    Terminated
+        After SIGTERM.
+    """
+    if _received:
+        raise _exception(_received[-1])
+
+
+def exit_status(exc: KeyboardInterrupt) -> int:
+    """The shell's exit status for a run stopped by ``exc``: 130 (SIGINT) or 143 (SIGTERM)."""
+    return 128 + int(signal.SIGTERM if isinstance(exc, Terminated) else signal.SIGINT)
