@@ -3,12 +3,121 @@
 from __future__ import annotations
 
 import os
+import re
+import shutil
+import sys
 import tempfile
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import TextIO
 
-__all__ = ["atomic_write_text"]
+__all__ = ["atomic_write_text", "clean_stale_temporaries", "temporary_sibling_dir"]
+
+
+def _process_start_time() -> float:
+    """When this process started (seconds since the epoch)."""
+    try:
+        # field 22 of /proc/self/stat: start time in clock ticks after boot
+        stat = Path("/proc/self/stat").read_text()
+        ticks = int(stat.rsplit(")", 1)[1].split()[19])
+        boot = next(float(line.split()[1]) for line in Path("/proc/stat").read_text().splitlines()
+                    if line.startswith("btime "))
+        return boot + ticks / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError, StopIteration):
+        return time.time() - time.process_time()  # no /proc: an estimate, earlier than now
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def clean_stale_temporaries(target: str | os.PathLike[str], quiet: bool = False) -> list[Path]:
+    """Remove what killed runs left next to ``target``: ``.NAME.XXXX.tmp`` (and ``.old``) entries.
+
+    :func:`atomic_write_text` and the results directories write through a
+    temporary sibling named ``.<name>.<random>.tmp`` (``.tmp.urdf`` and the
+    like for files, ``.old`` for a directory being replaced); a SIGKILL
+    between its creation and the rename leaves it behind for ever.  An entry
+    is stale when it is owned by this user, is older than this process and,
+    if its name carries the PID of its writer (``.<name>.p<PID>-<random>``),
+    that process is gone; entries of runs still going are left alone.
+
+    Parameters
+    ----------
+    target
+        The file or directory that is about to be written.
+    quiet
+        Do not print the one line per removed entry on stderr.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The entries removed.
+    """
+    target = Path(target).absolute()
+    parent = target.parent
+    pattern = re.compile(r"^\." + re.escape(target.name) + r"\.(p(?P<pid>\d+)-)?[A-Za-z0-9_]+\.(tmp|old)(\.[A-Za-z0-9]+)?$")
+    try:
+        entries = list(parent.iterdir())
+    except OSError:
+        return []
+    started = _process_start_time()
+    removed = []
+    for entry in entries:
+        match = pattern.match(entry.name)
+        if match is None:
+            continue
+        try:
+            info = entry.lstat()
+        except OSError:
+            continue
+        if info.st_uid != os.getuid() or info.st_mtime >= started:
+            continue
+        pid = match.group("pid")
+        if pid is not None and int(pid) != os.getpid() and _pid_alive(int(pid)):
+            continue
+        try:
+            if entry.is_dir() and not entry.is_symlink():
+                shutil.rmtree(entry)
+            else:
+                entry.unlink()
+        except OSError:
+            continue
+        removed.append(entry)
+        if not quiet:
+            print(f"ffspace: removed {entry}, left by an interrupted earlier run", file=sys.stderr)
+    return removed
+
+
+def temporary_sibling_dir(target: str | os.PathLike[str], suffix: str = ".tmp") -> Path:
+    """A fresh directory ``.<name>.p<PID>-<random><suffix>`` next to ``target``, stale ones cleaned first.
+
+    Parameters
+    ----------
+    target
+        The directory that will be replaced by the new one.
+    suffix
+        Suffix of the new directory's name.
+
+    Returns
+    -------
+    pathlib.Path
+
+    Raises
+    ------
+    OSError
+        If the directory cannot be created.
+    """
+    target = Path(target).absolute()
+    clean_stale_temporaries(target)
+    return Path(tempfile.mkdtemp(prefix=f".{target.name}.p{os.getpid()}-", suffix=suffix, dir=target.parent))
 
 
 def atomic_write_text(
@@ -45,9 +154,15 @@ def atomic_write_text(
     ------
     OSError
         If the folder cannot be written; whatever ``write`` or ``check`` raise.
+
+    Notes
+    -----
+    Temporaries of the same target left by killed runs are removed first
+    (see :func:`clean_stale_temporaries`).
     """
     path = Path(path)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
+    clean_stale_temporaries(path)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.p{os.getpid()}-", suffix=suffix, dir=path.parent)
     tmp_path = Path(tmp_name)
     try:
         with os.fdopen(fd, "w", newline=newline, encoding="utf-8") as stream:

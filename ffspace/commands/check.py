@@ -16,6 +16,9 @@ from ._common import add_base_argument, print_json
 
 __all__ = ["add_parser", "run"]
 
+# More random states than this take hours and say nothing new.
+_MAX_SAMPLES = 100_000
+
 
 def add_parser(subparsers) -> None:
     parser = subparsers.add_parser(
@@ -36,6 +39,11 @@ def add_parser(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.samples is not None and not 1 <= args.samples <= _MAX_SAMPLES:
+        from ..errors import FFSpaceError
+
+        raise FFSpaceError(f"--samples must be a whole number from 1 to {_MAX_SAMPLES}, "
+                           f"got {args.samples}")
     if args.paper:
         return _run_paper(args)
     return _run_numeric(args)
@@ -44,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
 def _run_paper(args: argparse.Namespace) -> int:
     from ..checks.paper_appendix import run_appendix_check
 
-    report = run_appendix_check(args.urdf, samples=args.samples or 200, seed=args.seed)
+    report = run_appendix_check(args.urdf, samples=200 if args.samples is None else args.samples, seed=args.seed)
     if args.json:
         print_json(report.to_dict())
     else:
@@ -60,7 +68,7 @@ def _run_numeric(args: argparse.Namespace) -> int:
 
     servicer = load_servicer(args.urdf, base=args.base)
     dynamics = SymbolicDynamics(servicer.model)
-    samples = args.samples or 20
+    samples = 20 if args.samples is None else args.samples
     results = list(compare_with_pinocchio(servicer.model, dynamics, samples=samples, seed=args.seed))
     results += list(check_invariants(servicer.model, dynamics, samples=samples, seed=args.seed))
     passed = all(r.passed for r in results)

@@ -23,6 +23,11 @@ if TYPE_CHECKING:
 
 __all__ = ["add_parser", "run", "evaluate_state"]
 
+# Larger inputs overflow the dynamics (v^2 terms) or mean nothing (angles).
+_MAX_ABS_VALUE = 1e100
+# How far from 1 a quaternion's or a (cos, sin) pair's norm may be.
+_UNIT_NORM_TOL = 1e-6
+
 
 def add_parser(subparsers) -> None:
     parser = subparsers.add_parser(
@@ -61,12 +66,17 @@ def evaluate_state(servicer: ServicerModel, q: ArrayLike, v: ArrayLike | None = 
     -------
     dict
         ``coordinates``, ``M``, ``C``, ``nle``, ``ddq`` (only with ``tau``),
-        ``reaction`` with ``shoulder`` and ``base_com`` force/moment.
+        ``reaction`` with ``shoulder`` and ``base_com`` force/moment, the
+        ``shoulder_joint`` whose origin the shoulder moment is about (the
+        first joint leaving the base body) and all ``joints_on_base``.
 
     Raises
     ------
     ModelError
-        If a vector has the wrong length (the message lists the coordinates).
+        If a vector has the wrong length (the message lists the coordinates),
+        holds NaN, an infinity or a value beyond 1e100, if the base
+        quaternion or a continuous joint's (cos, sin) pair is not of unit
+        norm, or if the dynamics overflow at that state.
     """
     from ..dynamics import SymbolicDynamics
     from ..model.coordinates import PlanarCoordinates
@@ -90,6 +100,17 @@ def evaluate_state(servicer: ServicerModel, q: ArrayLike, v: ArrayLike | None = 
                 f"{servicer.urdf_path}: --{label} needs {size} values ({', '.join(labels)}), "
                 f"got {vec.size}"
             )
+    for label, vec, labels in (("q", q, names), ("v", v, names if coords else list(servicer.v_names)),
+                               ("tau", tau_arm, list(servicer.arm_joint_names))):
+        bad = np.flatnonzero(~np.isfinite(vec) | (np.abs(vec) > _MAX_ABS_VALUE))
+        if bad.size:
+            i = int(bad[0])
+            raise ModelError(
+                f"{servicer.urdf_path}: --{label} value {float(vec[i])!r} for {labels[i]!r} is not a finite "
+                f"number of at most {_MAX_ABS_VALUE:g} in magnitude"
+            )
+    if coords is None:
+        _check_unit_pairs(servicer, q)
     if coords is not None:
         mass = np.array(coords.mass_matrix(q))
         coriolis = np.array(coords.coriolis_matrix(q, v))
@@ -97,9 +118,6 @@ def evaluate_state(servicer: ServicerModel, q: ArrayLike, v: ArrayLike | None = 
         ddq = np.array(coords.forward_dynamics(q, v, tau_arm)).reshape(-1)
         w_shoulder, w_com = coords.reaction_wrench(q, v, ddq)
     else:
-        norm = np.linalg.norm(q[3:7])
-        if abs(norm - 1.0) > 1e-6:
-            raise ModelError(f"--q: the base quaternion (qx, qy, qz, qw) has norm {norm:.6g}, not 1")
         mass = np.array(dynamics.mass_matrix(q))
         coriolis = np.array(dynamics.coriolis_matrix(q, v))
         nle = np.array(dynamics.nonlinear_effects(q, v)).reshape(-1)
@@ -108,13 +126,27 @@ def evaluate_state(servicer: ServicerModel, q: ArrayLike, v: ArrayLike | None = 
         w_shoulder, w_com = dynamics.reaction_wrench(q, v, ddq)
     w_shoulder = np.array(w_shoulder).reshape(-1)
     w_com = np.array(w_com).reshape(-1)
+    shoulder_joints = [servicer.model.names[j] for j in servicer.shoulder_joint_ids]
+    outputs = {"M": mass, "C": coriolis, "nle": nle, "ddq": ddq, "reaction": np.r_[w_shoulder, w_com]}
+    overflow = [key for key, value in outputs.items() if not np.all(np.isfinite(value))]
+    if overflow:
+        raise ModelError(
+            f"{servicer.urdf_path}: the dynamics at this state are not finite ({', '.join(overflow)}): "
+            "the --q/--v/--tau values are too large for floating point"
+        )
     result = {
         "coordinates": names,
         "M": mass,
         "C": coriolis,
         "nle": nle,
         "reaction": {
-            "frame": "base body axes; wrench the arm exerts on the base",
+            "frame": ("base body axes; wrench the arm exerts on the base body. base_com: about "
+                      "the centre of mass of the whole rigid base body (the servicer bus plus every "
+                      "link fixed to it); shoulder: about the origin of shoulder_joint, the first "
+                      "joint that leaves the base body (the force is the sum over all of them: "
+                      f"{', '.join(shoulder_joints)})"),
+            "shoulder_joint": shoulder_joints[0],
+            "joints_on_base": shoulder_joints,
             "shoulder": {"force": w_shoulder[:3], "moment": w_shoulder[3:]},
             "base_com": {"force": w_com[:3], "moment": w_com[3:]},
         },
@@ -122,6 +154,21 @@ def evaluate_state(servicer: ServicerModel, q: ArrayLike, v: ArrayLike | None = 
     if tau is not None:
         result["ddq"] = ddq
     return result
+
+
+def _check_unit_pairs(servicer: ServicerModel, q: np.ndarray) -> None:
+    """Refuse a base quaternion or a continuous joint's (cos, sin) pair that is not of unit norm."""
+    model = servicer.model
+    pairs = [("the base quaternion (qx, qy, qz, qw)", slice(3, 7))]
+    for j in servicer.arm_joint_ids:
+        joint = model.joints[j]
+        if joint.nq == 2 and joint.nv == 1:
+            pairs.append((f"continuous joint {model.names[j]!r} (cos, sin)",
+                          slice(joint.idx_q, joint.idx_q + 2)))
+    for what, sl in pairs:
+        norm = float(np.linalg.norm(q[sl]))
+        if abs(norm - 1.0) > _UNIT_NORM_TOL:
+            raise ModelError(f"{servicer.urdf_path}: --q: {what} has norm {norm:.6g}, not 1")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -141,5 +188,7 @@ def run(args: argparse.Namespace) -> int:
         print("ddq =", result["ddq"])
     for where in ("shoulder", "base_com"):
         w = result["reaction"][where]
-        print(f"reaction on the base at {where}: force {w['force']} N, moment {w['moment']} N m")
+        label = f"shoulder (joint {result['reaction']['shoulder_joint']!r})" if where == "shoulder" \
+            else "base_com (CM of the rigid base body)"
+        print(f"reaction on the base at {label}: force {w['force']} N, moment {w['moment']} N m")
     return 0

@@ -309,6 +309,8 @@ def mount_arm(
     out_dir = out_path.parent if str(out_path.parent) else Path(".")
     if not out_dir.is_dir():
         raise ModelError(f"{out_path}: the output folder {str(out_dir)!r} does not exist")
+    if out_path.is_dir():
+        raise ModelError(f"{out_path}: is a directory; -o names the servicer URDF file to write")
     if out_path.exists() and out_path.resolve() == arm_urdf.resolve():
         raise ModelError(f"{out_path}: refusing to overwrite the arm URDF with the servicer")
 
@@ -375,5 +377,9 @@ def _write_checked(out_path: Path, out_dir: Path, text: str) -> None:
             message = str(exc).replace(str(tmp_path), str(out_path))
             raise ModelError(f"the mounted servicer would not load: {message}") from None
 
-    atomic_write_text(out_dir / out_path.name, lambda stream: stream.write(text), check=check,
-                      suffix=".tmp.urdf")
+    try:
+        atomic_write_text(out_dir / out_path.name, lambda stream: stream.write(text), check=check,
+                          suffix=".tmp.urdf")
+    except OSError as exc:
+        raise ModelError(f"{out_path}: cannot write the servicer URDF: "
+                         f"{exc.strerror or exc}") from None

@@ -20,6 +20,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from .._io import temporary_sibling_dir
 from ..errors import FFSpaceError
 
 __all__ = ["atomic_output_dir", "write_json", "json_safe", "verification_record", "contract_status",
@@ -66,7 +67,7 @@ def atomic_output_dir(out_dir: str | os.PathLike[str]) -> Iterator[Path]:
         raise FFSpaceError(f"{out_dir}: exists and is not a directory")
     try:
         out_dir.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".tmp", dir=out_dir.parent))
+        tmp = temporary_sibling_dir(out_dir)  # also removes what killed runs left
     except OSError as exc:
         raise FFSpaceError(f"{out_dir}: cannot create the results directory: {exc.strerror}") from None
     try:

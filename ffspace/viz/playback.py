@@ -32,6 +32,8 @@ from .scene import ROOT_PATH, RobotScene, build_robot_scene, ee_trace_object, tr
 
 __all__ = [
     "DEFAULT_FPS",
+    "MAX_FRAMES",
+    "capped_fps",
     "sample_configurations",
     "ee_positions",
     "animate",
@@ -43,6 +45,48 @@ __all__ = [
 
 #: Default animation frame rate in frames per second.
 DEFAULT_FPS = 30.0
+
+#: Most animation frames drawn (at 30 fps, five and a half minutes of motion);
+#: a longer motion, or a higher ``fps``, is drawn at a lower frame rate.
+MAX_FRAMES = 10_000
+
+
+def capped_fps(duration_s: float, fps: float) -> float:
+    """The frame rate to draw a motion of ``duration_s`` at: ``fps``, or less if that needs > MAX_FRAMES.
+
+    Parameters
+    ----------
+    duration_s
+        Length of the motion, s.
+    fps
+        Asked-for frames per second, > 0.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    TrajectoryError
+        If ``fps`` is not a positive finite number or the duration is not finite.
+
+    Warns
+    -----
+    UserWarning
+        When the frame rate is lowered, saying to what.
+    """
+    if not (isinstance(fps, (int, float)) and np.isfinite(fps) and fps > 0):
+        raise TrajectoryError(f"fps must be a positive number, got {fps!r}")
+    if not (np.isfinite(duration_s) and duration_s >= 0):
+        raise TrajectoryError(f"the motion's duration {duration_s!r} s is not a finite number")
+    if duration_s * fps + 1 <= MAX_FRAMES:
+        return float(fps)
+    lowered = (MAX_FRAMES - 1) / duration_s
+    import warnings
+
+    warnings.warn(f"{duration_s:g} s at {fps:g} fps would be {duration_s * fps + 1:.3g} frames; "
+                  f"drawing at most {MAX_FRAMES} frames ({lowered:.3g} fps) instead", stacklevel=3)
+    return lowered
 
 # Vertical field of view of the playback camera, degrees.
 _CAMERA_FOV_DEG = 40.0
@@ -70,7 +114,8 @@ def sample_configurations(
     trajectory
         The motion.
     fps
-        Frames per second, > 0.
+        Frames per second, > 0; lowered (with a warning) when the motion
+        would need more than :data:`MAX_FRAMES` frames.
 
     Returns
     -------
@@ -86,10 +131,9 @@ def sample_configurations(
     TrajectoryError
         If ``fps`` is not positive or the trajectory does not match the servicer.
     """
-    if not (fps > 0 and np.isfinite(fps)):
-        raise TrajectoryError(f"fps must be a positive number, got {fps!r}")
     trajectory.check_matches(servicer, parts=("q",))
     duration = trajectory.duration
+    fps = capped_fps(duration, fps)
     n_frames = int(np.floor(duration * fps + 1e-9)) + 1
     times_s = np.arange(n_frames) / fps
     if duration - times_s[-1] > 1e-9:
@@ -157,6 +201,8 @@ def animate(
         If the trajectory does not match the servicer.
     """
     scene = build_robot_scene(servicer) if scene is None else scene
+    trajectory.check_matches(servicer, parts=("q",))
+    fps = capped_fps(trajectory.duration, fps)
     times_s, q_pin = sample_configurations(servicer, trajectory, fps)
     animation = Animation(default_framerate=fps)
     model = servicer.model
