@@ -221,6 +221,25 @@ def _base_joint_of_file(tree: _Tree) -> tuple[str | None, str | None]:
     return kind, joint.child
 
 
+def _check_no_mimic(tree: _Tree) -> None:
+    # Pinocchio reads <mimic> only when asked (buildModelFromUrdf(..., mimic=True),
+    # giving JointModelMimic) and otherwise makes the joint independent, which
+    # is a different robot; ffspace's symbolic dynamics have no mimic joint, so
+    # the file is refused rather than silently changed.
+    for elem in tree.root.findall("joint"):
+        mimic = elem.find("mimic")
+        if mimic is None:
+            continue
+        name = elem.get("name")
+        raise UrdfError(
+            tree.path,
+            f"joint {name!r}",
+            f"is a <mimic> joint (follows {mimic.get('joint')!r} with multiplier "
+            f"{mimic.get('multiplier', '1')}, offset {mimic.get('offset', '0')}); ffspace does "
+            "not model mimic joints: make the joint fixed, or remove <mimic> to move it on its own",
+        )
+
+
 def _package_dirs(urdf_path: Path) -> tuple[str, ...]:
     # package://NAME/... resolves against any ancestor folder holding NAME,
     # which covers example-robot-data and ROS-style layouts alike.
@@ -315,8 +334,9 @@ def load_servicer(
     Raises
     ------
     UrdfError
-        If the file does not validate (see :func:`validate_urdf`) or its
-        floating joint is not from a massless root link.
+        If the file does not validate (see :func:`validate_urdf`), its
+        floating joint is not from a massless root link, or it has a
+        ``<mimic>`` joint (named in the message; not modelled).
     ChoiceError
         If ``base`` is not one of :data:`BASE_KINDS`.
     ModelError
@@ -327,6 +347,7 @@ def load_servicer(
     path = Path(path)
     validate_urdf(path, yourdfpy_check=yourdfpy_check)
     tree = _parse_tree(path)
+    _check_no_mimic(tree)
     if base is not None and base not in BASE_KINDS:
         raise ChoiceError("base kind", base, BASE_KINDS)
     file_kind, file_base_link = _base_joint_of_file(tree)

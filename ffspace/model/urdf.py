@@ -53,8 +53,8 @@ MOVABLE_JOINT_TYPES: tuple[str, ...] = tuple(t for t in JOINT_TYPES if t != "fix
 #: (rods, plates) sit on the boundary, so an exact test would reject them.
 TRIANGLE_RTOL: float = 1e-2
 
-# Relative tolerance under which the smallest principal moment counts as zero
-# (a tensor that is only positive semi-definite is not a rigid body's).
+# Relative tolerance (of the largest moment) under which a negative principal
+# moment counts as zero, the round-off of a file's printed digits.
 _PD_RTOL: float = 1e-12
 
 
@@ -225,21 +225,23 @@ def _check_inertial(path: Path, where: str, inertial: _Inertial) -> None:
         )
     moments = np.linalg.eigvalsh(inertial.inertia)  # ascending
     largest = max(abs(moments[-1]), np.finfo(float).tiny)
-    if moments[0] <= _PD_RTOL * largest:
+    body = f"mass {inertial.mass_kg:g} kg, principal moments {_fmt(moments)} kg m^2"
+    # Positive semi-definite is physical: a point mass (all zero), a thin rod
+    # (one zero moment).  Round-off of a file's digits may leave a zero moment
+    # a hair below zero; anything clearly negative is not a body's.
+    if moments[0] < -_PD_RTOL * largest:
         raise UrdfError(
             path,
             where,
-            "inertia tensor is not positive definite "
-            f"(principal moments {_fmt(moments)} kg m^2)",
+            f"inertia tensor has a negative principal moment ({body}): no rigid body has it",
         )
-    i1, i2, i3 = moments
+    i1, i2, i3 = np.maximum(moments, 0.0)
     if i1 + i2 < i3 * (1.0 - TRIANGLE_RTOL):
         raise UrdfError(
             path,
             where,
-            "principal moments of inertia "
-            f"{_fmt(moments)} kg m^2 break the triangle inequality "
-            f"I1 + I2 >= I3 ({i1 + i2:.6g} < {i3:.6g}): no rigid body has them",
+            f"principal moments of inertia break the triangle inequality I1 + I2 >= I3 "
+            f"({i1 + i2:.6g} < {i3:.6g}; {body}): no rigid body has them",
         )
 
 
@@ -439,9 +441,10 @@ def validate_urdf(path: str | Path, yourdfpy_check: bool = True) -> yourdfpy.URD
 
     The checks are structural (well-formed XML, joints naming defined links,
     a single root link, a tree without closed loops, known joint types,
-    numeric attributes) and physical (positive masses, positive definite
-    inertia tensors obeying the triangle inequality of principal moments
-    within :data:`TRIANGLE_RTOL`, no movable joint whose moving subtree is
+    numeric attributes) and physical (positive masses, positive
+    semi-definite inertia tensors -- a point mass or a thin rod is fine --
+    obeying the triangle inequality of principal moments within
+    :data:`TRIANGLE_RTOL`, no movable joint whose moving subtree is
     massless).  A link without ``<inertial>`` or with all-zero mass and
     inertia is a massless frame, which is fine wherever a massive link moves
     with it.  Finally the file is loaded by yourdfpy.
