@@ -60,3 +60,10 @@ def test_check_missing_file_is_one_clear_line(capsys, tmp_path):
     assert main(["check", str(tmp_path / "nope.urdf")]) == 2
     err = capsys.readouterr().err
     assert "nope.urdf" in err and "Traceback" not in err
+
+
+def test_check_samples_must_be_positive(capsys):
+    for samples in ("-3", "0", "1000001"):
+        assert main(["check", ROBOT, "--samples", samples]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "--samples" in err and samples in err

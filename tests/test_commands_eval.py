@@ -63,3 +63,49 @@ def test_eval_spatial_base(capsys, tmp_path):
     data_pin = model.createData()
     expected = pin.aba(model, data_pin, np.array(q, float), np.zeros(8), np.r_[np.zeros(6), 1, 0])
     np.testing.assert_allclose(data["ddq"], expected, atol=1e-9)
+
+
+_CONTINUOUS_ARM = """<robot name="c">
+<link name="root"><inertial><mass value="3"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link>
+<link name="l1"><inertial><origin xyz="0.3 0 0"/><mass value="1"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>
+<joint name="wheel" type="continuous"><parent link="root"/><child link="l1"/><axis xyz="0 0 1"/></joint>
+</robot>"""
+
+
+def test_negative_numbers_in_exponent_form_are_values(capsys):
+    status, data = _json(capsys, ["eval", ROBOT, "--q", "0", "0", "-1e-05", "-.5", "-2E+0",
+                                  "--v", "0", "-1e-05", "0", "0", "0", "--json"])
+    assert status == 0
+    assert len(data["M"]) == 5
+
+
+@pytest.mark.parametrize("bad", ["nan", "inf", "-inf", "1e300", "-1e300"])
+@pytest.mark.parametrize("option", ["--q", "--v", "--tau"])
+def test_non_finite_values_refused(capsys, bad, option):
+    values = {"--q": ["0"] * 5, "--v": ["0"] * 5, "--tau": ["0"] * 2}
+    values[option][1] = bad
+    argv = ["eval", ROBOT]
+    for name, vals in values.items():
+        argv += [name, *vals]
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err.count("\n") == 1 and option in captured.err and ROBOT in captured.err
+
+
+def test_continuous_joint_pair_must_have_unit_norm(write_urdf, capsys):
+    urdf = str(write_urdf(_CONTINUOUS_ARM))
+    base = ["0", "0", "0", "0", "0", "0", "1"]
+    assert main(["eval", urdf, "--base", "spatial", "--q", *base, "0.6", "0.8", "--json"]) == 0
+    capsys.readouterr()
+    assert main(["eval", urdf, "--base", "spatial", "--q", *base, "2", "0"]) == 2
+    err = capsys.readouterr().err
+    assert "continuous joint 'wheel' (cos, sin) has norm 2" in err
+
+
+def test_reaction_names_the_shoulder_joint_and_the_base_body(capsys):
+    status, data = _json(capsys, ["eval", ROBOT, "--q", "0", "0", "0", "0.1", "0.2", "--json"])
+    assert status == 0
+    reaction = data["reaction"]
+    assert reaction["shoulder_joint"] == "shoulder" and reaction["joints_on_base"] == ["shoulder"]
+    assert "whole rigid base body" in reaction["frame"] and "shoulder" in reaction["frame"]

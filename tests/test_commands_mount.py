@@ -45,3 +45,22 @@ def test_cli_mount_error_is_one_line(planar_arm, tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.startswith("ffspace mount: error:") and "must be positive" in err
     assert "Traceback" not in err
+
+
+def _mount_argv(arm, out):
+    return ["mount", str(arm), "--base-mass", "100", "--base-inertia", "10", "10", "10",
+            "--mount-xyz", "0", "-0.5", "-1e-05", "--planar", "-o", str(out)]
+
+
+def test_cli_mount_output_is_a_directory(planar_arm, tmp_path, capsys):
+    assert main(_mount_argv(planar_arm, tmp_path)) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "is a directory" in err and str(tmp_path) in err
+
+
+def test_cli_mount_unwritable_output(planar_arm, tmp_path, capsys):
+    # /proc is not writable even for root: the same OSError as a read-only filesystem
+    out = "/proc/ffspace-test-servicer.urdf"
+    assert main(_mount_argv(planar_arm, out)) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "cannot write the servicer URDF" in err and out in err

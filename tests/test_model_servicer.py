@@ -362,3 +362,46 @@ def test_planar_joint_with_tilted_axis(write_urdf):
 def test_servicer_without_arm_joint(write_urdf):
     with pytest.raises(ModelError, match="no movable arm joint"):
         load_servicer(write_urdf(_servicer(_FLOATING, arm=False)))
+
+
+def test_mimic_joints_are_named_in_a_warning(erd_arm_urdfs):
+    with pytest.warns(UserWarning, match=r"1 <mimic> joint\(s\) moved as independent joints") as record:
+        servicer = load_servicer(erd_arm_urdfs["panda"], base="spatial")
+    (warning,) = [w for w in record if "mimic" in str(w.message)]
+    assert "'panda_finger_joint2' (follows 'panda_finger_joint1' x 1 + 0)" in str(warning.message)
+    # and they are independent: each has its own velocity entry
+    assert {"panda_finger_joint1", "panda_finger_joint2"} <= set(servicer.v_names)
+
+
+def test_point_mass_links_load_and_move(erd_robots_dir):
+    # SO-101's gripper_frame_link is a point mass (zero inertia), refused before
+    from ffspace.dynamics import SymbolicDynamics
+
+    servicer = load_servicer(erd_robots_dir / "so_arm_description/urdf/so101.urdf", base="spatial")
+    model = servicer.model
+    # lumped into its parent body by Pinocchio; the URDF file has it
+    assert 'name="gripper_frame_link"' in servicer.urdf_path.read_text()
+    q = pin.neutral(model)
+    v = np.linspace(-0.3, 0.3, model.nv)
+    tau = np.concatenate([np.zeros(6), np.linspace(0.1, -0.1, model.nv - 6)])
+    ddq = np.array(SymbolicDynamics(model).forward_dynamics(q, v, tau)).reshape(-1)
+    np.testing.assert_allclose(ddq, pin.aba(model, model.createData(), q, v, tau), rtol=1e-8, atol=1e-8)
+
+
+def test_point_mass_on_a_moving_joint(write_urdf):
+    from ffspace.dynamics import SymbolicDynamics
+
+    path = write_urdf(
+        '<robot name="p"><link name="root"><inertial><mass value="5"/>'
+        '<inertia ixx="0.2" ixy="0" ixz="0" iyy="0.3" iyz="0" izz="0.4"/></inertial></link>'
+        '<link name="tip"><inertial><origin xyz="0.5 0 0"/><mass value="1"/>'
+        '<inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>'
+        '<joint name="j" type="revolute"><parent link="root"/><child link="tip"/><axis xyz="0 0 1"/>'
+        '<limit lower="-2" upper="2" effort="5" velocity="1"/></joint></robot>')
+    servicer = load_servicer(path, base="spatial")
+    model = servicer.model
+    q = pin.neutral(model)
+    v = np.array([0.1, -0.2, 0.05, 0.3, -0.1, 0.2, 0.7])
+    tau = np.r_[np.zeros(6), 0.4]
+    ddq = np.array(SymbolicDynamics(model).forward_dynamics(q, v, tau)).reshape(-1)
+    np.testing.assert_allclose(ddq, pin.aba(model, model.createData(), q, v, tau), rtol=1e-9, atol=1e-9)

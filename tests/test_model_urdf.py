@@ -213,16 +213,40 @@ def test_inertial_element_line_is_reported(write_urdf):
     assert "link 'l2'" in err.element
 
 
-def test_inertia_not_positive_definite(write_urdf):
-    _raises(
-        write_urdf(_chain(_inertial(ixx="-0.1"))), "link 'l2'", "not positive definite"
+def test_inertia_with_a_negative_moment(write_urdf):
+    err = _raises(
+        write_urdf(_chain(_inertial(ixx="-0.1"))), "link 'l2'", "negative principal moment"
     )
+    # the message gives the link's mass and principal moments
+    assert "mass 1 kg" in err.problem and "(-0.1, 0.1, 0.1)" in err.problem
 
 
-def test_inertia_semidefinite_rejected(write_urdf):
-    # A rank-2 tensor: all diagonal entries positive, one principal moment 0.
-    inertial = _inertial(ixx="1", iyy="1", izz="2", ixy="1")
-    _raises(write_urdf(_chain(inertial)), "link 'l2'", "not positive definite")
+@pytest.mark.parametrize("inertial", [
+    _inertial(ixx="1", iyy="1", izz="2", ixy="1"),  # rank 2 (0, 2, 2): a thin rod
+    _inertial(ixx="0", iyy="0", izz="0"),  # a point mass
+    _inertial(ixx="0", iyy="0.1", izz="0.1"),  # a rod along x
+])
+def test_semidefinite_inertias_are_physical(write_urdf, inertial):
+    validate_urdf(write_urdf(_chain(inertial)))
+
+
+@pytest.mark.parametrize("name, rel, link", [
+    ("talos arm", "talos_data/robots/talos_left_arm.urdf", None),
+    ("baxter", "baxter_description/urdf/baxter.urdf", None),
+    ("so-101", "so_arm_description/urdf/so101.urdf", None),
+    ("finger_edu", "finger_edu_description/robots/finger_edu.urdf", None),
+    ("tiago", "tiago_description/robots/tiago.urdf", "base_antenna_left_link"),
+    ("anymal-kinova", "anymal_b_simple_description/robots/anymal-kinova.urdf", "base"),
+])
+def test_example_robot_data_inertias(erd_robots_dir, name, rel, link):
+    path = erd_robots_dir / rel
+    if link is None:
+        validate_urdf(path, yourdfpy_check=False)
+        return
+    with pytest.raises(UrdfError) as info:
+        validate_urdf(path, yourdfpy_check=False)
+    assert f"link {link!r}" in info.value.element
+    assert "mass 1e-06 kg, principal moments (" in info.value.problem
 
 
 def test_inertia_breaking_triangle_inequality(write_urdf):

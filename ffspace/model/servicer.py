@@ -8,6 +8,7 @@ as Pinocchio's ``JointModelPlanar`` or ``JointModelFreeFlyer``.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -221,22 +222,23 @@ def _base_joint_of_file(tree: _Tree) -> tuple[str | None, str | None]:
     return kind, joint.child
 
 
-def _check_no_mimic(tree: _Tree) -> None:
+def _warn_mimic(tree: _Tree) -> None:
     # Pinocchio reads <mimic> only when asked (buildModelFromUrdf(..., mimic=True),
-    # giving JointModelMimic) and otherwise makes the joint independent, which
-    # is a different robot; ffspace's symbolic dynamics have no mimic joint, so
-    # the file is refused rather than silently changed.
+    # giving JointModelMimic, which ffspace's symbolic dynamics do not model);
+    # otherwise the joint is independent.  Refusing would refuse Panda and
+    # most grippers, so the joints stay independent -- and the user is told.
+    mimics = []
     for elem in tree.root.findall("joint"):
         mimic = elem.find("mimic")
-        if mimic is None:
-            continue
-        name = elem.get("name")
-        raise UrdfError(
-            tree.path,
-            f"joint {name!r}",
-            f"is a <mimic> joint (follows {mimic.get('joint')!r} with multiplier "
-            f"{mimic.get('multiplier', '1')}, offset {mimic.get('offset', '0')}); ffspace does "
-            "not model mimic joints: make the joint fixed, or remove <mimic> to move it on its own",
+        if mimic is not None:
+            mimics.append(f"{elem.get('name')!r} (follows {mimic.get('joint')!r} x "
+                          f"{mimic.get('multiplier', '1')} + {mimic.get('offset', '0')})")
+    if mimics:
+        warnings.warn(
+            f"{tree.path}: {len(mimics)} <mimic> joint(s) moved as independent joints, each with "
+            f"its own coordinate and torque (ffspace does not model mimic joints): "
+            f"{', '.join(mimics)}",
+            stacklevel=3,
         )
 
 
@@ -331,12 +333,17 @@ def load_servicer(
     ServicerModel
         With gravity set to zero.
 
+    Warns
+    -----
+    UserWarning
+        Naming every ``<mimic>`` joint: ffspace moves them as independent
+        joints (it does not model mimic joints).
+
     Raises
     ------
     UrdfError
-        If the file does not validate (see :func:`validate_urdf`), its
-        floating joint is not from a massless root link, or it has a
-        ``<mimic>`` joint (named in the message; not modelled).
+        If the file does not validate (see :func:`validate_urdf`) or its
+        floating joint is not from a massless root link.
     ChoiceError
         If ``base`` is not one of :data:`BASE_KINDS`.
     ModelError
@@ -347,7 +354,7 @@ def load_servicer(
     path = Path(path)
     validate_urdf(path, yourdfpy_check=yourdfpy_check)
     tree = _parse_tree(path)
-    _check_no_mimic(tree)
+    _warn_mimic(tree)
     if base is not None and base not in BASE_KINDS:
         raise ChoiceError("base kind", base, BASE_KINDS)
     file_kind, file_base_link = _base_joint_of_file(tree)
