@@ -99,21 +99,26 @@ def main(argv: Sequence[str] | None = None) -> int:
         Ctrl-C (SIGINT), 143 on SIGTERM; on either, "interrupted" is printed
         and any results directory is left as it was.
     """
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        with handling_signals(), _one_line_warnings(args.command):
-            return int(args.func(args) or 0)
-    except FFSpaceError as exc:
-        print(f"ffspace {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt as exc:
-        print(f"ffspace {args.command}: interrupted", file=sys.stderr)
-        return exit_status(exc)
-    except BrokenPipeError:
-        # Output piped into `head` and the like: not an error of ours.
-        sys.stderr.close()
-        return 0
+    # The handlers go in first: a signal while the libraries load (a second
+    # or two) is as much an interrupt as one during the solve.
+    with handling_signals():
+        command = "ffspace"
+        try:
+            parser = build_parser()
+            args = parser.parse_args(argv)
+            command = f"ffspace {args.command}"
+            with _one_line_warnings(args.command):
+                return int(args.func(args) or 0)
+        except FFSpaceError as exc:
+            print(f"{command}: error: {exc}", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt as exc:
+            print(f"{command}: interrupted", file=sys.stderr)
+            return exit_status(exc)
+        except BrokenPipeError:
+            # Output piped into `head` and the like: not an error of ours.
+            sys.stderr.close()
+            return 0
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -167,3 +167,15 @@ def test_play_live_serves_and_stops(paper):
     assert re.fullmatch(r"http://127\.0\.0\.1:\d+/static/", url)
     assert url in out.getvalue()
     assert seen["other"] != url
+
+
+@pytest.mark.parametrize("tf, fps", [(1e7, 30.0), (4.0, 1e7)])
+def test_frame_count_is_capped_and_said(paper, tf, fps):
+    from ffspace.viz.playback import MAX_FRAMES, sample_configurations
+
+    motion = paper_motion(paper, n=2)
+    motion = Trajectory(t=np.array([0.0, tf]), q=motion.q, q_names=motion.q_names)
+    with pytest.warns(UserWarning, match=rf"drawing at most {MAX_FRAMES} frames"):
+        times_s, q_pin = sample_configurations(paper, motion, fps)
+    assert len(times_s) <= MAX_FRAMES + 1 and len(q_pin) == len(times_s)
+    assert times_s[-1] == pytest.approx(tf)

@@ -1,0 +1,30 @@
+"""Shared helpers of the fuzz suite: budgets, outcome counts, paths."""
+
+from __future__ import annotations
+
+import os
+from collections import Counter, defaultdict
+from pathlib import Path
+
+from hypothesis import HealthCheck, settings
+
+REPO_DIR = Path(__file__).resolve().parents[2]
+PAPER_URDF = REPO_DIR / "robots" / "crain_ulrich_2dof.urdf"
+PAPER_PROBLEM = REPO_DIR / "problems" / "crain_ulrich.toml"
+
+SCALE = float(os.environ.get("FFSPACE_FUZZ_SCALE", "1"))
+
+#: outcome counts per category, e.g. OUTCOMES["urdf"]["clean error"]
+OUTCOMES: dict[str, Counter] = defaultdict(Counter)
+
+
+def budget(n: int) -> settings:
+    """Hypothesis settings: ``n`` (scaled) derandomised examples, no deadline."""
+    return settings(max_examples=max(1, int(n * SCALE)), derandomize=True, deadline=None,
+                    database=None, suppress_health_check=list(HealthCheck))
+
+
+def record(category: str, outcome: str) -> None:
+    """Count one generated case's outcome for the summary."""
+    OUTCOMES[category]["cases"] += 1
+    OUTCOMES[category][outcome] += 1
