@@ -93,3 +93,12 @@ def html_commands(html: str) -> list[dict]:
     import umsgpack
 
     return [umsgpack.unpackb(base64.b64decode(m)) for m in _HTML_COMMAND.findall(html)]
+
+
+def pytest_terminal_summary(terminalreporter):
+    """The fuzz suite's outcome counts per category (tests/fuzz/_fuzz.py), when it ran."""
+    import sys
+
+    fuzz = sys.modules.get("_fuzz")
+    if fuzz is not None:
+        fuzz.summary(terminalreporter)

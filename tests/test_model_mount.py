@@ -13,6 +13,10 @@ from ffspace.errors import ChoiceError, ModelError, UrdfError
 from ffspace.model import load_servicer, validate_urdf
 from ffspace.model.mount import BASE_LINK, MOUNT_JOINT, mount_arm
 
+# One triangle: the mesh policy refuses a mesh file without geometry.
+_TRIANGLE_STL = ("solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\n"
+                 "endloop\nendfacet\nendsolid t\n")
+
 BASE_MASS_KG = 800.0
 BASE_INERTIA = (100.0, 120.0, 140.0)
 
@@ -54,7 +58,7 @@ def _planar_arm(root="arm_root", mesh="meshes/upper.stl", extra=""):
 def planar_arm(tmp_path) -> Path:
     arm_dir = tmp_path / "arm"
     (arm_dir / "meshes").mkdir(parents=True)
-    (arm_dir / "meshes" / "upper.stl").write_text("solid upper\nendsolid upper\n")
+    (arm_dir / "meshes" / "upper.stl").write_text(_TRIANGLE_STL)
     path = arm_dir / "flat.urdf"
     path.write_text(_planar_arm())
     return path
@@ -134,7 +138,9 @@ def test_planar_round_trip(planar_arm, tmp_path):
 def test_relative_mesh_path_rewritten(planar_arm, tmp_path):
     out_dir = tmp_path / "elsewhere" / "deeper"
     out_dir.mkdir(parents=True)
-    out = mount_arm(planar_arm, 100.0, (10, 10, 10), (0, 0, 0), out_path=out_dir / "s.urdf")
+    # the arm's folder is no ROS package: play will need --mesh-dir, and is told so
+    with pytest.warns(UserWarning, match=f"--mesh-dir {planar_arm.parent.resolve() / 'meshes'}"):
+        out = mount_arm(planar_arm, 100.0, (10, 10, 10), (0, 0, 0), out_path=out_dir / "s.urdf")
     (mesh,) = list(ET.parse(out).getroot().iter("mesh"))
     filename = mesh.get("filename")
     assert filename == "../../arm/meshes/upper.stl"
@@ -144,7 +150,7 @@ def test_relative_mesh_path_rewritten(planar_arm, tmp_path):
 def test_resolvable_package_mesh_is_rewritten(write_urdf, tmp_path):
     mesh_file = tmp_path / "my_pkg" / "meshes" / "a.stl"
     mesh_file.parent.mkdir(parents=True)
-    mesh_file.write_text("solid a\nendsolid a\n")
+    mesh_file.write_text(_TRIANGLE_STL)
     arm = write_urdf(_planar_arm(mesh="package://my_pkg/meshes/a.stl"), name="arm.urdf")
     (tmp_path / "o").mkdir()
     out = mount_arm(arm, 100.0, (10, 10, 10), (0, 0, 0), out_path=tmp_path / "o" / "s.urdf")
@@ -154,11 +160,15 @@ def test_resolvable_package_mesh_is_rewritten(write_urdf, tmp_path):
 
 
 @pytest.mark.parametrize("mesh", ["package://some_pkg/meshes/a.stl", "/abs/meshes/a.stl"])
-def test_unresolvable_package_and_absolute_mesh_paths_kept(write_urdf, tmp_path, mesh):
+def test_unresolvable_package_and_absolute_mesh_paths_replaced(write_urdf, tmp_path, mesh):
+    # a reference the servicer could not resolve either is named and replaced by a sphere
     arm = write_urdf(_planar_arm(mesh=mesh), name="arm.urdf")
     (tmp_path / "o").mkdir()
-    out = mount_arm(arm, 100.0, (10, 10, 10), (0, 0, 0), out_path=tmp_path / "o" / "s.urdf")
-    assert next(ET.parse(out).getroot().iter("mesh")).get("filename") == mesh
+    with pytest.warns(UserWarning, match=f"mesh '{mesh}'.*sphere"):
+        out = mount_arm(arm, 100.0, (10, 10, 10), (0, 0, 0), out_path=tmp_path / "o" / "s.urdf")
+    root = ET.parse(out).getroot()
+    assert not list(root.iter("mesh"))
+    assert [s.get("radius") for s in root.iter("sphere")] == ["0.05"]
 
 
 def test_default_box_has_the_base_inertia(planar_arm, tmp_path):

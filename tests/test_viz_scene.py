@@ -116,8 +116,12 @@ def test_resolve_mesh_path_variants(tmp_path):
     urdf.parent.mkdir()
     assert resolve_mesh_path("package://my_pkg/meshes/a.stl", urdf, [tmp_path / "share"]) == mesh
     assert resolve_mesh_path("package://my_pkg/meshes/a.stl", urdf) is None
-    assert resolve_mesh_path(f"file://{mesh}", urdf) == mesh
-    assert resolve_mesh_path("../share/my_pkg/meshes/a.stl", urdf).resolve() == mesh.resolve()
+    # outside the URDF's folder: only with the folder given (--mesh-dir), or in a ROS package
+    assert resolve_mesh_path(f"file://{mesh}", urdf) is None
+    assert resolve_mesh_path(f"file://{mesh}", urdf, mesh_dirs=[pkg]) == mesh
+    assert resolve_mesh_path("../share/my_pkg/meshes/a.stl", urdf) is None
+    (tmp_path / "share" / "my_pkg" / "package.xml").write_text("<package/>")
+    assert resolve_mesh_path("../share/my_pkg/meshes/a.stl", urdf) == mesh.resolve()
     # A URDF inside the package finds it through its ancestor folder.
     inner = tmp_path / "share" / "my_pkg" / "urdf" / "r.urdf"
     inner.parent.mkdir()

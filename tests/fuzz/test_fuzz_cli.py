@@ -9,7 +9,11 @@ import warnings
 from hypothesis import given, strategies as st
 
 from ffspace.cli import main
+import pytest as _pytest
+
 from _fuzz import PAPER_URDF, budget, record
+
+pytestmark = _pytest.mark.fuzz
 
 _numbers = st.one_of(
     st.sampled_from(["-1e-05", "-.5", "-0", "1e400", "-1e400", "nan", "-nan", "inf", "-inf", "1e300",
@@ -51,12 +55,15 @@ def test_eval_numbers(q, v):
 @budget(15)
 @given(_numbers, st.sampled_from(["--samples", "--seed"]))
 def test_check_numbers(value, option):
-    # only refusals are exercised at scale: an accepted huge --samples would run for hours
-    status, err = _run(["check", str(PAPER_URDF), option, value, "--samples", "-1"]
-                       if option == "--seed" else ["check", str(PAPER_URDF), option, value]
-                       if not value.lstrip("-").isdigit() or int(value) < 1 or int(value) > 3
-                       else ["check", str(PAPER_URDF), option, value])
-    _check("cli numbers", status, err)
+    try:
+        whole = int(value)
+    except ValueError:
+        whole = None
+    # an accepted large --samples would run for minutes: those are held to 2
+    if option == "--samples" and whole is not None and 2 < whole <= 100_000:
+        value = "2"
+    extra = ["--samples", "2"] if option == "--seed" else []
+    _check("cli numbers", *_run(["check", str(PAPER_URDF), option, value, *extra]))
 
 
 @budget(20)

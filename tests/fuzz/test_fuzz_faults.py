@@ -19,6 +19,8 @@ import pytest
 
 from _fuzz import PAPER_PROBLEM, REPO_DIR, record
 
+pytestmark = pytest.mark.fuzz
+
 # seconds after the start: importing, building/solving, solving/writing the figures
 _MOMENTS_S = (0.6, 2.2, 3.8, 5.2)
 _SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGKILL)

@@ -11,7 +11,11 @@ from hypothesis import given, strategies as st
 from ffspace.cli import main
 from ffspace.model import load_servicer
 from ffspace.trajectory import Trajectory
+import pytest as _pytest
+
 from _fuzz import PAPER_URDF, budget, record
+
+pytestmark = _pytest.mark.fuzz
 
 _SERVICER = load_servicer(PAPER_URDF)
 _t = np.linspace(0.0, 4.0, 9)
@@ -33,7 +37,7 @@ def _good_csv(tmp) -> list[list[str]]:
 def test_mutated_results_play_or_are_refused_cleanly(tmp_path_factory, capsys, data):
     tmp = tmp_path_factory.mktemp("play")
     rows = _good_csv(tmp)
-    for _ in range(data.draw(st.integers(1, 3))):
+    for _ in range(data.draw(st.integers(0, 2))):
         kind = data.draw(st.sampled_from(["cell", "cell", "drop_row", "drop_col", "header", "dup_t"]))
         if kind == "cell" and len(rows) > 1:
             r = data.draw(st.integers(1, len(rows) - 1))

@@ -9,7 +9,11 @@ from hypothesis import given, strategies as st
 
 from ffspace.errors import FFSpaceError
 from ffspace.model import load_servicer
+import pytest as _pytest
+
 from _fuzz import PAPER_URDF, budget, record
+
+pytestmark = _pytest.mark.fuzz
 
 _BASE = PAPER_URDF.read_text()
 _ROOT = ET.fromstring(_BASE)
