@@ -1,0 +1,76 @@
+"""Ctrl-C and SIGTERM inside a CasADi solve are not lost (ffspace._interrupt, ocp.solvers.solver_outcome)."""
+
+from __future__ import annotations
+
+import os
+import signal
+
+import casadi as ca
+import pytest
+
+from ffspace._interrupt import Terminated, exit_status, handling_signals
+from ffspace.ocp.solvers import solver_outcome
+
+
+class _SignalAtIteration(ca.Callback):
+    """An IPOPT iteration callback that sends ``signum`` to this process at iteration ``at``."""
+
+    def __init__(self, signum: int, at: int):
+        ca.Callback.__init__(self)
+        self.signum, self.at, self.calls = signum, at, 0
+        self.construct("signal_at_iteration", {})
+
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "ret"
+
+    def get_sparsity_in(self, i):
+        n = ca.nlpsol_out(i)
+        return ca.Sparsity.dense(2, 1) if n in ("x", "lam_x") else \
+            ca.Sparsity.dense(0, 1) if n in ("g", "lam_g", "p", "lam_p") else ca.Sparsity.scalar()
+
+    def eval(self, args):
+        self.calls += 1
+        if self.calls == self.at:
+            os.kill(os.getpid(), self.signum)  # the handler runs here, inside IPOPT
+        return [0]
+
+
+def _solve_with_signal(signum):
+    x = ca.MX.sym("x", 2)
+    f = (1 - x[0]) ** 2 + 100 * (x[1] - x[0] ** 2) ** 2
+    hook = _SignalAtIteration(signum, at=3)
+    solver = ca.nlpsol("s", "ipopt", {"x": x, "f": f},
+                       {"print_time": False, "ipopt.print_level": 0, "iteration_callback": hook})
+    solver(x0=[-1.2, 1.0])
+    return solver
+
+
+@pytest.mark.parametrize("signum, exc, status", [(signal.SIGINT, KeyboardInterrupt, 130),
+                                                 (signal.SIGTERM, Terminated, 143)])
+def test_signal_swallowed_by_casadi_is_raised_again(signum, exc, status):
+    with handling_signals():
+        with pytest.raises(exc) as info:
+            solver = _solve_with_signal(signum)
+            # CasADi took the exception raised in the callback for a failed solve
+            assert solver.stats()["return_status"] != "Solve_Succeeded"
+            solver_outcome(solver)
+    assert exit_status(info.value) == status
+
+
+def test_no_signal_no_interrupt():
+    with handling_signals():
+        x = ca.MX.sym("x")
+        solver = ca.nlpsol("s", "ipopt", {"x": x, "f": (x - 1) ** 2},
+                           {"print_time": False, "ipopt.print_level": 0})
+        solver(x0=0)
+        success, status, iterations = solver_outcome(solver)
+    assert success and status == "Solve_Succeeded" and iterations >= 1
