@@ -67,3 +67,11 @@ def test_check_samples_must_be_positive(capsys):
         assert main(["check", ROBOT, "--samples", samples]) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and "--samples" in err and samples in err
+
+
+def test_check_seed_must_be_a_valid_seed(capsys):
+    # found by tests/fuzz: numpy refused a negative seed with a traceback
+    for seed in ("-1", str(2**64)):
+        assert main(["check", ROBOT, "--seed", seed]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "--seed" in err and seed in err

@@ -44,6 +44,10 @@ def run(args: argparse.Namespace) -> int:
 
         raise FFSpaceError(f"--samples must be a whole number from 1 to {_MAX_SAMPLES}, "
                            f"got {args.samples}")
+    if not 0 <= args.seed < 2**63:
+        from ..errors import FFSpaceError
+
+        raise FFSpaceError(f"--seed must be a whole number from 0 to 2**63 - 1, got {args.seed}")
     if args.paper:
         return _run_paper(args)
     return _run_numeric(args)

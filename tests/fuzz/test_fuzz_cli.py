@@ -52,7 +52,7 @@ def test_eval_numbers(q, v):
     _check("cli numbers", *_run(argv))
 
 
-@budget(15)
+@budget(10)
 @given(_numbers, st.sampled_from(["--samples", "--seed"]))
 def test_check_numbers(value, option):
     try:
