@@ -26,6 +26,7 @@ __all__ = ["LOOPBACK_HOST", "is_loopback", "start_server"]
 #: Address the web server binds to unless told otherwise.
 LOOPBACK_HOST = "127.0.0.1"
 
+
 def is_loopback(host: str) -> bool:
     """Whether ``host`` is a loopback address or ``localhost``.
 
@@ -80,8 +81,8 @@ def start_server(host: str = LOOPBACK_HOST) -> tuple[subprocess.Popen, str, str]
         key, sep, value = line.partition("=")
         if sep and key in ("zmq_url", "web_url"):
             urls[key] = value
-    # stderr is not read from here on; meshcat writes to it only on port
-    # conflicts at start-up, so it cannot fill its pipe and block the server
+    # stderr is not read from here on: the server points its own at
+    # /dev/null once the URLs are out, so a full pipe can never block it
     return proc, urls["zmq_url"], urls["web_url"]
 
 
@@ -102,6 +103,11 @@ def _serve(host: str) -> None:
     bridge.web_url = f"http://{shown}:{bridge.fileserver_port}/static/"
     print(f"zmq_url={bridge.zmq_url}")
     print(f"web_url={bridge.web_url}", flush=True)
+    # Up to here stderr tells the parent why a start failed; from now on
+    # nobody reads it (tornado logs each bad request there).
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 2)
+    sys.stderr = open(os.devnull, "w")  # noqa: SIM115 - lives as long as the process
     bridge.run()
 
 

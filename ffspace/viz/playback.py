@@ -356,13 +356,15 @@ def start_visualizer(host: str = LOOPBACK_HOST) -> Any:
     Raises
     ------
     FFSpaceError
-        If the server process cannot be started.
+        If ``host`` is no address of this machine, or the server process
+        cannot be started.
     """
     import io
     import warnings
 
     import meshcat
 
+    _check_can_listen(host)
     if not is_loopback(host):
         warnings.warn(f"the meshcat viewer listens on {host}, not only on loopback: anyone who "
                       "can reach that address can watch and change the scene", stacklevel=2)
@@ -380,6 +382,18 @@ def start_visualizer(host: str = LOOPBACK_HOST) -> Any:
     vis.window.server_proc = proc
     vis.window.web_url = web_url
     return vis
+
+
+def _check_can_listen(host: str) -> None:
+    import socket
+
+    try:
+        infos = socket.getaddrinfo(host, 0, type=socket.SOCK_STREAM)
+        with socket.socket(infos[0][0], socket.SOCK_STREAM) as probe:
+            probe.bind(infos[0][4])
+    except (OSError, IndexError) as exc:
+        raise FFSpaceError(f"--host {host}: the viewer cannot listen on that address "
+                           f"({getattr(exc, 'strerror', None) or exc})") from None
 
 
 @contextlib.contextmanager
