@@ -99,10 +99,18 @@ class Background:
             workers = 0  # asked to stay in one process (e.g. inside a threaded host program)
         if workers > 0 and sys.platform.startswith("linux") and \
                 "fork" in multiprocessing.get_all_start_methods():
-            self._pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork"),
-                                             initializer=_helper_start, initargs=(os.getpid(), tuple(preload)))
-            # the first submit forks every helper (the 'fork' context launches them all up front)
-            self._pool.submit(_noop)
+            try:
+                self._pool = ProcessPoolExecutor(max_workers=workers,
+                                                 mp_context=multiprocessing.get_context("fork"),
+                                                 initializer=_helper_start,
+                                                 initargs=(os.getpid(), tuple(preload)))
+                # the first submit forks every helper (the 'fork' context launches them all up front)
+                self._pool.submit(_noop)
+            except BaseException:
+                # Ctrl-C while the helpers start: no `with` block will stop
+                # them, and at exit Python would wait for their imports
+                self.terminate()
+                raise
 
     @property
     def parallel(self) -> bool:

@@ -16,7 +16,7 @@ import sys
 import threading
 from collections.abc import Iterator
 
-__all__ = ["Terminated", "handling_signals", "raise_if_interrupted", "exit_status"]
+__all__ = ["Terminated", "handling_signals", "raise_if_interrupted", "received_signal", "exit_status"]
 
 _received: list[int] = []
 
@@ -82,6 +82,11 @@ def raise_if_interrupted() -> None:
     """
     if _received:
         raise _exception(_received[-1])
+
+
+def received_signal() -> int | None:
+    """The last SIGINT/SIGTERM received inside :func:`handling_signals`, or None."""
+    return _received[-1] if _received else None
 
 
 def exit_status(exc: KeyboardInterrupt) -> int:

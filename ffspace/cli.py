@@ -16,7 +16,7 @@ import sys
 import warnings
 from collections.abc import Iterator, Sequence
 
-from ._interrupt import exit_status, handling_signals
+from ._interrupt import exit_status, handling_signals, received_signal
 from .errors import FFSpaceError
 
 __all__ = ["main", "build_parser"]
@@ -119,6 +119,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             # Output piped into `head` and the like: not an error of ours.
             sys.stderr.close()
             return 0
+        except Exception:
+            # A signal that lands inside an import or a C library can come out
+            # as another exception (numpy turns it into an ImportError): the
+            # run was interrupted all the same.
+            signum = received_signal()
+            if signum is None:
+                raise
+            print(f"{command}: interrupted", file=sys.stderr)
+            return 128 + signum
 
 
 if __name__ == "__main__":  # pragma: no cover

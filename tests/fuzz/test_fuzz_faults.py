@@ -90,11 +90,11 @@ def test_signals_at_several_moments(tmp_path, signum):
             assert state == "new"
             old = {p.name: p.read_bytes().decode("latin-1") for p in out.iterdir()}
         else:
-            assert proc.returncode == _EXPECTED[signum], err
+            assert proc.returncode == _EXPECTED[signum], f"signal at {delay_s} s: {err}"
             assert state == "old"
             if signum != signal.SIGKILL:
                 assert err.strip().splitlines()[-1] in ("ffspace: interrupted", "ffspace solve: interrupted"), err
-                assert stopped_s < 1.5, f"took {stopped_s:.2f} s to stop"
+                assert stopped_s < 1.5, f"took {stopped_s:.2f} s to stop (signal at {delay_s} s)"
         end = time.monotonic() + 5.0
         while time.monotonic() < end and any(_alive(p) for p in helpers):
             time.sleep(0.05)
