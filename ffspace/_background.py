@@ -163,6 +163,10 @@ class Background:
         # On an exception (Ctrl-C above all) nothing waits for a figure that
         # will be discarded; otherwise every task finishes first.
         if exc_type is not None:
+            if issubclass(exc_type, KeyboardInterrupt):
+                from ._interrupt import settle
+
+                settle()  # it did reach us: no need to deliver it again
             self.terminate()
         else:
             self.shutdown()

@@ -5,7 +5,9 @@ that Python's handler raises there is turned into IPOPT's
 ``NonIpopt_Exception_Thrown`` status and lost, so the caller would take it
 for a failed mesh and go on.  :func:`handling_signals` installs handlers that
 also *remember* the signal, and :func:`raise_if_interrupted`, called after
-each solver call, raises it again where Python can see it.
+each solver call, raises it again where Python can see it; a signal that
+still has not ended the run after 0.4 s is delivered again (a few times),
+until the code that handles it calls :func:`settle`.
 """
 
 from __future__ import annotations
@@ -16,9 +18,16 @@ import sys
 import threading
 from collections.abc import Iterator
 
-__all__ = ["Terminated", "handling_signals", "raise_if_interrupted", "received_signal", "exit_status"]
+__all__ = ["Terminated", "handling_signals", "raise_if_interrupted", "received_signal", "settle",
+           "exit_status"]
 
 _received: list[int] = []
+_state = {"active": False}
+
+# How often, and how many times, a signal that has not ended the run is
+# delivered again (see handling_signals).
+_REDELIVER_S = 0.4
+_REDELIVER_MAX = 5
 
 
 class Terminated(KeyboardInterrupt):
@@ -31,7 +40,26 @@ def _exception(signum: int) -> KeyboardInterrupt:
 
 def _handler(signum: int, frame) -> None:
     _received.append(signum)
-    raise _exception(signum)
+    if _state["active"]:
+        raise _exception(signum)
+
+
+def settle() -> None:
+    """The interrupt has reached code that handles it: stop delivering it again."""
+    _state["active"] = False
+
+
+def _redeliver(stop: threading.Event) -> None:
+    # The first KeyboardInterrupt can be swallowed where Python code runs
+    # inside a C library (SWIG's overload dispatch in CasADi clears errors,
+    # some packages catch BaseException around optional imports).  Until the
+    # run settles, the signal is sent to the main thread again.
+    main = threading.main_thread().ident
+    sent = 0
+    while not stop.wait(_REDELIVER_S):
+        if _received and _state["active"] and sent < _REDELIVER_MAX:
+            signal.pthread_kill(main, _received[-1])
+            sent += 1
 
 
 @contextlib.contextmanager
@@ -51,6 +79,10 @@ def handling_signals() -> Iterator[None]:
             continue
         previous[signum] = signal.signal(signum, _handler)
     _received.clear()
+    _state["active"] = True
+    stop = threading.Event()
+    watchdog = threading.Thread(target=_redeliver, args=(stop,), name="ffspace-interrupt", daemon=True)
+    watchdog.start()
     # A signal that lands in a weakref or __del__ callback cannot propagate;
     # Python would print "Exception ignored ... KeyboardInterrupt" with a
     # traceback.  It is remembered and raised again, so that print is noise.
@@ -64,6 +96,10 @@ def handling_signals() -> Iterator[None]:
     try:
         yield
     finally:
+        # not raising any more before the watchdog stops and the handlers go
+        _state["active"] = False
+        stop.set()
+        watchdog.join()
         sys.unraisablehook = previous_hook
         for signum, handler in previous.items():
             signal.signal(signum, handler)

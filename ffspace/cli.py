@@ -16,7 +16,7 @@ import sys
 import warnings
 from collections.abc import Iterator, Sequence
 
-from ._interrupt import exit_status, handling_signals, received_signal
+from ._interrupt import exit_status, handling_signals, raise_if_interrupted, received_signal, settle
 from .errors import FFSpaceError
 
 __all__ = ["main", "build_parser"]
@@ -105,14 +105,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         command = "ffspace"
         try:
             parser = build_parser()
+            # building the parser imports the libraries, some of which catch
+            # BaseException around optional imports and would swallow Ctrl-C
+            raise_if_interrupted()
             args = parser.parse_args(argv)
             command = f"ffspace {args.command}"
             with _one_line_warnings(args.command):
                 return int(args.func(args) or 0)
         except FFSpaceError as exc:
+            settle()
             print(f"{command}: error: {exc}", file=sys.stderr)
             return 2
         except KeyboardInterrupt as exc:
+            settle()
             print(f"{command}: interrupted", file=sys.stderr)
             return exit_status(exc)
         except BrokenPipeError:
@@ -123,6 +128,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             # A signal that lands inside an import or a C library can come out
             # as another exception (numpy turns it into an ImportError): the
             # run was interrupted all the same.
+            settle()
             signum = received_signal()
             if signum is None:
                 raise
