@@ -74,3 +74,35 @@ def test_no_signal_no_interrupt():
         solver(x0=0)
         success, status, iterations = solver_outcome(solver)
     assert success and status == "Solve_Succeeded" and iterations >= 1
+
+
+def test_a_swallowed_interrupt_is_delivered_again():
+    import time
+
+    swallowed = []
+    start = time.monotonic()
+    with handling_signals():
+        with pytest.raises(KeyboardInterrupt):
+            try:
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(5)
+            except BaseException as exc:  # what some libraries do around optional imports
+                swallowed.append(exc)
+            while time.monotonic() - start < 10:  # pure Python work that never checks
+                sum(range(1000))
+    assert len(swallowed) == 1 and isinstance(swallowed[0], KeyboardInterrupt)
+    assert time.monotonic() - start < 3.0
+
+
+def test_settled_interrupt_is_not_delivered_again():
+    import time
+
+    from ffspace._interrupt import settle
+
+    with handling_signals():
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(5)
+        except KeyboardInterrupt:
+            settle()
+            time.sleep(1.5)  # clean-up after Ctrl-C is not interrupted again

@@ -120,10 +120,12 @@ def main(argv: Sequence[str] | None = None) -> None:
     from .._background import die_with_parent
 
     die_with_parent(args.parent_pid, signal.SIGTERM)
-    # SIGTERM (from the parent's cleanup or PR_SET_PDEATHSIG) ends the loop
-    # like Ctrl-C; a terminal's Ctrl-C reaches the parent, which stops us.
+    # SIGTERM (from the parent's clean-up or PR_SET_PDEATHSIG) ends the
+    # process at once (the default action: nothing to save, and tornado's loop
+    # would not see a Python handler for seconds); a terminal's Ctrl-C reaches
+    # the parent, which stops us.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     _serve(args.host)
 
 
