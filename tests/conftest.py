@@ -126,3 +126,12 @@ def pinocchio_exporter() -> Path:
         if os.environ.get("CI"):
             pytest.fail(f"CI must build the Pinocchio exporter: {error}")
         pytest.skip(f"the Pinocchio backend cannot be built here: {error}")
+
+
+def pytest_terminal_summary(terminalreporter):
+    """The fuzz suite's outcome counts per category (tests/fuzz/_fuzz.py), when it ran."""
+    import sys
+
+    fuzz = sys.modules.get("_fuzz")
+    if fuzz is not None:
+        fuzz.summary(terminalreporter)

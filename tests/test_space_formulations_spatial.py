@@ -1,4 +1,4 @@
-"""Tests of ffspace.space.spatial: the 6-DoF floating base in the optimiser."""
+"""Tests of ffspace.space.formulations.spatial: the 6-DoF floating base in the one pipeline."""
 
 from __future__ import annotations
 

@@ -78,7 +78,7 @@ def test_missing_meshes_warn_and_get_a_stand_in(write_urdf, paper_urdf):
 def test_unreadable_mesh_format_warns(write_urdf, paper_urdf, tmp_path):
     (tmp_path / "part.ply").write_text("ply\n")
     servicer = load_servicer(write_urdf(_with_link2_visual(paper_urdf, '<mesh filename="part.ply"/>')))
-    with pytest.warns(UserWarning, match=r"link 'link2'.*part\.ply.*format meshcat cannot draw"):
+    with pytest.warns(UserWarning, match=r"part\.ply.*format meshcat cannot draw.*link 'link2'"):
         scene = build_robot_scene(servicer)
     assert [v.link for v in scene.visuals if v.stand_in] == ["link2"]
 
@@ -116,8 +116,12 @@ def test_resolve_mesh_path_variants(tmp_path):
     urdf.parent.mkdir()
     assert resolve_mesh_path("package://my_pkg/meshes/a.stl", urdf, [tmp_path / "share"]) == mesh
     assert resolve_mesh_path("package://my_pkg/meshes/a.stl", urdf) is None
-    assert resolve_mesh_path(f"file://{mesh}", urdf) == mesh
-    assert resolve_mesh_path("../share/my_pkg/meshes/a.stl", urdf).resolve() == mesh.resolve()
+    # outside the URDF's folder: only with the folder given (--mesh-dir), or in a ROS package
+    assert resolve_mesh_path(f"file://{mesh}", urdf) is None
+    assert resolve_mesh_path(f"file://{mesh}", urdf, mesh_dirs=[pkg]) == mesh
+    assert resolve_mesh_path("../share/my_pkg/meshes/a.stl", urdf) is None
+    (tmp_path / "share" / "my_pkg" / "package.xml").write_text("<package/>")
+    assert resolve_mesh_path("../share/my_pkg/meshes/a.stl", urdf) == mesh.resolve()
     # A URDF inside the package finds it through its ancestor folder.
     inner = tmp_path / "share" / "my_pkg" / "urdf" / "r.urdf"
     inner.parent.mkdir()

@@ -21,6 +21,9 @@ from ._common import add_base_argument, print_json
 
 __all__ = ["add_parser", "run"]
 
+# More random states than this take hours and say nothing new.
+_MAX_SAMPLES = 100_000
+
 
 def add_parser(subparsers) -> None:
     parser = subparsers.add_parser(
@@ -44,6 +47,15 @@ def add_parser(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.samples is not None and not 1 <= args.samples <= _MAX_SAMPLES:
+        from ..errors import FFSpaceError
+
+        raise FFSpaceError(f"--samples must be a whole number from 1 to {_MAX_SAMPLES}, "
+                           f"got {args.samples}")
+    if not 0 <= args.seed < 2**63:
+        from ..errors import FFSpaceError
+
+        raise FFSpaceError(f"--seed must be a whole number from 0 to 2**63 - 1, got {args.seed}")
     if args.paper:
         return _run_paper(args)
     return _run_numeric(args)
@@ -56,7 +68,7 @@ def _backends(args: argparse.Namespace) -> tuple[str, ...]:
 def _run_paper(args: argparse.Namespace) -> int:
     from ..checks.paper_appendix import run_appendix_check
 
-    reports = [run_appendix_check(args.urdf, samples=args.samples or 200, seed=args.seed,
+    reports = [run_appendix_check(args.urdf, samples=200 if args.samples is None else args.samples, seed=args.seed,
                                   backend=backend) for backend in _backends(args)]
     if args.json:
         dicts = [report.to_dict() for report in reports]
@@ -74,7 +86,7 @@ def _run_numeric(args: argparse.Namespace) -> int:
     from ..model import load_servicer
 
     servicer = load_servicer(args.urdf, base=args.base)
-    samples = args.samples or 20
+    samples = 20 if args.samples is None else args.samples
     model = servicer.model
     backends = [SymbolicDynamics(model, backend=name) for name in _backends(args)]
     results = []

@@ -16,7 +16,6 @@ from ._common import add_base_argument, print_json
 
 __all__ = ["add_parser", "run"]
 
-
 def add_parser(subparsers) -> None:
     parser = subparsers.add_parser(
         "eval",
@@ -53,5 +52,7 @@ def run(args: argparse.Namespace) -> int:
         print("ddq =", result["ddq"])
     for where in ("shoulder", "base_com"):
         w = result["reaction"][where]
-        print(f"reaction on the base at {where}: force {w['force']} N, moment {w['moment']} N m")
+        label = f"shoulder (joint {result['reaction']['shoulder_joint']!r})" if where == "shoulder" \
+            else "base_com (CM of the rigid base body)"
+        print(f"reaction on the base at {label}: force {w['force']} N, moment {w['moment']} N m")
     return 0

@@ -8,6 +8,7 @@ as Pinocchio's ``JointModelPlanar`` or ``JointModelFreeFlyer``.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -221,6 +222,26 @@ def _base_joint_of_file(tree: _Tree) -> tuple[str | None, str | None]:
     return kind, joint.child
 
 
+def _warn_mimic(tree: _Tree) -> None:
+    # Pinocchio reads <mimic> only when asked (buildModelFromUrdf(..., mimic=True),
+    # giving JointModelMimic, which ffspace's symbolic dynamics do not model);
+    # otherwise the joint is independent.  Refusing would refuse Panda and
+    # most grippers, so the joints stay independent -- and the user is told.
+    mimics = []
+    for elem in tree.root.findall("joint"):
+        mimic = elem.find("mimic")
+        if mimic is not None:
+            mimics.append(f"{elem.get('name')!r} (follows {mimic.get('joint')!r} x "
+                          f"{mimic.get('multiplier', '1')} + {mimic.get('offset', '0')})")
+    if mimics:
+        warnings.warn(
+            f"{tree.path}: {len(mimics)} <mimic> joint(s) moved as independent joints, each with "
+            f"its own coordinate and torque (ffspace does not model mimic joints): "
+            f"{', '.join(mimics)}",
+            stacklevel=3,
+        )
+
+
 def _package_dirs(urdf_path: Path) -> tuple[str, ...]:
     # package://NAME/... resolves against any ancestor folder holding NAME,
     # which covers example-robot-data and ROS-style layouts alike.
@@ -312,6 +333,12 @@ def load_servicer(
     ServicerModel
         With gravity set to zero.
 
+    Warns
+    -----
+    UserWarning
+        Naming every ``<mimic>`` joint: ffspace moves them as independent
+        joints (it does not model mimic joints).
+
     Raises
     ------
     UrdfError
@@ -327,6 +354,7 @@ def load_servicer(
     path = Path(path)
     validate_urdf(path, yourdfpy_check=yourdfpy_check)
     tree = _parse_tree(path)
+    _warn_mimic(tree)
     if base is not None and base not in BASE_KINDS:
         raise ChoiceError("base kind", base, BASE_KINDS)
     file_kind, file_base_link = _base_joint_of_file(tree)

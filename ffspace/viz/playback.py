@@ -15,7 +15,7 @@ import contextlib
 import os
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -27,10 +27,13 @@ from meshcat.path import Path as MeshcatPath
 from ..errors import FFSpaceError, TrajectoryError
 from .._io import atomic_write_text
 from ..trajectory import Trajectory
+from ._meshcat_server import LOOPBACK_HOST, is_loopback, start_server
 from .scene import ROOT_PATH, RobotScene, build_robot_scene, ee_trace_object, triad_object
 
 __all__ = [
     "DEFAULT_FPS",
+    "MAX_FRAMES",
+    "capped_fps",
     "sample_configurations",
     "ee_positions",
     "animate",
@@ -42,6 +45,48 @@ __all__ = [
 
 #: Default animation frame rate in frames per second.
 DEFAULT_FPS = 30.0
+
+#: Most animation frames drawn (at 30 fps, five and a half minutes of motion);
+#: a longer motion, or a higher ``fps``, is drawn at a lower frame rate.
+MAX_FRAMES = 10_000
+
+
+def capped_fps(duration_s: float, fps: float) -> float:
+    """The frame rate to draw a motion of ``duration_s`` at: ``fps``, or less if that needs > MAX_FRAMES.
+
+    Parameters
+    ----------
+    duration_s
+        Length of the motion, s.
+    fps
+        Asked-for frames per second, > 0.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    TrajectoryError
+        If ``fps`` is not a positive finite number or the duration is not finite.
+
+    Warns
+    -----
+    UserWarning
+        When the frame rate is lowered, saying to what.
+    """
+    if not (isinstance(fps, (int, float)) and np.isfinite(fps) and fps > 0):
+        raise TrajectoryError(f"fps must be a positive number, got {fps!r}")
+    if not (np.isfinite(duration_s) and duration_s >= 0):
+        raise TrajectoryError(f"the motion's duration {duration_s!r} s is not a finite number")
+    if duration_s * fps + 1 <= MAX_FRAMES:
+        return float(fps)
+    lowered = (MAX_FRAMES - 1) / duration_s
+    import warnings
+
+    warnings.warn(f"{duration_s:g} s at {fps:g} fps would be {duration_s * fps + 1:.3g} frames; "
+                  f"drawing at most {MAX_FRAMES} frames ({lowered:.3g} fps) instead", stacklevel=3)
+    return lowered
 
 # Vertical field of view of the playback camera, degrees.
 _CAMERA_FOV_DEG = 40.0
@@ -69,7 +114,8 @@ def sample_configurations(
     trajectory
         The motion.
     fps
-        Frames per second, > 0.
+        Frames per second, > 0; lowered (with a warning) when the motion
+        would need more than :data:`MAX_FRAMES` frames.
 
     Returns
     -------
@@ -85,10 +131,9 @@ def sample_configurations(
     TrajectoryError
         If ``fps`` is not positive or the trajectory does not match the servicer.
     """
-    if not (fps > 0 and np.isfinite(fps)):
-        raise TrajectoryError(f"fps must be a positive number, got {fps!r}")
     trajectory.check_matches(servicer, parts=("q",))
     duration = trajectory.duration
+    fps = capped_fps(duration, fps)
     n_frames = int(np.floor(duration * fps + 1e-9)) + 1
     times_s = np.arange(n_frames) / fps
     if duration - times_s[-1] > 1e-9:
@@ -156,6 +201,8 @@ def animate(
         If the trajectory does not match the servicer.
     """
     scene = build_robot_scene(servicer) if scene is None else scene
+    trajectory.check_matches(servicer, parts=("q",))
+    fps = capped_fps(trajectory.duration, fps)
     times_s, q_pin = sample_configurations(servicer, trajectory, fps)
     animation = Animation(default_framerate=fps)
     model = servicer.model
@@ -286,53 +333,96 @@ def populate(
     return animation
 
 
-def start_visualizer() -> Any:
-    """Start a meshcat server on loopback and connect to it.
+def start_visualizer(host: str = LOOPBACK_HOST) -> Any:
+    """Start a meshcat server and connect to it; the web server listens on ``host`` only.
 
-    meshcat 0.3.2 binds its ZMQ socket from port 6000 and its web server
-    from port 7000 upwards, taking the first free port of each, so a busy
-    port is skipped rather than fatal.
+    meshcat's own server would listen on every interface; ffspace starts the
+    same bridge with its web server bound to ``host`` (loopback by default;
+    ZMQ always on 127.0.0.1), as a child process that dies with this one.
+    The first free port from 7000 (web) and 6000 (ZMQ) upwards is taken.
+
+    Parameters
+    ----------
+    host
+        Address the web server binds to.  Anything but loopback is announced
+        with a :class:`UserWarning`: whoever reaches that address can watch
+        and drive the viewer.
 
     Returns
     -------
     meshcat.Visualizer
+        Its ``window.server_proc`` is the server process.
 
     Raises
     ------
     FFSpaceError
-        If the server process cannot be started.
+        If ``host`` is no address of this machine, or the server process
+        cannot be started.
     """
     import io
+    import warnings
 
     import meshcat
 
-    # meshcat prints its URL itself; the callers print it their own way.
+    _check_can_listen(host)
+    if not is_loopback(host):
+        warnings.warn(f"the meshcat viewer listens on {host}, not only on loopback: anyone who "
+                      "can reach that address can watch and change the scene", stacklevel=2)
     try:
-        with contextlib.redirect_stdout(io.StringIO()):
-            return meshcat.Visualizer()
-    except Exception as exc:  # the server subprocess failed; say why
+        proc, zmq_url, web_url = start_server(host)
+    except (OSError, RuntimeError) as exc:
         raise FFSpaceError(f"cannot start the meshcat server: {exc}") from None
+    try:
+        # meshcat prints its URL itself; the callers print it their own way.
+        with contextlib.redirect_stdout(io.StringIO()):
+            vis = meshcat.Visualizer(zmq_url=zmq_url)
+    except BaseException:
+        _stop_process(proc)
+        raise
+    vis.window.server_proc = proc
+    vis.window.web_url = web_url
+    return vis
+
+
+def _check_can_listen(host: str) -> None:
+    import socket
+
+    try:
+        infos = socket.getaddrinfo(host, 0, type=socket.SOCK_STREAM)
+        with socket.socket(infos[0][0], socket.SOCK_STREAM) as probe:
+            probe.bind(infos[0][4])
+    except (OSError, IndexError) as exc:
+        raise FFSpaceError(f"--host {host}: the viewer cannot listen on that address "
+                           f"({getattr(exc, 'strerror', None) or exc})") from None
 
 
 @contextlib.contextmanager
-def _running_visualizer() -> Iterator[Any]:
+def _running_visualizer(host: str = LOOPBACK_HOST) -> Iterator[Any]:
     """A started visualizer whose meshcat server is stopped on the way out, error or not."""
-    vis = start_visualizer()
+    vis = start_visualizer(host)
     try:
         yield vis
     finally:
         _stop_visualizer(vis)
 
 
-def _stop_visualizer(vis: Any) -> None:
-    proc = getattr(vis.window, "server_proc", None)
-    if proc is not None and proc.poll() is None:
+def _stop_process(proc: Any) -> None:
+    if proc.poll() is None:
         proc.terminate()
         try:
             proc.wait(timeout=5)
         except Exception:
             proc.kill()
             proc.wait()
+    for stream in (proc.stdout, proc.stderr):
+        if stream is not None:
+            stream.close()
+
+
+def _stop_visualizer(vis: Any) -> None:
+    proc = getattr(vis.window, "server_proc", None)
+    if proc is not None:
+        _stop_process(proc)
 
 
 def export_html(
@@ -341,6 +431,7 @@ def export_html(
     path: str | os.PathLike[str],
     fps: float = DEFAULT_FPS,
     play: bool = True,
+    mesh_dirs: Sequence[str | os.PathLike[str]] = (),
 ) -> Path:
     """Write the playback as one self-contained HTML file, atomically.
 
@@ -359,6 +450,10 @@ def export_html(
         Animation frame rate.
     play
         Start playing when the page loads.
+    mesh_dirs
+        Further folders meshes may come from (see
+        :class:`ffspace.model.meshes.MeshPolicy`); a refused mesh is warned
+        about and drawn as a stand-in, never embedded.
 
     Returns
     -------
@@ -373,7 +468,7 @@ def export_html(
         If the meshcat server cannot be started or the file cannot be written.
     """
     path = Path(path)
-    scene = build_robot_scene(servicer)
+    scene = build_robot_scene(servicer, mesh_dirs=mesh_dirs)
     trajectory.check_matches(servicer, parts=("q",))
     with _running_visualizer() as vis:
         populate(vis, servicer, trajectory, fps=fps, play=play, scene=scene)
@@ -419,6 +514,8 @@ def play_live(
     open_browser: bool = True,
     out: TextIO | None = None,
     wait: Callable[[], None] | None = None,
+    host: str = LOOPBACK_HOST,
+    mesh_dirs: Sequence[str | os.PathLike[str]] = (),
 ) -> str:
     """Serve the playback on a local meshcat server until Ctrl-C.
 
@@ -437,6 +534,11 @@ def play_live(
     wait
         Called once the scene is up, returns when the viewer should stop;
         by default sleeps until Ctrl-C.  Tests pass a function that returns.
+    host
+        Address the viewer's web server listens on (loopback by default; see
+        :func:`start_visualizer`).
+    mesh_dirs
+        Further folders meshes may come from (see :func:`export_html`).
 
     Returns
     -------
@@ -451,9 +553,9 @@ def play_live(
         If the meshcat server cannot be started.
     """
     out = sys.stdout if out is None else out
-    scene = build_robot_scene(servicer)
+    scene = build_robot_scene(servicer, mesh_dirs=mesh_dirs)
     trajectory.check_matches(servicer, parts=("q",))
-    with _running_visualizer() as vis:
+    with _running_visualizer(host) as vis:
         url = vis.url()
         populate(vis, servicer, trajectory, fps=fps, scene=scene)
         print(f"meshcat viewer: {url}", file=out)
