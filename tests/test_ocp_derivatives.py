@@ -99,7 +99,7 @@ def test_structured_solve_matches_casadi_derivatives():
 def test_sqp_exact_hessian_uses_full_matrix():
     pr = OptimalControlProblem(dynamics=lambda x, u, p, t: u, states=1, controls=1,
                                lagrange=lambda x, u, p, t: 0.5 * (x ** 2 + u ** 2), tf=1.0, x0=[1.0])
-    sol = solve(pr, Mesh.uniform(1, 8), solver="sqp-proxqp", verify=False,
+    sol = solve(pr, Mesh.uniform(1, 8), solver="sqpmethod-proxqp", verify=False,
                 solver_options={"hessian_approximation": "exact"})
     assert sol.success
     assert sol.objective == pytest.approx(0.5 * np.tanh(1.0), rel=1e-8)

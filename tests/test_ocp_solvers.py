@@ -43,7 +43,7 @@ def test_sqp_proxqp_converges_and_agrees_with_ipopt(make, exact):
 
 
 def test_sqp_exact_hessian_option():
-    sol = solve(_lq(), Mesh.uniform(1, 10), solver="sqp-proxqp",
+    sol = solve(_lq(), Mesh.uniform(1, 10), solver="sqpmethod-proxqp",
                 solver_options={"hessian_approximation": "exact"})
     assert sol.optimal
     assert sol.iterations <= 5  # Newton on a QP

@@ -74,8 +74,15 @@ def _ipopt(nlp: dict, options: dict | None, verbose: bool) -> ca.Function:
     return ca.nlpsol("gpm_ipopt", "ipopt", nlp, merged)
 
 
-def _sqp_proxqp(nlp: dict, options: dict | None, verbose: bool) -> ca.Function:
-    """CasADi ``sqpmethod`` with ProxQP for the QP subproblems.
+def _sqp_proxqp(nlp: dict, options: dict | None, verbose: bool) -> "ProxqpSQP":
+    """ffspace's own SQP on ProxQP (:mod:`ffspace.ocp.sqp`): exact Hessian, warm-started sparse QPs."""
+    from .sqp import ProxqpSQP
+
+    return ProxqpSQP(nlp, options, verbose)
+
+
+def _sqpmethod_proxqp(nlp: dict, options: dict | None, verbose: bool) -> ca.Function:
+    """CasADi ``sqpmethod`` with ProxQP for the QP subproblems (the former ``sqp-proxqp``).
 
     Default: a limited-memory BFGS Hessian.  It is positive definite, so every
     QP is convex, as ProxQP requires.  The exact Lagrangian Hessian
@@ -139,6 +146,7 @@ def _snopt_loads() -> bool:
 SOLVERS: dict[str, Backend] = {
     "ipopt": _ipopt,
     "sqp-proxqp": _sqp_proxqp,
+    "sqpmethod-proxqp": _sqpmethod_proxqp,
     "snopt": _snopt,
 }
 
@@ -150,7 +158,7 @@ def available_solvers() -> list[str]:
     -------
     list of str
     """
-    names = ["ipopt", "sqp-proxqp"]
+    names = ["ipopt", "sqp-proxqp", "sqpmethod-proxqp"]
     if _snopt_loads():
         names.append("snopt")
     return names
