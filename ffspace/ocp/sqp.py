@@ -52,8 +52,8 @@ SQP_DEFAULTS: dict[str, Any] = {
     "acceptable_iter": 4,       # ... and so do this many iterations in a row within them
     "qp_eps_abs": 1e-11,        # ProxQP's absolute tolerance for each QP
     "qp_eps_factor": 1e-4,      # ... or this times the KKT error, if larger (at most 1e-6)
-    "qp_max_iter": 1000,        # ProxQP iterations of a cold-started QP
-    "qp_warm_max_iter": 150,    # ProxQP iterations of the warm-started try (then a cold start)
+    "qp_max_iter": 400,         # ProxQP iterations of a cold-started QP
+    "qp_warm_max_iter": 60,    # ProxQP iterations of the warm-started try (then a cold start)
     "convexify": "none",        # per-block eigenvalues of the Lagrangian Hessian: none | reflect | clip
     "eig_floor": 1e-8,          # smallest eigenvalue a convexified block keeps
     "max_block": 64,            # blocks up to this size are convexified (larger ones: delta I only)
@@ -64,8 +64,9 @@ SQP_DEFAULTS: dict[str, Any] = {
     "elastic_delta": 1.0,       # still "infeasible" at this delta: a relaxed linearisation
     "qp_rho": 1e-3,             # ProxQP's proximal weight (default 1e-6: 3x the iterations on
                                 # the first QPs, where the Hessian is singular)
-    "qp_max_iter_in": 50,       # ProxQP inner iterations per outer one (a failing QP fails sooner)
+    "qp_max_iter_in": 20,       # ProxQP inner iterations per outer one (a failing QP fails sooner)
     "armijo": 1e-4,             # sufficient decrease of the merit function
+    "merit_noise": 1e-13,       # relative rounding level of the merit function (steps below it pass)
     "min_step": 1e-10,          # smallest line-search step before "stalled"
     "short_step": 1e-2,         # a step shorter than this is retried with more regularisation ...
     "short_step_retries": 2,    # ... this many times (delta 10x each)
@@ -212,7 +213,7 @@ class ProxqpSQP:
         t_start = time.perf_counter()
         times = {"t_eval": 0.0, "t_qp": 0.0, "t_setup": 0.0, "t_convexify": 0.0}
         counts = {"n_qp": 0, "n_qp_iter": 0, "n_qp_cold": 0, "n_soc": 0, "n_soc_accepted": 0,
-                  "n_convexified": 0, "n_regularised": 0, "n_short_step_retries": 0, "n_relaxed": 0, "n_f_eval": 0, "n_deriv_eval": 0}
+                  "n_convexified": 0, "n_regularised": 0, "n_short_step_retries": 0, "n_relaxed": 0, "n_noise_steps": 0, "n_f_eval": 0, "n_deriv_eval": 0}
         t0 = time.perf_counter()
         st = self._setup_qp(lbx, ubx, lbg, ubg)
         times["t_setup"] += time.perf_counter() - t0
@@ -288,7 +289,10 @@ class ProxqpSQP:
             ok = qp_run(y0, z0)
             # "infeasible" on a feasible linearisation is ProxQP's answer to a
             # non-convex QP: more regularisation, not a cold start, is the cure
-            if not ok and qp.results.info.status == proxqp.QPSolverOutput.PROXQP_MAX_ITER_REACHED:
+            # (only for a regularised QP: an unregularised one that does not
+            # converge is far more often non-convex than badly started)
+            if not ok and delta_now[0] > 0.0 and \
+                    qp.results.info.status == proxqp.QPSolverOutput.PROXQP_MAX_ITER_REACHED:
                 counts["n_qp_cold"] += 1
                 qp.settings.max_iter = int(o["qp_max_iter"])
                 ok = qp_run(np.zeros(n_eq), np.zeros(n_in))
@@ -308,6 +312,7 @@ class ProxqpSQP:
             """The QP step with H + delta I, delta raised until the step shows curvature."""
             state["relax"] = 1.0
             while True:
+                delta_now[0] = delta
                 Hq = Hbase.copy()
                 Hq[st.diag_free] += delta
                 st.H.data = Hq
@@ -338,7 +343,15 @@ class ProxqpSQP:
             phi0 = fx + nu * theta
             slope = float(grad @ d) - nu * state["relax"] * theta
             f_new, g_new = f_g(x + d)
-            if f_new + nu * float(violation(g_new).sum()) <= phi0 + o["armijo"] * slope:
+            phi1 = f_new + nu * float(violation(g_new).sum())
+            if phi1 <= phi0 + o["armijo"] * slope:
+                return True, 1.0, x + d
+            # near a solution the predicted decrease falls below the rounding of
+            # the merit function itself: no test can see it; take the step
+            # when the merit function is flat to rounding along it
+            noise = o["merit_noise"] * max(1.0, abs(phi0))
+            if -slope <= noise and phi1 - phi0 <= noise:
+                counts["n_noise_steps"] += 1
                 return True, 1.0, x + d
             if o["soc"]:
                 # second-order correction: the constraints re-linearised at x + d
@@ -360,6 +373,7 @@ class ProxqpSQP:
             return False, alpha, None
 
         state = {"relax": 1.0}
+        delta_now = [0.0]
         fx, grad, gv, Jnz, Hnz = derivatives(x, lam_g)
         nu = 0.0
         delta_last = 0.0

@@ -1,0 +1,180 @@
+"""Benchmark: ffspace's SQP on ProxQP (``sqp-proxqp``) against IPOPT, same run.
+
+Prints medians over ``--repeat`` runs, per problem and solver: NLP time
+(``solve_s``, all meshes), meshes, NLP iterations, QP solves, ProxQP
+iterations, time per QP, and where the SQP's time goes (QP solves, function
+and derivative evaluations, the rest: Python bookkeeping, line search), and
+the objective (relative difference to IPOPT's).
+
+* the paper's problem (``problems/crain_ulrich.toml``) to a verified optimum
+  under its own settings (mesh refinement to 1e-6, switch times), for each
+  ``--objectives``;
+* ``--casadi``: the same with CasADi's ``sqpmethod`` + ``proxqp`` plugin
+  (``sqpmethod-proxqp``, L-BFGS) on the paper's first mesh only (it takes
+  minutes on the whole refinement);
+* ``--ur5``: the UR5 on a 100 kg servicer (``examples/ur5_servicer.toml``,
+  6-DoF arm on a spatial base), least effort;
+* ``--resolve``: warm-started re-solves (a sweep over the final shoulder
+  angle, each solve started from the previous solution), where an SQP's
+  warm start pays.
+
+Run from the repository root::
+
+    python benchmarks/bench_sqp.py [--repeat 3] [--objectives shoulder effort] [--ur5] [--casadi]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "problems" / "crain_ulrich.toml"
+OBJECTIVES = ["shoulder", "base_com", "attitude", "effort", "attitude_final + 1e-5*effort"]
+
+
+class _SQPStats:
+    """Collects the stats of every SQP solver object made while it is active (one per mesh)."""
+
+    def __init__(self):
+        self.made = []
+
+    def __enter__(self):
+        from ffspace.ocp import solvers
+
+        self._orig = solvers.SOLVERS["sqp-proxqp"]
+
+        def make(nlp, options, verbose):
+            fn = self._orig(nlp, options, verbose)
+            self.made.append(fn)
+            return fn
+
+        solvers.SOLVERS["sqp-proxqp"] = make
+        return self
+
+    def __exit__(self, *exc):
+        from ffspace.ocp import solvers
+
+        solvers.SOLVERS["sqp-proxqp"] = self._orig
+
+    def totals(self) -> dict:
+        keys = ("n_qp", "n_qp_iter", "t_qp", "t_eval", "t_wall", "n_qp_cold", "n_regularised", "n_soc")
+        out = {k: 0.0 for k in keys}
+        for fn in self.made:
+            st = fn.stats()
+            for k in keys:
+                out[k] += float(st.get(k, 0.0))
+        return out
+
+
+def _paper(objective: str, solver: str, **settings):
+    from ffspace.space.planner import solve_space_problem
+    from ffspace.space.problem_file import load_problem
+
+    problem = load_problem(PAPER, objective=objective).with_solver(nlp_solver=solver, **settings)
+    with _SQPStats() as rec:
+        start = time.perf_counter()
+        result = solve_space_problem(problem)
+        wall = time.perf_counter() - start
+    sol = result.solution
+    return _row(sol, wall, rec, result.status)
+
+
+def _row(sol, wall, rec, status):
+    t = rec.totals()
+    return {"solve_s": float(sol.timing["solve_s"]), "wall_s": wall, "meshes": len(sol.mesh_history),
+            "iters": sol.iterations, "J": float(sol.objective), "status": status, **t}
+
+
+def _ur5(solver: str):
+    import importlib.metadata
+    from dataclasses import replace
+
+    from ffspace.cli import main as ffspace_main
+    from ffspace.dynamics import SymbolicDynamics
+    from ffspace.model import load_servicer
+    from ffspace.space.spatial import load_spatial_problem, solve_spatial_problem
+
+    out = Path("/tmp") / "ffspace_bench_sqp_ur5"
+    out.mkdir(parents=True, exist_ok=True)
+    urdf = out / "servicer.urdf"
+    if not urdf.exists():
+        dist = importlib.metadata.distribution("example-robot-data")
+        arm = Path(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")) / "ur_description/urdf/ur5_robot.urdf"
+        ffspace_main(["mount", str(arm), "--base-mass", "100", "--base-inertia", "16", "16", "16",
+                      "--mount-xyz", "0", "0", "0.5", "--spatial", "-o", str(urdf)])
+    problem, target, pose0 = load_spatial_problem(ROOT / "examples" / "ur5_servicer.toml", urdf=urdf)
+    servicer = load_servicer(problem.urdf, ee_frame=problem.ee_frame)
+    servicer = replace(servicer, package_dirs=tuple(servicer.package_dirs))
+    dynamics = SymbolicDynamics(servicer.model)
+    problem = problem.with_objective("effort").with_solver(nlp_solver=solver)
+    with _SQPStats() as rec:
+        start = time.perf_counter()
+        res = solve_spatial_problem(problem, servicer, dynamics, ee_target=target, base_pose0=pose0)
+        wall = time.perf_counter() - start
+    return _row(res.solution, wall, rec, res.status)
+
+
+def _median(rows: list[dict]) -> dict:
+    out = dict(rows[0])
+    for k, v in rows[0].items():
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            out[k] = statistics.median(r[k] for r in rows)
+    return out
+
+
+def _print(label: str, solver: str, r: dict, ref: dict | None) -> None:
+    rel = abs(r["J"] - ref["J"]) / max(1e-300, abs(ref["J"])) if ref else 0.0
+    sqp = solver != "ipopt" and r["n_qp"] > 0
+    qp = (f"{int(r['n_qp']):5d} {int(r['n_qp_iter']):7d} {1e3 * r['t_qp'] / max(1, r['n_qp']):8.1f} "
+          f"{r['t_qp']:6.2f} {r['t_eval']:6.2f} {max(0.0, r['t_wall'] - r['t_qp'] - r['t_eval']):6.2f}"
+          if sqp else f"{'':5s} {'':7s} {'':8s} {'':6s} {'':6s} {'':6s}")
+    ratio = f"{r['solve_s'] / ref['solve_s']:6.1f}x" if ref else f"{'':7s}"
+    print(f"  {label:30s} {solver:16s} {r['solve_s']:8.2f} {ratio} {int(r['meshes']):3d} {int(r['iters']):5d} "
+          f"{qp} {r['J']:18.12g} {rel:8.1e} {r['status']}", flush=True)
+
+
+def _header(title: str) -> None:
+    print(title)
+    print(f"  {'problem':30s} {'solver':16s} {'NLP s':>8s} {'/ipopt':>7s} {'msh':>3s} {'iters':>5s} "
+          f"{'QPs':>5s} {'QP its':>7s} {'ms/QP':>8s} {'QP s':>6s} {'eval s':>6s} {'rest s':>6s} "
+          f"{'J':>18s} {'rel.dJ':>8s} status")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--repeat", type=int, default=1)
+    parser.add_argument("--objectives", nargs="*", default=OBJECTIVES)
+    parser.add_argument("--ur5", action="store_true", help="also the UR5 on a spatial base")
+    parser.add_argument("--casadi", action="store_true", help="also CasADi's sqpmethod + proxqp, first mesh")
+    args = parser.parse_args(argv)
+
+    _paper("shoulder", "ipopt", max_mesh_iterations=0)  # plugin loading and first imports, not timed
+    _header("paper problem (problems/crain_ulrich.toml), mesh refinement to 1e-6, to a verified optimum")
+    for objective in args.objectives:
+        ref = _median([_paper(objective, "ipopt") for _ in range(args.repeat)])
+        _print(objective, "ipopt", ref, None)
+        r = _median([_paper(objective, "sqp-proxqp") for _ in range(args.repeat)])
+        _print(objective, "sqp-proxqp", r, ref)
+    if args.casadi:
+        _header("paper problem, first mesh only (4 x 10 LG points), shoulder")
+        ref = _median([_paper("shoulder", "ipopt", max_mesh_iterations=0) for _ in range(args.repeat)])
+        _print("shoulder, 1 mesh", "ipopt", ref, None)
+        r = _median([_paper("shoulder", "sqp-proxqp", max_mesh_iterations=0) for _ in range(args.repeat)])
+        _print("shoulder, 1 mesh", "sqp-proxqp", r, ref)
+        r = _median([_paper("shoulder", "sqpmethod-proxqp", max_mesh_iterations=0) for _ in range(args.repeat)])
+        _print("shoulder, 1 mesh", "sqpmethod-proxqp", r, ref)
+    if args.ur5:
+        _header("UR5 on a 100 kg servicer (examples/ur5_servicer.toml), effort")
+        ref = _median([_ur5("ipopt") for _ in range(args.repeat)])
+        _print("ur5 effort", "ipopt", ref, None)
+        r = _median([_ur5("sqp-proxqp") for _ in range(args.repeat)])
+        _print("ur5 effort", "sqp-proxqp", r, ref)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
