@@ -14,9 +14,10 @@ the objective (relative difference to IPOPT's).
   minutes on the whole refinement);
 * ``--ur5``: the UR5 on a 100 kg servicer (``examples/ur5_servicer.toml``,
   6-DoF arm on a spatial base), least effort;
-* ``--resolve``: warm-started re-solves (a sweep over the final shoulder
-  angle, each solve started from the previous solution), where an SQP's
-  warm start pays.
+* ``--resolve``: warm-started re-solves, where an SQP's warm start pays: a
+  sweep of 10 targets of a path-constrained pendulum (``th(tf)`` = 1.00,
+  1.01, ...; |om| <= 1; 4 x 10 LG points), each NLP started from the previous
+  one's primal-dual solution (IPOPT with its warm-start options).
 
 Run from the repository root::
 
@@ -118,6 +119,43 @@ def _ur5(solver: str):
     return _row(res.solution, wall, rec, res.status)
 
 
+def _resolve(solver: str, n_targets: int = 10) -> dict:
+    """Sweep of the pendulum's target angle, each NLP warm-started from the previous solution."""
+    import casadi as ca
+    import numpy as np
+
+    from ffspace.ocp import Mesh, OptimalControlProblem
+    from ffspace.ocp.solvers import make_solver, solver_outcome
+    from ffspace.ocp.transcription import Transcription, guess_nodes
+
+    problem = OptimalControlProblem(
+        dynamics=lambda x, u, p, t: ca.vertcat(x[1], -ca.sin(x[0]) + u[0]), states=["th", "om"],
+        controls=["tau"], lagrange=lambda x, u, p, t: 0.5 * u[0] ** 2, tf=3.0, x0=[0, 0], xf=[1.0, 0],
+        path=lambda x, u, p, t: x[1], path_ub=1.0, path_lb=-1.0)
+    mesh = Mesh.uniform(4, 10)
+    tr = Transcription(problem, mesh, guess_nodes(problem, mesh, None)[0])
+    warm = {"ipopt": {"warm_start_init_point": "yes", "mu_init": 1e-6, "warm_start_bound_push": 1e-9,
+                      "warm_start_mult_bound_push": 1e-9, "warm_start_slack_bound_push": 1e-9,
+                      "warm_start_bound_frac": 1e-9, "warm_start_slack_bound_frac": 1e-9}}
+    fn = make_solver(solver, dict(tr.nlp, expand=tr.expand, derivatives=tr.derivatives),
+                     warm if solver == "ipopt" else None)
+    lbz, ubz = tr.bounds_scaled()
+    i_end = (tr.layout.n_points - 1) * problem.nx  # th(tf) in z
+    res = fn(x0=tr.z0, lbx=lbz, ubx=ubz, lbg=tr.lbg, ubg=tr.ubg)
+    iters, t_total, qps = 0, 0.0, 0
+    for k in range(1, n_targets + 1):
+        target = (1.0 + 0.01 * k - tr.z_shift[i_end]) / tr.z_scale[i_end]
+        lbz[i_end] = ubz[i_end] = target
+        start = time.perf_counter()
+        res = fn(x0=res["x"], lbx=lbz, ubx=ubz, lbg=tr.lbg, ubg=tr.ubg, lam_x0=res["lam_x"], lam_g0=res["lam_g"])
+        t_total += time.perf_counter() - start
+        ok, status, it = solver_outcome(fn)
+        assert ok, status
+        iters += it
+        qps += int(fn.stats().get("n_qp", 0))
+    return {"solve_s": t_total, "iters": iters, "n_qp": qps, "J": float(res["f"]) * tr.obj_scale}
+
+
 def _median(rows: list[dict]) -> dict:
     out = dict(rows[0])
     for k, v in rows[0].items():
@@ -150,7 +188,18 @@ def main(argv=None) -> int:
     parser.add_argument("--objectives", nargs="*", default=OBJECTIVES)
     parser.add_argument("--ur5", action="store_true", help="also the UR5 on a spatial base")
     parser.add_argument("--casadi", action="store_true", help="also CasADi's sqpmethod + proxqp, first mesh")
+    parser.add_argument("--resolve", action="store_true", help="also warm-started re-solves (a sweep)")
+    parser.add_argument("--only-resolve", action="store_true", help="only the re-solve table")
     args = parser.parse_args(argv)
+    if args.resolve or args.only_resolve:
+        print("warm-started re-solves: pendulum, 10 targets, 4 x 10 LG points (sum over the sweep)")
+        print(f"  {'solver':12s} {'NLP s':>8s} {'iters':>6s} {'QPs':>5s} {'J last':>18s}")
+        for solver in ("ipopt", "sqp-proxqp"):
+            r = _median([_resolve(solver) for _ in range(args.repeat)])
+            print(f"  {solver:12s} {r['solve_s']:8.3f} {int(r['iters']):6d} {int(r['n_qp']):5d} {r['J']:18.12g}",
+                  flush=True)
+        if args.only_resolve:
+            return 0
 
     _paper("shoulder", "ipopt", max_mesh_iterations=0)  # plugin loading and first imports, not timed
     _header("paper problem (problems/crain_ulrich.toml), mesh refinement to 1e-6, to a verified optimum")
