@@ -13,8 +13,8 @@ Hessian its convexification either crawled or aborted.  Here
 * the Hessian is the exact Lagrangian Hessian, taken from the transcription's
   structured derivatives when the NLP dict brings them; it is convexified only
   when a QP step shows too little curvature (``d' H d < kappa |d|^2``) or the
-  QP fails: a multiple of the identity is added, increased tenfold until the
-  step passes and lowered again on the next iterations (as IPOPT's inertia
+  QP fails: a multiple of the identity is added, raised (x100 per try) until
+  the step passes and lowered tenfold per iteration after (as IPOPT's inertia
   correction, but tested on the step, which needs no inertia);
 * the globalisation is an l1 merit function with Armijo backtracking, and a
   second-order correction (one more QP with the constraints re-linearised at
@@ -44,16 +44,16 @@ __all__ = ["SQP_DEFAULTS", "ProxqpSQP"]
 
 #: Options of :class:`ProxqpSQP` (``solver_options`` merge over them).
 SQP_DEFAULTS: dict[str, Any] = {
-    "max_iter": 300,            # SQP iterations
+    "max_iter": 300,            # SQP iterations (then "Maximum_Iterations_Exceeded", a failure)
     "tol_pr": 1e-9,             # max violation of the (scaled) constraints and bounds
-    "tol_du": 1e-8,             # max |grad L| relative to max(1, |lam|_inf / 100), as IPOPT's s_d
+    "tol_du": 1e-8,             # max |grad L|, times IPOPT's s_d = max(1, mean |multiplier| / 100)
     "acceptable_tol_pr": 1e-8,  # a line-search stall within these counts as converged ...
     "acceptable_tol_du": 1e-6,  # ... ("Solved_To_Acceptable_Level", as IPOPT's acceptable_tol) ...
     "acceptable_iter": 4,       # ... and so do this many iterations in a row within them
     "qp_eps_abs": 1e-11,        # ProxQP's absolute tolerance for each QP
     "qp_eps_factor": 1e-4,      # ... or this times the KKT error, if larger (at most 1e-6)
     "qp_max_iter": 400,         # ProxQP iterations of a cold-started QP
-    "qp_warm_max_iter": 60,    # ProxQP iterations of the warm-started try (then a cold start)
+    "qp_warm_max_iter": 60,     # ProxQP iterations of the warm-started try (then a cold start)
     "convexify": "none",        # per-block eigenvalues of the Lagrangian Hessian: none | reflect | clip
     "eig_floor": 1e-8,          # smallest eigenvalue a convexified block keeps
     "max_block": 64,            # blocks up to this size are convexified (larger ones: delta I only)
