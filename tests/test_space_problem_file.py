@@ -211,3 +211,11 @@ def test_free_final_time_and_constraints_are_read():
     assert p.objective.weights == {"time": 1.0, "effort": 0.01}
     assert p.constraints.attitude_final_max == pytest.approx(math.pi / 180)
     assert p.constraints.keep_out[0].radius == 0.2 and p.constraints.active
+
+
+def test_problem_file_solver_names_are_the_optimisers_registry():
+    # problem files are checked without importing CasADi, against a copy of the registry's names
+    from ffspace.ocp.solvers import SOLVERS
+    from ffspace.space.problem import NLP_SOLVERS
+
+    assert set(NLP_SOLVERS) == set(SOLVERS)

@@ -49,7 +49,7 @@ SPATIAL_BASE_POSE_KEYS = ("x", "y", "z", "qx", "qy", "qz", "qw")
 _IDENTITY_POSE = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
 
 #: NLP back ends a problem file may name (``[solver] nlp_solver``).
-NLP_SOLVERS = ("ipopt", "sqp-proxqp", "snopt")
+NLP_SOLVERS = ("ipopt", "sqp-proxqp", "sqpmethod-proxqp", "snopt")
 
 
 @dataclass(frozen=True)
