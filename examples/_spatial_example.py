@@ -38,6 +38,7 @@ def run(name: str, arm_relpath: str, mount_args: list[str], argv: list[str] | No
     from ffspace.model import load_servicer
     from ffspace.results import write_results_dir
     from ffspace.space import load_context, load_problem, solve
+    from ffspace.space.problem import ConstraintOptions
 
     parser = argparse.ArgumentParser(description=f"{name} on a free-flying servicer")
     parser.add_argument("--out", type=Path, default=HERE / "out" / name, help="output folder")
@@ -63,7 +64,10 @@ def run(name: str, arm_relpath: str, mount_args: list[str], argv: list[str] | No
     # least effort first: its motion is the starting point of the least-disturbance solve
     for label, objective in (("min_effort", "effort"), ("min_disturbance", problem.objective.name)):
         t0 = time.perf_counter()
-        res = solve(problem.with_objective(objective), context, progress=None, guess=results.get("min_effort"))
+        # the least-effort motion is the unconstrained one: the comparison, and the first guess
+        asked = problem.with_objective(objective) if label == "min_disturbance" else \
+            replace(problem.with_objective(objective), constraints=ConstraintOptions())
+        res = solve(asked, context, progress=None, guess=results.get("min_effort"))
         write_results_dir(args.out / label, res, html=not args.no_html)
         results[label] = res
         m = res.motion.metrics()

@@ -64,3 +64,24 @@ def test_cli_mount_unwritable_output(planar_arm, tmp_path, capsys):
     assert main(_mount_argv(planar_arm, out)) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "cannot write the servicer URDF" in err and out in err
+
+
+def test_mount_holds_a_gripper_joint_fixed(erd_arm_urdfs, tmp_path, capsys):
+    out = tmp_path / "panda_servicer.urdf"
+    rc = main(["mount", str(erd_arm_urdfs["panda"]), "--base-mass", "300", "--base-inertia", "50", "50", "50",
+               "--mount-xyz", "0", "0", "0.5", "--spatial", "--fixed-joint", "panda_finger_joint1",
+               "--fixed-joint", "panda_finger_joint2", "-o", str(out)])
+    assert rc == 0
+    servicer = load_servicer(out)
+    assert len(servicer.arm_joint_names) == 7 and "panda_finger_joint1" not in servicer.arm_joint_names
+    assert main(["mount", str(erd_arm_urdfs["panda"]), "--base-mass", "300", "--base-inertia", "50", "50", "50",
+                 "--mount-xyz", "0", "0", "0.5", "--spatial", "-o", str(tmp_path / "free.urdf")]) == 0
+    free = load_servicer(tmp_path / "free.urdf")
+    # the fingers' mass stays on the arm
+    mass = sum(i.mass for i in servicer.model.inertias)
+    assert mass == pytest.approx(sum(i.mass for i in free.model.inertias))
+    rc = main(["mount", str(erd_arm_urdfs["panda"]), "--base-mass", "300", "--base-inertia", "50", "50", "50",
+               "--mount-xyz", "0", "0", "0.5", "--spatial", "--fixed-joint", "panda_wrist", "-o",
+               str(tmp_path / "bad.urdf")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "joint 'panda_wrist': no movable joint of that name to hold fixed; movable joints:" in err

@@ -27,6 +27,7 @@ _EXAMPLES = {
     "ur5": ("ur5_servicer", "ur_description/urdf/ur5_robot.urdf"),
     "z1": ("z1_servicer", "z1_description/urdf/z1.urdf"),
     "xarm7": ("xarm7_servicer", "xarm_description/urdf/xarm7.urdf"),
+    "panda": ("panda_servicer", "panda_description/urdf/panda.urdf"),
 }
 
 
@@ -41,14 +42,18 @@ def examples():
 
 def _mount(example, arm: Path, out_dir: Path) -> Path:
     # the script's own mount arguments (MOUNT), through the library call behind `ffspace mount`
-    flags: dict[str, list[float]] = {}
+    flags: dict[str, list[str]] = {}
+    current = ""
     for token in example.MOUNT:
         if token.startswith("--"):
-            flags[token] = []
+            current = token
+            flags.setdefault(current, [])
         else:
-            flags[list(flags)[-1]].append(float(token))
-    return mount_arm(arm, flags["--base-mass"][0], flags["--base-inertia"], flags["--mount-xyz"],
-                     out_path=out_dir / "servicer.urdf", base_kind="spatial")
+            flags[current].append(token)
+    numbers = {k: [float(v) for v in vals] for k, vals in flags.items() if k != "--fixed-joint"}
+    return mount_arm(arm, numbers["--base-mass"][0], numbers["--base-inertia"], numbers["--mount-xyz"],
+                     out_path=out_dir / "servicer.urdf", base_kind="spatial",
+                     fixed_joints=flags.get("--fixed-joint", []))
 
 
 def _arm_mass_kg(urdf: Path) -> float:

@@ -43,6 +43,9 @@ def add_parser(subparsers) -> None:
                       help="spatial (free-flying) base")
     parser.add_argument("--mesh-dir", action="append", default=[], metavar="DIR",
                         help="a further folder the arm's meshes may come from (repeatable)")
+    parser.add_argument("--fixed-joint", action="append", default=[], metavar="JOINT",
+                        help="hold this movable joint of the arm at zero, e.g. a gripper's jaw "
+                             "(repeatable); its link's mass stays on the arm")
     parser.add_argument("-o", "--output", required=True, metavar="SERVICER.urdf",
                         help="the servicer URDF to write")
     parser.set_defaults(func=run)
@@ -62,6 +65,7 @@ def run(args: argparse.Namespace) -> int:
         base_kind=args.base_kind,
         base_size=args.base_size,
         mesh_dirs=args.mesh_dir,
+        fixed_joints=args.fixed_joint,
     )
     servicer = load_servicer(out_path)
     print(

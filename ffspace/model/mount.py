@@ -179,6 +179,16 @@ def _joint_element(name: str, jtype: str, parent: str, child: str, xyz, rpy) -> 
     return joint
 
 
+def _hold_fixed(robot: ET.Element, joint_names: Sequence[str]) -> None:
+    """Make the named joints ``fixed`` at their origin (q = 0), dropping what only movable joints have."""
+    for joint in robot.iter("joint"):
+        if joint.get("name") in joint_names:
+            joint.set("type", "fixed")
+            for tag in ("axis", "limit", "dynamics", "mimic", "safety_controller", "calibration"):
+                for child in joint.findall(tag):
+                    joint.remove(child)
+
+
 def mount_arm(
     arm_urdf: str | Path,
     base_mass_kg: float,
@@ -190,6 +200,7 @@ def mount_arm(
     base_kind: str = "planar",
     base_size: Sequence[float] | None = None,
     mesh_dirs: Sequence[str | os.PathLike[str]] = (),
+    fixed_joints: Sequence[str] = (),
 ) -> Path:
     """Write a servicer URDF: the arm mounted on a free-floating spacecraft base.
 
@@ -226,6 +237,9 @@ def mount_arm(
     mesh_dirs
         Further folders the arm's meshes may come from (see
         :class:`ffspace.model.meshes.MeshPolicy`).
+    fixed_joints
+        Movable joints of the arm to hold at their zero position (made
+        ``fixed``), e.g. a gripper's jaws: their links' mass stays on the arm.
 
     Returns
     -------
@@ -242,7 +256,8 @@ def mount_arm(
     ------
     UrdfError
         If the arm URDF does not validate, already has a floating or planar
-        joint, has no movable joint, or uses a link or joint name the
+        joint, has no movable joint (after ``fixed_joints``), names a joint
+        to fix that it has no movable joint of, or uses a link or joint name the
         servicer adds (``world``, ``servicer_base``, ``servicer_float``,
         ``servicer_mount``).
     ChoiceError
@@ -278,7 +293,12 @@ def mount_arm(
                 f"the arm already has its own {joint.type} joint; mount a fixed-base arm, "
                 "or load this file directly as a servicer",
             )
-    if all(joint.type == "fixed" for joint in tree.joints):
+    movable = [joint.name for joint in tree.joints if joint.type != "fixed"]
+    for name in fixed_joints:
+        if name not in movable:
+            raise UrdfError(arm_urdf, f"joint {name!r}",
+                            f"no movable joint of that name to hold fixed; movable joints: {', '.join(movable)}")
+    if not set(movable) - set(fixed_joints):
         raise UrdfError(arm_urdf, "<robot>", "no movable joint: there is no arm to mount")
 
     # A massless root link called "world" stands for the ground: it becomes
@@ -317,6 +337,7 @@ def mount_arm(
     robot = _servicer_tree(
         tree, drop_root, xyz, rpy, base_kind, float(base_mass_kg), inertia_diag, size
     )
+    _hold_fixed(robot, fixed_joints)
     _rewrite_mesh_paths(robot, arm_urdf, out_dir, mesh_dirs)
     ET.indent(robot, space="  ")
     text = ET.tostring(robot, encoding="unicode")
