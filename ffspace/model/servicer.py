@@ -17,7 +17,7 @@ import pinocchio as pin
 
 from .._frames import find_frame_id
 from ..errors import ChoiceError, ModelError, UrdfError
-from .urdf import _parse_tree, _Tree, validate_urdf
+from .urdf import _load_yourdfpy, _Tree, validated_tree
 
 __all__ = ["BASE_KINDS", "ServicerModel", "load_servicer"]
 
@@ -352,8 +352,9 @@ def load_servicer(
         or ``ee_frame`` is not a frame of the model.
     """
     path = Path(path)
-    validate_urdf(path, yourdfpy_check=yourdfpy_check)
-    tree = _parse_tree(path)
+    tree = validated_tree(path)  # parsed once: the tree below is the validated one
+    if yourdfpy_check:
+        _load_yourdfpy(tree.path)
     _warn_mimic(tree)
     if base is not None and base not in BASE_KINDS:
         raise ChoiceError("base kind", base, BASE_KINDS)

@@ -471,11 +471,36 @@ def validate_urdf(path: str | Path, yourdfpy_check: bool = True) -> yourdfpy.URD
         On the first problem found, naming the file, the element (with its
         line in the file) and the problem.
     """
-    tree = _parse_tree(path)
-    _check_physics(tree)
+    tree = validated_tree(path)
     if not yourdfpy_check:
         return None
     return _load_yourdfpy(tree.path)
+
+
+def validated_tree(path: str | Path) -> _Tree:
+    """ffspace's own validation of a URDF (all of :func:`validate_urdf` but yourdfpy), and its parse.
+
+    The parsed tree is what :func:`ffspace.model.load_servicer` builds on, so a URDF
+    is read and checked once per load.
+
+    Parameters
+    ----------
+    path
+        The URDF file.
+
+    Returns
+    -------
+    _Tree
+        The parsed, checked tree.
+
+    Raises
+    ------
+    UrdfError
+        As :func:`validate_urdf`.
+    """
+    tree = _parse_tree(path)
+    _check_physics(tree)
+    return tree
 
 
 def _load_yourdfpy(path: Path) -> yourdfpy.URDF:
