@@ -19,7 +19,8 @@ __all__ = ["main", "build_parser"]
 
 # Modules under ffspace.commands, in the order of ``ffspace --help``; each
 # defines ``add_parser(subparsers)`` (which names the subcommand) and ``run(args) -> int``.
-_COMMAND_MODULES: tuple[str, ...] = ("check", "eval_state", "solve", "reproduce", "play", "mount")
+_COMMAND_MODULES: tuple[str, ...] = ("check", "eval_state", "solve", "reproduce", "play", "mount",
+                                      "sweep", "map")
 
 
 def _load_command_modules() -> list:

@@ -1,0 +1,70 @@
+"""One task: the solver adapter (straight-line and random starts) and the forked, time-limited run."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ffspace.sweep import parse_sweep, sweep_tasks
+from ffspace.sweep._solve import solve_point
+from ffspace.sweep.tasks import bundle_files, point_problem_text, run_task
+
+REPO = Path(__file__).resolve().parents[1]
+PAPER = REPO / "problems" / "crain_ulrich.toml"
+J_STAR = 19.4920721  # the paper problem's optimum (README)
+
+
+@pytest.fixture(scope="module")
+def paper_payloads():
+    spec = parse_sweep({"sweep": {"problem": str(PAPER), "starts": 2, "seed": 5}})
+    files = bundle_files(spec)
+    return [{"problem": point_problem_text(spec, t.point.values), "files": files, "start": t.start, "seed": t.seed}
+            for t in sweep_tasks(spec)]
+
+
+def test_straight_and_random_starts_reach_the_paper_optimum(paper_payloads):
+    p0, p1 = paper_payloads
+    rows = [run_task(p0, timeout_s=300), solve_point(p1["problem"], p1["files"], p1["start"], p1["seed"])]
+    assert rows[0]["outcome"] == "solved" and rows[0]["worker"].startswith("pid")  # forked, not on Dask
+    for r in rows:
+        assert r["status"] == "optimal" and r["verified"]
+        assert abs(r["objective"] - J_STAR) < 1e-4
+        assert 0.05 < r["attitude_final_rad"] < 0.07 and abs(r["reaction_peak_Nm"] - 3.0) < 1e-6
+        assert r["mesh_iterations"] >= 1 and r["nlp_iterations"] > 0
+    # the random start is another guess: IPOPT takes another path to the optimum
+    assert rows[0]["nlp_iterations"] != rows[1]["nlp_iterations"]
+
+
+def test_random_start_guess_differs_from_the_straight_line(paper_payloads, monkeypatch):
+    import ffspace.ocp as ocp
+
+    seen = []
+    real = ocp.solve
+
+    def spy(problem, **kw):
+        seen.append(np.asarray(kw["guess"]["x"]))
+        kw["refine"] = False
+        return real(problem, **kw)
+
+    monkeypatch.setattr(ocp, "solve", spy)
+    p = paper_payloads[1]
+    solve_point(p["problem"], p["files"], 1, p["seed"])
+    solve_point(p["problem"], p["files"], 1, p["seed"] + 1)
+    straight = np.linspace(0.53, 0.615, 41)
+    assert np.abs(seen[0][:, 1] - straight).max() > 0.05  # q:shoulder leaves the straight line
+    assert np.abs(seen[0] - seen[1]).max() > 0.05  # and another seed gives another path
+
+
+def test_time_limit_kills_the_solve_and_says_so(paper_payloads):
+    row = run_task(paper_payloads[0], timeout_s=0.05)
+    assert row["outcome"] == "timeout" and "0.05 s" in row["reason"]
+    assert row["task_s"] < 5.0
+
+
+def test_bad_override_is_a_row_with_the_reason(paper_payloads):
+    spec = parse_sweep({"sweep": {"problem": str(PAPER)}, "set": {"bounds.torque.shoulder": "three"}})
+    payload = {**paper_payloads[0], "problem": point_problem_text(spec, {})}
+    row = run_task(payload, timeout_s=60)
+    assert row["outcome"] == "error" and "ProblemFileError" in row["reason"] and "torque" in row["reason"]
