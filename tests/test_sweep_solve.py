@@ -68,3 +68,43 @@ def test_bad_override_is_a_row_with_the_reason(paper_payloads):
     payload = {**paper_payloads[0], "problem": point_problem_text(spec, {})}
     row = run_task(payload, timeout_s=60)
     assert row["outcome"] == "error" and "ProblemFileError" in row["reason"] and "torque" in row["reason"]
+
+
+def test_spatial_problem_through_the_same_adapter(tmp_path):
+    """A 3-DoF arm on a 6-DoF base (the test servicer of test_space_spatial), one coarse mesh."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_space_spatial import ARM_URDF
+
+    from ffspace.model.mount import mount_arm
+
+    (tmp_path / "arm3.urdf").write_text(ARM_URDF)
+    mount_arm(tmp_path / "arm3.urdf", 40.0, (1.5, 2.0, 2.5), (0.1, 0.0, 0.3), out_path=tmp_path / "servicer.urdf",
+              base_kind="spatial")
+    text = """
+[model]
+urdf = "robot.urdf"
+[time]
+tf = 3.0
+[objective]
+name = "effort"
+[initial]
+joints = { j1 = 0.0, j2 = 0.3, j3 = -0.6 }
+[final]
+joints = { j1 = 1.0, j2 = -0.4, j3 = 0.5 }
+joint_rates = { j1 = 0.0, j2 = 0.0, j3 = 0.0 }
+[bounds]
+torque = { j1 = 4.0, j2 = 4.0, j3 = 4.0 }
+[solver]
+intervals = 3
+degree = 6
+max_mesh_iterations = 1
+"""
+    files = {"robot.urdf": (tmp_path / "servicer.urdf").read_bytes()}
+    line, rand = (solve_point(text, files, start, seed=3, solution_files=(start == 1)) for start in (0, 1))
+    for r in (line, rand):
+        assert r["status"] == "optimal" and r["verified"] and r["reaction_peak_Nm"] > 0
+    assert abs(line["objective"] - rand["objective"]) < 1e-6 * line["objective"]
+    assert line["nlp_iterations"] != rand["nlp_iterations"]
+    assert {"solution.json", "trajectory.csv"} <= set(rand["files"])

@@ -95,8 +95,11 @@ def solve_point(problem_toml_text: str, files: dict[str, bytes], start: int = 0,
     return row
 
 
-def _row(rec: dict, reaction_peak: float | None) -> dict[str, Any]:
+def _row(rec: dict) -> dict[str, Any]:
     """The sweep's columns from a ``solution.json`` record."""
+    metrics = rec.get("metrics") or {}
+    # the peak reaction moment on the base at the shoulder: |tau_r| planar, |m| spatial
+    reaction_peak = metrics.get("peak_abs_tau_r", metrics.get("peak_m_shoulder"))
     mesh = rec.get("mesh") or {}
     history = mesh.get("history") or []
     timing = rec.get("timing") or {}
@@ -143,9 +146,7 @@ def _solve_planar(path: Path, start: int, seed: int):
         result = solve_space_problem(problem, context=context)
     else:
         result = _solve_planar_guess(problem, context, seed)
-    rec = result.record()
-    peak = float(np.max(np.abs(result.motion.tau_r)))
-    return _row(rec, peak), (lambda out: write_solution_dir(out, result, plots=False))
+    return _row(result.record()), (lambda out: write_solution_dir(out, result, plots=False))
 
 
 def _solve_planar_guess(problem, context, seed: int):
@@ -190,15 +191,7 @@ def _solve_spatial(path: Path, start: int, seed: int):
         result = solve_spatial_file(path)
     else:
         result = _solve_spatial_guess(path, seed)
-    rec = result.record()
-    return _row(rec, _spatial_reaction_peak(result)), (lambda out: write_spatial_solution_dir(out, result))
-
-
-def _spatial_reaction_peak(result) -> float | None:
-    tau = getattr(result.motion, "tau_r", None)
-    if tau is None:
-        return None
-    return float(np.max(np.linalg.norm(np.atleast_2d(tau), axis=1)))
+    return _row(result.record()), (lambda out: write_spatial_solution_dir(out, result))
 
 
 def _solve_spatial_guess(path: Path, seed: int):

@@ -223,7 +223,11 @@ def run_task(payload: dict[str, Any], timeout_s: float = 0.0, fork: bool = True)
         row = {"outcome": "error", "reason": f"the solver process died ({how}) without a result"}
     else:
         kind, value = pickle.loads(b"".join(chunks))
-        row = {**value, "outcome": "solved", "reason": ""} if kind == "ok" else {"outcome": "error", "reason": value}
+        if kind == "ok":
+            # what the fork, the pipe and the pickling cost on top of the solve itself
+            row = {**value, "outcome": "solved", "reason": "", "fork_overhead_s": task_s - value["task_s"]}
+        else:
+            row = {"outcome": "error", "reason": value}
     row.update(worker=worker, task_s=task_s)
     return row
 
