@@ -49,9 +49,11 @@ def test_killed_worker_loses_no_point_and_a_rerun_skips_done_rows(client, tmp_pa
             os.kill(pids[busy[0]], signal.SIGKILL)
             killed.append(pids[busy[0]])
 
+    said = []
     summary = run_sweep(spec, tmp_path, client=client, progress=False, on_row=kill_a_busy_worker, plots=False,
-                        say=lambda _s: None)
+                        say=said.append)
     assert killed, "no worker was busy after the first row"
+    assert any(s.startswith("Dask dashboard: http://127.0.0.1:") for s in said), said  # bokeh: a test dependency
     rows = rows_of(tmp_path)
     by_task = defaultdict(list)
     for r in rows:
