@@ -109,7 +109,7 @@ def plot_map(summary: list[dict[str, Any]], keys: tuple[str, str], path: Path, t
         return np.concatenate([[2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]])
 
     mesh = ax.pcolormesh(edges(xs), edges(ys), grid, cmap="viridis", shading="flat")
-    fig.colorbar(mesh, ax=ax, label="least base attitude change (deg)")
+    fig.colorbar(mesh, ax=ax, label="base attitude change at tf, best start (deg)")
     for kind, marker, label in (("failed", "x", "no converged start"), ("unverified", "o", "converged, unverified")):
         pts = [s["values"] for s in summary if s["kind"] == kind]
         if pts:
@@ -160,7 +160,7 @@ def plot_tradeoff(summary: list[dict[str, Any]], key: str, path: Path, title: st
             ax.scatter([s["values"][0] for s in bad], [y0] * len(bad), marker=marker, color="red",
                        label={"unverified": "converged, unverified", "failed": "no converged start"}[kind])
     ax.set_xlabel(_label(key))
-    ax.set_ylabel("least base attitude change (deg)")
+    ax.set_ylabel("attitude change at tf, best start (deg)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     ax.set_title(title or "trade-off", fontsize=9)
