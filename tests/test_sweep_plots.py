@@ -20,8 +20,8 @@ def rows_for(spec, attitude_of, kind_of):
         kind = kind_of(p.values)
         for start in range(2):
             rows.append({"task_id": f"{p.point_id}-s{start}", "point_id": p.point_id, "start": start, **p.values,
-                         "outcome": "error" if kind == "failed" else "solved",
-                         "status": {"verified": "optimal", "unverified": "unverified", "failed": None}[kind],
+                         "outcome": "error" if kind == "infeasible" else "solved",
+                         "status": {"verified": "optimal", "unverified": "unverified", "infeasible": None}[kind],
                          "verified": kind == "verified", "objective": attitude_of(p.values) ** 2 + start,
                          "attitude_final_rad": attitude_of(p.values) * (1 + start)})
     return rows
@@ -36,13 +36,13 @@ def test_map_marks_points_and_takes_the_best_start(tmp_path):
 
     def kind(v):
         if v["final.joints.shoulder"] == 1.0 and v["final.joints.elbow"] == 1.0:
-            return "failed"
+            return "infeasible"
         return "unverified" if v["final.joints.shoulder"] == -1.0 and v["final.joints.elbow"] == -1.0 else "verified"
 
     rows = rows_for(spec, att, kind)
     summary = {s["values"]: s for s in point_summary(rows, spec.axis_keys)}
     assert len(summary) == 12
-    assert summary[(1.0, 1.0)]["kind"] == "failed" and math.isnan(summary[(1.0, 1.0)]["attitude_deg"])
+    assert summary[(1.0, 1.0)]["kind"] == "infeasible" and math.isnan(summary[(1.0, 1.0)]["attitude_deg"])
     assert summary[(-1.0, -1.0)]["kind"] == "unverified"
     s = summary[(0.0, -1.0)]
     assert s["kind"] == "verified" and s["best"]["start"] == 0
@@ -56,7 +56,7 @@ def test_map_marks_points_and_takes_the_best_start(tmp_path):
 def test_one_axis_draws_the_tradeoff_curve(tmp_path):
     spec = parse_sweep({"sweep": {"problem": str(PAPER), "starts": 2},
                         "axes": {"time.tf": {"values": [2.0, 4.0, 8.0]}}})
-    rows = rows_for(spec, lambda v: 0.1 / v["time.tf"], lambda v: "failed" if v["time.tf"] == 2.0 else "verified")
+    rows = rows_for(spec, lambda v: 0.1 / v["time.tf"], lambda v: "infeasible" if v["time.tf"] == 2.0 else "verified")
     [path] = plot_sweep(rows, spec, tmp_path)
     assert path.name == "tradeoff.png" and path.stat().st_size > 5000
     strings = parse_sweep({"sweep": {"problem": str(PAPER)}, "axes": {"objective.name": {"values": ["effort"]}}})

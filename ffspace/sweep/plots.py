@@ -34,7 +34,7 @@ def point_summary(rows: list[dict[str, Any]], keys: tuple[str, ...]) -> list[dic
     -------
     list of dict
         ``values`` (tuple in ``keys`` order), ``attitude_deg`` (best verified, or
-        NaN), ``kind`` (``"verified"``, ``"unverified"``, ``"failed"``),
+        NaN), ``kind`` (``"verified"``, ``"unverified"``, ``"infeasible"``: no start converged),
         ``starts``, ``reached`` (starts within tolerance of the best).
     """
     best = best_rows(rows)
@@ -52,7 +52,7 @@ def point_summary(rows: list[dict[str, Any]], keys: tuple[str, ...]) -> list[dic
         elif converged:
             kind = "unverified"
         else:
-            kind = "failed"
+            kind = "infeasible"
         att = math.degrees(abs(b["attitude_final_rad"])) if b is not None else float("nan")
         starts = len({r["start"] for r in group})
         out.append({"point_id": pid, "values": values, "attitude_deg": att, "kind": kind, "starts": starts,
@@ -110,7 +110,7 @@ def plot_map(summary: list[dict[str, Any]], keys: tuple[str, str], path: Path, t
 
     mesh = ax.pcolormesh(edges(xs), edges(ys), grid, cmap="viridis", shading="flat")
     fig.colorbar(mesh, ax=ax, label="base attitude change at tf, best start (deg)")
-    for kind, marker, label in (("failed", "x", "no converged start"), ("unverified", "o", "converged, unverified")):
+    for kind, marker, label in (("infeasible", "x", "infeasible or failed"), ("unverified", "o", "converged, unverified")):
         pts = [s["values"] for s in summary if s["kind"] == kind]
         if pts:
             ax.scatter([p[0] for p in pts], [p[1] for p in pts], marker=marker, facecolors="none" if marker == "o" else None,
@@ -153,12 +153,12 @@ def plot_tradeoff(summary: list[dict[str, Any]], key: str, path: Path, title: st
     fig, ax = plt.subplots(figsize=(5.2, 3.4), dpi=90)
     ok = [s for s in pts if s["kind"] == "verified"]
     ax.plot([s["values"][0] for s in ok], [s["attitude_deg"] for s in ok], "o-", ms=4, label="best verified")
-    for kind, marker in (("unverified", "o"), ("failed", "x")):
+    for kind, marker in (("unverified", "o"), ("infeasible", "x")):
         bad = [s for s in pts if s["kind"] == kind]
         if bad:
             y0 = min([s["attitude_deg"] for s in ok], default=0.0)
             ax.scatter([s["values"][0] for s in bad], [y0] * len(bad), marker=marker, color="red",
-                       label={"unverified": "converged, unverified", "failed": "no converged start"}[kind])
+                       label={"unverified": "converged, unverified", "infeasible": "infeasible or failed"}[kind])
     ax.set_xlabel(_label(key))
     ax.set_ylabel("attitude change at tf, best start (deg)")
     ax.grid(alpha=0.3)
@@ -196,8 +196,8 @@ def plot_sweep(rows: list[dict[str, Any]], spec: SweepSpec, out_dir: Path) -> li
     name = spec.fixed.get("objective.name", spec.problem.get("objective", {}).get("name", ""))
     fixed = spec.problem.get("time", {}).get("tf")
     title = f"{name}, {spec.starts} start{'s' if spec.starts > 1 else ''} per point"
-    if len(keys) == 1:
-        return [plot_tradeoff(summary, keys[0], Path(out_dir) / "tradeoff.png", title)]
     if "time.tf" not in keys and fixed is not None:
         title += f", tf = {spec.fixed.get('time.tf', fixed):g} s"
+    if len(keys) == 1:
+        return [plot_tradeoff(summary, keys[0], Path(out_dir) / "tradeoff.png", title)]
     return [plot_map(summary, (keys[0], keys[1]), Path(out_dir) / "map.png", title)]
