@@ -126,3 +126,26 @@ def test_bundle_copies_meshes_and_rewrites_their_names(tmp_path):
     (tmp_path / "meshes" / "link.stl").unlink()
     with pytest.raises(ProblemFileError, match="link.stl"):
         bundle_files(spec)
+
+
+def test_map_preset_arguments():
+    from ffspace.commands.map import parse_grid, parse_setting
+
+    assert parse_grid("final.joints.elbow=-1.5:1.5:9", "--y") == ("final.joints.elbow", {"grid": [-1.5, 1.5, 9]})
+    for bad in ("final.joints.elbow", "final.joints.elbow=-1.5:1.5", "x=a:b:c"):
+        with pytest.raises(ProblemFileError, match="--y"):
+            parse_grid(bad, "--y")
+    assert parse_setting("time.tf=4") == ("time.tf", 4)
+    assert parse_setting("objective.name=effort") == ("objective.name", "effort")
+    assert parse_setting('objective.name="attitude + 0.1*effort"') == ("objective.name", "attitude + 0.1*effort")
+
+
+def test_cli_lists_sweep_and_map():
+    from ffspace.cli import build_parser
+
+    parser = build_parser()
+    args = parser.parse_args(["sweep", "s.toml", "--out", "d", "--workers", "3"])
+    assert args.command == "sweep" and args.workers == 3 and args.scheduler is None
+    args = parser.parse_args(["map", "p.toml", "--x", "a=0:1:2", "--y", "b=0:1:2", "--out", "d",
+                              "--scheduler", "tcp://127.0.0.1:8786"])
+    assert args.command == "map" and args.scheduler == "tcp://127.0.0.1:8786" and args.starts == 1
