@@ -116,12 +116,16 @@ def test_existing_cluster_on_loopback(tmp_path):
                 if time.monotonic() > deadline:
                     raise
                 time.sleep(0.5)
-        spec = torque_spec([3.0, 4.0])
+        spec = torque_spec([3.0, 4.0], keep_best=True)
         summary = run_sweep(spec, tmp_path, scheduler=f"tcp://127.0.0.1:{port}", progress=False, plots=False,
                             say=lambda _s: None)
         rows = rows_of(tmp_path)
         assert summary.solved == 2 and [r["outcome"] for r in rows] == ["solved", "solved"]
         assert {r["worker"] for r in rows} <= {"ext0", "ext1"}
+        for r in rows:  # keep_best: each point's best solution directory came back from its worker
+            kept = json.loads((tmp_path / "best" / r["point_id"] / "solution.json").read_text())
+            assert kept["objective"] == pytest.approx(r["objective"], rel=1e-12)
+            assert (tmp_path / "best" / r["point_id"] / "trajectory.csv").stat().st_size > 10000
     finally:
         for p in reversed(procs):
             with_group = True

@@ -43,6 +43,8 @@ class ResultsStore:
     fingerprint
         :meth:`ffspace.sweep.spec.SweepSpec.fingerprint`; a directory holding
         rows of another sweep is refused.
+    axis_keys
+        The swept keys (the table's value columns, placed after ``start``).
 
     Raises
     ------
