@@ -149,3 +149,18 @@ def test_cli_lists_sweep_and_map():
     args = parser.parse_args(["map", "p.toml", "--x", "a=0:1:2", "--y", "b=0:1:2", "--out", "d",
                               "--scheduler", "tcp://127.0.0.1:8786"])
     assert args.command == "map" and args.scheduler == "tcp://127.0.0.1:8786" and args.starts == 1
+
+
+def test_more_points_or_starts_extend_a_sweep_other_settings_do_not():
+    base = spec_of({"time.tf": {"values": [4.0]}}, starts=2)
+    more = spec_of({"time.tf": {"values": [4.0, 5.0]}}, starts=4)
+    assert base.fingerprint() == more.fingerprint()
+    old = {t.task_id: t.seed for t in sweep_tasks(base)}
+    new = {t.task_id: t.seed for t in sweep_tasks(more)}
+    assert old.items() <= new.items()  # the tasks already run keep their ids and seeds
+    assert spec_of(seed=1).fingerprint() != spec_of().fingerprint()
+    other = parse_sweep({"sweep": {"problem": str(PAPER)}, "set": {"objective.name": "effort"}})
+    assert other.fingerprint() != spec_of().fingerprint()
+    r_few = spec_of({"time.tf": {"random": [2.0, 4.0], "samples": 3}})
+    r_many = spec_of({"time.tf": {"random": [2.0, 4.0], "samples": 6}})
+    assert r_many.axes[0].values[:3] == r_few.axes[0].values

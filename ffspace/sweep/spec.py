@@ -106,7 +106,7 @@ class SweepSpec:
         return tuple(a.key for a in self.axes)
 
     def fingerprint(self) -> str:
-        """A hash of everything that decides the rows (a rerun must match it to resume).
+        """A hash of what decides each row (a rerun must match it to resume): base problem, URDF, ``[set]``, seed.
 
         Returns
         -------
@@ -116,9 +116,9 @@ class SweepSpec:
         import hashlib
         import json
 
-        blob = json.dumps({"problem": self.problem, "fixed": self.fixed, "starts": self.starts,
-                           "seed": self.seed, "urdf": _file_digest(self.problem_path, self.problem)},
-                          sort_keys=True, default=str)
+        # axes and starts are left out on purpose: more values or more starts extend a sweep
+        blob = json.dumps({"problem": self.problem, "fixed": self.fixed, "seed": self.seed,
+                           "urdf": _file_digest(self.problem_path, self.problem)}, sort_keys=True, default=str)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
