@@ -164,3 +164,14 @@ def test_more_points_or_starts_extend_a_sweep_other_settings_do_not():
     r_few = spec_of({"time.tf": {"random": [2.0, 4.0], "samples": 3}})
     r_many = spec_of({"time.tf": {"random": [2.0, 4.0], "samples": 6}})
     assert r_many.axes[0].values[:3] == r_few.axes[0].values
+
+
+def test_a_bad_point_fails_before_any_task_runs(tmp_path):
+    from ffspace.errors import FFSpaceError
+    from ffspace.sweep import run_sweep
+
+    spec = parse_sweep({"sweep": {"problem": str(PAPER)},
+                        "axes": {"time.tf": {"values": [4.0, -1.0]}}})
+    with pytest.raises(FFSpaceError, match=r"point 1 \(time.tf = -1.0\)") as info:
+        run_sweep(spec, tmp_path / "out", progress=False, plots=False, say=lambda _s: None)
+    assert "tf" in str(info.value) and not (tmp_path / "out" / "rows.jsonl").exists()

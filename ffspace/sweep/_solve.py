@@ -30,7 +30,7 @@ import numpy as np
 
 from .starts import random_joint_path
 
-__all__ = ["solve_point", "PROBLEM_NAME"]
+__all__ = ["solve_point", "check_problem_texts", "PROBLEM_NAME"]
 
 #: File name of the problem file inside a task's folder.
 PROBLEM_NAME = "problem.toml"
@@ -218,3 +218,43 @@ def _solve_spatial_guess(path: Path, seed: int):
     x_g[:, iv] = np.clip(v, ocp.x_lb[iv], ocp.x_ub[iv])
     guess = SimpleNamespace(solution={"t": t_s, "x": x_g, "u": u_line})
     return solve_spatial_problem(problem, servicer, dynamics, ee_target=target, base_pose0=pose0, guess=guess)
+
+
+def check_problem_texts(problem_toml_texts: list[str], files: dict[str, bytes]) -> None:
+    """Read each problem file as the solver would, without solving (the driver's check before submitting).
+
+    Parameters
+    ----------
+    problem_toml_texts
+        Problem files (TOML text), each naming files of ``files``.
+    files
+        Relative path -> content (the URDF and meshes).
+
+    Raises
+    ------
+    FFSpaceError
+        The first bad file's problem (a key the problem file format does not
+        have, a value out of range, ...) as the loader words it, prefixed with
+        ``"point N: "`` (N its index in ``problem_toml_texts``).
+    """
+    from ..errors import FFSpaceError
+    from ..space.problem_file import is_spatial_problem_file, load_problem
+    from ..space.spatial import load_spatial_problem
+
+    with tempfile.TemporaryDirectory(prefix="ffspace-check-") as tmp:
+        folder = Path(tmp)
+        for rel, content in files.items():
+            target = folder / rel
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_bytes(content)
+        path = folder / PROBLEM_NAME
+        for i, text in enumerate(problem_toml_texts):
+            path.write_text(text, encoding="utf-8")
+            try:
+                if is_spatial_problem_file(path):
+                    load_spatial_problem(path)
+                else:
+                    load_problem(path)
+            except FFSpaceError as exc:
+                message = str(exc).replace(str(path), "the point's problem file")
+                raise FFSpaceError(f"point {i}: {message}") from None

@@ -178,6 +178,8 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, *, scheduler: str | None = N
                            skipped=len(tasks) - len(todo))
     texts = {p.point_id: point_problem_text(spec, p.values) for p in points}
     files = bundle_files(spec)
+    todo_points = {t.point.point_id for t in todo}
+    _check_points(spec, [p for p in points if p.point_id in todo_points], texts, files)
     say(f"sweep: {len(points)} points x {spec.starts} starts = {len(tasks)} tasks; "
         f"{summary.skipped} already done in {out_dir}")
     try:
@@ -197,6 +199,20 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, *, scheduler: str | None = N
 
         summary.plots = plot_sweep(summary.rows, spec, out_dir)
     return summary
+
+
+def _check_points(spec: SweepSpec, points, texts: dict[str, str], files: dict[str, bytes]) -> None:
+    """Read every point's problem file here first: a bad override fails at once, not once per task."""
+    from ._solve import check_problem_texts
+
+    try:
+        check_problem_texts([texts[p.point_id] for p in points], files)
+    except FFSpaceError as exc:
+        text = str(exc)
+        index = int(text.split(":", 1)[0].split()[1])
+        values = ", ".join(f"{k} = {v!r}" for k, v in points[index].values.items()) or "the base problem"
+        raise FFSpaceError(f"{spec.path or 'sweep'}: point {points[index].index} ({values}): "
+                           f"{text.split(':', 1)[1].strip()}") from None
 
 
 def _copy_spec(path: Path, out_dir: Path) -> None:
