@@ -59,7 +59,8 @@ def test_killed_worker_loses_no_point_and_a_rerun_skips_done_rows(client, tmp_pa
     for r in rows:
         by_task[r["task_id"]].append(r)
     assert set(by_task) == {t.task_id for t in sweep_tasks(spec)}
-    assert all(group[-1]["outcome"] == "solved" for group in by_task.values())
+    assert all(group[-1]["outcome"] == "solved" for group in by_task.values()), \
+        [(r["task_id"], r["attempt"], r["outcome"], r.get("reason")) for r in rows]
     lost = [r for r in rows if r["outcome"] == "worker_lost"]
     assert lost and all("died" in r["reason"] for r in lost)
     assert all(r["attempt"] >= 1 for g in by_task.values() for r in g if r is g[-1] and len(g) > 1)
@@ -149,10 +150,10 @@ def test_ctrl_c_keeps_finished_rows_and_the_rerun_completes(client, tmp_path):
                              "--workers", "1", "--no-progress", "--no-plots"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        deadline = time.monotonic() + 120
+        deadline = time.monotonic() + 300  # a cluster's start-up and a solve on a busy 2-core machine
         while not ((out / "rows.jsonl").exists() and rows_of(out)):
             assert proc.poll() is None, proc.communicate()
-            assert time.monotonic() < deadline, "no row within 120 s"
+            assert time.monotonic() < deadline, "no row within 300 s"
             time.sleep(0.1)
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=60)
