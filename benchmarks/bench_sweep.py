@@ -13,13 +13,17 @@ bound varied slightly (3.0, 3.01, ...) so that no two tasks are the same:
 
 Then the overheads: the fork + pipe + pickle cost per task (median of
 ``fork_overhead_s``), and Dask's own round trip per task from ``--noop`` empty tasks
-submitted to the same cluster.  Printed: a table of medians and counts (IPOPT
-iterations, meshes), since wall times on a shared 2-core machine are noisy.
+submitted to the same cluster.  Printed: wall times and CPU seconds (this process, the
+workers and every forked child), medians and counts (IPOPT iterations, meshes).  On a
+shared machine (Linux autogroup: all processes of one session share one session's CPU
+share) the wall-clock speed-up of the workers does not show while other sessions keep
+the cores busy; the CPU seconds per solve, and so the overhead, are measured either way.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import tempfile
 import time
@@ -31,6 +35,12 @@ PAPER = REPO / "problems" / "crain_ulrich.toml"
 
 def _noop(i: int) -> int:
     return i
+
+
+def _cpu_here() -> float:
+    """CPU seconds of this process and of its waited-for children (the forked solves)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
 
 
 def main() -> None:
@@ -55,24 +65,25 @@ def main() -> None:
 
     table = []
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), _cpu_here()
     seq = [solve_point(tx, files) for tx in texts]
-    wall = time.perf_counter() - t0
-    table.append(("sequential, one process", len(seq), wall, [r["task_s"] for r in seq], seq))
+    table.append(("sequential, one process", len(seq), time.perf_counter() - t0, _cpu_here() - c0, seq))
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), _cpu_here()
     forked = [run_task({"problem": tx, "files": files, "start": 0, "seed": 0}, timeout_s=600) for tx in texts]
-    wall = time.perf_counter() - t0
-    table.append(("sequential, forked child each", len(forked), wall, [r["task_s"] for r in forked], forked))
+    table.append(("sequential, forked child each", len(forked), time.perf_counter() - t0, _cpu_here() - c0,
+                  forked))
 
     with open_client(None, n_workers=args.workers) as client:
         # warm every worker's imports outside the timed run
         client.run(lambda: __import__("ffspace.sweep.tasks", fromlist=["_warm_imports"])._warm_imports())
+        w0, c0 = sum(client.run(_cpu_here).values()), _cpu_here()
         with tempfile.TemporaryDirectory() as out:
             summary = run_sweep(spec, out, client=client, progress=False, plots=False, say=lambda _s: None)
+        # driver + embedded scheduler (this process) and the workers with their forked children
+        cpu = sum(client.run(_cpu_here).values()) - w0 + _cpu_here() - c0
         rows = [r for r in summary.rows if r["outcome"] == "solved"]
-        table.append((f"Dask LocalCluster, {args.workers} workers", len(rows), summary.wall_s,
-                      [r["task_s"] for r in rows], rows))
+        table.append((f"Dask LocalCluster, {args.workers} workers", len(rows), summary.wall_s, cpu, rows))
         t0 = time.perf_counter()
         futs = client.map(_noop, range(args.noop), pure=False)
         client.gather(futs)
@@ -82,17 +93,25 @@ def main() -> None:
             client.submit(_noop, i, pure=False).result()
         noop_latency = (time.perf_counter() - t0) / 20
 
-    print(f"paper problem, objective shoulder, tf = 4 s; {args.tasks} tasks per row")
-    print(f"{'mode':34} {'tasks':>5} {'wall s':>8} {'solves/s':>9} {'median task s':>14} "
-          f"{'IPOPT it. (median)':>19} {'meshes (median)':>16} {'optimal':>8}")
+    print(f"paper problem, objective shoulder, tf = 4 s; {args.tasks} tasks per row; "
+          f"load average before: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    print(f"{'mode':32} {'tasks':>5} {'wall s':>7} {'solves/s':>8} {'x seq':>6} {'CPU s':>7} "
+          f"{'CPU s/solve':>11} {'solve CPU s (median)':>20} {'IPOPT it.':>9} {'meshes':>6} {'optimal':>7}")
     base = None
-    for name, n, wall, times, rs in table:
+    for name, n, wall, cpu, rs in table:
         rate = n / wall
         base = base or rate
-        print(f"{name:34} {n:5d} {wall:8.2f} {rate:9.3f} {statistics.median(times):14.3f} "
-              f"{statistics.median(r['nlp_iterations'] for r in rs):19.0f} "
-              f"{statistics.median(r['mesh_iterations'] for r in rs):16.0f} "
-              f"{sum(r['status'] == 'optimal' for r in rs):8d}   x{rate / base:.2f}")
+        print(f"{name:32} {n:5d} {wall:7.2f} {rate:8.3f} {rate / base:6.2f} {cpu:7.2f} {cpu / n:11.3f} "
+              f"{statistics.median(r['cpu_s'] for r in rs):20.3f} "
+              f"{statistics.median(r['nlp_iterations'] for r in rs):9.0f} "
+              f"{statistics.median(r['mesh_iterations'] for r in rs):6.0f} "
+              f"{sum(r['status'] == 'optimal' for r in rs):7d}")
+    seq_cpu = table[0][3] / table[0][1]
+    dask_cpu = table[2][3] / table[2][1]
+    print(f"CPU overhead per task on Dask (fork, pickling, scheduler, rows, tables): "
+          f"{1e3 * (dask_cpu - seq_cpu):.0f} ms against {1e3 * seq_cpu:.0f} ms of solve in one process; "
+          f"on {args.workers} free cores that bounds the speed-up at "
+          f"{args.workers * seq_cpu / dask_cpu:.2f}x")
     fork_over = [r["fork_overhead_s"] for r in forked if "fork_overhead_s" in r]
     print(f"fork + pipe + pickle per task: median {1e3 * statistics.median(fork_over):.1f} ms")
     print(f"Dask, {args.noop} empty tasks: {args.noop / noop_wall:.0f} tasks/s "
@@ -100,9 +119,7 @@ def main() -> None:
           f"one submit->result round trip {1e3 * noop_latency:.1f} ms")
     dask_rows = table[2][4]
     busy = sum(r["task_s"] for r in dask_rows)
-    per_task = (table[2][2] * args.workers - busy) / len(dask_rows)
-    print(f"Dask sweep: worker busy {busy:.1f} s of {table[2][2] * args.workers:.1f} worker-s; "
-          f"idle/overhead per task {1e3 * per_task:.0f} ms (scheduling, row append + fsync, tables, start-up)")
+    print(f"Dask sweep: workers busy {busy:.1f} s of {table[2][2] * args.workers:.1f} worker-s (wall)")
 
 
 if __name__ == "__main__":

@@ -65,7 +65,8 @@ def solve_point(problem_toml_text: str, files: dict[str, bytes], start: int = 0,
         ``status``, ``verified``, ``objective``, ``objective_name``,
         ``attitude_final_rad``, ``attitude_peak_rad``, ``reaction_peak_Nm``,
         ``nlp_iterations``, ``mesh_iterations``, ``build_s``, ``solve_s``,
-        ``task_s`` (wall time of this call), and ``files`` on request.
+        ``task_s`` (wall time of this call), ``cpu_s`` (its CPU time), and
+        ``files`` on request.
 
     Raises
     ------
@@ -75,6 +76,7 @@ def solve_point(problem_toml_text: str, files: dict[str, bytes], start: int = 0,
     from ..space.problem_file import is_spatial_problem_file
 
     t_start = time.perf_counter()
+    cpu_start = time.process_time()
     with tempfile.TemporaryDirectory(prefix="ffspace-task-") as tmp:
         folder = Path(tmp)
         for rel, content in files.items():
@@ -92,6 +94,8 @@ def solve_point(problem_toml_text: str, files: dict[str, bytes], start: int = 0,
             writer(out)
             row["files"] = {p.name: p.read_bytes() for p in sorted(out.iterdir()) if p.is_file()}
     row["task_s"] = time.perf_counter() - t_start
+    # CPU seconds of this process: on a shared machine the wall time is mostly waiting for a core
+    row["cpu_s"] = time.process_time() - cpu_start
     return row
 
 
