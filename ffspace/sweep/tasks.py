@@ -190,7 +190,7 @@ def run_task(payload: dict[str, Any], timeout_s: float = 0.0, fork: bool = True)
             row = {"outcome": "error", "reason": f"{type(exc).__name__}: {exc}"}
         row.update(worker=worker, task_s=time.perf_counter() - t0)
         return row
-    _warm_imports()
+    _warm_up(payload)
     read_fd, write_fd = os.pipe()
     pid = os.fork()
     if pid == 0:  # child
@@ -233,6 +233,35 @@ def run_task(payload: dict[str, Any], timeout_s: float = 0.0, fork: bool = True)
 
 
 _WARM = False
+_WARMED_BUNDLES: set[str] = set()
+
+
+def _warm_up(payload: dict[str, Any]) -> None:
+    """Solve the first mesh of a worker's first problem of each robot here, in the worker itself.
+
+    A forked child inherits what its parent has loaded and built: with a parent that has
+    only imported the modules, every child loads the IPOPT plugin and fills the solver's
+    lazily built state again, which doubled the CPU time of a 0.8 s solve (1.6 s against
+    0.8 s, ``benchmarks/bench_sweep.py``).  One first-mesh solve in the parent, once per
+    robot, makes every later child start warm.  A failure here is ignored: the task
+    itself reports it.
+    """
+    import hashlib
+    import tomllib
+
+    _warm_imports()
+    key = hashlib.sha256(b"".join(payload["files"].get(k, b"") for k in sorted(payload["files"]))).hexdigest()
+    if key in _WARMED_BUNDLES:
+        return
+    _WARMED_BUNDLES.add(key)
+    try:
+        from ._solve import solve_point
+
+        data = tomllib.loads(payload["problem"])
+        data.setdefault("solver", {})["max_mesh_iterations"] = 1
+        solve_point(_toml.dumps(data), payload["files"], 0, 0)
+    except Exception:  # noqa: BLE001 - only a warm-up; the task's own run reports any problem
+        pass
 
 
 def _warm_imports() -> None:
