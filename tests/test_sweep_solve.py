@@ -60,7 +60,7 @@ def test_random_start_guess_differs_from_the_straight_line(paper_payloads, monke
 def test_time_limit_kills_the_solve_and_says_so(paper_payloads):
     row = run_task(paper_payloads[0], timeout_s=0.05)
     assert row["outcome"] == "timeout" and "0.05 s" in row["reason"]
-    assert row["task_s"] < 5.0
+    assert row["task_s"] - row["warmup_s"] < 5.0  # killed, not waited for
 
 
 def test_bad_override_is_a_row_with_the_reason(paper_payloads):

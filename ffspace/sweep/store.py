@@ -30,7 +30,7 @@ BEST_REL_TOL = 1e-4
 ROW_COLUMNS = ("task_id", "point_id", "point_index", "start", "attempt", "seed", "outcome", "reason",
                "status", "verified", "objective", "objective_name", "attitude_final_rad", "attitude_peak_rad",
                "reaction_peak_Nm", "nlp_iterations", "mesh_iterations", "build_s", "solve_s", "task_s",
-               "cpu_s", "fork_overhead_s", "worker", "finished_unix")
+               "cpu_s", "fork_overhead_s", "warmup_s", "worker", "finished_unix")
 
 
 class ResultsStore:

@@ -174,7 +174,7 @@ def run_task(payload: dict[str, Any], timeout_s: float = 0.0, fork: bool = True)
     dict
         The row of :func:`ffspace.sweep._solve.solve_point` with ``outcome``
         ``"solved"``, or ``outcome`` ``"error"`` / ``"timeout"`` and a
-        ``reason``; always ``worker`` and ``task_s``.
+        ``reason``; always ``worker``, ``task_s`` and (forked) ``warmup_s``.
     """
     single_thread_env()
     worker = _worker_name()
@@ -190,7 +190,7 @@ def run_task(payload: dict[str, Any], timeout_s: float = 0.0, fork: bool = True)
             row = {"outcome": "error", "reason": f"{type(exc).__name__}: {exc}"}
         row.update(worker=worker, task_s=time.perf_counter() - t0)
         return row
-    _warm_up(payload)
+    warmup_s = _warm_up(payload)
     read_fd, write_fd = os.pipe()
     pid = os.fork()
     if pid == 0:  # child
@@ -198,7 +198,8 @@ def run_task(payload: dict[str, Any], timeout_s: float = 0.0, fork: bool = True)
         _child(write_fd, payload)
     os.close(write_fd)
     chunks: list[bytes] = []
-    deadline = None if not timeout_s else t0 + timeout_s
+    # the limit is the solve's: the one warm-up per worker and robot does not count against it
+    deadline = None if not timeout_s else time.perf_counter() + timeout_s
     timed_out = False
     try:
         while True:
@@ -228,7 +229,7 @@ def run_task(payload: dict[str, Any], timeout_s: float = 0.0, fork: bool = True)
             row = {**value, "outcome": "solved", "reason": "", "fork_overhead_s": task_s - value["task_s"]}
         else:
             row = {"outcome": "error", "reason": value}
-    row.update(worker=worker, task_s=task_s)
+    row.update(worker=worker, task_s=task_s, warmup_s=warmup_s)
     return row
 
 
@@ -236,7 +237,7 @@ _WARM = False
 _WARMED_BUNDLES: set[str] = set()
 
 
-def _warm_up(payload: dict[str, Any]) -> None:
+def _warm_up(payload: dict[str, Any]) -> float:
     """Solve the first mesh of a worker's first problem of each robot here, in the worker itself.
 
     A forked child inherits what its parent has loaded and built: with a parent that has
@@ -244,15 +245,16 @@ def _warm_up(payload: dict[str, Any]) -> None:
     lazily built state again, which doubled the CPU time of a 0.8 s solve (1.6 s against
     0.8 s, ``benchmarks/bench_sweep.py``).  One first-mesh solve in the parent, once per
     robot, makes every later child start warm.  A failure here is ignored: the task
-    itself reports it.
+    itself reports it.  Returns the seconds spent (0 when already warm).
     """
     import hashlib
     import tomllib
 
+    t0 = time.perf_counter()
     _warm_imports()
     key = hashlib.sha256(b"".join(payload["files"].get(k, b"") for k in sorted(payload["files"]))).hexdigest()
     if key in _WARMED_BUNDLES:
-        return
+        return time.perf_counter() - t0
     _WARMED_BUNDLES.add(key)
     try:
         from ._solve import solve_point
@@ -262,6 +264,7 @@ def _warm_up(payload: dict[str, Any]) -> None:
         solve_point(_toml.dumps(data), payload["files"], 0, 0)
     except Exception:  # noqa: BLE001 - only a warm-up; the task's own run reports any problem
         pass
+    return time.perf_counter() - t0
 
 
 def _warm_imports() -> None:
