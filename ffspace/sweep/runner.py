@@ -232,7 +232,9 @@ def _drive(client, spec: SweepSpec, store: ResultsStore, todo: list[Task], attem
     except ImportError:  # pragma: no cover - older layouts
         from distributed import KilledWorker
 
-    files_future = client.scatter([files], broadcast=True)[0]
+    # the URDF and meshes go to every worker once; a worker's death can take the only copy
+    # the scheduler knows of with it, so they are scattered again after every loss
+    files_ref = [client.scatter([files], broadcast=True)[0]]
     n_threads = max(1, sum(client.nthreads().values()))
     window = max(2 * n_threads, 4)  # enough queued to keep every worker busy, few to cancel on Ctrl-C
     pending = list(reversed(todo))
@@ -241,7 +243,7 @@ def _drive(client, spec: SweepSpec, store: ResultsStore, todo: list[Task], attem
     run_id = os.urandom(3).hex()
 
     def submit(task: Task, attempt: int):
-        fut = client.submit(run_remote, texts[task.point.point_id], files_future, task.start, task.seed,
+        fut = client.submit(run_remote, texts[task.point.point_id], files_ref[0], task.start, task.seed,
                             spec.keep_best, spec.timeout_s, fork, pure=False,
                             key=f"ffspace-{task.task_id}-a{attempt}-{run_id}")
         by_future[fut] = (task, attempt)
@@ -262,8 +264,14 @@ def _drive(client, spec: SweepSpec, store: ResultsStore, todo: list[Task], attem
             except KilledWorker as exc:
                 row = {"outcome": "worker_lost", "worker": str(getattr(exc, "last_worker", "") or ""),
                        "reason": f"the worker running it died ({exc})"}
+                files_ref[0] = client.scatter([files], broadcast=True)[0]
             except Exception as exc:  # a scheduler/comm failure is recorded like a task error
-                row = {"outcome": "error", "reason": f"{type(exc).__name__}: {exc}"}
+                if "lost dependencies" in str(exc):
+                    row = {"outcome": "worker_lost",
+                           "reason": f"its input (URDF, meshes) was lost with a dead worker ({exc})"}
+                    files_ref[0] = client.scatter([files], broadcast=True)[0]
+                else:
+                    row = {"outcome": "error", "reason": f"{type(exc).__name__}: {exc}"}
             solution = row.pop("files", None)
             row = {"task_id": task.task_id, "point_id": task.point.point_id, "point_index": task.point.index,
                    "start": task.start, **task.point.values, "attempt": attempt, "seed": task.seed,
