@@ -102,7 +102,8 @@ class SpatialFormulation(Formulation):
         Its symbolic dynamics.
     pinocchio_tol
         Largest accepted numeric-Pinocchio re-simulation error, relative to
-        ``max(1, max |x|)`` like the optimiser's own check.
+        ``max(1, max |x|)`` like the optimiser's own check; default the
+        problem's ``[solver] verify_tolerance`` (the optimiser's own tolerance).
     steps_per_interval
         RK steps per mesh interval of that re-simulation.
 
@@ -115,7 +116,7 @@ class SpatialFormulation(Formulation):
     base_kind: ClassVar[str] = "spatial"
     names: ClassVar[tuple[str, ...]] = ("spatial",)
 
-    def __init__(self, servicer: ServicerModel, dynamics: SymbolicDynamics, pinocchio_tol: float = 1e-5,
+    def __init__(self, servicer: ServicerModel, dynamics: SymbolicDynamics, pinocchio_tol: float | None = None,
                  steps_per_interval: int = 100) -> None:
         super().__init__(servicer, dynamics)
         for j in servicer.arm_joint_ids:
@@ -285,7 +286,10 @@ class SpatialFormulation(Formulation):
         sol = solution
         ee_target = space_ocp.bound.ee_target
         steps_per_interval = self.steps_per_interval
-        pinocchio_tol = self.pinocchio_tol
+        # the same tolerance as the optimiser's own re-simulation: one verdict, two independent integrators
+        verify_tol = space_ocp.bound.solver.verify_tolerance
+        pinocchio_tol = self.pinocchio_tol if self.pinocchio_tol is not None else \
+            (verify_tol if verify_tol is not None else 1e-5)
         # independent check: numeric Pinocchio on the Lie group under the interpolated torques
         nq = servicer.model.nq
         breaks = sol.t0 + (sol.tf - sol.t0) * sol.mesh.breaks
