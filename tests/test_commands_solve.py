@@ -133,3 +133,17 @@ def test_formulation_is_refused_for_a_spatial_problem(tmp_path, capsys, erd_arm_
     err = capsys.readouterr().err
     assert rc == 2 and "solver.formulation: applies to a planar base only" in err
     assert not out.exists()
+
+
+def test_cli_solve_starts_from_a_previous_results_directory(tmp_path, capsys):
+    problem = _quick_problem_file(tmp_path)
+    assert main(["solve", str(problem), "--out", str(tmp_path / "first"), "--no-plots", "--quiet"]) == 0
+    assert main(["solve", str(problem), "--out", str(tmp_path / "again"), "--no-plots", "--quiet",
+                 "--guess", str(tmp_path / "first")]) == 0
+    first = json.loads((tmp_path / "first" / "solution.json").read_text())
+    again = json.loads((tmp_path / "again" / "solution.json").read_text())
+    assert again["objective"] == pytest.approx(first["objective"], rel=1e-6)
+    assert again["mesh"]["history"][0]["nlp_iterations"] < first["mesh"]["history"][0]["nlp_iterations"]
+    capsys.readouterr()
+    assert main(["solve", str(problem), "--out", str(tmp_path / "x"), "--guess", str(tmp_path / "none")]) == 2
+    assert "no such trajectory file" in capsys.readouterr().err
