@@ -78,7 +78,9 @@ def clean_stale_temporaries(target: str | os.PathLike[str], quiet: bool = False)
     """
     target = Path(target).absolute()
     parent = target.parent
-    pattern = re.compile(r"^\." + re.escape(target.name) + r"\.(p(?P<pid>\d+)-)?[A-Za-z0-9_]+\.(tmp|old)(\.[A-Za-z0-9]+)?$")
+    pattern = re.compile(
+        r"^\." + re.escape(target.name) + r"\.(p(?P<pid>\d+)-)?[A-Za-z0-9_]+\.(tmp|old)(\.[A-Za-z0-9]+)?$"
+    )
     try:
         entries = list(parent.iterdir())
     except OSError:

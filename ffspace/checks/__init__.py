@@ -1,4 +1,4 @@
-"""Is the model right?  Numeric cross-checks of the symbolic dynamics.
+r"""Is the model right?  Numeric cross-checks of the symbolic dynamics.
 
 ``compare_with_pinocchio``  every :class:`~ffspace.dynamics.SymbolicDynamics` function
                             against numeric Pinocchio at random states
@@ -9,7 +9,7 @@
                             Pinocchio (``compare_backends``: the two symbolic backends)
 ``paper_appendix``          the paper's Appendix A (and its errata), either backend
 
-Every check returns :class:`CheckResult`\\ s.
+Every check returns :class:`CheckResult`\ s.
 """
 
 from ._result import CheckResult

@@ -12,7 +12,9 @@ __all__ = ["random_states"]
 _BOX = np.pi
 
 
-def random_states(model: pin.Model, samples: int, seed: int) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+def random_states(
+    model: pin.Model, samples: int, seed: int
+) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
     """``samples`` tuples ``(q, v, a, tau)``: random configuration within finite limits, normal v, a, tau.
 
     Parameters

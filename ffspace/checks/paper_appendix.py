@@ -612,8 +612,8 @@ def run_appendix_check(urdf_path: str | Path, samples: int = 200, seed: int = 0,
         If ``backend`` is unknown.
     """
     from ..dynamics import SymbolicDynamics
-    from ..model import load_servicer
     from ..dynamics.coordinates import PlanarCoordinates
+    from ..model import load_servicer
 
     servicer = load_servicer(urdf_path)
     params = PaperParameters.from_servicer(servicer)

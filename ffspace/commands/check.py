@@ -1,4 +1,4 @@
-"""``ffspace check URDF [--paper] [--backend own|pinocchio|both]``: is the model right?
+"""``ffspace check URDF [--paper] [--backend own|pinocchio|both]``: checks that the model is right.
 
 Without ``--paper``: every symbolic function against numeric Pinocchio, and
 the physical invariants (M symmetric positive definite, dM/dt - 2C skew,
@@ -25,7 +25,14 @@ __all__ = ["add_parser", "run"]
 _MAX_SAMPLES = 100_000
 
 
-def add_parser(subparsers) -> None:
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``check`` subcommand to the ``ffspace`` command line.
+
+    Parameters
+    ----------
+    subparsers
+        The subcommand group of the ``ffspace`` parser; the new parser calls :func:`run`.
+    """
     parser = subparsers.add_parser(
         "check",
         help="cross-check a URDF's dynamics against Pinocchio, the invariants, or the paper",
@@ -47,6 +54,24 @@ def add_parser(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``ffspace check`` on parsed arguments.
+
+    Parameters
+    ----------
+    args
+        The command line, parsed by the parser of :func:`add_parser`.
+
+    Returns
+    -------
+    int
+        Exit status: 0 when every check passes, 1 when one fails (for ``--paper``: a disagreement
+        no erratum explains, or an independent reference that does not match the model).
+
+    Raises
+    ------
+    FFSpaceError
+        ``--samples`` or ``--seed`` out of range, or a URDF that cannot be loaded.
+    """
     if args.samples is not None and not 1 <= args.samples <= _MAX_SAMPLES:
         from ..errors import FFSpaceError
 

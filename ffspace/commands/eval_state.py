@@ -16,7 +16,14 @@ from ._common import add_base_argument, print_json
 
 __all__ = ["add_parser", "run"]
 
-def add_parser(subparsers) -> None:
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``eval`` subcommand to the ``ffspace`` command line.
+
+    Parameters
+    ----------
+    subparsers
+        The subcommand group of the ``ffspace`` parser; the new parser calls :func:`run`.
+    """
     parser = subparsers.add_parser(
         "eval",
         help="mass matrix, Coriolis, nle, accelerations and reaction wrench at one state",
@@ -35,6 +42,23 @@ def add_parser(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``ffspace eval`` on parsed arguments.
+
+    Parameters
+    ----------
+    args
+        The command line, parsed by the parser of :func:`add_parser`.
+
+    Returns
+    -------
+    int
+        Exit status 0 (the dynamics are printed, or written as JSON with ``--json``).
+
+    Raises
+    ------
+    FFSpaceError
+        A URDF that cannot be loaded, or q, v or tau of the wrong length or not finite.
+    """
     from ..dynamics.evaluate import evaluate_state
     from ..model import load_servicer
 

@@ -13,7 +13,14 @@ import argparse
 __all__ = ["add_parser", "run"]
 
 
-def add_parser(subparsers) -> None:
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``mount`` subcommand to the ``ffspace`` command line.
+
+    Parameters
+    ----------
+    subparsers
+        The subcommand group of the ``ffspace`` parser; the new parser calls :func:`run`.
+    """
     parser = subparsers.add_parser(
         "mount",
         help="mount a fixed-base arm URDF on a free-floating servicer base",
@@ -49,6 +56,23 @@ def add_parser(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``ffspace mount`` on parsed arguments.
+
+    Parameters
+    ----------
+    args
+        The command line, parsed by the parser of :func:`add_parser`.
+
+    Returns
+    -------
+    int
+        Exit status 0 (the servicer URDF is written and checked by loading it).
+
+    Raises
+    ------
+    FFSpaceError
+        An arm URDF, mass, inertia or mount pose that cannot make a servicer.
+    """
     from ..model import load_servicer
     from ..model.mount import mount_arm
 

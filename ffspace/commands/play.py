@@ -18,7 +18,14 @@ from ._common import add_base_argument
 __all__ = ["add_parser", "run"]
 
 
-def add_parser(subparsers) -> None:
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``play`` subcommand to the ``ffspace`` command line.
+
+    Parameters
+    ----------
+    subparsers
+        The subcommand group of the ``ffspace`` parser; the new parser calls :func:`run`.
+    """
     parser = subparsers.add_parser(
         "play",
         help="play a trajectory in meshcat (live, or as an offline HTML file)",
@@ -44,11 +51,27 @@ def add_parser(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``ffspace play`` on parsed arguments.
+
+    Parameters
+    ----------
+    args
+        The command line, parsed by the parser of :func:`add_parser`.
+
+    Returns
+    -------
+    int
+        Exit status 0 once the HTML file is written or the live playback is stopped.
+
+    Raises
+    ------
+    FFSpaceError
+        A results folder, trajectory or URDF that cannot be read, or that do not match.
+    """
     from ..model import load_servicer
+    from ..results import resolve_results
     from ..trajectory import Trajectory
     from ..viz.playback import export_html, play_live
-
-    from ..results import resolve_results
 
     trajectory_path, urdf_path, base = resolve_results(args.source, args.urdf, args.base)
     servicer = load_servicer(urdf_path, base=base)

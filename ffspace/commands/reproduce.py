@@ -17,7 +17,14 @@ import sys
 __all__ = ["add_parser", "run"]
 
 
-def add_parser(subparsers) -> None:
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``reproduce`` subcommand to the ``ffspace`` command line.
+
+    Parameters
+    ----------
+    subparsers
+        The subcommand group of the ``ffspace`` parser; the new parser calls :func:`run`.
+    """
     from ..results.study import DEFAULT_OBJECTIVES
 
     parser = subparsers.add_parser(
@@ -41,6 +48,23 @@ def add_parser(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``ffspace reproduce`` on parsed arguments.
+
+    Parameters
+    ----------
+    args
+        The command line, parsed by the parser of :func:`add_parser`.
+
+    Returns
+    -------
+    int
+        Exit status 0 when every solve is optimal (converged and verified), else 1.
+
+    Raises
+    ------
+    FFSpaceError
+        An unknown objective or a problem file that cannot be read.
+    """
     from .._background import Background
     from ..results.study import format_table, reproduce
 

@@ -20,7 +20,14 @@ from pathlib import Path
 __all__ = ["add_parser", "run"]
 
 
-def add_parser(subparsers) -> None:
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``solve`` subcommand to the ``ffspace`` command line.
+
+    Parameters
+    ----------
+    subparsers
+        The subcommand group of the ``ffspace`` parser; the new parser calls :func:`run`.
+    """
     parser = subparsers.add_parser(
         "solve",
         help="solve a problem file (objective, boundary conditions, bounds) and write DIR",
@@ -46,6 +53,24 @@ def add_parser(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``ffspace solve`` on parsed arguments.
+
+    Parameters
+    ----------
+    args
+        The command line, parsed by the parser of :func:`add_parser`.
+
+    Returns
+    -------
+    int
+        Exit status 0 when the solution is optimal (converged and verified), 1 when it is not
+        (the files are still written).
+
+    Raises
+    ------
+    FFSpaceError
+        A problem file, URDF or guess that cannot be read or is inconsistent.
+    """
     from .._background import Background
     from ..errors import UrdfError
     from ..model import load_servicer

@@ -1,6 +1,6 @@
-"""CasADi functions of a Pinocchio model: dynamics of free-floating manipulators.
+r"""CasADi functions of a Pinocchio model: dynamics of free-floating manipulators.
 
-:class:`SymbolicDynamics` builds ``casadi.Function``\\ s (mass matrix, nonlinear effects,
+:class:`SymbolicDynamics` builds ``casadi.Function``\ s (mass matrix, nonlinear effects,
 Christoffel Coriolis matrix, inverse and forward dynamics and their derivatives, momentum,
 centre of mass, reaction wrench on the base, frames, Lie-group maps) from any
 ``pin.Model``, with one of two backends (:data:`BACKENDS`): ffspace's own transcription

@@ -46,7 +46,7 @@ class PinocchioSXTranscription:
         self.njoints = model.njoints
         self.nframes = model.nframes
         self.parents = [int(p) for p in model.parents]
-        self.levers = [np.asarray(I.lever, dtype=float).copy() for I in model.inertias]
+        self.levers = [np.asarray(inertia.lever, dtype=float).copy() for inertia in model.inertias]
         self.functions = export_model(model)
 
     # -- dynamics ---------------------------------------------------------------------

@@ -90,7 +90,7 @@ class ExporterBuildError(ModelError):
 
 
 def cache_dir() -> Path:
-    """ffspace's cache folder: ``$FFSPACE_CACHE_DIR``, ``$XDG_CACHE_HOME/ffspace`` or ``~/.cache/ffspace``.
+    """The cache folder of ffspace: ``$FFSPACE_CACHE_DIR``, ``$XDG_CACHE_HOME/ffspace`` or ``~/.cache/ffspace``.
 
     Returns
     -------

@@ -144,7 +144,7 @@ class Inertia:
         return ca.vertcat(F_lin, F_ang)
 
     def transformed(self, aMb: Placement) -> "Inertia":
-        """This inertia (given in frame b) expressed in frame a (parallel-axis theorem)."""
+        """The inertia (given in frame b) expressed in frame a (parallel-axis theorem)."""
         R, p = aMb
         h_rot = ca.mtimes(R, self.h)
         I_rot = ca.mtimes(ca.mtimes(R, self.I_o), R.T)

@@ -53,9 +53,9 @@ class Transcription:
         self.parents = [int(p) for p in model.parents]
         self.joints = self._make_joints(model)
         self.joint_placements = [sp.placement_from_se3(M) for M in model.jointPlacements]
-        self.inertias = [sp.Inertia.from_pinocchio(I) for I in model.inertias]
-        self.masses = [float(I.mass) for I in model.inertias]
-        self.levers = [np.asarray(I.lever, dtype=float).copy() for I in model.inertias]
+        self.inertias = [sp.Inertia.from_pinocchio(inertia) for inertia in model.inertias]
+        self.masses = [float(inertia.mass) for inertia in model.inertias]
+        self.levers = [np.asarray(inertia.lever, dtype=float).copy() for inertia in model.inertias]
         g = np.asarray(model.gravity.vector, dtype=float)
         self.has_gravity = bool(np.any(g != 0.0))
         self.a_world = sp._sx(-g.reshape(6, 1))

@@ -29,8 +29,8 @@ import numpy as np
 from ..errors import ModelError
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .symbolic import SymbolicDynamics
     from ..model.servicer import ServicerModel
+    from .symbolic import SymbolicDynamics
 
 __all__ = ["PlanarCoordinates", "christoffel_coriolis", "minimal_to_pinocchio_configuration"]
 

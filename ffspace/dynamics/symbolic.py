@@ -6,7 +6,6 @@ from functools import cached_property
 from typing import TYPE_CHECKING
 
 import casadi as ca
-import numpy as np
 import pinocchio as pin
 
 from .._frames import find_frame_id
@@ -23,7 +22,7 @@ BACKENDS = ("own", "pinocchio")
 
 
 class SymbolicDynamics:
-    """CasADi ``Function``\\ s for the kinematics and dynamics of a ``pin.Model``.
+    r"""CasADi ``Function``\ s for the kinematics and dynamics of a ``pin.Model``.
 
     All functions take column vectors in Pinocchio's coordinates: ``q`` (nq), ``v`` (nv,
     local-frame velocity of floating joints), ``a`` and ``tau`` (nv).  They are built
@@ -72,7 +71,7 @@ class SymbolicDynamics:
     def __init__(self, model: pin.Model, backend: str = "own") -> None:
         if backend not in BACKENDS:
             raise ChoiceError("dynamics backend", backend, BACKENDS)
-        if sum(float(I.mass) for I in model.inertias) <= 0.0:
+        if sum(float(inertia.mass) for inertia in model.inertias) <= 0.0:
             raise ModelError("the model has no mass: every body has zero mass")
         self._tr: Transcription | PinocchioSXTranscription
         if backend == "pinocchio":

@@ -9,8 +9,15 @@
 import ``viz`` and ``checks``; ``space`` imports neither.
 """
 
-from .directory import (SOLUTION_FILE, TRAJECTORY_FILE, ResultsInput, read_solution, resolve_results,
-                        write_results_dir, write_solution_files)
+from .directory import (
+    SOLUTION_FILE,
+    TRAJECTORY_FILE,
+    ResultsInput,
+    read_solution,
+    resolve_results,
+    write_results_dir,
+    write_solution_files,
+)
 from .figures import figure_jobs, run_jobs
 
 __all__ = ["SOLUTION_FILE", "TRAJECTORY_FILE", "ResultsInput", "figure_jobs", "read_solution",

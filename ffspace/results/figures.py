@@ -26,7 +26,9 @@ Jobs = dict[str, tuple[Any, ...]]
 class Executor(Protocol):
     """Anything that runs a function elsewhere and returns a future (``concurrent.futures``-like)."""
 
-    def submit(self, fn: Any, /, *args: Any) -> Future[Any]: ...
+    def submit(self, fn: Any, /, *args: Any) -> Future[Any]:
+        """Schedule ``fn(*args)`` and return its future."""
+        ...
 
 
 def figure_jobs(out_dir: str | Path, result: SpaceSolution, baseline: BaselineResult | None = None,

@@ -20,7 +20,6 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-
 from typing import Any
 
 from .._io import atomic_output_dir, write_json
@@ -28,7 +27,8 @@ from ..space import SpaceProblem, SpaceSolution, baseline_record, load_context, 
 from .directory import write_solution_files
 from .figures import Executor, run_jobs, wait_for
 
-__all__ = ["DEFAULT_OBJECTIVES", "OBJECTIVE_SOLVER_OVERRIDES", "PAPER_PROBLEM", "ReproduceSummary", "reproduce", "format_table"]
+__all__ = ["DEFAULT_OBJECTIVES", "OBJECTIVE_SOLVER_OVERRIDES", "PAPER_PROBLEM", "ReproduceSummary", "reproduce",
+           "format_table"]
 
 def _find_paper_problem() -> Path:
     # A source checkout or editable install has problems/ beside the package; a

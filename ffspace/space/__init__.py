@@ -15,8 +15,7 @@ layer, in :mod:`ffspace.results`.  See ``docs/space.md``.
 from .formulations import FORMULATIONS, Formulation, SpaceOCP, formulation_for
 from .motion import Motion, PlanarMotion, SpatialMotion
 from .objectives import OBJECTIVE_TERMS, ObjectiveSpec, parse_objective
-from .pipeline import (N_SAMPLES, SpaceContext, SpaceSolution, baseline_record, load_context, run_baseline,
-                       solve)
+from .pipeline import N_SAMPLES, SpaceContext, SpaceSolution, baseline_record, load_context, run_baseline, solve
 from .problem import BoundProblem, EETarget, SpaceProblem
 from .problem_file import load_problem
 

@@ -25,11 +25,16 @@ from .baseline import BaselineResult, simulate_transpose_jacobian
 from .formulations import Formulation, PlanarFormulation, SpaceOCP, formulation_for
 from .formulations.base import clipped_guess
 from .formulations.planar import initial_full_state
-from .problem import BoundProblem, SpaceProblem
 from .objectives import parse_objective
+from .problem import BoundProblem, SpaceProblem
 from .record import contract_record, contract_status, diagnose
-from .reference import (effective_objective, needs_reference, regularisation_weight, regularised_without_reference,
-                        term_values)
+from .reference import (
+    effective_objective,
+    needs_reference,
+    regularisation_weight,
+    regularised_without_reference,
+    term_values,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..dynamics import SymbolicDynamics

@@ -46,8 +46,18 @@ from typing import Any
 
 from ..errors import ChoiceError, ModelError, ProblemFileError
 from .objectives import ObjectiveSpec, parse_objective
-from .problem import (NLP_SOLVERS, PLANAR_BASE_POSE_KEYS, PLANAR_BASE_TWIST_KEYS, SPATIAL_BASE_POSE_KEYS,
-                      BaselineOptions, ConstraintOptions, EETarget, KeepOutSphere, SolverOptions, SpaceProblem)
+from .problem import (
+    NLP_SOLVERS,
+    PLANAR_BASE_POSE_KEYS,
+    PLANAR_BASE_TWIST_KEYS,
+    SPATIAL_BASE_POSE_KEYS,
+    BaselineOptions,
+    ConstraintOptions,
+    EETarget,
+    KeepOutSphere,
+    SolverOptions,
+    SpaceProblem,
+)
 
 __all__ = ["load_problem", "parse_problem", "read_problem_toml"]
 

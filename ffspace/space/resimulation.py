@@ -37,7 +37,8 @@ def _bracket(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return out
 
 
-def resimulate_pinocchio(servicer: ServicerModel, q0: np.ndarray, v0: np.ndarray, tau_of_t: Callable[[np.ndarray], np.ndarray],
+def resimulate_pinocchio(servicer: ServicerModel, q0: np.ndarray, v0: np.ndarray,
+                         tau_of_t: Callable[[np.ndarray], np.ndarray],
                          breaks: Sequence[float], steps_per_interval: int = 200
                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Integrate the servicer with numeric Pinocchio under given joint torques.

@@ -24,8 +24,8 @@ import pinocchio as pin
 from meshcat.animation import Animation
 from meshcat.path import Path as MeshcatPath
 
-from ..errors import FFSpaceError, TrajectoryError
 from .._io import atomic_write_text
+from ..errors import FFSpaceError, TrajectoryError
 from ..trajectory import Trajectory
 from ._meshcat_server import LOOPBACK_HOST, is_loopback, start_server
 from .scene import ROOT_PATH, RobotScene, build_robot_scene, ee_trace_object, triad_object

@@ -26,8 +26,8 @@ import casadi as ca
 import numpy as np
 
 from ...errors import ChoiceError, ProblemFileError
-from ..motion import PlanarMotion, evaluate_motion
 from .._ik import ik_joint_guess
+from ..motion import PlanarMotion, evaluate_motion
 from .base import Formulation, SpaceOCP, constraint_rows, objective_functions, ocp_constraints, time_arguments
 
 if TYPE_CHECKING:  # pragma: no cover

@@ -59,10 +59,10 @@ import numpy as np
 import pinocchio as pin
 
 from ...errors import ModelError
+from .._ik import ik_joint_guess
 from .._quaternion import attitude_angle, quat_rate, relative_vector, rotation_normalised
 from ..motion import SpatialMotion
 from ..resimulation import resimulate_pinocchio
-from .._ik import ik_joint_guess
 from .base import Formulation, SpaceOCP, constraint_rows, objective_functions, ocp_constraints, time_arguments
 from .planar import rest_to_rest_blend
 
