@@ -210,7 +210,7 @@ class PlanarCoordinates:
 
     # -- the map itself -------------------------------------------------
     @staticmethod
-    def _arm_joint_layout(model) -> list[tuple[int, int, int]]:
+    def _arm_joint_layout(model: Any) -> list[tuple[int, int, int]]:
         """(idx_q, idx_v, kind) per arm joint; kind 1 = nq == nv, 2 = cos/sin pair."""
         layout = []
         for joint_id in range(2, model.njoints):

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeAlias
 
 import casadi as ca
 import numpy as np
@@ -30,9 +30,11 @@ from ..errors import ProblemDefinitionError
 
 __all__ = ["OptimalControlProblem", "Box"]
 
-_Fun = Callable[..., Any] | ca.Function | None
+# An explicit alias: ca.Function is Any to mypy (casadi is not followed), and without the
+# annotation mypy takes the union for a runtime variable, not a type.
+_Fun: TypeAlias = Callable[..., Any] | ca.Function | None
 # (inside the class ``np`` is the parameter count: annotations there use this alias)
-_Vector = NDArray[np.float64]
+_Vector: TypeAlias = NDArray[np.float64]
 
 
 def _names(spec: int | Sequence[str] | None, prefix: str, what: str) -> tuple[str, ...]:
