@@ -55,6 +55,8 @@ def _redeliver(stop: threading.Event) -> None:
     # some packages catch BaseException around optional imports).  Until the
     # run settles, the signal is sent to the main thread again.
     main = threading.main_thread().ident
+    if main is None:  # pragma: no cover - the main thread has always started
+        return
     sent = 0
     while not stop.wait(_REDELIVER_S):
         if _received and _state["active"] and sent < _REDELIVER_MAX:

@@ -139,7 +139,7 @@ def temporary_sibling_dir(target: str | os.PathLike[str], suffix: str = ".tmp") 
 
 def atomic_write_text(
     path: str | os.PathLike[str],
-    write: Callable[[TextIO], None],
+    write: Callable[[TextIO], object],
     newline: str | None = None,
     check: Callable[[Path], None] | None = None,
     suffix: str = ".tmp",

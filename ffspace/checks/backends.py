@@ -99,9 +99,9 @@ def compare_backends(
             zip(_outputs(own.difference(q, q1)), _outputs(other.difference(q, q1)))
         )
         for frame in frame_names:
-            for kind, args in (("placement", (q,)), ("velocity", (q, v)), ("jacobian", (q,))):
-                got = _outputs(getattr(own, f"frame_{kind}")(frame)(*args))
-                ref = _outputs(getattr(other, f"frame_{kind}")(frame)(*args))
+            for kind, frame_args in (("placement", (q,)), ("velocity", (q, v)), ("jacobian", (q,))):
+                got = _outputs(getattr(own, f"frame_{kind}")(frame)(*frame_args))
+                ref = _outputs(getattr(other, f"frame_{kind}")(frame)(*frame_args))
                 pairs.setdefault(f"frame_{kind}[{frame}]", []).extend(zip(got, ref))
     prefix = f"{own.backend}~{other.backend}:"
     return [compare(prefix + name, values, rtol) for name, values in pairs.items()]

@@ -538,11 +538,11 @@ class AppendixReport:
             lines.append(f"Disagreeing entries with no known correction: {', '.join(self.unexplained)}")
         lines.append("")
         lines.append("Errata")
-        for e in self.errata:
-            lines.append(f"* {e.name}")
-            lines.append(f"    printed:   {e.printed}")
-            lines.append(f"    corrected: {e.corrected}")
-            lines.append(f"    why:       {e.reason}")
+        for erratum in self.errata:
+            lines.append(f"* {erratum.name}")
+            lines.append(f"    printed:   {erratum.printed}")
+            lines.append(f"    corrected: {erratum.corrected}")
+            lines.append(f"    why:       {erratum.reason}")
         return "\n".join(lines)
 
 

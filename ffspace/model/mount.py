@@ -18,7 +18,7 @@ import math
 import os
 import warnings
 import xml.etree.ElementTree as ET
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -92,7 +92,7 @@ def _num(value: float) -> str:
     return repr(float(value))
 
 
-def _triple(values: Sequence[float]) -> str:
+def _triple(values: Iterable[float]) -> str:
     return " ".join(_num(v) for v in values)
 
 

@@ -106,7 +106,10 @@ class ServicerModel:
     @property
     def ee_frame_id(self) -> int:
         """Pinocchio id of :attr:`ee_frame`."""
-        return find_frame_id(self.model, self.ee_frame)
+        frame_id = find_frame_id(self.model, self.ee_frame)
+        if frame_id is None:  # pragma: no cover - load_servicer checked the frame
+            raise ModelError(f"{self.urdf_path}: no frame {self.ee_frame!r} in the model")
+        return frame_id
 
     @property
     def arm_joint_ids(self) -> tuple[int, ...]:
@@ -175,11 +178,11 @@ class ServicerModel:
         return np.array(self.model.effortLimit[nv_base:])
 
 
-def _base_joint_of_file(tree: _Tree) -> tuple[str | None, str | None]:
-    """(kind, base link) of the file's own floating joint, or (None, None)."""
+def _base_joint_of_file(tree: _Tree) -> tuple[str, str] | None:
+    """(kind, base link) of the file's own floating joint, or None."""
     floating = [j for j in tree.joints if j.type in ("planar", "floating")]
     if not floating:
-        return None, None
+        return None
     if len(floating) > 1:
         names = ", ".join(repr(j.name) for j in floating)
         raise UrdfError(
@@ -357,8 +360,9 @@ def load_servicer(
     _warn_mimic(tree)
     if base is not None and base not in BASE_KINDS:
         raise ChoiceError("base kind", base, BASE_KINDS)
-    file_kind, file_base_link = _base_joint_of_file(tree)
-    if file_kind is not None:
+    file_base = _base_joint_of_file(tree)
+    if file_base is not None:
+        file_kind, file_base_link = file_base
         if base is not None and base != file_kind:
             raise ModelError(
                 f"{path}: base={base!r} contradicts the file, whose root joint is "

@@ -152,7 +152,7 @@ def _parse_xml(path: Path) -> ET.Element:
     return builder.close()
 
 
-def _where(kind: str, name: str | None, elem: ET.Element) -> str:
+def _where(kind: str, name: str | None, elem: ET.Element | None) -> str:
     line = _element_line(elem)
     label = f"{kind} {name!r}" if name else f"<{kind}>"
     return f"{label} (line {line})" if line else label
@@ -313,17 +313,17 @@ def _parse_tree(path: str | Path) -> _Tree:
                 where,
                 f"unknown joint type {jtype!r}; valid types: {', '.join(JOINT_TYPES)}",
             )
-        ends = {}
+        ends: dict[str, str] = {}
         for tag in ("parent", "child"):
             sub = elem.find(tag)
-            link = None if sub is None else sub.get("link")
-            if not link:
+            end_link = None if sub is None else sub.get("link")
+            if not end_link:
                 raise UrdfError(path, where, f"missing <{tag} link=...>")
-            if link not in inertials:
+            if end_link not in inertials:
                 raise UrdfError(
-                    path, where, f"{tag} link {link!r} is not defined in the file"
+                    path, where, f"{tag} link {end_link!r} is not defined in the file"
                 )
-            ends[tag] = link
+            ends[tag] = end_link
         if ends["parent"] == ends["child"]:
             raise UrdfError(path, where, f"link {ends['child']!r} is its own parent")
         xyz, rpy = _origin(path, where, elem)
@@ -419,7 +419,7 @@ def _check_limits(path: Path, where: str, jtype: str, elem: ET.Element) -> None:
 def _check_physics(tree: _Tree) -> None:
     path = tree.path
     for link in tree.root.findall("link"):
-        name = link.get("name")
+        name = link.get("name", "")  # never empty: _parse_tree refused nameless links
         inertial = tree.inertials[name]
         if inertial is not None:
             _check_inertial(path, _where("link", name, link.find("inertial")), inertial)

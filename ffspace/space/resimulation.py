@@ -39,7 +39,7 @@ def _bracket(x: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 def resimulate_pinocchio(servicer: ServicerModel, q0: np.ndarray, v0: np.ndarray,
                          tau_of_t: Callable[[np.ndarray], np.ndarray],
-                         breaks: Sequence[float], steps_per_interval: int = 200
+                         breaks: Sequence[float] | np.ndarray, steps_per_interval: int = 200
                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Integrate the servicer with numeric Pinocchio under given joint torques.
 
@@ -71,11 +71,11 @@ def resimulate_pinocchio(servicer: ServicerModel, q0: np.ndarray, v0: np.ndarray
     data = model.createData()
     nb = model.nv - servicer.n_arm
     is_free = servicer.base_kind == "spatial"
-    breaks = np.asarray(breaks, dtype=float)
-    ts = [breaks[0]]
-    for a, b in zip(breaks[:-1], breaks[1:]):
-        ts.extend(np.linspace(a, b, steps_per_interval + 1)[1:])
-    ts = np.array(ts)
+    break_times = np.asarray(breaks, dtype=float)
+    step_ends = [float(break_times[0])]
+    for a, b in zip(break_times[:-1], break_times[1:]):
+        step_ends.extend(np.linspace(a, b, steps_per_interval + 1)[1:])
+    ts = np.array(step_ends)
     # the torques at every stage time in one call
     h_all = np.diff(ts)
     stage_t = np.column_stack([ts[:-1], ts[:-1] + h_all / 2, ts[:-1] + h_all / 2, ts[1:]])

@@ -71,11 +71,14 @@ def start_server(host: str = LOOPBACK_HOST) -> tuple[subprocess.Popen, str, str]
             "--host", host, "--parent-pid", str(os.getpid())]
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             stdin=subprocess.DEVNULL)
+    # both pipes exist: Popen was asked for them
+    stdout, stderr = proc.stdout, proc.stderr
+    assert stdout is not None and stderr is not None
     urls: dict[str, str] = {}
     while len(urls) < 2:
-        line = proc.stdout.readline().decode("utf-8", "replace").strip()
+        line = stdout.readline().decode("utf-8", "replace").strip()
         if not line and proc.poll() is not None:
-            err = proc.stderr.read().decode("utf-8", "replace").strip()
+            err = stderr.read().decode("utf-8", "replace").strip()
             last = err.splitlines()[-1] if err else "no message"
             raise RuntimeError(f"the meshcat server exited with status {proc.returncode}: {last}")
         key, sep, value = line.partition("=")

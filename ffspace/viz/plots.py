@@ -136,9 +136,9 @@ def plot_end_effector_path(motions: Motion | Sequence[Motion], path: str | Path)
         ``path``.
     """
     plt = _pyplot()
-    motions = motions if isinstance(motions, (list, tuple)) else [motions]
+    motion_list: list[Motion] = list(motions) if isinstance(motions, Sequence) else [motions]
     fig, ax = plt.subplots(figsize=(5.6, 5.0))
-    for m in motions:
+    for m in motion_list:
         line, = ax.plot(m.ee_xy[:, 0], m.ee_xy[:, 1], label=m.label)
         ax.plot(m.ee_xy[0, 0], m.ee_xy[0, 1], "o", color=line.get_color())
         ax.plot(m.ee_xy[-1, 0], m.ee_xy[-1, 1], "s", color=line.get_color())
