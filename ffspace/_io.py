@@ -78,7 +78,9 @@ def clean_stale_temporaries(target: str | os.PathLike[str], quiet: bool = False)
     """
     target = Path(target).absolute()
     parent = target.parent
-    pattern = re.compile(r"^\." + re.escape(target.name) + r"\.(p(?P<pid>\d+)-)?[A-Za-z0-9_]+\.(tmp|old)(\.[A-Za-z0-9]+)?$")
+    pattern = re.compile(
+        r"^\." + re.escape(target.name) + r"\.(p(?P<pid>\d+)-)?[A-Za-z0-9_]+\.(tmp|old)(\.[A-Za-z0-9]+)?$"
+    )
     try:
         entries = list(parent.iterdir())
     except OSError:
@@ -137,7 +139,7 @@ def temporary_sibling_dir(target: str | os.PathLike[str], suffix: str = ".tmp") 
 
 def atomic_write_text(
     path: str | os.PathLike[str],
-    write: Callable[[TextIO], None],
+    write: Callable[[TextIO], object],
     newline: str | None = None,
     check: Callable[[Path], None] | None = None,
     suffix: str = ".tmp",
