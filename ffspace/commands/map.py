@@ -15,7 +15,8 @@ import argparse
 __all__ = ["add_parser", "run", "parse_grid", "parse_setting"]
 
 
-def add_parser(subparsers) -> None:
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Register ``ffspace map`` (a preset of ``ffspace sweep``) on the command line's subparsers."""
     from .sweep import add_cluster_arguments
 
     parser = subparsers.add_parser(
@@ -56,7 +57,8 @@ def parse_grid(text: str, option: str) -> tuple[str, dict]:
             raise ValueError
         lo, hi, n = float(parts[0]), float(parts[1]), int(parts[2])
     except ValueError:
-        raise ProblemFileError(None, option, f"expected KEY=LO:HI:N (e.g. final.joints.elbow=-1.5:1.5:9), got {text!r}") from None
+        raise ProblemFileError(None, option,
+                               f"expected KEY=LO:HI:N (e.g. final.joints.elbow=-1.5:1.5:9), got {text!r}") from None
     return key, {"grid": [lo, hi, n]}
 
 
@@ -76,6 +78,7 @@ def parse_setting(text: str) -> tuple[str, object]:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``ffspace map``: the least attitude change over a grid of two keys; the exit status."""
     from pathlib import Path
 
     from ..sweep import load_sweep, run_sweep

@@ -32,7 +32,8 @@ def add_cluster_arguments(parser) -> None:
     parser.add_argument("--no-plots", action="store_true", help="no map / trade-off figure")
 
 
-def add_parser(subparsers) -> None:
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Register ``ffspace sweep`` on the command line's subparsers."""
     parser = subparsers.add_parser(
         "sweep",
         help="solve a grid / random family of problems with multi-start, on Dask; one results table",
@@ -45,6 +46,7 @@ def add_parser(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run ``ffspace sweep``: every point and start, on Dask; the exit status."""
     from ..sweep import load_sweep, run_sweep
 
     spec = load_sweep(args.sweep)

@@ -478,7 +478,7 @@ def validate_urdf(path: str | Path, yourdfpy_check: bool = True) -> yourdfpy.URD
 
 
 def validated_tree(path: str | Path) -> _Tree:
-    """ffspace's own validation of a URDF (all of :func:`validate_urdf` but yourdfpy), and its parse.
+    """Ffspace's own validation of a URDF (all of :func:`validate_urdf` but yourdfpy), and its parse.
 
     The parsed tree is what :func:`ffspace.model.load_servicer` builds on, so a URDF
     is read and checked once per load.

@@ -14,11 +14,14 @@ all mapped to this one convention by CasADi.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 
 from ..errors import ChoiceError, SolverError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .sqp import ProxqpSQP
 
 __all__ = ["SOLVERS", "available_solvers", "make_solver", "solver_outcome"]
 
@@ -78,7 +81,7 @@ def _ipopt(nlp: Options, options: Options | None, verbose: bool) -> ca.Function:
 
 
 def _sqp_proxqp(nlp: Options, options: Options | None, verbose: bool) -> "ProxqpSQP":
-    """ffspace's own SQP on ProxQP (:mod:`ffspace.ocp.sqp`): exact Hessian, warm-started sparse QPs."""
+    """The own SQP on ProxQP (:mod:`ffspace.ocp.sqp`): exact Hessian, warm-started sparse QPs."""
     from .sqp import ProxqpSQP
 
     return ProxqpSQP(nlp, options, verbose)

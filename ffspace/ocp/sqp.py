@@ -172,7 +172,7 @@ class ProxqpSQP:
         self.jac_sp = jac_g.sparsity_out(1)
         self.hess_sp_lag = hess.sparsity_out(0)
         self._stats: dict[str, Any] = {}
-        self._structure: tuple | None = None
+        self._structure: _QPStructure | None = None
 
     # ---- casadi.Function-like surface ------------------------------------------------------
     def stats(self) -> dict:
@@ -213,7 +213,8 @@ class ProxqpSQP:
         t_start = time.perf_counter()
         times = {"t_eval": 0.0, "t_qp": 0.0, "t_setup": 0.0, "t_convexify": 0.0}
         counts = {"n_qp": 0, "n_qp_iter": 0, "n_qp_cold": 0, "n_soc": 0, "n_soc_accepted": 0,
-                  "n_convexified": 0, "n_regularised": 0, "n_short_step_retries": 0, "n_relaxed": 0, "n_noise_steps": 0, "n_f_eval": 0, "n_deriv_eval": 0}
+                  "n_convexified": 0, "n_regularised": 0, "n_short_step_retries": 0, "n_relaxed": 0,
+                  "n_noise_steps": 0, "n_f_eval": 0, "n_deriv_eval": 0}
         t0 = time.perf_counter()
         st = self._setup_qp(lbx, ubx, lbg, ubg)
         times["t_setup"] += time.perf_counter() - t0
@@ -486,8 +487,8 @@ class _QPStructure:
 
     def __init__(self, key, sqp: "ProxqpSQP", lbx, ubx, lbg, ubg):
         import scipy.sparse
-        from scipy.sparse.csgraph import connected_components
         from proxsuite import proxqp
+        from scipy.sparse.csgraph import connected_components
 
         self.key = key
         n = sqp.nx

@@ -110,11 +110,13 @@ def plot_map(summary: list[dict[str, Any]], keys: tuple[str, str], path: Path, t
 
     mesh = ax.pcolormesh(edges(xs), edges(ys), grid, cmap="viridis", shading="flat")
     fig.colorbar(mesh, ax=ax, label="base attitude change at tf, best start (deg)")
-    for kind, marker, label in (("infeasible", "x", "infeasible or failed"), ("unverified", "o", "converged, unverified")):
+    marks = (("infeasible", "x", "infeasible or failed"), ("unverified", "o", "converged, unverified"))
+    for kind, marker, label in marks:
         pts = [s["values"] for s in summary if s["kind"] == kind]
         if pts:
-            ax.scatter([p[0] for p in pts], [p[1] for p in pts], marker=marker, facecolors="none" if marker == "o" else None,
-                       edgecolors="red" if marker == "o" else None, c="red" if marker == "x" else None, s=30, label=label)
+            hollow = marker == "o"
+            ax.scatter([p[0] for p in pts], [p[1] for p in pts], marker=marker, facecolors="none" if hollow else None,
+                       edgecolors="red" if hollow else None, c=None if hollow else "red", s=30, label=label)
     if any(s["kind"] != "verified" for s in summary):
         ax.legend(loc="upper right", fontsize=7)
     ax.set_xlabel(_label(keys[0]))

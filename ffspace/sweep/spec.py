@@ -197,7 +197,8 @@ def parse_sweep(data: dict[str, Any], path: str | Path | None = None,
         raise ProblemFileError(where, "sweep", "missing: a [sweep] table with problem = \"FILE.toml\"")
     bad = set(sweep) - _SWEEP_KEYS
     if bad:
-        raise ProblemFileError(where, f"sweep.{sorted(bad)[0]}", f"unknown key; valid: {', '.join(sorted(_SWEEP_KEYS))}")
+        raise ProblemFileError(where, f"sweep.{sorted(bad)[0]}",
+                               f"unknown key; valid: {', '.join(sorted(_SWEEP_KEYS))}")
     problem_rel = sweep.get("problem")
     if not isinstance(problem_rel, str):
         raise ProblemFileError(where, "sweep.problem", "missing: the base problem file (a path)")
@@ -216,7 +217,8 @@ def parse_sweep(data: dict[str, Any], path: str | Path | None = None,
     retries = _int(sweep.get("retries", 2), where, "sweep.retries", minimum=0)
     timeout = sweep.get("timeout_s", 300.0)
     if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not timeout >= 0:
-        raise ProblemFileError(where, "sweep.timeout_s", f"must be a number of seconds >= 0 (0: no limit), got {timeout!r}")
+        raise ProblemFileError(where, "sweep.timeout_s",
+                               f"must be a number of seconds >= 0 (0: no limit), got {timeout!r}")
     keep_best = sweep.get("keep_best", False)
     if not isinstance(keep_best, bool):
         raise ProblemFileError(where, "sweep.keep_best", f"must be true or false, got {keep_best!r}")
@@ -268,8 +270,8 @@ def _axis_values(spec: Any, where, key: str, rng: np.random.Generator) -> tuple[
         return tuple(vals)
     if "grid" in spec:
         g = spec["grid"]
-        if (not isinstance(g, list) or len(g) != 3 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in g)
-                or not isinstance(g[2], int) or g[2] < 1):
+        numbers = isinstance(g, list) and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in g)
+        if not numbers or len(g) != 3 or not isinstance(g[2], int) or g[2] < 1:
             raise ProblemFileError(where, key, f"grid must be [lo, hi, n] with n an integer >= 1, got {g!r}")
         return tuple(float(v) for v in np.linspace(float(g[0]), float(g[1]), g[2]))
     r = spec["random"]
@@ -286,7 +288,7 @@ def _leaves(problem: dict, key: str) -> list[list[str]]:
     """The key paths a dotted key names (several for ``TABLE.*``)."""
     parts = key.split(".")
     if parts[-1] == "*":
-        node = problem
+        node: Any = problem
         for p in parts[:-1]:
             node = node.get(p) if isinstance(node, dict) else None
         if not isinstance(node, dict):

@@ -129,7 +129,8 @@ class ResultsStore:
             Task ids with a solved row or ``1 + retries`` failed ones; failed
             attempts so far of the others.
         """
-        solved, failures = set(), defaultdict(int)
+        solved: set[str] = set()
+        failures: defaultdict[str, int] = defaultdict(int)
         for row in self.read_rows():
             if row.get("outcome") == "solved":
                 solved.add(row["task_id"])

@@ -25,8 +25,8 @@ from ..errors import ProblemFileError
 from . import _toml
 from .spec import SweepSpec, apply_overrides
 
-__all__ = ["URDF_NAME", "THREAD_ENV", "bundle_files", "point_problem_text", "run_task", "run_remote", "single_thread_env",
-           "TaskTimeout"]
+__all__ = ["URDF_NAME", "THREAD_ENV", "bundle_files", "point_problem_text", "run_task", "run_remote",
+           "single_thread_env", "TaskTimeout"]
 
 #: Name of the URDF inside a task's folder.
 URDF_NAME = "robot.urdf"
