@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..errors import ProblemDefinitionError
-from .layout import MeshLayout, NodeValues
+from .layout import NodeValues, layout_of
 from .mesh import Mesh
 from .problem import OptimalControlProblem
 
@@ -121,7 +121,7 @@ def guess_nodes(problem: OptimalControlProblem, layout_mesh: Mesh, guess: Any) -
     ProblemDefinitionError
         Malformed guess dict.
     """
-    lay = MeshLayout(layout_mesh)
+    lay = layout_of(layout_mesh)
     base = default_guess(problem)
     if guess is None:
         X = base["x"](lay.s_points)
@@ -193,7 +193,7 @@ def check_guess(problem: OptimalControlProblem, mesh: Mesh, nodes: NodeValues, u
     ProblemDefinitionError
         Naming the item (state, control, parameter, time, function output) and where.
     """
-    lay = MeshLayout(mesh)
+    lay = layout_of(mesh)
     t_pts = nodes.t0 + (nodes.tf - nodes.t0) * lay.s_points
     t_lg = nodes.t0 + (nodes.tf - nodes.t0) * lay.s_lg
     if user:

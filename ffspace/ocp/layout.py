@@ -17,6 +17,7 @@ the same layout.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import casadi as ca
 import numpy as np
@@ -24,7 +25,7 @@ import numpy as np
 from .mesh import Mesh
 from .nodes import GaussMatrices, gauss_matrices
 
-__all__ = ["MeshLayout", "NodeValues"]
+__all__ = ["MeshLayout", "NodeValues", "layout_of"]
 
 
 @dataclass
@@ -150,3 +151,28 @@ class MeshLayout:
         self.frac_diag = ca.DM.triplet(list(range(self.n_lg)), list(range(self.n_lg)),
                                        ca.DM(self.frac_lg), self.n_lg, self.n_lg)
         self.cost_weights = ca.DM(self.w_lg * self.frac_lg)
+
+
+@lru_cache(maxsize=64)
+def layout_of(mesh: Mesh) -> MeshLayout:
+    """Return the (shared, cached) :class:`MeshLayout` of a mesh.
+
+    A refinement reads one mesh's layout several times (guess, transcription,
+    error estimate, switch detection, solution); building it is a Python loop
+    over every LG point.  The cached layout is shared: treat its arrays as
+    read-only.
+
+    Parameters
+    ----------
+    mesh
+        The mesh (frozen, so it can be the cache key).
+
+    Returns
+    -------
+    MeshLayout
+    """
+    layout = MeshLayout(mesh)
+    for value in vars(layout).values():
+        if isinstance(value, np.ndarray):
+            value.setflags(write=False)  # shared between callers: a write would corrupt them all
+    return layout

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .layout import MeshLayout, NodeValues
+from .layout import NodeValues, layout_of
 from .mesh import Mesh
 from .nodes import gauss_matrices, interpolation_matrix
 from .problem import OptimalControlProblem
@@ -308,5 +308,5 @@ class Solution:
     @property
     def t_collocation(self) -> np.ndarray:
         """Times of the LG (collocation) points."""
-        lay = MeshLayout(self.mesh)
+        lay = layout_of(self.mesh)
         return self.t0 + (self.tf - self.t0) * lay.s_lg

@@ -245,7 +245,8 @@ def solve(
         raise ProblemDefinitionError(
             f"solve: expected an OptimalControlProblem, got {type(problem).__name__}"
         )
-    if solver not in available_solvers():
+    # (IPOPT ships with CasADi; the probe of the others loads plugins, once per mesh solve)
+    if solver != "ipopt" and solver not in available_solvers():
         raise ChoiceError("solver", solver, available_solvers())
     if isinstance(scaling, str) and scaling not in ("auto", "none"):
         raise ChoiceError("scaling", scaling, ["auto", "none", "Scaling(...)"])

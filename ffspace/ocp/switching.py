@@ -48,7 +48,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..errors import ProblemDefinitionError
-from .layout import MeshLayout, NodeValues
+from .layout import NodeValues, layout_of
 from .mesh import Mesh
 from .problem import Box, OptimalControlProblem
 from .solution import MeshRecord, Solution
@@ -158,7 +158,7 @@ def detect_switches(solution: Solution, min_separation: float = 1e-3) -> SwitchS
     """
     pr = solution.problem
     nodes = solution.nodes
-    lay = MeshLayout(solution.mesh)
+    lay = layout_of(solution.mesh)
     T = nodes.tf - nodes.t0
     t = nodes.t0 + T * lay.s_lg
     times: list[float] = []
@@ -374,7 +374,7 @@ class SwitchTimeProblem:
         p_all = np.asarray(sol_sigma.p, dtype=float).ravel()
         durations = p_all[n_p:]
         mesh = self.physical_mesh(sol_sigma.mesh, durations)
-        lay = MeshLayout(sol_sigma.mesh)
+        lay = layout_of(sol_sigma.mesh)
         arc_lg = np.clip(np.floor(self.n_arcs * lay.s_lg).astype(int), 0, self.n_arcs - 1)
         held = self.held[arc_lg].T  # (nu, n_lg)
         U = np.where(np.isfinite(held), held, sol_sigma.nodes.U)

@@ -43,7 +43,7 @@ import numpy as np
 
 from ..errors import ChoiceError
 from ._derivatives import StructuredDerivatives
-from .layout import MeshLayout, NodeValues
+from .layout import MeshLayout, NodeValues, layout_of
 from .mesh import Mesh
 from .problem import OptimalControlProblem
 from .scaling import Scaling, auto_scale, constraint_scale
@@ -88,7 +88,7 @@ class Transcription:
             raise ChoiceError("derivatives", derivatives, list(DERIVATIVES))
         self.problem = problem
         self.mesh = mesh
-        self.layout = MeshLayout(mesh)
+        self.layout = layout_of(mesh)
         given = scaling if isinstance(scaling, Scaling) else Scaling()
         self._scale_variables(guess, scaling, given)
         self.lbz, self.ubz = self._variable_bounds()
