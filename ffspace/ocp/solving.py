@@ -139,6 +139,23 @@ def _solve_mesh(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, 
 #: Refinements of the switch-time problem before the original problem takes over.
 _ARC_REFINEMENTS = 4
 
+#: IPOPT's tolerance on the switch-time meshes (default 1e-10).  Their solutions
+#: only place the switch times and the breaks of the mesh that the original
+#: problem is then solved on, at the full tolerance; 1e-9 moves the optimum by
+#: 1e-11 relative (paper objective: 5 meshes and 44 iterations instead of 6 and 48;
+#: 1e-8 leaves the controls of the final solve further from their bounds).
+_ARC_IPOPT_TOL = 1e-9
+
+
+def _arc_options(solver: str, options: Options | None) -> Options | None:
+    """Solver options of the switch-time solves: the caller's, with :data:`_ARC_IPOPT_TOL` unless it set ``tol``."""
+    if solver != "ipopt":
+        return options
+    given = dict(options or {})
+    if "ipopt.tol" in given or "tol" in (given.get("ipopt") or {}):
+        return options
+    return _merge({"ipopt": {"tol": _ARC_IPOPT_TOL}}, options)
+
 
 def _solve_switch_times(problem: OptimalControlProblem, first: Solution, settings: MeshRefinement, solver: str,
                         scaling: str | Scaling, solver_options: Options | None, expand: bool | str,
@@ -176,7 +193,8 @@ def _solve_switch_times(problem: OptimalControlProblem, first: Solution, setting
     inner = replace(settings, switch_times=False, kinks=True,
                     max_iterations=max(min(settings.max_iterations - 2, _ARC_REFINEMENTS), 0))
     sol = solve(rewritten.problem, rewritten.mesh(degree, first.mesh.intervals), solver=solver, refine=inner,
-                guess=rewritten.guess(first), scaling=scaling, solver_options=solver_options, verify=False,
+                guess=rewritten.guess(first), scaling=scaling, solver_options=_arc_options(solver, solver_options),
+                verify=False,
                 expand=expand, derivatives=derivatives, verbose=verbose, callback=shifted)
     return rewritten.physical_solution(sol, history_before=first.mesh_history)
 
