@@ -91,7 +91,9 @@ def interpolation_matrix(points: np.ndarray, targets: np.ndarray) -> np.ndarray:
     t = np.atleast_1d(np.asarray(targets, dtype=float))
     bw = barycentric_weights(x)
     diff = t[:, None] - x[None, :]
-    exact = np.isclose(diff, 0.0, rtol=0.0, atol=1e-14)
+    # (|diff| <= atol is np.isclose(diff, 0, rtol=0, atol) without its generic overhead,
+    # which was a quarter of this function's time in the error estimates)
+    exact = np.abs(diff) <= 1e-14
     with np.errstate(divide="ignore", invalid="ignore"):
         terms = bw[None, :] / diff
         mat = terms / terms.sum(axis=1, keepdims=True)
