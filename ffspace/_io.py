@@ -60,9 +60,10 @@ def clean_stale_temporaries(target: str | os.PathLike[str], quiet: bool = False)
     temporary sibling named ``.<name>.<random>.tmp`` (``.tmp.urdf`` and the
     like for files, ``.old`` for a directory being replaced); a SIGKILL
     between its creation and the rename leaves it behind for ever.  An entry
-    is stale when it is owned by this user, is older than this process and,
-    if its name carries the PID of its writer (``.<name>.p<PID>-<random>``),
-    that process is gone; entries of runs still going are left alone.
+    is stale when it is owned by this user and, if its name carries the PID of
+    its writer (``.<name>.p<PID>-<random>``), that process is gone (not this
+    one); a name without a PID must also be older than this process.  Entries
+    of runs still going are left alone.
 
     Parameters
     ----------
@@ -95,10 +96,16 @@ def clean_stale_temporaries(target: str | os.PathLike[str], quiet: bool = False)
             info = entry.lstat()
         except OSError:
             continue
-        if info.st_uid != os.getuid() or info.st_mtime >= started:
+        if info.st_uid != os.getuid():
             continue
         pid = match.group("pid")
-        if pid is not None and int(pid) != os.getpid() and _pid_alive(int(pid)):
+        if pid is not None:
+            # the writer's PID decides: its own temporaries are this run's, a live writer's are in use.
+            # (No age test here: /proc's boot time has whole seconds, so an entry a killed run wrote
+            # in the second before this process started could look younger than it.)
+            if int(pid) == os.getpid() or _pid_alive(int(pid)):
+                continue
+        elif info.st_mtime >= started:
             continue
         try:
             if entry.is_dir() and not entry.is_symlink():

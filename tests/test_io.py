@@ -103,3 +103,24 @@ def test_stale_file_temporaries_are_removed_by_the_next_write(tmp_path, capsys):
     atomic_write_text(target, lambda s: s.write("<robot/>"))
     assert not stale.exists() and target.read_text() == "<robot/>"
     assert str(stale) in capsys.readouterr().err
+
+
+def test_a_dead_writers_temporary_is_stale_however_recent(tmp_path):
+    # /proc's boot time has whole seconds, so a killed run's last write can look younger than this
+    # process: the writer's PID, not the age, decides (regression: a leftover after a SIGKILL)
+    import subprocess
+    import sys
+
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
+                          text=True, check=True)
+    pid = int(dead.stdout)
+    target = tmp_path / "run"
+    left = tmp_path / f".run.p{pid}-abc123.tmp"
+    left.mkdir()
+    future = time.time() + 0.5
+    os.utime(left, (future, future))
+    mine = tmp_path / f".run.p{os.getpid()}-def456.tmp"
+    mine.mkdir()
+    removed = clean_stale_temporaries(target, quiet=True)
+    assert removed == [left] and not left.exists()
+    assert mine.exists()  # this process's own temporary is in use
