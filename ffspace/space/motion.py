@@ -29,6 +29,15 @@ __all__ = ["Motion", "PlanarMotion", "SpatialMotion", "evaluate_motion", "trapez
 WRENCH_AXES = ("fx", "fy", "fz", "mx", "my", "mz")
 
 
+def _sampled_objective(spec: ObjectiveSpec, t: np.ndarray, quantities: dict[str, np.ndarray],
+                       attitude_change_sq: float) -> float:
+    """An objective on samples: the running terms' trapezoidal integral plus the end-point terms."""
+    values = running_cost(spec, quantities)
+    integral = trapezoid(np.broadcast_to(values, t.shape), t)
+    return integral + float(terminal_cost(spec, {"attitude_change_sq": attitude_change_sq,
+                                                 "duration": t[-1] - t[0]}))
+
+
 @runtime_checkable
 class Motion(Protocol):
     """What results, tables and figures read of a sampled motion (planar or spatial base).
@@ -165,11 +174,10 @@ class PlanarMotion:
         float
             Its value on this motion.
         """
-        values = running_cost(spec, {"moment_shoulder": self.tau_r[:, None], "moment_base_com": self.tau_r_com[:, None],
-                                     "omega_base": self.v[:, 2:3], "tau": self.tau, "accel_arm": self.a[:, 3:]})
-        integral = trapezoid(np.broadcast_to(values, self.t.shape), self.t)
-        return integral + float(terminal_cost(spec, {"attitude_change_sq": (self.q[-1, 2] - self.q[0, 2]) ** 2,
-                                                     "duration": self.t[-1] - self.t[0]}))
+        return _sampled_objective(
+            spec, self.t, {"moment_shoulder": self.tau_r[:, None], "moment_base_com": self.tau_r_com[:, None],
+                           "omega_base": self.v[:, 2:3], "tau": self.tau, "accel_arm": self.a[:, 3:]},
+            (self.q[-1, 2] - self.q[0, 2]) ** 2)
 
     @property
     def attitude_final_rad(self) -> float:
@@ -329,11 +337,10 @@ class SpatialMotion:
         float
             Its value on this motion.
         """
-        values = running_cost(spec, {"moment_shoulder": self.w_shoulder[:, 3:], "moment_base_com": self.w_com[:, 3:],
-                                     "omega_base": self.v[:, 3:6], "tau": self.tau, "accel_arm": self.a[:, 6:]})
-        integral = trapezoid(np.broadcast_to(values, self.t.shape), self.t)
-        return integral + float(terminal_cost(spec, {"attitude_change_sq": 4.0 * np.sin(self.attitude[-1] / 2) ** 2,
-                                                     "duration": self.t[-1] - self.t[0]}))
+        return _sampled_objective(
+            spec, self.t, {"moment_shoulder": self.w_shoulder[:, 3:], "moment_base_com": self.w_com[:, 3:],
+                           "omega_base": self.v[:, 3:6], "tau": self.tau, "accel_arm": self.a[:, 6:]},
+            4.0 * np.sin(self.attitude[-1] / 2) ** 2)
 
     def metrics(self) -> dict[str, Any]:
         """Summary numbers: integrals (trapezoid), peaks, attitude angle, momentum.
