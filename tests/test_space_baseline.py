@@ -86,9 +86,55 @@ def test_closed_loop_integration_against_an_independent_integrator(setup, paper_
 
     p, ctx = setup
     m = paper_baseline.motion
-    xdot, _law = _closed_loop(ctx.formulation.coords, ctx.servicer.ee_frame, np.array([0.615, -0.326]), np.array([3.0, 3.0]),
+    xdot, _law = _closed_loop(ctx.formulation.coords, ctx.servicer.ee_frame, np.array([0.615, -0.326]), None, np.array([3.0, 3.0]),
                               200.0, 170.0)
     x0 = np.concatenate([m.q[0], m.v[0]])
     ref = solve_ivp(lambda _t, x: np.array(xdot(x)).ravel(), (m.t[0], m.t[-1]), x0, method="DOP853",
                     t_eval=m.t[::100], rtol=1e-11, atol=1e-12, max_step=0.005)
     np.testing.assert_allclose(np.hstack([m.q, m.v])[::100], ref.y.T, atol=2e-6)
+
+
+def test_end_effector_target_drives_the_inertial_position_there(setup):
+    """With free final joints and an inertial [target], the baseline aims at the target itself.
+
+    Before, the NaN final joints made its target NaN: the error never exceeded the settle
+    tolerance, so a base spinning by ~2000 rad was reported as settled at t = 0.
+    """
+    from dataclasses import replace
+
+    from ffspace.space.problem import EETarget
+
+    p, ctx = setup
+    model = ctx.servicer.model
+    data = model.createData()
+    q_pin = pin.neutral(model)
+    q_pin[4:] = [0.3, 0.2]  # an arm pose; its tool position from a base at rest at the origin
+    fid = model.getFrameId("end_effector")
+    pin.framesForwardKinematics(model, data, q_pin)
+    target_xy = data.oMf[fid].translation[:2].copy()
+    final = {"joint_rates": dict(p.final["joint_rates"])}
+    problem = replace(p, final=final, ee_target=EETarget.from_rpy(target_xy))
+    result = run_baseline(load_context(problem, ctx.servicer), n_samples=801, find_settle_time=True)
+    m = result.motion
+    assert np.all(np.isfinite(result.ee_error)) and np.all(np.isfinite(m.q))
+    # the error is the inertial one, recomputed from the sampled motion independently
+    for k in (0, 400, 800):
+        q_k = pin.neutral(model)
+        q_k[0:2] = m.q[k, 0:2]
+        q_k[2:4] = [np.cos(m.q[k, 2]), np.sin(m.q[k, 2])]
+        q_k[4:] = m.q[k, 3:]
+        pin.framesForwardKinematics(model, data, q_k)
+        base_com = data.oMi[1].act(model.inertias[1].lever)
+        # minimal coordinates put the base CM at (x, y): shift the frame by it
+        p_ee = data.oMf[fid].translation[:2] - base_com[:2] + m.q[k, 0:2]
+        assert result.ee_error[k] == pytest.approx(np.linalg.norm(target_xy - p_ee), abs=1e-9)
+    # 3 N m moves it there, only not within tf: it settles when run on
+    assert result.ee_error[0] > 0.05 and result.ee_error[-1] < 0.5 * result.ee_error[0]
+    assert result.settle_time is None and result.settle_time_extended is not None
+
+
+def test_a_free_final_joint_without_a_target_is_refused(setup):
+    p, ctx = setup
+    with pytest.raises(ValueError, match="finite"):
+        simulate_transpose_jacobian(ctx.formulation.coords, "end_effector", np.zeros(5), np.zeros(5),
+                                    np.array([0.1, np.nan]), np.array([3.0, 3.0]), 0.0, 4.0)

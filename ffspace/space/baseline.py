@@ -1,9 +1,9 @@
 """The non-optimal baseline: a closed-loop transpose-Jacobian PD controller.
 
 The paper's Figures 6-7 compare the optimal motion with a "closed-loop
-transpose Jacobian non-optimal feedback controller".  Ours drives the end
-effector to the position that the problem's final joint angles put it at,
-measured in the base frame (so that, once settled, the arm is in the same
+transpose Jacobian non-optimal feedback controller".  When the problem gives
+final joint angles, ours drives the end effector to the position they put it
+at, measured in the base frame (so that, once settled, the arm is in the same
 final configuration as the optimal motion's, whatever the base did)::
 
     e      = p_target_base - p_ee_base(q_arm)             (m, base axes)
@@ -11,10 +11,16 @@ final configuration as the optimal motion's, whatever the base did)::
 
 ``J_arm`` is the Jacobian of the end-effector position in the base frame with
 respect to the joint angles, and ``sat`` clips each torque to the problem's
-box bound.  The closed loop runs on the same free-floating dynamics as the
-optimiser (:attr:`PlanarCoordinates.forward_dynamics`: base unactuated), from
-the same initial state, integrated by CVODES (Adams, error-controlled, step capped at tf/400 for the
-saturation's corners).
+box bound.  When the problem gives an end-effector ``[target]`` instead (an
+inertial position), the same law runs on the inertial position error, with
+``J_arm`` the Jacobian of the inertial end-effector position with respect to
+the joint angles at the current base pose: the arm, not the base, is what the
+controller moves, so the base's reaction is what it leaves uncorrected.
+
+The closed loop runs on the same free-floating dynamics as the optimiser
+(:attr:`PlanarCoordinates.forward_dynamics`: base unactuated), from the same
+initial state, integrated by CVODES (Adams, error-controlled, step capped at
+tf/400 for the saturation's corners).
 """
 
 from __future__ import annotations
@@ -70,20 +76,23 @@ class BaselineResult:
         return self.settle_time is not None
 
 
-def _closed_loop(coords: "PlanarCoordinates", ee_frame: str, q_arm_target: np.ndarray,
-                 tau_max: np.ndarray, kp: float, kd: float):
+def _closed_loop(coords: "PlanarCoordinates", ee_frame: str, q_arm_target: np.ndarray | None,
+                 p_target_world: np.ndarray | None, tau_max: np.ndarray, kp: float, kd: float):
     """CasADi functions ``x -> xdot`` and ``x -> (tau, error)`` of the closed loop."""
     n, n_arm = coords.n, coords.n_arm
     q = ca.SX.sym("q", n)
     v = ca.SX.sym("v", n)
     q_arm = q[3:]
-    # End effector in the base frame: the minimal coordinates with the base
-    # CM at the origin and zero attitude.
     position = coords.frame_position(ee_frame)
-    q_rel = ca.vertcat(0, 0, 0, q_arm)
-    p_rel = position(q_rel)[0:2]
+    if p_target_world is None:
+        # End effector in the base frame: the minimal coordinates with the base
+        # CM at the origin and zero attitude.
+        p_rel = position(ca.vertcat(0, 0, 0, q_arm))[0:2]
+        p_target = ca.substitute(p_rel, q_arm, ca.DM(q_arm_target))
+    else:
+        p_rel = position(q)[0:2]
+        p_target = ca.DM(p_target_world)
     jac = ca.jacobian(p_rel, q_arm)
-    p_target = ca.substitute(p_rel, q_arm, ca.DM(q_arm_target))
     error = p_target - p_rel
     tau_pd = jac.T @ (kp * error - kd * (jac @ v[3:]))
     tau = ca.fmin(ca.fmax(tau_pd, -ca.DM(tau_max)), ca.DM(tau_max))
@@ -96,10 +105,11 @@ def _closed_loop(coords: "PlanarCoordinates", ee_frame: str, q_arm_target: np.nd
 
 
 def simulate_transpose_jacobian(coords: "PlanarCoordinates", ee_frame: str, q0: np.ndarray,
-                                v0: np.ndarray, q_arm_target: np.ndarray, tau_max: np.ndarray,
+                                v0: np.ndarray, q_arm_target: np.ndarray | None, tau_max: np.ndarray,
                                 t0: float, tf: float, kp: float = 20.0, kd: float = 40.0,
                                 settle_tolerance: float = 0.01, n_samples: int = 2001,
-                                settle_horizon: float | None = None) -> BaselineResult:
+                                settle_horizon: float | None = None,
+                                p_target_world: np.ndarray | None = None) -> BaselineResult:
     """Simulate the transpose-Jacobian PD baseline on the free-floating dynamics.
 
     Parameters
@@ -111,7 +121,8 @@ def simulate_transpose_jacobian(coords: "PlanarCoordinates", ee_frame: str, q0: 
     q0, v0
         Initial minimal coordinates and inertial velocities.
     q_arm_target
-        Joint angles whose end-effector position (base frame) is the target.
+        Joint angles whose end-effector position (base frame) is the target;
+        ``None`` when ``p_target_world`` is given.
     tau_max
         Torque bound per joint, N m; the PD torque is clipped to it.
     t0, tf
@@ -125,13 +136,30 @@ def simulate_transpose_jacobian(coords: "PlanarCoordinates", ee_frame: str, q0: 
     settle_horizon
         If the end effector has not settled by ``tf``, run on to this time
         to find when it does (``settle_time_extended``); ``None`` skips it.
+    p_target_world
+        Inertial ``(x, y)`` end-effector target, m, used instead of
+        ``q_arm_target`` (a problem's ``[target]``).
 
     Returns
     -------
     BaselineResult
         The closed-loop motion and its settling.
+
+    Raises
+    ------
+    ValueError
+        If neither target (or both) is given, or a target is not finite: a NaN
+        error would never exceed the settle tolerance and pass as "settled".
     """
-    xdot, law = _closed_loop(coords, ee_frame, np.asarray(q_arm_target, float),
+    if (q_arm_target is None) == (p_target_world is None):
+        raise ValueError("the baseline needs exactly one target: final joint angles or an inertial "
+                         "end-effector position")
+    target = np.asarray(q_arm_target if p_target_world is None else p_target_world, float)
+    if not np.all(np.isfinite(target)):
+        raise ValueError(f"the baseline's target must be finite, got {target.tolist()} (final joint "
+                         "angles left free need an end-effector [target])")
+    xdot, law = _closed_loop(coords, ee_frame, None if q_arm_target is None else target,
+                             None if p_target_world is None else target,
                              np.asarray(tau_max, float), float(kp), float(kd))
     x0 = np.concatenate([np.asarray(q0, float), np.asarray(v0, float)])
     t, x, tau, ee_error = _simulate(xdot, law, x0, t0, tf, n_samples)

@@ -384,11 +384,17 @@ def run_baseline(context: SpaceContext, n_samples: int = N_SAMPLES, find_settle_
     bound = context.bound
     q0, v0 = initial_full_state(bound)
     opts = bound.problem.baseline
+    # Free final joints come with an end-effector target; the baseline then
+    # aims at the target itself (NaN joint targets would make it meaningless).
+    q_armf = np.array(bound.q_armf)
+    target = bound.ee_target
+    use_target = target is not None and not np.all(np.isfinite(q_armf))
     return simulate_transpose_jacobian(
-        context.formulation.coords, context.servicer.ee_frame, q0, v0, np.array(bound.q_armf),
+        context.formulation.coords, context.servicer.ee_frame, q0, v0, None if use_target else q_armf,
         np.array(bound.torque_max), bound.t0, bound.tf, kp=opts.kp, kd=opts.kd,
         settle_tolerance=opts.settle_tolerance, n_samples=n_samples,
-        settle_horizon=bound.t0 + 4.0 * (bound.tf - bound.t0) if find_settle_time else None)
+        settle_horizon=bound.t0 + 4.0 * (bound.tf - bound.t0) if find_settle_time else None,
+        p_target_world=np.array(target.position) if use_target and target is not None else None)
 
 
 def baseline_record(baseline: BaselineResult) -> dict[str, Any]:
