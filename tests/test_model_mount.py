@@ -274,3 +274,16 @@ def test_refuses_to_overwrite_the_arm(planar_arm):
     with pytest.raises(ModelError, match="refusing to overwrite"):
         mount_arm(planar_arm, 100.0, (10, 10, 10), (0, 0, 0), out_path=planar_arm)
     assert planar_arm.read_text() == before
+
+
+def test_mount_warnings_never_name_its_temporary_file(erd_arm_urdfs, tmp_path):
+    # The written file is loaded from a temporary name before it is renamed; the
+    # warnings of that check named the temporary, which the user never sees.
+    import warnings
+
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        mount_arm(erd_arm_urdfs["panda"], BASE_MASS_KG, BASE_INERTIA, (0, 0, 0.5), base_kind="spatial",
+                  out_path=tmp_path / "panda_servicer.urdf")
+    messages = [str(w.message) for w in record]
+    assert not [m for m in messages if ".tmp" in m], messages

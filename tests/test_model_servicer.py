@@ -405,3 +405,21 @@ def test_point_mass_on_a_moving_joint(write_urdf):
     tau = np.r_[np.zeros(6), 0.4]
     ddq = np.array(SymbolicDynamics(model).forward_dynamics(q, v, tau)).reshape(-1)
     np.testing.assert_allclose(ddq, pin.aba(model, model.createData(), q, v, tau), rtol=1e-9, atol=1e-9)
+
+
+def test_a_fixed_joint_with_a_mimic_element_is_not_warned_about(erd_arm_urdfs, tmp_path):
+    # TALOS's gripper joints are fixed yet keep <mimic>; so does a joint held by
+    # mount --fixed-joint.  A fixed joint follows nothing: no warning.
+    import warnings
+
+    text = erd_arm_urdfs["panda"].read_text()
+    start = text.index('<joint name="panda_finger_joint2"')
+    head = text[start:text.index(">", start) + 1]
+    fixed = text.replace(head, head.replace('type="prismatic"', 'type="fixed"'))
+    assert fixed != text
+    urdf = tmp_path / "panda_fixed_finger.urdf"
+    urdf.write_text(fixed)
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        load_servicer(urdf, base="spatial")
+    assert not [w for w in record if "mimic" in str(w.message)]

@@ -393,7 +393,11 @@ def _write_checked(out_path: Path, out_dir: Path, text: str) -> None:
     # resolve exactly as they will for the real file; renamed only if it loads.
     def check(tmp_path: Path) -> None:
         try:
-            load_servicer(tmp_path)
+            # Its warnings would name the temporary file; the caller's load of
+            # the real file gives them again, with the name the user knows.
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                load_servicer(tmp_path)
         except FFSpaceError as exc:
             message = str(exc).replace(str(tmp_path), str(out_path))
             raise ModelError(f"the mounted servicer would not load: {message}") from None

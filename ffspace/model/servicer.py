@@ -233,7 +233,9 @@ def _warn_mimic(tree: _Tree) -> None:
     mimics = []
     for elem in tree.root.findall("joint"):
         mimic = elem.find("mimic")
-        if mimic is not None:
+        # A fixed joint has no coordinate to follow with (mount --fixed-joint
+        # keeps the element); warning about it would be noise.
+        if mimic is not None and elem.get("type") != "fixed":
             mimics.append(f"{elem.get('name')!r} (follows {mimic.get('joint')!r} x "
                           f"{mimic.get('multiplier', '1')} + {mimic.get('offset', '0')})")
     if mimics:
