@@ -24,9 +24,11 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import casadi as ca
 import numpy as np
+import pinocchio as pin
 
 from ...errors import ChoiceError, ProblemFileError
 from .._ik import ik_joint_guess
+from .._reach import check_target_reach
 from ..motion import PlanarMotion, evaluate_motion
 from .base import Formulation, SpaceOCP, constraint_rows, objective_functions, ocp_constraints, time_arguments
 
@@ -335,6 +337,11 @@ class PlanarFormulation(Formulation):
 
         qa0 = q0[3:]
         qaf = np.array(bound.q_armf)
+        if bound.ee_target is not None:
+            q_pin0, v_pin0 = coords.to_pinocchio(q0, initial_full_state(bound)[1])
+            com_data = self.servicer.model.createData()
+            pin.centerOfMass(self.servicer.model, com_data, q_pin0, v_pin0)
+            check_target_reach(self.servicer, bound, np.array(com_data.com[0]), np.array(com_data.vcom[0]))
         if bound.ee_target is not None and np.isnan(qaf).any():
             q_pin0, _ = coords.to_pinocchio(q0)
             q_ik = ik_joint_guess(self.servicer, q_pin0, bound.ee_target.position, bound.position_lb,

@@ -61,6 +61,7 @@ import pinocchio as pin
 from ...errors import ModelError
 from .._ik import ik_joint_guess
 from .._quaternion import attitude_angle, quat_rate, relative_vector, rotation_normalised
+from .._reach import check_target_reach
 from ..motion import SpatialMotion
 from ..resimulation import resimulate_pinocchio
 from .base import Formulation, SpaceOCP, constraint_rows, objective_functions, ocp_constraints, time_arguments
@@ -224,6 +225,9 @@ class SpatialFormulation(Formulation):
         lo, hi = bound.position_lb, bound.position_ub
         qaf = np.array(bound.q_armf)
         if ee_target is not None:
+            # zero total momentum: the centre of mass stays where it starts
+            com0 = pin.centerOfMass(model, model.createData(), q0)
+            check_target_reach(servicer, bound, np.array(com0), np.zeros(3))
             q_ik = ik_joint_guess(servicer, q0, ee_target.position, lo, hi, rotation=ee_target.rotation)
             qaf = np.where(np.isnan(qaf), q_ik, qaf)
         qaf = np.where(np.isnan(qaf), qa0, qaf)
