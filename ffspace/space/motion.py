@@ -23,7 +23,8 @@ from .objectives import ObjectiveSpec, running_cost, terminal_cost
 if TYPE_CHECKING:  # pragma: no cover
     from ..dynamics.coordinates import PlanarCoordinates
 
-__all__ = ["Motion", "PlanarMotion", "SpatialMotion", "evaluate_motion", "trapezoid", "WRENCH_AXES"]
+__all__ = ["Motion", "PlanarMotion", "SpatialMotion", "evaluate_motion", "torque_rate_samples", "torque_smoothness",
+           "trapezoid", "WRENCH_AXES"]
 
 #: Component names of a wrench ``[force; moment]``.
 WRENCH_AXES = ("fx", "fy", "fz", "mx", "my", "mz")
@@ -50,6 +51,8 @@ class Motion(Protocol):
         Coordinates and velocities of the trajectory.csv contract, ``(N, nq)`` / ``(N, nv)``.
     tau
         Joint torques, N m, ``(N, n_arm)``.
+    tau_rate
+        Joint torque rates, N m / s, ``(N, n_arm)``, when the torques were states; else ``None``.
     attitude
         Base attitude change from t0, rad, ``(N,)`` (planar: signed angle; spatial: rotation angle).
     ee_xy
@@ -64,6 +67,7 @@ class Motion(Protocol):
     q: np.ndarray
     v: np.ndarray
     tau: np.ndarray
+    tau_rate: np.ndarray | None
     label: str
 
     @property
@@ -97,6 +101,43 @@ class Motion(Protocol):
     def attitude_max_abs_rad(self) -> float:
         """Largest absolute base attitude change over the motion, rad."""
         ...
+
+
+def torque_rate_samples(t: np.ndarray, tau: np.ndarray, tau_rate: np.ndarray | None) -> np.ndarray:
+    """Joint torque rates of a sampled motion, N m / s, ``(N, n_arm)``.
+
+    The rate controls when the torques were states (``tau_rate``), else finite differences of the
+    samples (where the torques jump between mesh intervals that is the jump over one sample step).
+    """
+    if tau_rate is not None:
+        return np.asarray(tau_rate, dtype=float)
+    tau = np.asarray(tau, dtype=float)
+    if tau.shape[0] < 2:
+        return np.zeros_like(tau)
+    rate: np.ndarray = np.gradient(tau, np.asarray(t, dtype=float), axis=0)
+    return rate
+
+
+def torque_smoothness(t: np.ndarray, tau: np.ndarray) -> dict[str, Any]:
+    """How much sampled torques move: total variation and largest finite-difference rate.
+
+    Parameters
+    ----------
+    t
+        Times, s, ``(N,)``.
+    tau
+        Joint torques, N m, ``(N, n_arm)``.
+
+    Returns
+    -------
+    dict
+        ``torque_total_variation`` (``sum_k |tau_{k+1} - tau_k|`` per joint, N m, list) and
+        ``peak_torque_rate`` (``max_k |tau_{k+1} - tau_k| / (t_{k+1} - t_k)`` per joint, N m / s, list).
+    """
+    steps = np.abs(np.diff(np.asarray(tau, dtype=float), axis=0))
+    dt = np.diff(np.asarray(t, dtype=float))
+    return {"torque_total_variation": steps.sum(axis=0).tolist(),
+            "peak_torque_rate": (steps / dt[:, None]).max(axis=0).tolist() if dt.size else [0.0] * steps.shape[1]}
 
 
 def trapezoid(y: np.ndarray, t: np.ndarray) -> float:
@@ -143,6 +184,9 @@ class PlanarMotion:
         End-effector position in the inertial frame, m, shape ``(N, 2)``.
     label
         Name for plots and tables.
+    tau_rate
+        Joint torque rates, N m / s, ``(N, n_arm)``, when the torques were states (their rates the
+        controls); ``None`` otherwise (then finite differences stand in for them).
     """
 
     t: np.ndarray
@@ -155,6 +199,7 @@ class PlanarMotion:
     ee_xy: np.ndarray
     label: str = ""
     info: dict = field(default_factory=dict)
+    tau_rate: np.ndarray | None = None
 
     @property
     def attitude(self) -> np.ndarray:
@@ -176,7 +221,8 @@ class PlanarMotion:
         """
         return _sampled_objective(
             spec, self.t, {"moment_shoulder": self.tau_r[:, None], "moment_base_com": self.tau_r_com[:, None],
-                           "omega_base": self.v[:, 2:3], "tau": self.tau, "accel_arm": self.a[:, 3:]},
+                           "omega_base": self.v[:, 2:3], "tau": self.tau, "accel_arm": self.a[:, 3:],
+                           "tau_rate": torque_rate_samples(self.t, self.tau, self.tau_rate)},
             (self.q[-1, 2] - self.q[0, 2]) ** 2)
 
     @property
@@ -207,7 +253,8 @@ class PlanarMotion:
             ``integral_tau_r_sq`` (N^2 m^2 s), ``peak_abs_tau_r`` (N m),
             ``integral_tau_r_com_sq``, ``peak_abs_tau_r_com``,
             ``integral_omega_sq`` (rad^2/s), ``integral_effort`` (N^2 m^2 s),
-            ``attitude_final_rad``, ``attitude_max_abs_rad``.
+            ``attitude_final_rad``, ``attitude_max_abs_rad``, and those of
+            :func:`torque_smoothness`.
         """
         return {
             "integral_tau_r_sq": trapezoid(self.tau_r**2, self.t),
@@ -218,6 +265,7 @@ class PlanarMotion:
             "integral_effort": trapezoid(np.sum(self.tau**2, axis=1), self.t),
             "attitude_final_rad": float(self.attitude[-1]),
             "attitude_max_abs_rad": float(np.max(np.abs(self.attitude))),
+            **torque_smoothness(self.t, self.tau),
         }
 
 
@@ -289,6 +337,8 @@ class SpatialMotion:
         Base attitude disturbance angle from t0, rad, ``(N,)``.
     quat_norm_error_samples
         ``max | |quat| - 1 |`` of the state polynomial on the samples (before normalising).
+    tau_rate
+        Joint torque rates, N m / s, when the torques were states; else ``None``.
     """
 
     t: np.ndarray
@@ -303,6 +353,7 @@ class SpatialMotion:
     attitude: np.ndarray
     quat_norm_error_samples: float = 0.0
     label: str = ""
+    tau_rate: np.ndarray | None = None
 
     @property
     def ee_xy(self) -> np.ndarray:
@@ -339,7 +390,8 @@ class SpatialMotion:
         """
         return _sampled_objective(
             spec, self.t, {"moment_shoulder": self.w_shoulder[:, 3:], "moment_base_com": self.w_com[:, 3:],
-                           "omega_base": self.v[:, 3:6], "tau": self.tau, "accel_arm": self.a[:, 6:]},
+                           "omega_base": self.v[:, 3:6], "tau": self.tau, "accel_arm": self.a[:, 6:],
+                           "tau_rate": torque_rate_samples(self.t, self.tau, self.tau_rate)},
             4.0 * np.sin(self.attitude[-1] / 2) ** 2)
 
     def metrics(self) -> dict[str, Any]:
@@ -351,7 +403,8 @@ class SpatialMotion:
             ``integral_m_shoulder_sq`` and ``integral_m_com_sq`` (N^2 m^2 s),
             ``peak_m_shoulder``, ``peak_m_com`` (N m), ``integral_omega_sq``
             (rad^2/s), ``integral_effort`` (N^2 m^2 s), ``attitude_final_rad``,
-            ``attitude_max_rad``, ``max_abs_momentum``, ``ee_final`` (m, list).
+            ``attitude_max_rad``, ``max_abs_momentum``, ``ee_final`` (m, list), and those of
+            :func:`torque_smoothness`.
         """
         m_sh = np.linalg.norm(self.w_shoulder[:, 3:], axis=1)
         m_com = np.linalg.norm(self.w_com[:, 3:], axis=1)
@@ -366,6 +419,7 @@ class SpatialMotion:
             "attitude_max_rad": float(self.attitude.max()),
             "max_abs_momentum": float(np.abs(self.momentum).max()),
             "ee_final": self.ee_position[-1].tolist(),
+            **torque_smoothness(self.t, self.tau),
         }
 
     def extra_columns(self) -> dict[str, np.ndarray]:

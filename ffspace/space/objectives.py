@@ -22,6 +22,14 @@ joint torques and what the dynamics give from them:
     an end-point (Mayer) term, not an integral.  rad^2.  On its own it has
     many minimisers (every joint path with zero net rotation); add a small
     ``effort`` term to pick one.
+``torque_rate``
+    |dtau/dt|^2 summed over the joints, the squared joint torque rate:
+    N^2 m^2 / s^2, integrated over time.  A smoothness penalty: it is the
+    cure for torques that chatter between their bounds on a redundant arm
+    under a singular objective (``base_com + 1e-3*torque_rate``).  With it
+    (or with a ``[bounds] torque_rate`` limit) the joint torques become
+    states and their rates the controls (see
+    :func:`ffspace.space.formulations.base.torque_state_ocp`).
 
 An objective is a weighted sum of terms, written ``"shoulder"``,
 ``"shoulder + 0.01*effort"`` or ``{shoulder = 1, effort = 0.01}``.
@@ -37,7 +45,7 @@ from typing import Any
 
 from ..errors import ChoiceError
 
-__all__ = ["OBJECTIVE_TERMS", "TERMINAL_TERMS", "ObjectiveSpec", "parse_objective", "running_cost",
+__all__ = ["OBJECTIVE_TERMS", "RATE_TERMS", "TERMINAL_TERMS", "ObjectiveSpec", "parse_objective", "running_cost",
            "terminal_cost", "sum_squares", "TERM_QUANTITIES"]
 
 #: The named objective terms and what each integrand is.
@@ -49,6 +57,7 @@ OBJECTIVE_TERMS: dict[str, str] = {
     "attitude_final": "(theta(tf) - theta(t0))^2, terminal base attitude displacement squared",
     "time": "tf - t0, the manoeuvre time (give [time] tf = [lower, upper] to free it)",
     "accel": "integral of the squared arm joint accelerations (a regulariser for light joints)",
+    "torque_rate": "integral of |dtau/dt|^2, squared joint torque rate (smooths chattering torques)",
 }
 
 #: Terms evaluated at the end points rather than integrated.
@@ -63,7 +72,11 @@ TERM_QUANTITIES: dict[str, str] = {
     "attitude_final": "attitude_change_sq",
     "time": "duration",
     "accel": "accel_arm",
+    "torque_rate": "tau_rate",
 }
+
+#: Terms that need the joint torques as states (their rates as controls) to be written.
+RATE_TERMS = frozenset({"torque_rate"})
 
 _TERM_RE = re.compile(r"^\s*(?:([0-9]*\.?[0-9]+(?:[eE][+-]?[0-9]+)?)\s*\*\s*)?([A-Za-z_]+)\s*$")
 
@@ -128,6 +141,16 @@ class ObjectiveSpec:
         return any(n not in TERMINAL_TERMS for n, _ in self.terms)
 
     @property
+    def has_rate_cost(self) -> bool:
+        """Whether a term needs the torque rate (:data:`RATE_TERMS`)."""
+        return any(n in RATE_TERMS for n, _ in self.terms)
+
+    def without(self, names: frozenset[str] | set[str]) -> "ObjectiveSpec | None":
+        """The same sum without the named terms, or ``None`` if nothing is left."""
+        kept = tuple((n, w) for n, w in self.terms if n not in names)
+        return type(self)(kept) if kept else None
+
+    @property
     def has_terminal_cost(self) -> bool:
         """Whether any term is an end-point term."""
         return any(n in TERMINAL_TERMS for n, _ in self.terms)
@@ -181,8 +204,9 @@ def running_cost(spec: ObjectiveSpec, quantities: Mapping[str, Any]) -> Any:
         The objective.
     quantities
         ``moment_shoulder``, ``moment_base_com`` (moment of the arm on the
-        base about the shoulder / the base CM, N m), ``omega_base`` (rad/s)
-        and ``tau`` (joint torques, N m).
+        base about the shoulder / the base CM, N m), ``omega_base`` (rad/s),
+        ``tau`` (joint torques, N m), ``accel_arm`` (joint accelerations) and
+        ``tau_rate`` (joint torque rates, N m / s): those the terms use.
 
     Returns
     -------

@@ -23,7 +23,7 @@ from ..errors import ChoiceError
 from ..trajectory import Trajectory
 from .baseline import BaselineResult, simulate_transpose_jacobian
 from .formulations import Formulation, PlanarFormulation, SpaceOCP, formulation_for
-from .formulations.base import clipped_guess
+from .formulations.base import adapt_guess, clipped_guess, samples_as_guess, split_torque_samples
 from .formulations.planar import initial_full_state
 from .objectives import parse_objective
 from .problem import BoundProblem, SpaceProblem
@@ -278,9 +278,11 @@ def solve(problem: SpaceProblem, context: SpaceContext | None = None, *,
     # regularisation), and it is where the disturbance solve starts
     if progress is not None:
         progress("reference: the least-effort motion (for the objective's scales and the first guess)")
+    # torque states for the reference too when the problem has them: its torque_rate value is then the
+    # integral of its rate controls, not of finite differences across the jumps of piecewise controls
     reference = _solve_once(replace(problem, objective=regularised_without_reference(
-        parse_objective("effort"), problem.regularisation), normalise=False, regularisation=0.0), context, guess,
-        **options)
+        parse_objective("effort"), problem.regularisation), normalise=False, regularisation=0.0,
+        torque_state=problem.uses_torque_state), context, guess, **options)
     names = tuple(dict.fromkeys([*problem.objective.weights, "effort"]))
     values = term_values(reference.motion, names)
     effective = effective_objective(problem.objective, values, problem.normalise, problem.regularisation)
@@ -305,7 +307,7 @@ def solve(problem: SpaceProblem, context: SpaceContext | None = None, *,
 def _solve_once(problem: SpaceProblem, context: SpaceContext, guess: Any, *, progress: Callable[[str], None] | None,
                 n_samples: int, mesh: Mesh | None, refine: bool, **solve_options: Any) -> SpaceSolution:
     """One GPM solve of the problem's objective as written (see :func:`solve`)."""
-    from ..ocp import Mesh, MeshRefinement, VerifyOptions
+    from ..ocp import Mesh, MeshRefinement, Solution, VerifyOptions
     from ..ocp import solve as solve_ocp
 
     start = time.perf_counter()
@@ -323,18 +325,24 @@ def _solve_once(problem: SpaceProblem, context: SpaceContext, guess: Any, *, pro
     if guess is None:
         guess = clipped_guess(space_ocp, np.linspace(bound.t0, bound.tf, 41))
     elif isinstance(guess, SpaceSolution):
-        guess = guess.solution
+        guess = adapt_guess(space_ocp, guess.solution)
+    elif isinstance(guess, Solution):
+        guess = adapt_guess(space_ocp, guess)
     elif isinstance(guess, Trajectory):
         guess.check_matches(context.servicer)
-        guess = {"t": guess.t, "x": context.formulation.state_from_trajectory(space_ocp, guess.q, guess.v),
-                 "u": guess.tau, "t0": float(guess.t[0]), "tf": float(guess.t[-1])}
+        x_guess, u_guess = samples_as_guess(space_ocp, guess.t,
+                                            context.formulation.state_from_trajectory(space_ocp, guess.q, guess.v),
+                                            guess.tau)
+        guess = {"t": guess.t, "x": x_guess, "u": u_guess, "t0": float(guess.t[0]), "tf": float(guess.t[-1])}
     ocp_build_s = time.perf_counter() - t_build
     sol = solve_ocp(space_ocp.ocp, mesh=mesh, solver=opts.nlp_solver, refine=refinement, guess=guess,
                     callback=None if progress is None else _progress_line(progress), **solve_options)
     t = np.linspace(sol.t0, sol.tf, n_samples)
     xs = np.atleast_2d(np.asarray(sol.x(t), dtype=float))
     us = np.asarray(sol.u(t), dtype=float).reshape(n_samples, -1)
-    motion = context.formulation.motion(space_ocp, t, xs, us, label=bound.objective.name)
+    xs, taus, tau_rates = split_torque_samples(space_ocp, xs, us)
+    motion = context.formulation.motion(space_ocp, t, xs, taus, label=bound.objective.name)
+    motion.tau_rate = tau_rates
     checks = context.formulation.check(space_ocp, sol, motion)
     status = contract_status(sol, checks_passed=bool(checks.get("ok", True)))
     timing = {"build_s": ocp_build_s + float(sol.timing.get("build_s", 0.0) or 0.0),

@@ -245,6 +245,16 @@ class SpaceProblem:
         ``{joint: (lo, hi)}``, rad.
     rate_bounds
         ``{joint: max_abs}``, rad/s.
+    torque_rate_bounds
+        Joint torque rate limits, N m / s (``[bounds] torque_rate``): one value
+        for every joint ``(r,)``, one per arm joint in the URDF's (Pinocchio)
+        joint order, or ``{joint: max_abs}``; ``None`` for none.  Checked
+        against the joints by :meth:`bind`.
+    torque_state
+        Write the joint torques as states and their rates as controls even
+        without a rate limit or a ``torque_rate`` term (the pipeline sets it
+        for the reference motion of such a problem, so both motions have the
+        same representation).
     ee_target
         End-effector pose at tf (``[target]``), or ``None``.
     tf_bounds
@@ -274,6 +284,8 @@ class SpaceProblem:
     torque_bounds: dict[str, float]
     position_bounds: dict[str, tuple[float, float]]
     rate_bounds: dict[str, float] = field(default_factory=dict)
+    torque_rate_bounds: tuple[float, ...] | dict[str, float] | None = None
+    torque_state: bool = False
     ee_target: EETarget | None = None
     tf_bounds: tuple[float, float] | None = None
     constraints: ConstraintOptions = ConstraintOptions()
@@ -306,6 +318,35 @@ class SpaceProblem:
     def with_solver(self, **changes: Any) -> SpaceProblem:
         """Return a copy with some solver options changed (keyword names of :class:`SolverOptions`)."""
         return replace(self, solver=replace(self.solver, **changes))
+
+    @property
+    def uses_torque_state(self) -> bool:
+        """Whether the torques are states (a rate limit, a ``torque_rate`` term, or :attr:`torque_state`)."""
+        return self.torque_state or self.torque_rate_bounds is not None or self.objective.has_rate_cost
+
+    def _torque_rate_max(self, joints: tuple[str, ...]) -> np.ndarray | None:
+        """The rate limits per joint, N m / s (``inf`` where none), or ``None`` when torques are controls."""
+        if not self.uses_torque_state:
+            return None
+        limits = self.torque_rate_bounds
+        if limits is None:
+            return np.full(len(joints), math.inf)
+        key = "bounds.torque_rate"
+        if isinstance(limits, Mapping):
+            values = np.array([float(limits.get(j, math.inf)) for j in joints])
+        else:
+            values = np.asarray(limits, dtype=float).ravel()
+            if values.size == 1:
+                values = np.full(len(joints), float(values[0]))
+            elif values.size != len(joints):
+                raise ProblemFileError(self.path, key,
+                                       f"expected one value for all joints or one per arm joint ({len(joints)}: "
+                                       f"{', '.join(joints)}), got {values.size}")
+        for name, value in zip(joints, values):
+            if not value > 0:  # NaN fails too
+                raise ProblemFileError(self.path, f"{key}.{name}",
+                                       f"needs a positive limit (N m / s), got {value:g}")
+        return values
 
     def bind(self, servicer: ServicerModel) -> BoundProblem:
         """Check the problem against its servicer and fix everything the later steps read.
@@ -376,7 +417,8 @@ class SpaceProblem:
             base = self._spatial_base()
         return BoundProblem(problem=self, base_kind=servicer.base_kind, joint_names=joints,
                             q_arm0=q_arm0, v_arm0=v_arm0, q_armf=q_armf, v_armf=v_armf,
-                            position_lb=lo, position_ub=hi, rate_max=rate, torque_max=torque, **base)
+                            position_lb=lo, position_ub=hi, rate_max=rate, torque_max=torque,
+                            torque_rate_max=self._torque_rate_max(joints), **base)
 
     def _check_joint_names(self, joint_names: tuple[str, ...]) -> None:
         known = set(joint_names)
@@ -385,6 +427,8 @@ class SpaceProblem:
                   for side in ("initial", "final") for key in ("joints", "joint_rates")]
         tables += [("bounds.torque", self.torque_bounds), ("bounds.position", self.position_bounds),
                    ("bounds.rate", self.rate_bounds)]
+        if isinstance(self.torque_rate_bounds, Mapping):
+            tables.append(("bounds.torque_rate", self.torque_rate_bounds))
         for where, table in tables:
             for name in table:
                 if name not in known:
@@ -466,6 +510,10 @@ class BoundProblem:
         Joint rate bounds, ``inf`` where none.
     torque_max
         Joint torque bounds, N m (positive, finite).
+    torque_rate_max
+        Joint torque rate limits, N m / s (``inf`` where none), when the
+        torques are states and their rates the controls; ``None`` when the
+        torques are the controls.
     base_pose0
         Planar: ``(x, y, theta)`` of the base CM; spatial: ``(x, y, z, qx,
         qy, qz, qw)`` of the base frame.
@@ -490,6 +538,7 @@ class BoundProblem:
     rate_max: np.ndarray
     torque_max: np.ndarray
     base_pose0: np.ndarray
+    torque_rate_max: np.ndarray | None = None
     base_twist0: np.ndarray | None = None
     base_posef: np.ndarray | None = None
     base_twistf: np.ndarray | None = None
@@ -497,7 +546,7 @@ class BoundProblem:
 
     def __post_init__(self) -> None:
         for name in ("q_arm0", "v_arm0", "q_armf", "v_armf", "position_lb", "position_ub", "rate_max",
-                     "torque_max", "base_pose0", "base_twist0", "base_posef", "base_twistf"):
+                     "torque_max", "torque_rate_max", "base_pose0", "base_twist0", "base_posef", "base_twistf"):
             value = getattr(self, name)
             if value is not None:
                 value.setflags(write=False)  # frozen means frozen: later steps cannot edit the bounds

@@ -24,7 +24,8 @@ The schema (all tables but ``[model]``, ``[time]``, ``[initial]`` and
                  base: the end-effector pose at tf, world frame; [final] joints
                  may then be partial or absent)
     [bounds]     torque = {joint = max_abs}; position = {joint = [lo, hi]};
-                 rate = {joint = max_abs}
+                 rate = {joint = max_abs}; torque_rate = r (N m / s, every joint),
+                 [r1, r2, ...] (one per arm joint, URDF joint order) or {joint = r}
     [solver]     formulation = "reduced" | "full"; nlp_solver; tolerance;
                  intervals; degree; max_mesh_iterations; verify_tolerance;
                  switch_times
@@ -215,7 +216,7 @@ def parse_problem(raw: dict, path: Path | None = None, base_dir: Path | None = N
     final = _boundary(raw, "final", path)
 
     bounds = _table(raw, "bounds", path, "")
-    _check_keys(bounds, {"torque", "position", "rate"}, path, "bounds.")
+    _check_keys(bounds, {"torque", "position", "rate", "torque_rate"}, path, "bounds.")
     torque = _numbers(bounds.get("torque", {}), path, "bounds.torque")
     for name, value in torque.items():
         if value <= 0:
@@ -236,6 +237,8 @@ def parse_problem(raw: dict, path: Path | None = None, base_dir: Path | None = N
             raise ProblemFileError(path, key, f"lower bound {lo:g} is not below upper bound {hi:g}")
         position[name] = (lo, hi)
 
+    torque_rate = _torque_rate(bounds, path)
+
     solver = _solver(raw, path)
     baseline_raw = _table(raw, "baseline", path, "")
     _check_keys(baseline_raw, set(BaselineOptions.__dataclass_fields__), path, "baseline.")
@@ -246,10 +249,26 @@ def parse_problem(raw: dict, path: Path | None = None, base_dir: Path | None = N
     return SpaceProblem(
         path=path, urdf=urdf, base=base, ee_frame=model.get("ee_frame"), t0=t0, tf=tf,
         objective=objective, initial=initial, final=final, torque_bounds=torque,
-        position_bounds=position, rate_bounds=rate, ee_target=_target(raw, path), tf_bounds=tf_bounds,
+        position_bounds=position, rate_bounds=rate, torque_rate_bounds=torque_rate, ee_target=_target(raw, path),
+        tf_bounds=tf_bounds,
         constraints=_constraints(raw, path), normalise=normalise, regularisation=regularisation, solver=solver,
         baseline=baseline,
     )
+
+
+def _torque_rate(bounds: dict, path: Path | None) -> tuple[float, ...] | dict[str, float] | None:
+    """``[bounds] torque_rate``: a number, a list (one per arm joint: its length is checked at binding) or a table."""
+    if "torque_rate" not in bounds:
+        return None
+    key = "bounds.torque_rate"
+    value = bounds["torque_rate"]
+    if isinstance(value, dict):
+        return {name: _positive(v, path, f"{key}.{name}", "N m / s") for name, v in value.items()}
+    if isinstance(value, list):
+        if not value:
+            raise ProblemFileError(path, key, "an empty list; give one limit (N m / s) per arm joint, or one number")
+        return tuple(_positive(v, path, f"{key}[{k}]", "N m / s") for k, v in enumerate(value))
+    return (_positive(value, path, key, "N m / s"),)
 
 
 def _time(raw: dict, path: Path | None) -> tuple[float, float, tuple[float, float] | None]:

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import casadi as ca
 import numpy as np
 
-from ..objectives import ObjectiveSpec, running_cost, terminal_cost
+from ..objectives import RATE_TERMS, ObjectiveSpec, running_cost, terminal_cost
 
 if TYPE_CHECKING:  # pragma: no cover
     from ...dynamics import SymbolicDynamics
@@ -28,8 +28,9 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..motion import Motion
     from ..problem import BoundProblem, ConstraintOptions
 
-__all__ = ["Formulation", "SpaceOCP", "clipped_guess", "constraint_rows", "objective_functions", "ocp_constraints",
-           "time_arguments"]
+__all__ = ["Formulation", "SpaceOCP", "adapt_guess", "clipped_guess", "constraint_rows", "objective_functions",
+           "ocp_constraints", "samples_as_guess", "split_torque_samples", "time_arguments", "torque_function",
+           "torque_state_ocp"]
 
 #: ``t[N] -> (x[N, nx], u[N, nu])``.
 GuessFunction = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
@@ -135,13 +136,16 @@ def objective_functions(spec: ObjectiveSpec, x: ca.SX, u: ca.SX, quantities: Map
     Returns
     -------
     lagrange : casadi.Function or None
-        ``(x, u) -> L``.
+        ``(x, u) -> L``, without the terms of the torque rate (:data:`~ffspace.space.objectives.RATE_TERMS`:
+        the rate is not a quantity of ``x`` and ``u``; :func:`torque_state_ocp` adds them), so possibly zero.
     mayer : callable or None
         ``(x0, t0, xf, tf, p) -> phi`` as :class:`ffspace.ocp.OptimalControlProblem` takes it.
     """
     lagrange = None
     if spec.has_running_cost:
-        lagrange = ca.Function("space_cost", [x, u], [ca.SX(running_cost(spec, quantities))], ["x", "u"], ["L"])
+        without_rate = spec.without(RATE_TERMS) or ObjectiveSpec(())
+        lagrange = ca.Function("space_cost", [x, u], [ca.SX(running_cost(without_rate, quantities))],
+                               ["x", "u"], ["L"])
     if not spec.has_terminal_cost:
         return lagrange, None
     t_a, t_b = ca.SX.sym("t0"), ca.SX.sym("tf")
@@ -237,3 +241,218 @@ def clipped_guess(space_ocp: SpaceOCP, t: np.ndarray) -> dict[str, Any]:
     if space_ocp.bound.tf_bounds is not None:
         guess["tf"] = float(t[-1])
     return guess
+
+
+# ---- joint torques as states -------------------------------------------------------------------
+# A rate limit or penalty needs dtau/dt.  The GPM's controls live at the LG points of each interval and
+# jump between intervals, so their derivative is not a quantity of the transcription.  Writing the
+# torques as states, tau' = r, with the rate r the control, makes tau continuous by construction
+# (a state polynomial per interval, joined at the breaks), puts the torque bound on every state point
+# (interval ends included), makes the rate limit a plain control bound, and the penalty the ordinary
+# Lagrange term |r|^2 (integrated by the same Gauss quadrature).  The derivative of the torque's state
+# polynomial at the LG points *is* r there, so this is the control-interpolant derivative of the other
+# choice, with the continuity that choice would need as extra rows.  Nothing in ffspace.ocp changes.
+
+
+def torque_state_ocp(space_ocp: SpaceOCP) -> SpaceOCP:
+    """The same problem with the joint torques as states and their rates as controls (when it asks for it).
+
+    Applied by every formulation at the end of its transcription: a bound problem with
+    ``torque_rate_max`` (a ``[bounds] torque_rate`` limit, a ``torque_rate`` term, or
+    ``torque_state``) gets the states ``[x; tau]``, the controls ``r = dtau/dt`` (N m / s, bounded by
+    ``torque_rate_max``), the dynamics ``[f(x, tau); r]``, the torque bounds as state bounds, the
+    objective plus ``w |r|^2`` (``w`` the ``torque_rate`` weight), and every other function of the
+    formulation evaluated on ``x`` and ``tau``.  The torques at t0 and tf are free (within their bounds).
+
+    Parameters
+    ----------
+    space_ocp
+        The formulation's problem, its torques the controls.
+
+    Returns
+    -------
+    SpaceOCP
+        ``space_ocp`` itself when ``bound.torque_rate_max`` is ``None``; else the augmented problem,
+        ``data["torque_state"]`` the number of the formulation's own states.
+    """
+    from ...ocp import Box, OptimalControlProblem
+
+    bound = space_ocp.bound
+    rate_max = bound.torque_rate_max
+    if rate_max is None:
+        return space_ocp
+    ocp = space_ocp.ocp
+    nx, nu, n_par = ocp.nx, ocp.nu, ocp.np
+    x, tau, rate = ca.SX.sym("x", nx), ca.SX.sym("tau", nu), ca.SX.sym("tau_rate", nu)
+    p, t = ca.SX.sym("p", n_par), ca.SX.sym("t")
+    xt = ca.vertcat(x, tau)
+    xt_a, xt_b = ca.SX.sym("x0", nx + nu), ca.SX.sym("xf", nx + nu)
+    t_a, t_b = ca.SX.sym("t0"), ca.SX.sym("tf")
+    args = ["x", "u", "p", "t"]
+
+    def running(f: ca.Function | None, name: str, extra: Any = 0) -> ca.Function | None:
+        if f is None:
+            return None
+        out = f(x, tau, p, t) + extra
+        return ca.Function(name, [xt, rate, p, t], [out], args, ["out"])
+
+    def end_point(f: ca.Function | None, name: str) -> ca.Function | None:
+        if f is None:
+            return None
+        out = f(xt_a[:nx], t_a, xt_b[:nx], t_b, p)
+        return ca.Function(name, [xt_a, t_a, xt_b, t_b, p], [out], ["x0", "t0", "xf", "tf", "p"], ["out"])
+
+    w_rate = float(bound.objective.weights.get("torque_rate", 0.0))
+    lagrange = running(ocp.f_lagrange, "space_cost_rate", w_rate * ca.sumsqr(rate))
+    if lagrange is None and w_rate > 0.0:
+        lagrange = ca.Function("space_cost_rate", [xt, rate, p, t], [w_rate * ca.sumsqr(rate)], args, ["out"])
+    dynamics = ca.Function("space_dynamics_rate", [xt, rate, p, t],
+                           [ca.vertcat(ocp.f_dynamics(x, tau, p, t), rate)], args, ["xdot"])
+    free = np.full(nu, np.inf)
+    extra: dict[str, Any] = {}
+    if ocp.f_path is not None:
+        extra.update(path=running(ocp.f_path, "space_path_rate"), path_lb=ocp.path_lb, path_ub=ocp.path_ub)
+    if ocp.f_boundary is not None:
+        extra.update(boundary=end_point(ocp.f_boundary, "space_boundary_rate"), boundary_lb=ocp.boundary_lb,
+                     boundary_ub=ocp.boundary_ub)
+    augmented = OptimalControlProblem(
+        dynamics=dynamics, states=[*ocp.state_names, *ocp.control_names],
+        controls=[f"tau_rate:{j}" for j in bound.joint_names], parameters=ocp.parameter_names or 0,
+        lagrange=lagrange, mayer=end_point(ocp.f_mayer, "space_terminal_rate"),
+        x_lb=np.concatenate([ocp.x_lb, ocp.u_lb]), x_ub=np.concatenate([ocp.x_ub, ocp.u_ub]),
+        u_lb=-rate_max, u_ub=rate_max, p_lb=ocp.p_lb, p_ub=ocp.p_ub,
+        x0=Box(np.concatenate([ocp.x0_lb, -free]), np.concatenate([ocp.x0_ub, free])),
+        xf=Box(np.concatenate([ocp.xf_lb, -free]), np.concatenate([ocp.xf_ub, free])),
+        min_duration=ocp.min_duration, name=f"{ocp.name} (torque states)", **time_arguments(bound), **extra,
+    )
+    inner_guess = space_ocp.guess
+
+    def guess(t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        xs, us = inner_guess(t_s)
+        return samples_as_guess_arrays(np.asarray(t_s, dtype=float).reshape(-1), xs, us)
+
+    return SpaceOCP(bound=bound, ocp=augmented, formulation=space_ocp.formulation, guess=guess,
+                    data={**space_ocp.data, "torque_state": nx})
+
+
+def _rate_of(t_s: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """Finite-difference rates of torque samples, N m / s (zero for a single sample)."""
+    tau = np.atleast_2d(np.asarray(tau, dtype=float))
+    if tau.shape[0] < 2:
+        return np.zeros_like(tau)
+    rate: np.ndarray = np.gradient(tau, np.asarray(t_s, dtype=float).reshape(-1), axis=0)
+    return rate
+
+
+def samples_as_guess_arrays(t_s: np.ndarray, xs: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``([x, tau], dtau/dt)`` of sampled states and torques (the torque-state problem's guess arrays)."""
+    tau = np.asarray(tau, dtype=float).reshape(len(t_s), -1)
+    return np.column_stack([np.asarray(xs, dtype=float).reshape(len(t_s), -1), tau]), _rate_of(t_s, tau)
+
+
+def samples_as_guess(space_ocp: SpaceOCP, t_s: np.ndarray, xs: np.ndarray, tau: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """States and controls of ``space_ocp`` from sampled formulation states and torques.
+
+    Parameters
+    ----------
+    space_ocp
+        The problem (torques as controls, or as states).
+    t_s
+        Sample times, s, ``(N,)``.
+    xs
+        The formulation's own states, ``(N, nx)``.
+    tau
+        Joint torques, N m, ``(N, n_arm)``.
+
+    Returns
+    -------
+    x, u : numpy.ndarray
+        ``(xs, tau)``, or ``([xs, tau], dtau/dt)`` (finite differences) for torque states.
+    """
+    if "torque_state" not in space_ocp.data:
+        return np.asarray(xs, dtype=float), np.asarray(tau, dtype=float)
+    return samples_as_guess_arrays(np.asarray(t_s, dtype=float).reshape(-1), xs, tau)
+
+
+def split_torque_samples(space_ocp: SpaceOCP, xs: np.ndarray, us: np.ndarray
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """The formulation's states, the torques and the torque rates of sampled OCP states and controls.
+
+    Parameters
+    ----------
+    space_ocp
+        The problem.
+    xs, us
+        Samples of its states and controls, ``(N, nx)`` / ``(N, nu)``.
+
+    Returns
+    -------
+    x : numpy.ndarray
+        The formulation's own states.
+    tau : numpy.ndarray
+        Joint torques, N m.
+    tau_rate : numpy.ndarray or None
+        The rate controls, N m / s, for torque states; ``None`` when the torques are the controls.
+    """
+    n_core = space_ocp.data.get("torque_state")
+    if n_core is None:
+        return xs, us, None
+    return xs[:, :n_core], xs[:, n_core:], us
+
+
+def torque_function(space_ocp: SpaceOCP, solution: Solution) -> Callable[[Any], np.ndarray]:
+    """``t -> tau(t)`` of a solution: its control interpolant, or the torque states' polynomial.
+
+    Parameters
+    ----------
+    space_ocp
+        The problem the solution solves.
+    solution
+        Its solution.
+
+    Returns
+    -------
+    callable
+        Times (s) to torques (N m), ``(nu,)`` or ``(len(t), nu)`` like :meth:`ffspace.ocp.Solution.u`.
+    """
+    n_core = space_ocp.data.get("torque_state")
+    if n_core is None:
+        return solution.u
+
+    def tau(t: Any) -> np.ndarray:
+        x = np.asarray(solution.x(t), dtype=float)
+        return x[..., n_core:]
+    return tau
+
+
+def adapt_guess(space_ocp: SpaceOCP, solution: Solution, n_samples: int = 201) -> Solution | dict[str, Any]:
+    """A previous solution as a guess of ``space_ocp``, across the two torque representations.
+
+    Parameters
+    ----------
+    space_ocp
+        The problem to solve.
+    solution
+        A solution of the same servicer and boundary conditions.
+    n_samples
+        Uniform samples of the converted guess.
+
+    Returns
+    -------
+    Solution or dict
+        ``solution`` itself when its states match; else a sampled guess dict (states, torques as
+        controls or as states with finite-difference rates).
+    """
+    if solution.problem.nx == space_ocp.ocp.nx and solution.problem.nu == space_ocp.ocp.nu:
+        return solution
+    t_s = np.linspace(solution.t0, solution.tf, n_samples)
+    xs = np.atleast_2d(np.asarray(solution.x(t_s), dtype=float))
+    us = np.asarray(solution.u(t_s), dtype=float).reshape(n_samples, -1)
+    n_arm = space_ocp.bound.n_arm
+    if xs.shape[1] == space_ocp.ocp.nx - n_arm:  # torques were controls
+        x_core, tau = xs, us
+    else:  # torques were states
+        x_core, tau = xs[:, :-n_arm], xs[:, -n_arm:]
+    x, u = samples_as_guess(space_ocp, t_s, x_core, tau)
+    return {"t": t_s, "x": x, "u": u, "t0": float(solution.t0), "tf": float(solution.tf)}

@@ -28,7 +28,15 @@ import numpy as np
 from ...errors import ChoiceError, ProblemFileError
 from .._ik import ik_joint_guess
 from ..motion import PlanarMotion, evaluate_motion
-from .base import Formulation, SpaceOCP, constraint_rows, objective_functions, ocp_constraints, time_arguments
+from .base import (
+    Formulation,
+    SpaceOCP,
+    constraint_rows,
+    objective_functions,
+    ocp_constraints,
+    time_arguments,
+    torque_state_ocp,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     from ...dynamics import SymbolicDynamics
@@ -355,5 +363,6 @@ class PlanarFormulation(Formulation):
             xs = np.column_stack([q_g[:, keep], v_g[:, keep]])
             return xs, np.zeros((len(t), n_arm))
 
-        return SpaceOCP(bound=bound, ocp=ocp, formulation=formulation, guess=guess,
-                        data={"to_full": to_full, "x0_full": np.concatenate([q0, v0]), "keep": keep})
+        return torque_state_ocp(SpaceOCP(bound=bound, ocp=ocp, formulation=formulation, guess=guess,
+                                         data={"to_full": to_full, "x0_full": np.concatenate([q0, v0]),
+                                               "keep": keep}))

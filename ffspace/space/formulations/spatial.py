@@ -63,7 +63,16 @@ from .._ik import ik_joint_guess
 from .._quaternion import attitude_angle, quat_rate, relative_vector, rotation_normalised
 from ..motion import SpatialMotion
 from ..resimulation import resimulate_pinocchio
-from .base import Formulation, SpaceOCP, constraint_rows, objective_functions, ocp_constraints, time_arguments
+from .base import (
+    Formulation,
+    SpaceOCP,
+    constraint_rows,
+    objective_functions,
+    ocp_constraints,
+    time_arguments,
+    torque_function,
+    torque_state_ocp,
+)
 from .planar import rest_to_rest_blend
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -238,8 +247,8 @@ class SpatialFormulation(Formulation):
             v_g[:, 6:] = blend_dot[:, None] * (qaf - qa0)
             return np.column_stack([q_g, v_g]), np.zeros((t.size, n_arm))
 
-        return SpaceOCP(bound=bound, ocp=ocp, formulation="spatial", guess=guess,
-                        data={"q0": q0, "v0": v0, "quantities": quantities})
+        return torque_state_ocp(SpaceOCP(bound=bound, ocp=ocp, formulation="spatial", guess=guess,
+                                         data={"q0": q0, "v0": v0, "quantities": quantities}))
 
     def state_from_trajectory(self, space_ocp: SpaceOCP, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """States are Pinocchio's configuration and velocity, as trajectory.csv has them."""
@@ -296,17 +305,18 @@ class SpatialFormulation(Formulation):
         x_start = sol.x(sol.t0)
         q_start = x_start[:nq] / np.r_[np.ones(3), np.full(4, np.linalg.norm(x_start[3:7])),
                                        np.ones(nq - 7)]
-        ts, q_sim, v_sim = resimulate_pinocchio(servicer, q_start, x_start[nq:], sol.u, breaks,
-                                                steps_per_interval)
+        nv = servicer.model.nv
+        ts, q_sim, v_sim = resimulate_pinocchio(servicer, q_start, x_start[nq:nq + nv],
+                                                torque_function(space_ocp, sol), breaks, steps_per_interval)
         x_pol = sol.x(ts)
         q_pol = x_pol[:, :nq].copy()
         q_pol[:, 3:7] /= np.linalg.norm(q_pol[:, 3:7], axis=1, keepdims=True)
         model = servicer.model
         dq = np.array([pin.difference(model, a, b) for a, b in zip(q_sim, q_pol)])
         scale_q = max(1.0, float(np.abs(x_pol[:, :nq]).max()))
-        scale_v = np.maximum(1.0, np.abs(x_pol[:, nq:]).max(axis=0))
+        scale_v = np.maximum(1.0, np.abs(x_pol[:, nq:nq + nv]).max(axis=0))
         q_err = float(np.abs(dq).max() / scale_q)
-        v_err = float((np.abs(v_sim - x_pol[:, nq:]) / scale_v).max())
+        v_err = float((np.abs(v_sim - x_pol[:, nq:nq + nv]) / scale_v).max())
         checks = {
             "quat_norm_error_mesh": _mesh_point_quat_error(sol, nq),
             "quat_norm_error_samples": motion.quat_norm_error_samples,
