@@ -188,6 +188,10 @@ class SpaceSolution:
             "metrics": motion.metrics(),
             **self.context.formulation.record(self.space_ocp),
         }
+        rate_max = self.bound.torque_rate_max
+        # torques as states (a torque-rate term or limit): the limit per joint, N m / s, null where none
+        record["torque_rate_max"] = None if rate_max is None else \
+            [float(r) if np.isfinite(r) else None for r in rate_max]
         if self.checks:
             record["checks"] = {k: v for k, v in self.checks.items() if k != "ok"}
         record["reason"], record["advice"] = self.diagnosis()
