@@ -162,7 +162,8 @@ def diagnose(solution: Any, checks: dict[str, Any], tolerance: float, max_mesh_i
             reasons.append("the re-simulation under the solution's torques misses it: " + ", ".join(parts))
             advice.append("a finer mesh (lower [solver] tolerance, more max_mesh_iterations) usually closes "
                           "it; where torques saturate or chatter, add a small effort term or a torque-rate "
-                          "penalty; [solver] verify_tolerance sets the accepted error")
+                          "penalty (objective '... + 1e-2*torque_rate'); [solver] verify_tolerance sets the "
+                          "accepted error")
     if checks and not checks.get("ok", True):
         reasons.append(f"the numeric-Pinocchio re-simulation misses it: q error "
                        f"{checks.get('pinocchio_max_q_error', float('nan')):.2g}, v error "
