@@ -90,6 +90,12 @@ def test_rate_limit_holds_in_trajectory_csv(one_joint_urdf, tmp_path):
     assert limited.solution.objective > 1.001 * free.solution.objective  # a constraint that bites costs
     # the joint still ends at rest at its target
     assert trajectory.q[-1, -1] == pytest.approx(DQ_RAD, abs=1e-6)
+    # a start faster than the limit (the unlimited motion, or its trajectory.csv) is put inside it
+    write_results_dir(tmp_path / "free", free, figures=False)
+    for guess in (free, Trajectory.read_csv(tmp_path / "free" / "trajectory.csv")):
+        again = solve(_one_joint(one_joint_urdf, "torque_rate", torque_rate=limit), guess=guess)
+        assert again.optimal, again.record()["reason"]
+        assert again.solution.objective == pytest.approx(limited.solution.objective, rel=1e-6)
 
 
 def test_effort_needs_at_least_its_own_constant_torque_rate(one_joint_urdf):

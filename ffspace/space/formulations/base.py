@@ -368,11 +368,18 @@ def samples_as_guess(space_ocp: SpaceOCP, t_s: np.ndarray, xs: np.ndarray, tau: 
     Returns
     -------
     x, u : numpy.ndarray
-        ``(xs, tau)``, or ``([xs, tau], dtau/dt)`` (finite differences) for torque states.
+        ``(xs, tau)``, or ``([xs, tau], dtau/dt)`` (finite differences) for torque states, the
+        torques and rates clipped to their bounds.
     """
     if "torque_state" not in space_ocp.data:
         return np.asarray(xs, dtype=float), np.asarray(tau, dtype=float)
-    return samples_as_guess_arrays(np.asarray(t_s, dtype=float).reshape(-1), xs, tau)
+    x, rate = samples_as_guess_arrays(np.asarray(t_s, dtype=float).reshape(-1), xs, tau)
+    # the torques and their finite-difference rates are derived here, so they are put inside their boxes
+    # (a torque with jumps, or faster than a rate limit, is still a fair start); the states are not
+    ocp = space_ocp.ocp
+    n_core = space_ocp.data["torque_state"]
+    x[:, n_core:] = np.clip(x[:, n_core:], ocp.x_lb[n_core:], ocp.x_ub[n_core:])
+    return x, np.clip(rate, ocp.u_lb, ocp.u_ub)
 
 
 def split_torque_samples(space_ocp: SpaceOCP, xs: np.ndarray, us: np.ndarray
