@@ -222,3 +222,26 @@ def test_problem_file_reads_the_three_forms(one_joint_urdf, tmp_path):
     # without a limit or a torque_rate term the torques stay the controls
     plain = parse_problem({**_raw(one_joint_urdf), "bounds": {"torque": {"hinge": 2.0}}}).bind(servicer)
     assert plain.torque_rate_max is None
+
+
+def test_problem_file_errors_name_the_file(one_joint_urdf, tmp_path):
+    for text, key in (("torque_rate = nan", "bounds.torque_rate"),
+                      ("torque_rate = [1.0, -inf]", "bounds.torque_rate[1]"),
+                      ("torque_rate = [1.0, 2.0]", "bounds.torque_rate")):
+        path = tmp_path / "problem.toml"
+        path.write_text(f'[model]\nurdf = "{one_joint_urdf}"\nee_frame = "tip"\n[time]\ntf = 3.0\n'
+                        '[initial]\njoints = { hinge = 0.0 }\n[final]\njoints = { hinge = 1.0 }\n'
+                        f'[bounds]\ntorque = {{ hinge = 2.0 }}\n{text}\n')
+        with pytest.raises(ProblemFileError) as info:
+            load_context(load_problem(path))
+        assert str(path) in str(info.value) and key in str(info.value)
+
+
+def test_full_and_reduced_planar_formulations_agree_with_torque_states(one_joint_urdf):
+    problem = _one_joint(one_joint_urdf, "effort + 0.1*torque_rate", torque_rate=5.0)  # limit not active
+    reduced = solve(problem)
+    full = solve(problem.with_solver(formulation="full"))
+    assert reduced.optimal and full.optimal
+    assert full.solution.objective == pytest.approx(reduced.solution.objective, rel=1e-6)
+    assert full.record()["torque_rate_max"] == reduced.record()["torque_rate_max"] == [5.0]
+    assert np.abs(full.motion.tau - reduced.motion.tau).max() < 1e-5
