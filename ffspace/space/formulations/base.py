@@ -329,7 +329,7 @@ def torque_state_ocp(space_ocp: SpaceOCP) -> SpaceOCP:
 
     def guess(t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         xs, us = inner_guess(t_s)
-        return samples_as_guess_arrays(np.asarray(t_s, dtype=float).reshape(-1), xs, us)
+        return _guess_arrays(np.asarray(t_s, dtype=float).reshape(-1), xs, us)
 
     return SpaceOCP(bound=bound, ocp=augmented, formulation=space_ocp.formulation, guess=guess,
                     data={**space_ocp.data, "torque_state": nx})
@@ -344,7 +344,7 @@ def _rate_of(t_s: np.ndarray, tau: np.ndarray) -> np.ndarray:
     return rate
 
 
-def samples_as_guess_arrays(t_s: np.ndarray, xs: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _guess_arrays(t_s: np.ndarray, xs: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``([x, tau], dtau/dt)`` of sampled states and torques (the torque-state problem's guess arrays)."""
     tau = np.asarray(tau, dtype=float).reshape(len(t_s), -1)
     return np.column_stack([np.asarray(xs, dtype=float).reshape(len(t_s), -1), tau]), _rate_of(t_s, tau)
@@ -373,7 +373,7 @@ def samples_as_guess(space_ocp: SpaceOCP, t_s: np.ndarray, xs: np.ndarray, tau: 
     """
     if "torque_state" not in space_ocp.data:
         return np.asarray(xs, dtype=float), np.asarray(tau, dtype=float)
-    x, rate = samples_as_guess_arrays(np.asarray(t_s, dtype=float).reshape(-1), xs, tau)
+    x, rate = _guess_arrays(np.asarray(t_s, dtype=float).reshape(-1), xs, tau)
     # the torques and their finite-difference rates are derived here, so they are put inside their boxes
     # (a torque with jumps, or faster than a rate limit, is still a fair start); the states are not
     ocp = space_ocp.ocp
