@@ -117,9 +117,13 @@ def test_normalised_torque_rate_divides_by_the_least_effort_value(one_joint_urdf
     assert result.optimal, result.record()["reason"]
     terms = result.record()["objective_terms"]
     reference_rate = 144.0 * J_EFFECTIVE**2 * DQ_RAD**2 / TF_S**5
-    assert terms["reference_values"]["torque_rate"] == pytest.approx(reference_rate, rel=1e-3)
+    # (the reference carries the automatic rate term of 1e-4 of its effort, see space.reference,
+    # which rounds the torque off at the free ends: its rate integral is 1 % lower)
+    assert terms["reference_values"]["torque_rate"] == pytest.approx(reference_rate, rel=2e-2)
+    assert terms["reference_values"]["effort"] == pytest.approx(
+        12.0 * J_EFFECTIVE**2 * DQ_RAD**2 / TF_S**3, rel=1e-3)  # int tau^2 of the linear torque
     minimised = dict(part.split("*")[::-1] for part in terms["minimised"].split("+") if "*" in part)
-    assert float(minimised["torque_rate"]) == pytest.approx(1.0 / reference_rate, rel=1e-3)
+    assert float(minimised["torque_rate"]) == pytest.approx(1.0 / terms["reference_values"]["torque_rate"], rel=1e-5)
 
 
 def test_a_solution_with_torque_controls_warm_starts_a_torque_rate_problem(one_joint_urdf, tmp_path):

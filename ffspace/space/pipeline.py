@@ -267,9 +267,10 @@ def solve(problem: SpaceProblem, context: SpaceContext | None = None, *,
     else:
         model_s = 0.0
     options = {"progress": progress, "n_samples": n_samples, "mesh": mesh, "refine": refine, **solve_options}
+    rate_horizon = problem.tf - problem.t0 if problem.uses_torque_state else None
     if not needs_reference(problem.objective, problem.normalise, problem.regularisation):
         written = problem.objective
-        minimised = regularised_without_reference(written, problem.regularisation)
+        minimised = regularised_without_reference(written, problem.regularisation, rate_horizon)
         result = _solve_once(replace(problem, objective=minimised), context, guess, **options)
         if minimised != written:
             result.info["objective"] = {"as_written": written.name, "minimised": minimised.name,
@@ -285,11 +286,12 @@ def solve(problem: SpaceProblem, context: SpaceContext | None = None, *,
     # torque states for the reference too when the problem has them: its torque_rate value is then the
     # integral of its rate controls, not of finite differences across the jumps of piecewise controls
     reference = _solve_once(replace(problem, objective=regularised_without_reference(
-        parse_objective("effort"), problem.regularisation), normalise=False, regularisation=0.0,
+        parse_objective("effort"), problem.regularisation, rate_horizon), normalise=False, regularisation=0.0,
         torque_state=problem.uses_torque_state), context, guess, **options)
     names = tuple(dict.fromkeys([*problem.objective.weights, "effort"]))
     values = term_values(reference.motion, names)
-    effective = effective_objective(problem.objective, values, problem.normalise, problem.regularisation)
+    effective = effective_objective(problem.objective, values, problem.normalise, problem.regularisation,
+                                    rate_horizon)
     if progress is not None:
         progress(f"objective minimised: {effective.name}")
     result = _solve_once(replace(problem, objective=effective, normalise=False, regularisation=0.0), context,

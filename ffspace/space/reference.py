@@ -36,12 +36,24 @@ Regularisation (``[objective] regularisation``, default ``"auto"``)
       heavier ones); UR10 then verifies on its first mesh in 2 CPU s, for 5 %
       more effort.
 
-    ``regularisation = 0`` turns both off (the paper's problem file does, to
+    * When the joint torques are states (a ``[bounds] torque_rate`` limit) and
+      nothing in the objective penalises their rate, the rate is a singular
+      control: the cost fixes the torques at the collocation points but not the
+      torque at t0, and every interval's torque polynomial wiggles by that free
+      offset (UR5, least effort with torque states: the cost converged on the
+      first mesh, the error estimate stuck near 1e-3 for 7 meshes, 45 s).  With
+      an effort weight ``w``, ``w * RATE_REGULARISATION * (T / pi)^2 *
+      torque_rate`` is added (``T = tf - t0``; for a torque ``sin(pi t / T)``
+      that is :data:`RATE_REGULARISATION` of its effort): the same UR5 case then
+      verifies in 4 meshes and 5 s, its effort 2e-4 higher.
+
+    ``regularisation = 0`` turns them all off (the paper's problem file does, to
     reproduce the paper).
 """
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 from .objectives import ObjectiveSpec
@@ -49,8 +61,8 @@ from .objectives import ObjectiveSpec
 if TYPE_CHECKING:  # pragma: no cover
     from .motion import Motion
 
-__all__ = ["ACCEL_INERTIA_REF", "AUTO_REGULARISATION", "SINGULAR_TERMS", "effective_objective", "needs_reference",
-           "regularisation_weight", "regularised_without_reference", "term_values"]
+__all__ = ["ACCEL_INERTIA_REF", "AUTO_REGULARISATION", "RATE_REGULARISATION", "SINGULAR_TERMS", "effective_objective",
+           "needs_reference", "regularisation_weight", "regularised_without_reference", "term_values"]
 
 #: Terms whose minimiser is not unique in the joint torques (see the module notes).
 SINGULAR_TERMS = frozenset({"shoulder", "base_com", "attitude", "attitude_final"})
@@ -58,6 +70,8 @@ SINGULAR_TERMS = frozenset({"shoulder", "base_com", "attitude", "attitude_final"
 AUTO_REGULARISATION = 0.05
 #: Inertia below which a joint counts as light, kg m^2 (the accel term's weight is w_effort times its square).
 ACCEL_INERTIA_REF = 0.05
+#: Relative size of the torque-rate term added to an objective with effort when the torques are states.
+RATE_REGULARISATION = 1e-4
 #: A term smaller than this at the reference is not divided by it (its scale is unknown).
 _NEGLIGIBLE = 1e-12
 
@@ -89,14 +103,21 @@ def needs_reference(spec: ObjectiveSpec, normalise: bool, regularisation: float 
     return normalise or regularisation_weight(spec, regularisation) > 0.0
 
 
-def _with_accel(weights: dict[str, float], regularisation: float | None) -> dict[str, float]:
-    if regularisation == 0.0 or "effort" not in weights or "accel" in weights:
+def _with_accel(weights: dict[str, float], regularisation: float | None,
+                rate_horizon_s: float | None = None) -> dict[str, float]:
+    if regularisation == 0.0 or "effort" not in weights:
         return weights
-    return {**weights, "accel": weights["effort"] * ACCEL_INERTIA_REF**2}
+    out = dict(weights)
+    if "accel" not in out:
+        out["accel"] = weights["effort"] * ACCEL_INERTIA_REF**2
+    if rate_horizon_s is not None and "torque_rate" not in out:
+        out["torque_rate"] = weights["effort"] * RATE_REGULARISATION * (rate_horizon_s / math.pi) ** 2
+    return out
 
 
-def regularised_without_reference(spec: ObjectiveSpec, regularisation: float | None) -> ObjectiveSpec:
-    """The objective with the light-joint term, for objectives that need no reference motion.
+def regularised_without_reference(spec: ObjectiveSpec, regularisation: float | None,
+                                  rate_horizon_s: float | None = None) -> ObjectiveSpec:
+    """The objective with the light-joint term (and the rate term), for objectives that need no reference motion.
 
     Parameters
     ----------
@@ -104,13 +125,17 @@ def regularised_without_reference(spec: ObjectiveSpec, regularisation: float | N
         The objective as written (with an effort term, or none of the singular terms).
     regularisation
         ``0`` leaves the objective as written.
+    rate_horizon_s
+        ``tf - t0`` (s) when the torques are states, else ``None`` (no rate term).
 
     Returns
     -------
     ObjectiveSpec
-        ``spec`` plus ``w_effort * I_ref^2 * accel`` when it has an effort term.
+        ``spec`` plus ``w_effort * I_ref^2 * accel`` when it has an effort term, and
+        ``w_effort * RATE_REGULARISATION * (T / pi)^2 * torque_rate`` with torque states and no
+        ``torque_rate`` term.
     """
-    return ObjectiveSpec.from_weights(_with_accel(dict(spec.weights), regularisation))
+    return ObjectiveSpec.from_weights(_with_accel(dict(spec.weights), regularisation, rate_horizon_s))
 
 
 def term_values(motion: Motion, names: list[str] | tuple[str, ...]) -> dict[str, float]:
@@ -132,7 +157,7 @@ def term_values(motion: Motion, names: list[str] | tuple[str, ...]) -> dict[str,
 
 
 def effective_objective(spec: ObjectiveSpec, reference: dict[str, float], normalise: bool,
-                        regularisation: float | None) -> ObjectiveSpec:
+                        regularisation: float | None, rate_horizon_s: float | None = None) -> ObjectiveSpec:
     """The objective actually minimised: normalised and regularised as asked.
 
     Parameters
@@ -145,6 +170,8 @@ def effective_objective(spec: ObjectiveSpec, reference: dict[str, float], normal
         Divide each term by its reference value.
     regularisation
         As for :func:`regularisation_weight`.
+    rate_horizon_s
+        As for :func:`regularised_without_reference`.
 
     Returns
     -------
@@ -160,4 +187,4 @@ def effective_objective(spec: ObjectiveSpec, reference: dict[str, float], normal
     if eps > 0.0 and effort_ref > _NEGLIGIBLE:
         at_reference = sum(weights[name] * reference[name] for name in weights)
         weights["effort"] = eps * max(abs(at_reference), _NEGLIGIBLE) / effort_ref
-    return ObjectiveSpec.from_weights(_with_accel(weights, regularisation))
+    return ObjectiveSpec.from_weights(_with_accel(weights, regularisation, rate_horizon_s))
