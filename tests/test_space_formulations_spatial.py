@@ -249,7 +249,15 @@ def test_ee_target_reached(model_side, effort_result):
 
 def test_unreachable_target_is_reported_not_optimal(model_side):
     servicer, dynamics = model_side
-    target = EETarget.from_rpy([5.0, 0.0, 0.0])  # the arm reaches about 1.2 m
+    # Far beyond the reach radius (1.76 m from the centre of mass): refused before solving.
+    far = replace(_problem(servicer, "effort", final=False), ee_target=EETarget.from_rpy([5.0, 0.0, 0.0]))
+    with pytest.raises(ProblemFileError, match="out of reach"):
+        _solve(far, servicer)
+    # Inside the radius but beyond what any configuration gives (sampled: 1.68 m from the
+    # centre of mass): the optimiser must say it failed.
+    com0 = pin.centerOfMass(servicer.model, servicer.model.createData(),
+                            np.concatenate([[0, 0, 0, 0, 0, 0, 1], list(Q0.values())]))
+    target = EETarget.from_rpy(com0 + np.array([1.72, 0.0, 0.0]))
     res = _solve(replace(_problem(servicer, "effort", final=False, intervals=2, degree=4), ee_target=target),
                  servicer, n_samples=51, refine=False, solver_options={"ipopt": {"max_iter": 60}})
     assert not res.optimal
