@@ -81,3 +81,36 @@ def test_light_joint_term_follows_the_effort_weight():
     assert spec.weights["accel"] == pytest.approx(0.05 * ACCEL_INERTIA_REF**2)
     assert "accel" not in regularised_without_reference(parse_objective("effort"), 0.0).weights
     assert regularised_without_reference(parse_objective("effort + 0.1*accel"), None).weights["accel"] == 0.1
+
+
+def test_the_light_joint_scale_follows_the_arm():
+    from ffspace.space.reference import ACCEL_INERTIA_FRACTION, ACCEL_INERTIA_REF, accel_inertia_ref
+
+    # a UR10-sized arm keeps the absolute scale; an SO-ARM100-sized one (8e-3 kg m^2) gets 5 % of its own
+    assert accel_inertia_ref(10.0) == ACCEL_INERTIA_REF
+    assert accel_inertia_ref(8e-3) == pytest.approx(ACCEL_INERTIA_FRACTION * 8e-3)
+    assert accel_inertia_ref(None) == ACCEL_INERTIA_REF
+
+
+def test_a_small_arm_gets_a_small_accel_term(erd_robots_dir, tmp_path):
+    # SO-ARM100 on a 12 kg base: the accel term must stay a small part of "least effort"
+    from ffspace.model.mount import mount_arm
+    from ffspace.space import load_context, solve
+    from ffspace.space.problem_file import parse_problem
+
+    urdf = mount_arm(erd_robots_dir / "so_arm_description/urdf/so100.urdf", 12.0, (0.15, 0.15, 0.12),
+                     (0, 0, 0.15), base_kind="spatial", fixed_joints=["gripper"], out_path=tmp_path / "s.urdf")
+    joints = ("shoulder_pan", "shoulder_lift", "elbow_flex", "wrist_flex", "wrist_roll")
+    raw = {"model": {"urdf": str(urdf)}, "time": {"tf": 4.5}, "objective": {"name": "effort"},
+           "initial": {"joints": dict(zip(joints, (0.0, 1.0, -1.5, 0.0, 0.0)))},
+           "final": {"joints": dict(zip(joints, (0.8, 0.4, -0.6, 0.5, 0.3))),
+                     "joint_rates": {j: 0.0 for j in joints}},
+           "solver": {"max_mesh_iterations": 1}}
+    problem = parse_problem(raw)
+    result = solve(problem, load_context(problem))
+    info = result.info["objective"]
+    w_accel = info["added_terms"]["accel"]
+    assert info["accel_inertia_ref_kg_m2"] < 1e-3
+    accel = result.motion.objective_value(parse_objective("accel"))
+    effort = result.motion.objective_value(parse_objective("effort"))
+    assert w_accel * accel < 0.5 * effort

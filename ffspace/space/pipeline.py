@@ -29,6 +29,7 @@ from .objectives import parse_objective
 from .problem import BoundProblem, SpaceProblem
 from .record import contract_record, contract_status, diagnose
 from .reference import (
+    accel_inertia_ref,
     effective_objective,
     needs_reference,
     regularisation_weight,
@@ -268,13 +269,16 @@ def solve(problem: SpaceProblem, context: SpaceContext | None = None, *,
         model_s = 0.0
     options = {"progress": progress, "n_samples": n_samples, "mesh": mesh, "refine": refine, **solve_options}
     rate_horizon = problem.tf - problem.t0 if problem.uses_torque_state else None
+    inertia_ref = accel_inertia_ref(_arm_inertia_max(context))
     if not needs_reference(problem.objective, problem.normalise, problem.regularisation):
         written = problem.objective
-        minimised = regularised_without_reference(written, problem.regularisation, rate_horizon)
+        minimised = regularised_without_reference(written, problem.regularisation, rate_horizon, inertia_ref)
         result = _solve_once(replace(problem, objective=minimised), context, guess, **options)
         if minimised != written:
             result.info["objective"] = {"as_written": written.name, "minimised": minimised.name,
-                                        "normalise": False, "regularisation": 0.0, "reference_motion": None}
+                                        "normalise": False, "regularisation": 0.0,
+                                        "added_terms": _added_terms(written, minimised),
+                                        "accel_inertia_ref_kg_m2": inertia_ref, "reference_motion": None}
             result.motion.label = written.name
         result.timing["build_s"] += model_s
         result.timing["total_s"] = time.perf_counter() - start
@@ -286,12 +290,13 @@ def solve(problem: SpaceProblem, context: SpaceContext | None = None, *,
     # torque states for the reference too when the problem has them: its torque_rate value is then the
     # integral of its rate controls, not of finite differences across the jumps of piecewise controls
     reference = _solve_once(replace(problem, objective=regularised_without_reference(
-        parse_objective("effort"), problem.regularisation, rate_horizon), normalise=False, regularisation=0.0,
+        parse_objective("effort"), problem.regularisation, rate_horizon, inertia_ref), normalise=False,
+        regularisation=0.0,
         torque_state=problem.uses_torque_state), context, guess, **options)
     names = tuple(dict.fromkeys([*problem.objective.weights, "effort"]))
     values = term_values(reference.motion, names)
     effective = effective_objective(problem.objective, values, problem.normalise, problem.regularisation,
-                                    rate_horizon)
+                                    rate_horizon, inertia_ref)
     if progress is not None:
         progress(f"objective minimised: {effective.name}")
     result = _solve_once(replace(problem, objective=effective, normalise=False, regularisation=0.0), context,
@@ -299,6 +304,8 @@ def solve(problem: SpaceProblem, context: SpaceContext | None = None, *,
     result.info["objective"] = {"as_written": problem.objective.name, "minimised": effective.name,
                                 "normalise": problem.normalise,
                                 "regularisation": regularisation_weight(problem.objective, problem.regularisation),
+                                "added_terms": _added_terms(problem.objective, effective),
+                                "accel_inertia_ref_kg_m2": inertia_ref,
                                 "reference_motion": "effort", "reference_status": reference.status,
                                 "reference_values": values}
     result.motion.label = problem.objective.name
@@ -308,6 +315,28 @@ def solve(problem: SpaceProblem, context: SpaceContext | None = None, *,
     result.timing["reference_s"] = reference.timing["total_s"]
     result.timing["total_s"] = time.perf_counter() - start
     return result
+
+
+def _added_terms(written: Any, minimised: Any) -> dict[str, float]:
+    # what the defaults added, so that "regularisation: 0.0" next to an accel term reads right
+    return {name: w for name, w in minimised.weights.items() if name not in written.weights}
+
+
+def _arm_inertia_max(context: SpaceContext) -> float | None:
+    """The arm's largest joint-space inertia at its initial joint angles (kg m^2, or kg for a slider)."""
+    import pinocchio as pin
+
+    model = context.servicer.model
+    q = pin.neutral(model)
+    # the arm block of M does not depend on the base pose, so the base stays at neutral
+    for name, value in zip(context.bound.joint_names, context.bound.q_arm0):
+        joint = model.joints[model.getJointId(name)]
+        if joint.nq == 1:
+            q[joint.idx_q] = value
+    mass = pin.crba(model, model.createData(), q)
+    arm = [model.joints[model.getJointId(name)].idx_v for name in context.bound.joint_names]
+    diagonal = mass[arm, arm]
+    return float(diagonal.max()) if diagonal.size else None
 
 
 def _solve_once(problem: SpaceProblem, context: SpaceContext, guess: Any, *, progress: Callable[[str], None] | None,

@@ -31,10 +31,15 @@ Regularisation (``[objective] regularisation``, default ``"auto"``)
       almost no effort to move, so ``effort`` barely constrains them and the
       first meshes' solutions are wild (UR10: 9 meshes, 277 IPOPT iterations,
       106 CPU s).  With an effort weight ``w``, ``w * I_ref^2 * accel`` is added
-      (:data:`ACCEL_INERTIA_REF` = 0.05 kg m^2: it penalises the accelerations
-      of joints lighter than that about as much as effort penalises the
-      heavier ones); UR10 then verifies on its first mesh in 2 CPU s, for 5 %
-      more effort.
+      (``I_ref`` = :data:`ACCEL_INERTIA_REF` = 0.05 kg m^2: it penalises the
+      accelerations of joints lighter than that about as much as effort
+      penalises the heavier ones); UR10 then verifies on its first mesh in 2 CPU
+      s, for 5 % more effort.  "Light" is relative to the arm: ``I_ref`` is at
+      most :data:`ACCEL_INERTIA_FRACTION` (5 %) of the arm's largest joint-space
+      inertia (the diagonal of its mass matrix at the initial configuration),
+      so that on a small arm the term does not outweigh the effort itself (an
+      SO-ARM100, 8e-3 kg m^2 at the shoulder: with 0.05 kg m^2 the accel term
+      was 96 % of the objective and the motion spent 3.5x the least effort).
 
     * When the joint torques are states (a ``[bounds] torque_rate`` limit) and
       nothing in the objective penalises their rate, the rate is a singular
@@ -61,8 +66,9 @@ from .objectives import ObjectiveSpec
 if TYPE_CHECKING:  # pragma: no cover
     from .motion import Motion
 
-__all__ = ["ACCEL_INERTIA_REF", "AUTO_REGULARISATION", "RATE_REGULARISATION", "SINGULAR_TERMS", "effective_objective",
-           "needs_reference", "regularisation_weight", "regularised_without_reference", "term_values"]
+__all__ = ["ACCEL_INERTIA_FRACTION", "ACCEL_INERTIA_REF", "AUTO_REGULARISATION", "RATE_REGULARISATION",
+           "SINGULAR_TERMS", "accel_inertia_ref", "effective_objective", "needs_reference", "regularisation_weight",
+           "regularised_without_reference", "term_values"]
 
 #: Terms whose minimiser is not unique in the joint torques (see the module notes).
 SINGULAR_TERMS = frozenset({"shoulder", "base_com", "attitude", "attitude_final"})
@@ -70,6 +76,8 @@ SINGULAR_TERMS = frozenset({"shoulder", "base_com", "attitude", "attitude_final"
 AUTO_REGULARISATION = 0.05
 #: Inertia below which a joint counts as light, kg m^2 (the accel term's weight is w_effort times its square).
 ACCEL_INERTIA_REF = 0.05
+#: ... but at most this fraction of the arm's largest joint-space inertia.
+ACCEL_INERTIA_FRACTION = 0.05
 #: Relative size of the torque-rate term added to an objective with effort when the torques are states.
 RATE_REGULARISATION = 1e-4
 #: A term smaller than this at the reference is not divided by it (its scale is unknown).
@@ -103,20 +111,40 @@ def needs_reference(spec: ObjectiveSpec, normalise: bool, regularisation: float 
     return normalise or regularisation_weight(spec, regularisation) > 0.0
 
 
+def accel_inertia_ref(arm_inertia_max: float | None) -> float:
+    """The inertia scale of the light-joint ``accel`` term, kg m^2.
+
+    Parameters
+    ----------
+    arm_inertia_max
+        The arm's largest joint-space inertia (a diagonal entry of its mass
+        matrix), kg m^2 or kg; ``None`` when unknown.
+
+    Returns
+    -------
+    float
+        ``min(ACCEL_INERTIA_REF, ACCEL_INERTIA_FRACTION * arm_inertia_max)``.
+    """
+    if arm_inertia_max is None or not math.isfinite(arm_inertia_max) or arm_inertia_max <= 0.0:
+        return ACCEL_INERTIA_REF
+    return min(ACCEL_INERTIA_REF, ACCEL_INERTIA_FRACTION * float(arm_inertia_max))
+
+
 def _with_accel(weights: dict[str, float], regularisation: float | None,
-                rate_horizon_s: float | None = None) -> dict[str, float]:
+                rate_horizon_s: float | None = None, inertia_ref: float = ACCEL_INERTIA_REF) -> dict[str, float]:
     if regularisation == 0.0 or "effort" not in weights:
         return weights
     out = dict(weights)
     if "accel" not in out:
-        out["accel"] = weights["effort"] * ACCEL_INERTIA_REF**2
+        out["accel"] = weights["effort"] * inertia_ref**2
     if rate_horizon_s is not None and "torque_rate" not in out:
         out["torque_rate"] = weights["effort"] * RATE_REGULARISATION * (rate_horizon_s / math.pi) ** 2
     return out
 
 
 def regularised_without_reference(spec: ObjectiveSpec, regularisation: float | None,
-                                  rate_horizon_s: float | None = None) -> ObjectiveSpec:
+                                  rate_horizon_s: float | None = None,
+                                  inertia_ref: float = ACCEL_INERTIA_REF) -> ObjectiveSpec:
     """The objective with the light-joint term (and the rate term), for objectives that need no reference motion.
 
     Parameters
@@ -127,6 +155,8 @@ def regularised_without_reference(spec: ObjectiveSpec, regularisation: float | N
         ``0`` leaves the objective as written.
     rate_horizon_s
         ``tf - t0`` (s) when the torques are states, else ``None`` (no rate term).
+    inertia_ref
+        ``I_ref`` of the accel term, kg m^2 (see :func:`accel_inertia_ref`).
 
     Returns
     -------
@@ -135,7 +165,7 @@ def regularised_without_reference(spec: ObjectiveSpec, regularisation: float | N
         ``w_effort * RATE_REGULARISATION * (T / pi)^2 * torque_rate`` with torque states and no
         ``torque_rate`` term.
     """
-    return ObjectiveSpec.from_weights(_with_accel(dict(spec.weights), regularisation, rate_horizon_s))
+    return ObjectiveSpec.from_weights(_with_accel(dict(spec.weights), regularisation, rate_horizon_s, inertia_ref))
 
 
 def term_values(motion: Motion, names: list[str] | tuple[str, ...]) -> dict[str, float]:
@@ -157,7 +187,8 @@ def term_values(motion: Motion, names: list[str] | tuple[str, ...]) -> dict[str,
 
 
 def effective_objective(spec: ObjectiveSpec, reference: dict[str, float], normalise: bool,
-                        regularisation: float | None, rate_horizon_s: float | None = None) -> ObjectiveSpec:
+                        regularisation: float | None, rate_horizon_s: float | None = None,
+                        inertia_ref: float = ACCEL_INERTIA_REF) -> ObjectiveSpec:
     """The objective actually minimised: normalised and regularised as asked.
 
     Parameters
@@ -170,7 +201,7 @@ def effective_objective(spec: ObjectiveSpec, reference: dict[str, float], normal
         Divide each term by its reference value.
     regularisation
         As for :func:`regularisation_weight`.
-    rate_horizon_s
+    rate_horizon_s, inertia_ref
         As for :func:`regularised_without_reference`.
 
     Returns
@@ -187,4 +218,4 @@ def effective_objective(spec: ObjectiveSpec, reference: dict[str, float], normal
     if eps > 0.0 and effort_ref > _NEGLIGIBLE:
         at_reference = sum(weights[name] * reference[name] for name in weights)
         weights["effort"] = eps * max(abs(at_reference), _NEGLIGIBLE) / effort_ref
-    return ObjectiveSpec.from_weights(_with_accel(weights, regularisation, rate_horizon_s))
+    return ObjectiveSpec.from_weights(_with_accel(weights, regularisation, rate_horizon_s, inertia_ref))
