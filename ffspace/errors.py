@@ -15,6 +15,7 @@ __all__ = [
     "FFSpaceError",
     "UrdfError",
     "ModelError",
+    "FrameError",
     "ChoiceError",
     "ProblemDefinitionError",
     "ProblemFileError",
@@ -50,6 +51,10 @@ class UrdfError(FFSpaceError):
 
 class ModelError(FFSpaceError):
     """A model that loaded but cannot be used as asked (unknown frame, ...)."""
+
+
+class FrameError(ModelError):
+    """A frame name the model does not have; the message lists the link frames."""
 
 
 class ChoiceError(FFSpaceError, ValueError):

@@ -109,3 +109,35 @@ def test_reaction_names_the_shoulder_joint_and_the_base_body(capsys):
     reaction = data["reaction"]
     assert reaction["shoulder_joint"] == "shoulder" and reaction["joints_on_base"] == ["shoulder"]
     assert "whole rigid base body" in reaction["frame"] and "shoulder" in reaction["frame"]
+
+
+def test_eval_prints_the_end_effector_pose_as_target_keys(capsys, tmp_path):
+    from ffspace.dynamics.coordinates import minimal_to_pinocchio_configuration
+    from ffspace.space import EETarget
+
+    # spatial: against numeric Pinocchio's frame placement; the rpy gives back its rotation
+    text = Path(ROBOT).read_text().replace('type="planar"', 'type="floating"')
+    path = tmp_path / "spatial.urdf"
+    path.write_text(text)
+    axis = np.array([1.0, 2.0, 2.0]) / 3.0
+    quat = np.r_[np.sin(0.2) * axis, np.cos(0.2)]
+    q = [0.1, -0.3, 0.2, *quat, 0.7, -1.1]
+    status, data = _json(capsys, ["eval", str(path), "--q", *map(str, q), "--json"])
+    model = pin.buildModelFromUrdf(str(path))
+    data_pin = model.createData()
+    pin.framesForwardKinematics(model, data_pin, np.array(q))
+    placement = data_pin.oMf[model.getFrameId(data["end_effector"]["frame"])]
+    np.testing.assert_allclose(data["end_effector"]["ee_position"], placement.translation, atol=1e-12)
+    target = EETarget.from_rpy(data["end_effector"]["ee_position"], data["end_effector"]["ee_rpy"])
+    np.testing.assert_allclose(target.rotation, placement.rotation, atol=1e-12)
+    # planar: minimal coordinates (base CM x, y, attitude, joints) through the coordinate map
+    q_min = [0.3, -0.2, 0.4, 0.53, 0.778]
+    status, data = _json(capsys, ["eval", ROBOT, "--q", *map(str, q_min), "--json"])
+    model = pin.buildModelFromUrdf(ROBOT)
+    data_pin = model.createData()
+    pin.framesForwardKinematics(model, data_pin, minimal_to_pinocchio_configuration(model, np.array(q_min))[0])
+    placement = data_pin.oMf[model.getFrameId(data["end_effector"]["frame"])]
+    np.testing.assert_allclose(data["end_effector"]["ee_position"], placement.translation[:2], atol=1e-12)
+    assert "ee_rpy" not in data["end_effector"]
+    main(["eval", ROBOT, "--q", *map(str, q_min)])
+    assert "[target]): ee_position = [" in capsys.readouterr().out

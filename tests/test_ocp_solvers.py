@@ -29,6 +29,14 @@ def test_registry_and_unknown_solver_lists_choices():
         solve(_lq(), solver="knitro")
 
 
+@pytest.mark.skipif(_snopt_loads(), reason="SNOPT's library is present here: the missing-library message cannot show")
+def test_snopt_without_its_library_says_what_is_missing():
+    from ffspace.errors import SolverError
+
+    with pytest.raises(SolverError, match=r"'snopt' needs SNOPT 7 as a shared library, libsnopt7\.so.*LD_LIBRARY_PATH"):
+        solve(_lq(), solver="snopt")
+
+
 @pytest.mark.parametrize("make, exact", [(_lq, np.tanh(1) / 2), (_garg, -4 / (1 + 3 * np.exp(5)))])
 def test_sqp_proxqp_converges_and_agrees_with_ipopt(make, exact):
     a = solve(make(), Mesh.uniform(1, 12), solver="ipopt")

@@ -159,3 +159,14 @@ def spatial_servicer(tmp_path_factory, erd_arm_urdfs):
                     out_path=tmp_path_factory.mktemp("ur5") / "servicer.urdf", base_kind="spatial")
     servicer = load_servicer(out)
     return servicer, servicer.arm_joint_names
+
+
+def test_an_unknown_ee_frame_names_the_problem_file_key():
+    from dataclasses import replace
+
+    from ffspace.errors import ProblemFileError
+
+    problem = replace(load_problem(REPO_DIR / "problems" / "crain_ulrich.toml"), ee_frame="end_efector")
+    with pytest.raises(ProblemFileError, match=r"crain_ulrich\.toml: model\.ee_frame: .*unknown end-effector "
+                                               r"frame 'end_efector'; link frames: .*'end_effector'"):
+        load_context(problem)

@@ -1,5 +1,9 @@
 """``ffspace eval URDF --q Q... --v V... [--tau T...]``: the dynamics at one state.
 
+It also prints the end effector's world pose at ``q`` as a problem file's
+``[target]`` keys (``ee_position``, and ``ee_rpy`` for a spatial base), so a
+reachable target can be copied from a configuration.
+
 For a planar base, q and v are the paper's minimal coordinates (base x, base y,
 base attitude, joints; inertial velocities); for a spatial base Pinocchio's
 configuration (with the base quaternion) and velocity.  ``--tau`` gives the
@@ -79,4 +83,13 @@ def run(args: argparse.Namespace) -> int:
         label = f"shoulder (joint {result['reaction']['shoulder_joint']!r})" if where == "shoulder" \
             else "base_com (CM of the rigid base body)"
         print(f"reaction on the base at {label}: force {w['force']} N, moment {w['moment']} N m")
+    ee = result["end_effector"]
+    target = f"ee_position = {_toml_list(ee['ee_position'])}"
+    if "ee_rpy" in ee:
+        target += f", ee_rpy = {_toml_list(ee['ee_rpy'])}"
+    print(f"end effector {ee['frame']!r} (world frame; as a problem file's [target]): {target}")
     return 0
+
+
+def _toml_list(values: np.ndarray) -> str:
+    return "[" + ", ".join(f"{float(x):.6g}" for x in values) + "]"

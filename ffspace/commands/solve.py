@@ -3,8 +3,10 @@
 Reads the problem file (URDF, horizon, boundary conditions, bounds,
 objective), solves it with the Gauss pseudospectral method (printing one line
 per mesh iteration), verifies it by re-simulation and writes ``DIR``:
-``solution.json``, ``trajectory.csv`` and the paper's Figures 2-7 (the
-transpose-Jacobian baseline is simulated for Figures 6-7).  ``DIR`` is
+``solution.json``, ``trajectory.csv`` and figures: for a planar base the
+paper's Figures 2-7 (the transpose-Jacobian baseline is simulated for Figures
+6-7); for a spatial base four (torques, end-effector path, attitude angle,
+reaction wrench).  ``DIR`` is
 replaced only once everything is written.  Exit status 0 when the solution is
 optimal (converged and verified), 1 when it is not (the files are still
 written, ``status`` says what happened), 2 on bad input.

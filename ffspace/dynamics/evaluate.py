@@ -133,7 +133,22 @@ def evaluate_state(servicer: ServicerModel, q: ArrayLike, v: ArrayLike | None = 
     }
     if tau is not None:
         result["ddq"] = ddq
+    result["end_effector"] = _end_effector(servicer, coords, dynamics, q)
     return result
+
+
+def _end_effector(servicer: ServicerModel, coords: Any, dynamics: Any, q: np.ndarray) -> dict[str, Any]:
+    # Written as a problem file's [target] keys, so a reachable target can be
+    # copied from a configuration instead of guessed.
+    import pinocchio as pin
+
+    frame = servicer.ee_frame
+    if coords is not None:
+        position = np.array(coords.frame_position(frame)(q)).reshape(-1)[:2]
+        return {"frame": frame, "ee_position": position}
+    translation, rotation = dynamics.frame_placement(frame)(q)
+    return {"frame": frame, "ee_position": np.array(translation).reshape(-1),
+            "ee_rpy": np.array(pin.rpy.matrixToRpy(np.array(rotation))).reshape(-1)}
 
 
 def _check_unit_pairs(servicer: ServicerModel, q: np.ndarray) -> None:

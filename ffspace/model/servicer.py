@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._frames import find_frame_id
-from ..errors import ChoiceError, ModelError, UrdfError
+from ..errors import ChoiceError, FrameError, ModelError, UrdfError
 from .urdf import _load_yourdfpy, _Tree, validated_tree
 
 __all__ = ["BASE_KINDS", "ServicerModel", "load_servicer"]
@@ -402,7 +402,7 @@ def load_servicer(
         ee_frame = _default_ee_link(tree, set(body_frames))
     elif not model.existFrame(ee_frame):
         listed = ", ".join(repr(n) for n in body_frames)
-        raise ModelError(
+        raise FrameError(
             f"{path}: unknown end-effector frame {ee_frame!r}; link frames: {listed}"
         )
 

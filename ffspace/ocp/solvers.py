@@ -23,7 +23,7 @@ from ..errors import ChoiceError, SolverError
 if TYPE_CHECKING:  # pragma: no cover
     from .sqp import ProxqpSQP
 
-__all__ = ["SOLVERS", "available_solvers", "make_solver", "solver_outcome"]
+__all__ = ["SOLVERS", "available_solvers", "make_solver", "require_solver", "solver_outcome"]
 
 #: CasADi options and NLP dicts: string keys, values of any kind.
 Options = dict[str, Any]
@@ -170,6 +170,33 @@ def available_solvers() -> list[str]:
     return names
 
 
+def require_solver(name: str) -> None:
+    """Refuse a solver name that cannot run here, saying why.
+
+    Parameters
+    ----------
+    name
+        A solver name.
+
+    Raises
+    ------
+    SolverError
+        ``"snopt"`` without its library: what to install and where.
+    ChoiceError
+        Any other name not in :func:`available_solvers`, listing those.
+    """
+    if name == "ipopt":  # ships with CasADi; the probe of the others loads plugins
+        return
+    if name == "snopt" and not _snopt_loads():
+        # a known solver whose library is missing: say what to install, not "unknown"
+        raise SolverError("solver 'snopt' needs SNOPT 7 as a shared library, libsnopt7.so, which is not "
+                          "distributed with CasADi: put it next to CasADi's libcasadi_nlpsol_snopt.so or on "
+                          "LD_LIBRARY_PATH (docs/ocp.md, 'SNOPT'); available here: "
+                          + ", ".join(available_solvers()))
+    if name not in available_solvers():
+        raise ChoiceError("solver", name, available_solvers())
+
+
 def make_solver(name: str, nlp: Options, options: Options | None = None, verbose: bool = False) -> ca.Function:
     """Build the CasADi solver ``name`` for the NLP ``{x, f, g}``.
 
@@ -196,10 +223,9 @@ def make_solver(name: str, nlp: Options, options: Options | None = None, verbose
     ChoiceError
         Unknown or unavailable solver name; the message lists the available ones.
     SolverError
-        The back end rejected the options.
+        The back end rejected the options, or SNOPT's library is missing.
     """
-    if name not in available_solvers():
-        raise ChoiceError("solver", name, available_solvers())
+    require_solver(name)
     try:
         return SOLVERS[name](dict(nlp), options, verbose)
     except RuntimeError as exc:

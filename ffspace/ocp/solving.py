@@ -19,7 +19,7 @@ from .mesh import Mesh, MeshRefinement, refine_mesh
 from .problem import OptimalControlProblem
 from .scaling import Scaling
 from .solution import MeshRecord, Solution, tolerance_shortfall
-from .solvers import Options, _merge, available_solvers, make_solver, solver_outcome
+from .solvers import Options, _merge, make_solver, require_solver, solver_outcome
 from .switching import SwitchTimeProblem, detect_switches
 from .transcription import DERIVATIVES, Transcription
 from .verify import VerifyOptions, verify_solution
@@ -263,9 +263,7 @@ def solve(
         raise ProblemDefinitionError(
             f"solve: expected an OptimalControlProblem, got {type(problem).__name__}"
         )
-    # (IPOPT ships with CasADi; the probe of the others loads plugins, once per mesh solve)
-    if solver != "ipopt" and solver not in available_solvers():
-        raise ChoiceError("solver", solver, available_solvers())
+    require_solver(solver)
     if isinstance(scaling, str) and scaling not in ("auto", "none"):
         raise ChoiceError("scaling", scaling, ["auto", "none", "Scaling(...)"])
     if derivatives not in DERIVATIVES:

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..errors import ChoiceError
+from ..errors import ChoiceError, FrameError, ProblemFileError
 from ..trajectory import Trajectory
 from .baseline import BaselineResult, simulate_transpose_jacobian
 from .formulations import Formulation, PlanarFormulation, SpaceOCP, formulation_for
@@ -104,7 +104,10 @@ def load_context(problem: SpaceProblem, servicer: ServicerModel | None = None) -
 
     start = time.perf_counter()
     if servicer is None:
-        servicer = load_servicer(problem.urdf, base=problem.base, ee_frame=problem.ee_frame)
+        try:
+            servicer = load_servicer(problem.urdf, base=problem.base, ee_frame=problem.ee_frame)
+        except FrameError as exc:  # the name came from the problem file: name its key
+            raise ProblemFileError(problem.path, "model.ee_frame", str(exc)) from None
     bound = problem.bind(servicer)
     dynamics = SymbolicDynamics(servicer.model)
     formulation = formulation_for(servicer, dynamics)

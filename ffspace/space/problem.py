@@ -211,7 +211,7 @@ class EETarget:
 def _finite3(values: Any, what: str) -> np.ndarray:
     arr = np.asarray(values, dtype=float).ravel()
     if arr.size != 3 or not np.all(np.isfinite(arr)):
-        raise ModelError(f"{what}: expected three finite numbers, got {list(np.ravel(values))}")
+        raise ModelError(f"{what}: expected three finite numbers, got {[float(x) for x in np.ravel(values)]}")
     return arr
 
 
