@@ -13,6 +13,7 @@ written, ``status`` says what happened), 2 on bad input.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -43,6 +44,9 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
                         help="override the file's formulation (reduced: base translation eliminated "
                              "by momentum conservation)")
     parser.add_argument("--solver", default=None, help="NLP solver: ipopt, sqp-proxqp or snopt")
+    parser.add_argument("--backend", choices=("own", "pinocchio"), default=None,
+                        help="override the file's [model] backend: the dynamics from ffspace's own "
+                             "transcription or from Pinocchio's C++ algorithms on casadi::SX (compiled once)")
     parser.add_argument("--guess", metavar="DIR", default=None,
                         help="start from a previous results directory (or its trajectory.csv) of the same "
                              "servicer, e.g. the least-effort motion before a least-disturbance solve")
@@ -89,6 +93,8 @@ def run(args: argparse.Namespace) -> int:
         changes["nlp_solver"] = args.solver
     if changes:
         problem = problem.with_solver(**changes)
+    if args.backend is not None:
+        problem = dataclasses.replace(problem, backend=args.backend)
     guess = None
     if args.guess is not None:
         source = Path(args.guess)
@@ -103,7 +109,8 @@ def run(args: argparse.Namespace) -> int:
         bound = context.bound
         formulation = bound.solver.formulation if servicer.base_kind == "planar" else "spatial"
         say(f"problem {args.problem}: {servicer.base_kind} base, objective {problem.objective.name}, "
-            f"tf = {problem.tf:g} s, {formulation} formulation, {problem.solver.nlp_solver}")
+            f"tf = {problem.tf:g} s, {formulation} formulation, {problem.solver.nlp_solver}, "
+            f"{context.dynamics.backend} dynamics")
         result = solve(problem, context=context, progress=say, guess=guess)
         baseline = None
         if servicer.base_kind == "planar" and not args.no_plots:
@@ -118,6 +125,7 @@ def run(args: argparse.Namespace) -> int:
           f"base attitude final {rec['attitude']['final_rad']:.6f} rad, "
           f"peak {rec['attitude']['max_abs_rad']:.6f} rad; "
           f"verified {rec['verified']} (max state error {_fmt(ver['max_state_error'])}); "
+          f"{rec['backend']} dynamics; "
           f"build {rec['timing']['build_s'] + context.build_s:.2f} s, solve {rec['timing']['solve_s']:.2f} s, "
           f"process {time.perf_counter() - start:.2f} s -> {args.out}")
     return _exit_status(result)

@@ -96,7 +96,10 @@ def load_context(problem: SpaceProblem, servicer: ServicerModel | None = None) -
     ProblemFileError
         If the problem does not fit the servicer (see :meth:`SpaceProblem.bind`).
     ChoiceError
-        If the problem's formulation is not one of the base kind's.
+        If the problem's formulation is not one of the base kind's, or its backend unknown.
+    ExporterBuildError
+        With ``problem.backend == "pinocchio"``, if the exporter cannot be built
+        (e.g. no C++ compiler; see :class:`ffspace.dynamics.SymbolicDynamics`).
     """
     from ..dynamics import SymbolicDynamics
     from ..model import load_servicer
@@ -105,7 +108,7 @@ def load_context(problem: SpaceProblem, servicer: ServicerModel | None = None) -
     if servicer is None:
         servicer = load_servicer(problem.urdf, base=problem.base, ee_frame=problem.ee_frame)
     bound = problem.bind(servicer)
-    dynamics = SymbolicDynamics(servicer.model)
+    dynamics = SymbolicDynamics(servicer.model, backend=problem.backend)
     formulation = formulation_for(servicer, dynamics)
     _check_formulation(formulation, bound)
     return SpaceContext(servicer=servicer, dynamics=dynamics, formulation=formulation, bound=bound,
@@ -186,6 +189,9 @@ class SpaceSolution:
                 "history": mesh_history,
             },
             "metrics": motion.metrics(),
+            # the implementation of the dynamics this solve used (the context's, which may
+            # differ from self.problem.backend when a caller passed its own context)
+            "backend": self.context.dynamics.backend,
             **self.context.formulation.record(self.space_ocp),
         }
         if self.checks:

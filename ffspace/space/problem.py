@@ -26,6 +26,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..model import ServicerModel
 
 __all__ = [
+    "BACKENDS",
     "BaselineOptions",
     "BoundProblem",
     "ConstraintOptions",
@@ -47,6 +48,10 @@ PLANAR_BASE_TWIST_KEYS = ("vx", "vy", "omega")
 SPATIAL_BASE_POSE_KEYS = ("x", "y", "z", "qx", "qy", "qz", "qw")
 
 _IDENTITY_POSE = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+
+#: Dynamics backends a problem file may name (``[model] backend``; as
+#: :data:`ffspace.dynamics.BACKENDS`, repeated here so that reading a file needs no CasADi import).
+BACKENDS = ("own", "pinocchio")
 
 #: NLP back ends a problem file may name (``[solver] nlp_solver``).
 NLP_SOLVERS = ("ipopt", "sqp-proxqp", "sqpmethod-proxqp", "snopt")
@@ -232,6 +237,10 @@ class SpaceProblem:
         Floating-base kind to add to a plain arm URDF, or ``None``.
     ee_frame
         End-effector frame name, or ``None`` for the model's default.
+    backend
+        Implementation of the dynamics (``[model] backend``, one of :data:`BACKENDS`):
+        ``"own"`` (ffspace's transcription) or ``"pinocchio"`` (Pinocchio's C++
+        algorithms on ``casadi::SX``, see :class:`ffspace.dynamics.SymbolicDynamics`).
     t0, tf
         Time horizon, s.
     objective
@@ -281,6 +290,7 @@ class SpaceProblem:
     regularisation: float | None = None
     solver: SolverOptions = SolverOptions()
     baseline: BaselineOptions = BaselineOptions()
+    backend: str = "own"
 
     def with_objective(self, objective: str | ObjectiveSpec) -> SpaceProblem:
         """Return a copy with another objective.

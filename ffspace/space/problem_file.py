@@ -10,7 +10,8 @@ The schema (all tables but ``[model]``, ``[time]``, ``[initial]`` and
 ``[final]`` are optional)::
 
     [model]      urdf = "path, relative to the file"; base = "planar" (only
-                 for a plain arm URDF); ee_frame = "frame name"
+                 for a plain arm URDF); ee_frame = "frame name";
+                 backend = "own" | "pinocchio" (the dynamics' implementation)
     [time]       t0 = 0.0; tf = 4.0, or tf = [2.0, 6.0] for a free final time
     [objective]  name = "shoulder" | "base_com" | "attitude" | "effort" | "time" |
                  "shoulder + 0.1*effort" ...; or weights = {shoulder = 1.0, ...};
@@ -47,6 +48,7 @@ from typing import Any
 from ..errors import ChoiceError, ModelError, ProblemFileError
 from .objectives import ObjectiveSpec, parse_objective
 from .problem import (
+    BACKENDS,
     NLP_SOLVERS,
     PLANAR_BASE_POSE_KEYS,
     PLANAR_BASE_TWIST_KEYS,
@@ -171,7 +173,7 @@ def parse_problem(raw: dict, path: Path | None = None, base_dir: Path | None = N
     base_dir = base_dir if base_dir is not None else (path.parent if path else Path.cwd())
     _check_keys(raw, _TOP_KEYS, path, "")
     model = _table(raw, "model", path, "")
-    _check_keys(model, {"urdf", "base", "ee_frame"}, path, "model.")
+    _check_keys(model, {"urdf", "base", "ee_frame", "backend"}, path, "model.")
     if "urdf" not in model or not isinstance(model["urdf"], str):
         raise ProblemFileError(path, "model.urdf", "missing: the path of the servicer URDF")
     urdf = Path(model["urdf"])
@@ -184,6 +186,9 @@ def parse_problem(raw: dict, path: Path | None = None, base_dir: Path | None = N
         raise ChoiceError("model.base", base, ["planar", "spatial"], path=path)
     if "ee_frame" in model and not isinstance(model["ee_frame"], str):
         raise ProblemFileError(path, "model.ee_frame", f"expected a frame name, got {model['ee_frame']!r}")
+    backend = model.get("backend", "own")
+    if backend not in BACKENDS:
+        raise ChoiceError("model.backend", backend, BACKENDS, path=path)
 
     t0, tf, tf_bounds = _time(raw, path)
 
@@ -244,7 +249,7 @@ def parse_problem(raw: dict, path: Path | None = None, base_dir: Path | None = N
                                   for unit in [{"kp": "N/m", "kd": "N s/m", "settle_tolerance": "m"}[k]]})
 
     return SpaceProblem(
-        path=path, urdf=urdf, base=base, ee_frame=model.get("ee_frame"), t0=t0, tf=tf,
+        path=path, urdf=urdf, base=base, ee_frame=model.get("ee_frame"), backend=backend, t0=t0, tf=tf,
         objective=objective, initial=initial, final=final, torque_bounds=torque,
         position_bounds=position, rate_bounds=rate, ee_target=_target(raw, path), tf_bounds=tf_bounds,
         constraints=_constraints(raw, path), normalise=normalise, regularisation=regularisation, solver=solver,
