@@ -131,3 +131,25 @@ def test_spatial_servicer_solves_to_the_same_optimum_with_both_backends(tmp_path
         assert result.record()["backend"] == backend
         objectives[backend] = float(result.solution.objective)
     assert abs(objectives["pinocchio"] - objectives["own"]) <= 1e-8 * objectives["own"]
+
+
+def test_sweep_points_follow_the_files_backend_key(pinocchio_exporter):
+    """The sweep adapter reads the point's problem file as the CLI does: ``model.backend`` included."""
+    import re
+
+    from ffspace.errors import FFSpaceError
+    from ffspace.sweep import parse_sweep
+    from ffspace.sweep._solve import check_problem_texts, solve_point
+    from ffspace.sweep.tasks import bundle_files, point_problem_text
+
+    quick = {"objective.name": "effort", "solver.intervals": 8, "solver.degree": 8, "solver.max_mesh_iterations": 2}
+    spec = parse_sweep({"sweep": {"problem": str(PAPER)}, "set": {**quick, "model.backend": "pinocchio"}})
+    files = bundle_files(spec)
+    text = point_problem_text(spec, {})
+    assert re.search(r'backend = "pinocchio"', text)
+    row = solve_point(text, files, solution_files=True)
+    assert row["status"] == "optimal"
+    assert json.loads(row["files"]["solution.json"])["backend"] == "pinocchio"
+    bad = parse_sweep({"sweep": {"problem": str(PAPER)}, "set": {"model.backend": "numeric"}})
+    with pytest.raises(FFSpaceError, match=r"point 0: .*unknown model\.backend 'numeric'"):
+        check_problem_texts([point_problem_text(bad, {})], files)
