@@ -17,10 +17,12 @@ Three tables of medians over ``--repeat`` runs:
    ``aba_derivatives`` (own: AD of forward dynamics; pinocchio: Pinocchio's analytical
    ``computeABADerivatives``);
 2. **NLP** per backend and robot: model build s (``load_context``: URDF, dynamics,
-   formulation), NLP build s and solve s (solution.json's ``build_s``/``solve_s``, all
-   meshes), IPOPT iterations (summed over meshes), meshes, the optimum J, and the SX
-   instructions and time per evaluation (one node, in a map of 200) of the per-node
-   constraint Jacobian and Lagrangian Hessian the transcription differentiates
+   formulation; the own backend builds its expressions lazily, during the transcription,
+   so they count in NLP s), NLP build s and solve s (solution.json's ``build_s``/``solve_s``,
+   all meshes), the CPU s of the whole ``solve`` call (this process; less sensitive than
+   wall time to other load on a shared machine), IPOPT iterations (summed over meshes),
+   meshes, the optimum J, and the SX instructions and time per evaluation (one node, in a
+   map of 200) of the per-node constraint Jacobian and Lagrangian Hessian the transcription differentiates
    (:mod:`ffspace.ocp._derivatives`; the NLP evaluates them once per LG point and
    iteration);
 3. **analytical ABA derivatives in the NLP** (spatial robots): the same solve with the
@@ -231,11 +233,13 @@ def _node_functions_with(dynamics: SymbolicDynamics | None, mode: str,
 # -- tables 2 and 3: the NLP ---------------------------------------------------------------
 
 def _solve_rows(problem: Any, context: Any, repeat: int, patch: Callable[[dict[str, int]], Any]) -> dict[str, Any]:
-    builds, solves, counts = [], [], {}
+    builds, solves, cpus, counts = [], [], [], {}
     rec: dict[str, Any] = {}
     for _ in range(repeat):
         with patch(counts):
+            cpu0 = time.process_time()
             result = solve(problem, context)
+            cpus.append(time.process_time() - cpu0)
         rec = result.record()
         builds.append(rec["timing"]["build_s"])
         solves.append(rec["timing"]["solve_s"])
@@ -246,19 +250,22 @@ def _solve_rows(problem: Any, context: Any, repeat: int, patch: Callable[[dict[s
     v[-2:] = (problem.t0, problem.tf)
     return {"status": rec["status"], "J": rec["objective"], "meshes": rec["mesh"]["iterations"],
             "iters": sum(int(h["nlp_iterations"]) for h in history), "build_s": statistics.median(builds),
-            "solve_s": statistics.median(solves), "jac": counts["jac"], "hess": counts["hess"],
+            "solve_s": statistics.median(solves), "cpu_s": statistics.median(cpus),
+            "jac": counts["jac"], "hess": counts["hess"],
             "jac_us": _per_eval_us(jac, [v, 0.5], max(repeat, 5)),
             "hess_us": _per_eval_us(hess, [v, 0.5, rng.standard_normal(n_mult)], max(repeat, 5))}
 
 
 def _print_row(robot: str, label: str, model_s: float | None, row: dict[str, Any]) -> None:
     model = "-" if model_s is None else f"{model_s:.3f}"
-    print(f"{robot:<7s} {label:<19s} {model:>8s} {row['build_s']:>8.3f} {row['solve_s']:>8.3f} {row['iters']:>6d} "
+    print(f"{robot:<7s} {label:<19s} {model:>8s} {row['build_s']:>8.3f} {row['solve_s']:>8.3f} {row['cpu_s']:>7.2f} "
+          f"{row['iters']:>6d} "
           f"{row['meshes']:>6d} {row['J']:>19.12g} {row['jac']:>9d} {row['jac_us']:>8.1f} {row['hess']:>9d} "
           f"{row['hess_us']:>8.1f}  {row['status']}", flush=True)
 
 
-NLP_HEADER = (f"{'robot':<7s} {'backend / node':<19s} {'model s':>8s} {'NLP s':>8s} {'solve s':>8s} {'iters':>6s} "
+NLP_HEADER = (f"{'robot':<7s} {'backend / node':<19s} {'model s':>8s} {'NLP s':>8s} {'solve s':>8s} {'CPU s':>7s} "
+              f"{'iters':>6s} "
               f"{'meshes':>6s} {'J':>19s} {'jac n_in':>9s} {'jac us':>8s} {'hess n_in':>9s} {'hess us':>8s}  status")
 
 
