@@ -24,7 +24,8 @@ Three tables of medians over ``--repeat`` runs:
    meshes, the optimum J, and the SX instructions and time per evaluation (one node, in a
    map of 200) of the per-node constraint Jacobian and Lagrangian Hessian the transcription differentiates
    (:mod:`ffspace.ocp._derivatives`; the NLP evaluates them once per LG point and
-   iteration);
+   iteration), and CasADi's accounting of the CPU s spent in the NLP's constraint Jacobian
+   (``jac_g s``) and Lagrangian Hessian (``hess s``) callbacks of the last mesh's solve;
 3. **analytical ABA derivatives in the NLP** (spatial robots): the same solve with the
    node Jacobian's forward-dynamics rows taken from the pinocchio backend's
    ``aba_derivatives`` (``jac``; for the own backend too: its dynamics, Pinocchio's
@@ -233,7 +234,7 @@ def _node_functions_with(dynamics: SymbolicDynamics | None, mode: str,
 # -- tables 2 and 3: the NLP ---------------------------------------------------------------
 
 def _solve_rows(problem: Any, context: Any, repeat: int, patch: Callable[[dict[str, int]], Any]) -> dict[str, Any]:
-    builds, solves, cpus, counts = [], [], [], {}
+    builds, solves, cpus, jac_cpu, hess_cpu, counts = [], [], [], [], [], {}
     rec: dict[str, Any] = {}
     for _ in range(repeat):
         with patch(counts):
@@ -241,6 +242,10 @@ def _solve_rows(problem: Any, context: Any, repeat: int, patch: Callable[[dict[s
             result = solve(problem, context)
             cpus.append(time.process_time() - cpu0)
         rec = result.record()
+        # CasADi's own accounting of the last mesh's NLP: CPU s inside the constraint Jacobian
+        # and the Lagrangian Hessian callbacks (the only parts table 3 changes)
+        jac_cpu.append(float(result.solution.stats.get("t_proc_nlp_jac_g", float("nan"))))
+        hess_cpu.append(float(result.solution.stats.get("t_proc_nlp_hess_l", float("nan"))))
         builds.append(rec["timing"]["build_s"])
         solves.append(rec["timing"]["solve_s"])
     history = rec["mesh"]["history"]
@@ -251,6 +256,7 @@ def _solve_rows(problem: Any, context: Any, repeat: int, patch: Callable[[dict[s
     return {"status": rec["status"], "J": rec["objective"], "meshes": rec["mesh"]["iterations"],
             "iters": sum(int(h["nlp_iterations"]) for h in history), "build_s": statistics.median(builds),
             "solve_s": statistics.median(solves), "cpu_s": statistics.median(cpus),
+            "jac_g_cpu_s": statistics.median(jac_cpu), "hess_cpu_s": statistics.median(hess_cpu),
             "jac": counts["jac"], "hess": counts["hess"],
             "jac_us": _per_eval_us(jac, [v, 0.5], max(repeat, 5)),
             "hess_us": _per_eval_us(hess, [v, 0.5, rng.standard_normal(n_mult)], max(repeat, 5))}
@@ -261,12 +267,13 @@ def _print_row(robot: str, label: str, model_s: float | None, row: dict[str, Any
     print(f"{robot:<7s} {label:<19s} {model:>8s} {row['build_s']:>8.3f} {row['solve_s']:>8.3f} {row['cpu_s']:>7.2f} "
           f"{row['iters']:>6d} "
           f"{row['meshes']:>6d} {row['J']:>19.12g} {row['jac']:>9d} {row['jac_us']:>8.1f} {row['hess']:>9d} "
-          f"{row['hess_us']:>8.1f}  {row['status']}", flush=True)
+          f"{row['hess_us']:>8.1f} {row['jac_g_cpu_s']:>7.3f} {row['hess_cpu_s']:>7.3f}  {row['status']}", flush=True)
 
 
 NLP_HEADER = (f"{'robot':<7s} {'backend / node':<19s} {'model s':>8s} {'NLP s':>8s} {'solve s':>8s} {'CPU s':>7s} "
               f"{'iters':>6s} "
-              f"{'meshes':>6s} {'J':>19s} {'jac n_in':>9s} {'jac us':>8s} {'hess n_in':>9s} {'hess us':>8s}  status")
+              f"{'meshes':>6s} {'J':>19s} {'jac n_in':>9s} {'jac us':>8s} {'hess n_in':>9s} {'hess us':>8s} "
+              f"{'jac_g s':>7s} {'hess s':>7s}  status")
 
 
 def main() -> int:
