@@ -49,8 +49,9 @@ SPATIAL_BASE_POSE_KEYS = ("x", "y", "z", "qx", "qy", "qz", "qw")
 
 _IDENTITY_POSE = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
 
-#: Dynamics backends a problem file may name (``[model] backend``; as
-#: :data:`ffspace.dynamics.BACKENDS`, repeated here so that reading a file needs no CasADi import).
+#: Dynamics backends a problem file may name (``[model] backend``): the same as
+#: :data:`ffspace.dynamics.BACKENDS` (a test checks it), repeated so that reading a problem
+#: file does not import the dynamics package.
 BACKENDS = ("own", "pinocchio")
 
 #: NLP back ends a problem file may name (``[solver] nlp_solver``).
