@@ -37,10 +37,19 @@ def test_backend_key_is_read_and_defaults_to_own():
     assert load_problem(PAPER).backend == "own"
 
 
-def test_problem_file_backends_are_the_dynamics_ones():
+def test_problem_file_and_cli_backends_are_the_dynamics_ones():
+    import argparse
+
+    from ffspace.commands import solve as solve_command
     from ffspace.dynamics import BACKENDS as DYNAMICS_BACKENDS
 
     assert BACKENDS == DYNAMICS_BACKENDS
+    parser = argparse.ArgumentParser()
+    subparsers = parser.add_subparsers()
+    solve_command.add_parser(subparsers)
+    assert parser.parse_args(["solve", "p.toml", "--out", "d"]).backend is None  # the file decides
+    (choices,) = [a.choices for a in subparsers.choices["solve"]._actions if a.dest == "backend"]
+    assert tuple(choices) == DYNAMICS_BACKENDS
 
 
 @pytest.mark.parametrize("value", ["Pinocchio", "casadi", 1, True])
