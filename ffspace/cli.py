@@ -37,13 +37,15 @@ class _Parser(argparse.ArgumentParser):
     Python 3.11's argparse takes ``-1e-05`` (and ``-inf``) in a list such as
     ``--v 0 -1e-05`` for an unknown option; no ffspace option looks like a
     number, so any token that reads as one is a value (a non-finite one is
-    then refused by the command with a message).
+    then refused by the command with a message); so is a negative multiple
+    of pi (``-pi/2``), which angle options accept.
     """
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
         self._negative_number_matcher = re.compile(
-            r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
+            r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$"
+            r"|^-((\d+(\.\d*)?|\.\d+)\*?)?pi(/\d+(\.\d*)?)?$", re.IGNORECASE)
 
 
 @contextlib.contextmanager

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
 import pytest
 
 from ffspace.cli import main
@@ -85,3 +88,18 @@ def test_mount_holds_a_gripper_joint_fixed(erd_arm_urdfs, tmp_path, capsys):
                str(tmp_path / "bad.urdf")])
     err = capsys.readouterr().err
     assert rc == 2 and "joint 'panda_wrist': no movable joint of that name to hold fixed; movable joints:" in err
+
+
+def test_mount_rpy_takes_multiples_of_pi(erd_arm_urdfs, tmp_path, capsys):
+    # the spellings a problem file accepts, negative ones included (argparse took -pi/2 for an option)
+    common = ["mount", str(erd_arm_urdfs["ur5"]), "--base-mass", "300", "--base-inertia", "50", "50", "50",
+              "--mount-xyz", "0", "0", "0.5", "--spatial"]
+    assert main(common + ["--mount-rpy", "0", "-pi/2", "0.25*pi", "-o", str(tmp_path / "a.urdf")]) == 0
+    assert main(common + ["--mount-rpy", "0", str(-math.pi / 2), str(math.pi / 4), "-o", str(tmp_path / "b.urdf")]) == 0
+    a, b = (load_servicer(tmp_path / name) for name in ("a.urdf", "b.urdf"))
+    assert np.allclose(a.model.jointPlacements[2].rotation, b.model.jointPlacements[2].rotation, atol=1e-12)
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as exit_info:
+        main(common + ["--mount-rpy", "0", "pi/zero", "0", "-o", str(tmp_path / "c.urdf")])
+    assert exit_info.value.code == 2
+    assert "multiple of pi such as 'pi/2'" in capsys.readouterr().err

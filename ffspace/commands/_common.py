@@ -6,7 +6,44 @@ import json
 import sys
 from typing import Any
 
-__all__ = ["add_base_argument", "print_json"]
+__all__ = ["add_base_argument", "angle_rad", "print_json"]
+
+
+def angle_rad(text: str) -> float:
+    """An argparse type: a number of radians, or a multiple of pi such as ``pi/2`` or ``-0.25*pi``.
+
+    Parameters
+    ----------
+    text
+        The command-line token.
+
+    Returns
+    -------
+    float
+        The angle, rad.
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        If it is neither (the same spellings as a problem file's angles).
+    """
+    import argparse
+
+    from ..errors import ProblemFileError
+    from ..space.problem_file import _angle
+
+    try:
+        return _angle(float(text) if _is_float(text) else text, None, "angle")
+    except ProblemFileError as exc:
+        raise argparse.ArgumentTypeError(exc.problem) from None
+
+
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def add_base_argument(parser) -> None:

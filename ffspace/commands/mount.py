@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import argparse
 
+from ._common import angle_rad
+
 __all__ = ["add_parser", "run"]
 
 
@@ -40,9 +42,10 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     parser.add_argument("--mount-xyz", type=float, nargs=3, required=True,
                         metavar=("X", "Y", "Z"),
                         help="arm root position in the base frame, from the base CM, m")
-    parser.add_argument("--mount-rpy", type=float, nargs=3, default=(0.0, 0.0, 0.0),
+    parser.add_argument("--mount-rpy", type=angle_rad, nargs=3, default=(0.0, 0.0, 0.0),
                         metavar=("R", "P", "Y"),
-                        help="arm root orientation in the base frame (roll pitch yaw), rad")
+                        help="arm root orientation in the base frame (roll pitch yaw), rad; "
+                             "multiples of pi as in problem files (pi/2, -pi/2, 0.25*pi)")
     kind = parser.add_mutually_exclusive_group(required=True)
     kind.add_argument("--planar", dest="base_kind", action="store_const", const="planar",
                       help="planar base: motion in the world x-y plane")
