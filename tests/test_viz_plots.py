@@ -56,3 +56,13 @@ def test_axes_carry_units(tmp_path, monkeypatch):
         assert "(" in xlabel and xlabel.endswith(")"), xlabel
         assert "(" in ylabel and ylabel.endswith(")"), ylabel
         assert any(u in ylabel for u in ("(N m)", "(rad)", "(m)")), ylabel
+
+
+def test_far_torque_bounds_do_not_flatten_the_curves():
+    from ffspace.viz.plots import visible_bounds
+
+    # SO-ARM100: 0.02 N m torques, 35 N m limits -- not drawn; the paper's 3 N m at 3 N m -- drawn
+    assert visible_bounds([35.0], 0.02) == []
+    assert visible_bounds([3.0], 3.0) == [3.0]
+    assert visible_bounds([1.0, 100.0], 0.5) == [1.0]
+    assert visible_bounds([5.0], 0.0) == [5.0]

@@ -13,6 +13,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 if TYPE_CHECKING:  # pragma: no cover
     from ..space.motion import Motion, SpatialMotion
 
@@ -30,6 +32,7 @@ __all__ = [
     "plot_baseline_attitude",
     "plot_baseline_reaction_torque",
     "plot_attitude_overlay",
+    "visible_bounds",
     "write_paper_figures",
 ]
 
@@ -65,8 +68,10 @@ def _pyplot():
 def _finish(fig, ax, path: str | Path, title: str) -> Path:
     ax.set_title(title)
     ax.grid(True, alpha=0.3)
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend()
+    handles = ax.get_legend_handles_labels()[0]
+    if handles:
+        # a 7-joint arm's legend would cover the curves in one column
+        ax.legend(fontsize="small", ncol=2 if len(handles) > 4 else 1)
     # fixed margins (in inches, so the same on every figure size) instead of
     # tight_layout, which draws the figure once more just to measure it
     w, h = fig.get_size_inches()
@@ -116,8 +121,38 @@ def plot_joint_torques(motion: Motion, path: str | Path, joint_names: Sequence[s
     names = joint_names or [f"joint {i + 1}" for i in range(motion.tau.shape[1])]
     curves = [(motion.t, motion.tau[:, i], {"label": f"tau_{i + 1} ({name})"}) for i, name in enumerate(names)]
     bounds = sorted(set(float(b) for b in tau_max)) if tau_max is not None else []
-    return _plot_over_time(path, curves, "joint torque (N m)", f"Joint control torques ({motion.label})",
-                           hlines=[level for b in bounds for level in (b, -b)])
+    drawn = visible_bounds(bounds, float(np.max(np.abs(motion.tau))) if motion.tau.size else 0.0)
+    title = f"Joint control torques ({motion.label})"
+    if len(drawn) < len(bounds):
+        title = f"Joint control torques ({motion.label}; bounds to {max(bounds):.3g} N m off scale)"
+    return _plot_over_time(path, curves, "joint torque (N m)", title,
+                           hlines=[level for b in drawn for level in (b, -b)])
+
+
+def visible_bounds(bounds: Sequence[float], peak: float, ratio: float = 5.0) -> list[float]:
+    """The torque bounds worth drawing: those within ``ratio`` times the torques' peak.
+
+    A URDF's effort limits are often far above what a slow manoeuvre uses
+    (an SO-ARM100 moving with 0.02 N m against 35 N m limits); drawn, they set
+    the axis and flatten every curve into a line.
+
+    Parameters
+    ----------
+    bounds
+        Torque bounds, N m (positive).
+    peak
+        Largest absolute torque of the motion, N m.
+    ratio
+        How far above the peak a bound may be and still be drawn.
+
+    Returns
+    -------
+    list of float
+        The bounds to draw.
+    """
+    if peak <= 0.0:
+        return list(bounds)
+    return [b for b in bounds if b <= ratio * peak]
 
 
 def plot_end_effector_path(motions: Motion | Sequence[Motion], path: str | Path) -> Path:
