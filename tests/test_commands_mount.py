@@ -103,3 +103,41 @@ def test_mount_rpy_takes_multiples_of_pi(erd_arm_urdfs, tmp_path, capsys):
         main(common + ["--mount-rpy", "0", "pi/zero", "0", "-o", str(tmp_path / "c.urdf")])
     assert exit_info.value.code == 2
     assert "multiple of pi such as 'pi/2'" in capsys.readouterr().err
+
+
+def test_held_joints_sit_where_the_movable_joint_would_put_them(erd_arm_urdfs, tmp_path, capsys):
+    # a revolute joint held at 0.7 rad and a prismatic finger held at 0.02 m: every link lands exactly
+    # where the full arm puts it with those joint values
+    import pinocchio as pin
+
+    common = ["mount", str(erd_arm_urdfs["panda"]), "--base-mass", "300", "--base-inertia", "50", "50", "50",
+              "--mount-xyz", "0", "0", "0.5", "--spatial"]
+    assert main(common + ["-o", str(tmp_path / "full.urdf")]) == 0
+    kept = [f"panda_joint{i}" for i in (1, 2, 3, 5, 6, 7)]
+    assert main(common + [a for j in kept for a in ("--arm-joint", j)]
+                + ["--fixed-joint", "panda_joint4=-0.7", "--fixed-joint", "panda_finger_joint1=0.02",
+                   "-o", str(tmp_path / "held.urdf")]) == 0
+    full, held = load_servicer(tmp_path / "full.urdf"), load_servicer(tmp_path / "held.urdf")
+    assert held.arm_joint_names == tuple(kept)
+    rng = np.random.default_rng(1)
+    values = dict(zip(kept, rng.uniform(-1, 1, len(kept))))
+    values.update({"panda_joint4": -0.7, "panda_finger_joint1": 0.02, "panda_finger_joint2": 0.0})
+    placements = []
+    for servicer in (full, held):
+        model = servicer.model
+        q = pin.neutral(model)
+        for name in servicer.arm_joint_names:
+            q[model.joints[model.getJointId(name)].idx_q] = values[name]
+        data = model.createData()
+        pin.framesForwardKinematics(model, data, q)
+        placements.append({f.name: data.oMf[i] for i, f in enumerate(model.frames)
+                           if f.name in ("panda_link7", "panda_hand", "panda_leftfinger", "panda_rightfinger")})
+    for name, placement in placements[0].items():
+        assert placements[1][name].isApprox(placement, 1e-10), name
+    # the mass held fixed stays on the arm
+    assert sum(i.mass for i in held.model.inertias) == pytest.approx(sum(i.mass for i in full.model.inertias))
+    capsys.readouterr()
+    with pytest.raises(SystemExit):
+        main(common + ["--fixed-joint", "=1", "-o", str(tmp_path / "bad.urdf")])
+    assert main(common + ["--arm-joint", "panda_joint9", "-o", str(tmp_path / "bad.urdf")]) == 2
+    assert "no movable joint of that name to keep" in capsys.readouterr().err

@@ -53,12 +53,24 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
                       help="spatial (free-flying) base")
     parser.add_argument("--mesh-dir", action="append", default=[], metavar="DIR",
                         help="a further folder the arm's meshes may come from (repeatable)")
-    parser.add_argument("--fixed-joint", action="append", default=[], metavar="JOINT",
-                        help="hold this movable joint of the arm at zero, e.g. a gripper's jaw "
+    parser.add_argument("--fixed-joint", action="append", default=[], metavar="JOINT[=VALUE]",
+                        type=_held_joint,
+                        help="hold this movable joint of the arm at zero, or at VALUE (rad or m; pi/2 "
+                             "spellings as in problem files), e.g. a gripper's jaw or a torso "
                              "(repeatable); its link's mass stays on the arm")
+    parser.add_argument("--arm-joint", action="append", default=None, metavar="JOINT",
+                        help="keep only these movable joints (repeatable), e.g. one arm of a humanoid; "
+                             "every other movable joint is held at zero or at its --fixed-joint value")
     parser.add_argument("-o", "--output", required=True, metavar="SERVICER.urdf",
                         help="the servicer URDF to write")
     parser.set_defaults(func=run)
+
+
+def _held_joint(text: str) -> tuple[str, float]:
+    name, _, value = text.partition("=")
+    if not name:
+        raise argparse.ArgumentTypeError(f"expected JOINT or JOINT=VALUE, got {text!r}")
+    return name, angle_rad(value) if value else 0.0
 
 
 def run(args: argparse.Namespace) -> int:
@@ -92,7 +104,8 @@ def run(args: argparse.Namespace) -> int:
         base_kind=args.base_kind,
         base_size=args.base_size,
         mesh_dirs=args.mesh_dir,
-        fixed_joints=args.fixed_joint,
+        fixed_joints=dict(args.fixed_joint),
+        arm_joints=args.arm_joint,
     )
     servicer = load_servicer(out_path)
     print(

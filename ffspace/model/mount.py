@@ -18,7 +18,7 @@ import math
 import os
 import warnings
 import xml.etree.ElementTree as ET
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -179,14 +179,40 @@ def _joint_element(name: str, jtype: str, parent: str, child: str, xyz, rpy) -> 
     return joint
 
 
-def _hold_fixed(robot: ET.Element, joint_names: Sequence[str]) -> None:
-    """Make the named joints ``fixed`` at their origin (q = 0), dropping what only movable joints have."""
+def _hold_fixed(robot: ET.Element, held: dict[str, float]) -> None:
+    """Make the named joints ``fixed`` at the given positions, dropping what only movable joints have.
+
+    The held position is folded into the joint's origin: a revolute joint's
+    origin turns by the angle about its axis, a prismatic one's moves along it,
+    so the child link sits exactly where the movable joint would put it.
+    """
     for joint in robot.iter("joint"):
-        if joint.get("name") in joint_names:
-            joint.set("type", "fixed")
-            for tag in ("axis", "limit", "dynamics", "mimic", "safety_controller", "calibration"):
-                for child in joint.findall(tag):
-                    joint.remove(child)
+        name = joint.get("name")
+        if name not in held:
+            continue
+        value = float(held[name])
+        if value != 0.0:
+            axis_elem = joint.find("axis")
+            axis = np.array([float(x) for x in (axis_elem.get("xyz", "1 0 0") if axis_elem is not None
+                                                 else "1 0 0").split()])
+            axis = axis / np.linalg.norm(axis)
+            origin = joint.find("origin")
+            if origin is None:
+                origin = ET.SubElement(joint, "origin")
+            xyz = np.array([float(x) for x in origin.get("xyz", "0 0 0").split()])
+            rpy = np.array([float(x) for x in origin.get("rpy", "0 0 0").split()])
+            if joint.get("type") == "prismatic":
+                motion_xyz, motion_rpy = axis * value, np.zeros(3)
+            else:
+                motion_xyz = np.zeros(3)
+                motion_rpy = np.array(pin.rpy.matrixToRpy(pin.AngleAxis(value, axis).matrix()))
+            new_xyz, new_rpy = _compose(xyz, rpy, motion_xyz, motion_rpy)
+            origin.set("xyz", _triple(new_xyz))
+            origin.set("rpy", _triple(new_rpy))
+        joint.set("type", "fixed")
+        for tag in ("axis", "limit", "dynamics", "mimic", "safety_controller", "calibration"):
+            for child in joint.findall(tag):
+                joint.remove(child)
 
 
 def mount_arm(
@@ -200,7 +226,8 @@ def mount_arm(
     base_kind: str = "planar",
     base_size: Sequence[float] | None = None,
     mesh_dirs: Sequence[str | os.PathLike[str]] = (),
-    fixed_joints: Sequence[str] = (),
+    fixed_joints: Sequence[str] | Mapping[str, float] = (),
+    arm_joints: Sequence[str] | None = None,
 ) -> Path:
     """Write a servicer URDF: the arm mounted on a free-floating spacecraft base.
 
@@ -238,8 +265,12 @@ def mount_arm(
         Further folders the arm's meshes may come from (see
         :class:`ffspace.model.meshes.MeshPolicy`).
     fixed_joints
-        Movable joints of the arm to hold at their zero position (made
-        ``fixed``), e.g. a gripper's jaws: their links' mass stays on the arm.
+        Movable joints of the arm to hold (made ``fixed``), e.g. a gripper's
+        jaws: their links' mass stays on the arm.  Names hold them at zero; a
+        mapping ``{name: position}`` (rad or m) holds them there instead.
+    arm_joints
+        The movable joints to keep (e.g. one arm of a humanoid); every other
+        movable joint is held at zero, or at its ``fixed_joints`` position.
 
     Returns
     -------
@@ -294,11 +325,22 @@ def mount_arm(
                 "or load this file directly as a servicer",
             )
     movable = [joint.name for joint in tree.joints if joint.type != "fixed"]
-    for name in fixed_joints:
+    held = dict(fixed_joints) if isinstance(fixed_joints, Mapping) else {name: 0.0 for name in fixed_joints}
+    for name in held:
         if name not in movable:
             raise UrdfError(arm_urdf, f"joint {name!r}",
                             f"no movable joint of that name to hold fixed; movable joints: {', '.join(movable)}")
-    if not set(movable) - set(fixed_joints):
+        if not math.isfinite(held[name]):
+            raise UrdfError(arm_urdf, f"joint {name!r}", f"cannot be held at {held[name]!r}")
+    if arm_joints is not None:
+        for name in arm_joints:
+            if name not in movable:
+                raise UrdfError(arm_urdf, f"joint {name!r}",
+                                f"no movable joint of that name to keep; movable joints: {', '.join(movable)}")
+            if name in held:
+                raise UrdfError(arm_urdf, f"joint {name!r}", "both kept (arm joint) and held fixed")
+        held.update({name: 0.0 for name in movable if name not in arm_joints and name not in held})
+    if not set(movable) - set(held):
         raise UrdfError(arm_urdf, "<robot>", "no movable joint: there is no arm to mount")
 
     # A massless root link called "world" stands for the ground: it becomes
@@ -337,7 +379,7 @@ def mount_arm(
     robot = _servicer_tree(
         tree, drop_root, xyz, rpy, base_kind, float(base_mass_kg), inertia_diag, size
     )
-    _hold_fixed(robot, fixed_joints)
+    _hold_fixed(robot, held)
     _rewrite_mesh_paths(robot, arm_urdf, out_dir, mesh_dirs)
     ET.indent(robot, space="  ")
     text = ET.tostring(robot, encoding="unicode")
