@@ -167,3 +167,55 @@ def test_ctrl_c_keeps_finished_rows_and_the_rerun_completes(client, tmp_path):
     summary = run_sweep(load_sweep(sweep), out, client=client, progress=False, plots=False, say=lambda _s: None)
     assert summary.skipped == len(kept) and summary.solved == 3 - len(kept)
     assert sorted(r["task_id"] for r in rows_of(out)) == sorted(t.task_id for t in sweep_tasks(load_sweep(sweep)))
+
+
+def test_map_preset_on_a_6dof_base(client, tmp_path):
+    """``ffspace map``'s sweep for a 3-DoF arm on a free-flying base: final joint pairs as axes, same path as planar."""
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_space_formulations_spatial import ARM_URDF
+
+    from ffspace.commands.map import PAPER_MESH, PAPER_OBJECTIVE, map_sweep_data, parse_grid
+    from ffspace.model.mount import mount_arm
+    from ffspace.sweep.plots import point_summary
+
+    (tmp_path / "arm3.urdf").write_text(ARM_URDF)
+    mount_arm(tmp_path / "arm3.urdf", 40.0, (1.5, 2.0, 2.5), (0.1, 0.0, 0.3), out_path=tmp_path / "servicer.urdf",
+              base_kind="spatial")
+    problem = tmp_path / "problem.toml"
+    problem.write_text("""
+[model]
+urdf = "servicer.urdf"
+[time]
+tf = 3.0
+[objective]
+name = "effort"
+[initial]
+joints = { j1 = 0.0, j2 = 0.3, j3 = -0.6 }
+[final]
+joints = { j1 = 1.0, j2 = -0.4, j3 = 0.5 }
+joint_rates = { j1 = 0.0, j2 = 0.0, j3 = 0.0 }
+[bounds]
+torque = { j1 = 4.0, j2 = 4.0, j3 = 4.0 }
+[solver]
+intervals = 3
+degree = 6
+max_mesh_iterations = 1
+""")
+    axes = parse_grid("final.joints.j1=0.5:1.0:2", "--x"), parse_grid("final.joints.j3=-0.2:0.5:2", "--y")
+    paper = map_sweep_data(problem, *axes)
+    assert paper["set"] == {"objective.name": PAPER_OBJECTIVE, **PAPER_MESH}
+    data = map_sweep_data(problem, *axes, objective="attitude_final + 0.01*effort")
+    assert data["set"] == {"objective.name": "attitude_final + 0.01*effort"}  # the file's [solver] applies as is
+    data = map_sweep_data(problem, *axes, objective="attitude_final + 0.01*effort",
+                          settings=[("solver.max_mesh_iterations", 6)])
+    spec = parse_sweep(data)
+    summary = run_sweep(spec, tmp_path / "map", client=client, progress=False, say=lambda _s: None)
+    assert summary.solved == 4 and (tmp_path / "map" / "map.png").stat().st_size > 5000
+    points = point_summary(summary.rows, spec.axis_keys)
+    assert sorted(p["values"] for p in points) == [(0.5, -0.2), (0.5, 0.5), (1.0, -0.2), (1.0, 0.5)]
+    assert all(p["kind"] == "verified" for p in points), [(p["values"], p["best"]) for p in points]
+    attitudes = [p["attitude_deg"] for p in points]
+    # each target is its own problem: the base turns by different amounts, more for the longer j1 move
+    assert len({round(a, 6) for a in attitudes}) == 4 and all(a > 0 for a in attitudes)
+    by = {p["values"]: p["attitude_deg"] for p in points}
+    assert by[(1.0, -0.2)] > by[(0.5, -0.2)]

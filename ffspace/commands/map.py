@@ -6,13 +6,30 @@ A preset of ``ffspace sweep``: for a grid of two keys of the problem file
 in the problem's tf, as DIR/map.png (points without a verified solution
 marked), with the same results table, resumption and Dask options as
 ``ffspace sweep``.  The generated sweep file is DIR/sweep.toml.
+
+Planar and 6-DoF bases alike: for a spatial servicer the axes are its joints'
+keys, e.g. ``--x final.joints.shoulder_pan_joint=-1.5:1.5:6 --y
+final.joints.elbow_joint=0.25:2.75:6`` (the problem file then gives every final
+joint and no ``[target]``), or end-effector target coordinates.  Without
+``--objective`` every point minimises ``attitude_final + 1e-5*effort`` on the
+finer mesh of ``ffspace reproduce`` (tolerance 1e-7, up to 20 meshes): the
+paper robot's preset.  With ``--objective`` only the objective is set, and the
+problem file's ``[solver]`` table (or ffspace's defaults) and its ``[objective]
+regularisation`` apply, e.g. ``--objective attitude_final`` for the least final
+attitude with ffspace's default regularisation on any arm.
 """
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
-__all__ = ["add_parser", "run", "parse_grid", "parse_setting"]
+__all__ = ["add_parser", "run", "parse_grid", "parse_setting", "map_sweep_data", "PAPER_OBJECTIVE"]
+
+#: The objective of every point without ``--objective``: least terminal attitude, as ``ffspace reproduce``.
+PAPER_OBJECTIVE = "attitude_final + 1e-5*effort"
+#: ... and its mesh settings (the terminal-attitude optimum of the paper problem verifies only on a finer mesh).
+PAPER_MESH = {"solver.tolerance": 1e-7, "solver.max_mesh_iterations": 20}
 
 
 def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -33,8 +50,9 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     parser.add_argument("--seed", type=int, default=0, help="seed of the random starts")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="settings",
                         help="override a key on every point, e.g. --set time.tf=4 (repeatable)")
-    parser.add_argument("--objective", default="attitude_final + 1e-5*effort",
-                        help="objective of every point (default: least terminal attitude, as ffspace reproduce)")
+    parser.add_argument("--objective", default=None,
+                        help=f"objective of every point (default: {PAPER_OBJECTIVE!r} with tolerance 1e-7 and up to "
+                             "20 meshes, as ffspace reproduce; a given objective sets nothing else)")
     parser.add_argument("--timeout", type=float, default=300.0, metavar="S", help="per-task time limit, s")
     add_cluster_arguments(parser)
     parser.set_defaults(func=run)
@@ -77,24 +95,52 @@ def parse_setting(text: str) -> tuple[str, object]:
         return key, value
 
 
+def map_sweep_data(problem: str | Path, x: tuple[str, dict], y: tuple[str, dict], *, objective: str | None = None,
+                   settings: list[tuple[str, object]] | None = None, starts: int = 1, seed: int = 0,
+                   timeout_s: float = 300.0) -> dict:
+    """The sweep file (as data) that ``ffspace map`` writes: two grid axes and the objective.
+
+    One path for every base: nothing here depends on the servicer; the sweep
+    checks the keys against the problem file when it is loaded.
+
+    Parameters
+    ----------
+    problem
+        The base problem file.
+    x, y
+        ``(key, axis)`` of the two axes, as :func:`parse_grid` returns them.
+    objective
+        Objective of every point; ``None``: :data:`PAPER_OBJECTIVE` with
+        :data:`PAPER_MESH` (a given objective sets no solver keys).
+    settings
+        ``(key, value)`` overrides applied to every point, after the objective's.
+    starts, seed, timeout_s
+        ``[sweep]`` keys (initial guesses per point, their seed, per-task time limit in s).
+
+    Returns
+    -------
+    dict
+        ``{"sweep": ..., "set": ..., "axes": ...}`` for :func:`ffspace.sweep.parse_sweep`.
+    """
+    fixed: dict[str, object]
+    if objective is None:
+        fixed = {"objective.name": PAPER_OBJECTIVE, **PAPER_MESH}
+    else:
+        fixed = {"objective.name": objective}
+    fixed.update(dict(settings or []))
+    return {"sweep": {"problem": str(Path(problem).resolve()), "starts": starts, "seed": seed, "timeout_s": timeout_s},
+            "set": fixed, "axes": {x[0]: x[1], y[0]: y[1]}}
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``ffspace map``: the least attitude change over a grid of two keys; the exit status."""
-    from pathlib import Path
-
     from ..sweep import load_sweep, run_sweep
     from ..sweep._toml import dumps
     from .sweep import report
 
-    xkey, xaxis = parse_grid(args.x, "--x")
-    ykey, yaxis = parse_grid(args.y, "--y")
-    fixed = {"objective.name": args.objective}
-    if "attitude_final" in args.objective:
-        # as ffspace reproduce: the terminal-attitude optimum verifies only on a finer mesh
-        fixed.update({"solver.tolerance": 1e-7, "solver.max_mesh_iterations": 20})
-    fixed.update(dict(parse_setting(s) for s in args.settings))
-    data = {"sweep": {"problem": str(Path(args.problem).resolve()), "starts": args.starts, "seed": args.seed,
-                      "timeout_s": args.timeout},
-            "set": fixed, "axes": {xkey: xaxis, ykey: yaxis}}
+    data = map_sweep_data(args.problem, parse_grid(args.x, "--x"), parse_grid(args.y, "--y"),
+                          objective=args.objective, settings=[parse_setting(s) for s in args.settings],
+                          starts=args.starts, seed=args.seed, timeout_s=args.timeout)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "sweep.toml"
