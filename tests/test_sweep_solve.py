@@ -108,3 +108,48 @@ max_mesh_iterations = 1
     assert abs(line["objective"] - rand["objective"]) < 1e-6 * line["objective"]
     assert line["nlp_iterations"] != rand["nlp_iterations"]
     assert {"solution.json", "trajectory.csv"} <= set(rand["files"])
+
+
+def test_warm_up_problem_is_feasible_whatever_the_task(tmp_path):
+    """The worker's warm-up (outside the time limit) holds still: an infeasible task cannot keep it busy."""
+    import sys
+    import tomllib
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_space_formulations_spatial import ARM_URDF
+
+    from ffspace.model.mount import mount_arm
+    from ffspace.sweep.tasks import warm_up_problem_text
+
+    (tmp_path / "arm3.urdf").write_text(ARM_URDF)
+    mount_arm(tmp_path / "arm3.urdf", 40.0, (1.5, 2.0, 2.5), (0.1, 0.0, 0.3), out_path=tmp_path / "servicer.urdf",
+              base_kind="spatial")
+    # a far move in 0.3 s on 0.01 N m with the base held to 1e-6 rad: no motion does it
+    task = """
+[model]
+urdf = "robot.urdf"
+[time]
+tf = 0.3
+[objective]
+name = "attitude_final"
+[initial]
+joints = { j1 = 0.0, j2 = 0.3, j3 = -0.6 }
+[final]
+joints = { j1 = 2.5, j2 = -1.4, j3 = 1.5 }
+joint_rates = { j1 = 0.0, j2 = 0.0, j3 = 0.0 }
+[constraints]
+attitude_final_max = 1e-6
+[bounds]
+torque = { j1 = 0.01, j2 = 0.01, j3 = 0.01 }
+[solver]
+intervals = 3
+degree = 6
+"""
+    warm = tomllib.loads(warm_up_problem_text(task))
+    assert warm["final"]["joints"] == warm["initial"]["joints"] == {"j1": 0.0, "j2": 0.3, "j3": -0.6}
+    assert "constraints" not in warm and warm["objective"] == {"name": "effort", "regularisation": 0}
+    assert warm["bounds"] == tomllib.loads(task)["bounds"] and warm["solver"]["max_mesh_iterations"] == 1
+    files = {"robot.urdf": (tmp_path / "servicer.urdf").read_bytes()}
+    row = solve_point(warm_up_problem_text(task), files)
+    assert row["status"] == "optimal" and row["nlp_iterations"] < 20 and row["objective"] < 1e-8
+    assert row["attitude_final_rad"] < 1e-8

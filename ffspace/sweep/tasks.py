@@ -26,7 +26,8 @@ from . import _toml
 from .spec import SweepSpec, apply_overrides
 
 __all__ = ["URDF_NAME", "THREAD_ENV", "bundle_files", "point_problem_text", "run_task", "run_remote",
-           "single_thread_env", "TaskTimeout"]
+           "single_thread_env", "TaskTimeout", "warm_up_problem_text"]
+
 
 #: Name of the URDF inside a task's folder.
 URDF_NAME = "robot.urdf"
@@ -244,11 +245,14 @@ def _warm_up(payload: dict[str, Any]) -> float:
     only imported the modules, every child loads the IPOPT plugin and fills the solver's
     lazily built state again, which doubled the CPU time of a 0.8 s solve (1.6 s against
     0.8 s, ``benchmarks/bench_sweep.py``).  One first-mesh solve in the parent, once per
-    robot, makes every later child start warm.  A failure here is ignored: the task
-    itself reports it.  Returns the seconds spent (0 when already warm).
+    robot, makes every later child start warm.  The problem solved is
+    :func:`warm_up_problem_text` of the task's, a motion that is feasible whatever the
+    task asks: the warm-up runs in the worker, outside the time limit, and an
+    infeasible task's first mesh kept a UR5 worker busy for over 13 minutes.  A
+    failure here is ignored: the task itself reports it.  Returns the seconds spent
+    (0 when already warm).
     """
     import hashlib
-    import tomllib
 
     t0 = time.perf_counter()
     _warm_imports()
@@ -259,12 +263,51 @@ def _warm_up(payload: dict[str, Any]) -> float:
     try:
         from ._solve import solve_point
 
-        data = tomllib.loads(payload["problem"])
-        data.setdefault("solver", {})["max_mesh_iterations"] = 1
-        solve_point(_toml.dumps(data), payload["files"], 0, 0)
+        solve_point(warm_up_problem_text(payload["problem"]), payload["files"], 0, 0)
     except Exception:  # noqa: BLE001 - only a warm-up; the task's own run reports any problem
         pass
     return time.perf_counter() - t0
+
+
+def warm_up_problem_text(problem_toml_text: str) -> str:
+    """The warm-up's problem: the task's robot, mesh and solver, holding still for one mesh.
+
+    The same model, formulation, tf, bounds and mesh settings as the task (so the same
+    dynamics are built and the same solver plugin loaded), but the least effort to stay
+    at the initial joint angles, at rest, with no ``[target]`` and no ``[constraints]``:
+    feasible for any task, and solved in a few IPOPT iterations.
+
+    Parameters
+    ----------
+    problem_toml_text
+        The task's problem file (TOML text).
+
+    Returns
+    -------
+    str
+        The warm-up's problem file (TOML text).
+
+    Raises
+    ------
+    tomllib.TOMLDecodeError
+        If the text is not TOML (the warm-up ignores it; the task reports it).
+    """
+    import tomllib
+
+    data = tomllib.loads(problem_toml_text)
+    data.setdefault("solver", {})["max_mesh_iterations"] = 1
+    data["objective"] = {"name": "effort", "regularisation": 0}
+    data.pop("constraints", None)
+    data.pop("target", None)
+    initial = data.get("initial")
+    if isinstance(initial, dict) and isinstance(initial.get("joints"), dict):
+        rest = {name: 0.0 for name in initial["joints"]}
+        initial["joint_rates"] = dict(rest)
+        final = data.setdefault("final", {})
+        if isinstance(final, dict):
+            final["joints"] = dict(initial["joints"])
+            final["joint_rates"] = dict(rest)
+    return _toml.dumps(data)
 
 
 def _warm_imports() -> None:
