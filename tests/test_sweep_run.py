@@ -93,17 +93,31 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+def _listening_hosts(pids) -> set[str]:
+    """The addresses on which these processes and their children listen for TCP connections."""
+    import psutil
+
+    hosts = set()
+    for pid in pids:
+        parent = psutil.Process(pid)
+        for proc in [parent, *parent.children(recursive=True)]:
+            hosts |= {c.laddr.ip for c in proc.net_connections(kind="tcp") if c.status == psutil.CONN_LISTEN}
+    return hosts
+
+
 def test_existing_cluster_on_loopback(tmp_path):
     port = _free_port()
     env = {**os.environ, "OMP_NUM_THREADS": "1", "DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES": "0"}
+    # --no-dashboard alone still serves HTTP (health, metrics) on 0.0.0.0: bind that to loopback too
+    loopback_http = ["--no-dashboard", "--dashboard-address", "127.0.0.1:0"]
     procs = [subprocess.Popen([str(DASK), "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                               "--no-dashboard"], env=env, start_new_session=True,
+                               *loopback_http], env=env, start_new_session=True,
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
     try:
         for name in ("ext0", "ext1"):
             procs.append(subprocess.Popen(
                 [str(DASK), "worker", f"tcp://127.0.0.1:{port}", "--host", "127.0.0.1", "--nthreads", "1",
-                 "--name", name, "--no-dashboard"], env=env, start_new_session=True,
+                 "--name", name, *loopback_http], env=env, start_new_session=True,
                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         from distributed import Client
 
@@ -117,6 +131,7 @@ def test_existing_cluster_on_loopback(tmp_path):
                 if time.monotonic() > deadline:
                     raise
                 time.sleep(0.5)
+        assert _listening_hosts(p.pid for p in procs) == {"127.0.0.1"}  # the scheduler, nannies and workers
         spec = torque_spec([3.0, 4.0], keep_best=True)
         summary = run_sweep(spec, tmp_path, scheduler=f"tcp://127.0.0.1:{port}", progress=False, plots=False,
                             say=lambda _s: None)
