@@ -221,8 +221,9 @@ max_mesh_iterations = 1
     assert paper["set"] == {"objective.name": PAPER_OBJECTIVE, **PAPER_MESH}
     data = map_sweep_data(problem, *axes, objective="attitude_final + 0.01*effort")
     assert data["set"] == {"objective.name": "attitude_final + 0.01*effort"}  # the file's [solver] applies as is
-    data = map_sweep_data(problem, *axes, objective="attitude_final + 0.01*effort",
-                          settings=[("solver.max_mesh_iterations", 6)])
+    # least effort verifies on the file's one coarse mesh: the cheapest solve that draws a real map
+    data = map_sweep_data(problem, *axes, objective="effort", settings=[("time.tf", 3.0)])
+    assert data["set"] == {"objective.name": "effort", "time.tf": 3.0}
     spec = parse_sweep(data)
     summary = run_sweep(spec, tmp_path / "map", client=client, progress=False, say=lambda _s: None)
     assert summary.solved == 4 and (tmp_path / "map" / "map.png").stat().st_size > 5000
