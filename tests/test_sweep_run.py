@@ -93,17 +93,31 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+def _listening_hosts(pids) -> set[str]:
+    """The addresses on which these processes and their children listen for TCP connections."""
+    import psutil
+
+    hosts = set()
+    for pid in pids:
+        parent = psutil.Process(pid)
+        for proc in [parent, *parent.children(recursive=True)]:
+            hosts |= {c.laddr.ip for c in proc.net_connections(kind="tcp") if c.status == psutil.CONN_LISTEN}
+    return hosts
+
+
 def test_existing_cluster_on_loopback(tmp_path):
     port = _free_port()
     env = {**os.environ, "OMP_NUM_THREADS": "1", "DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES": "0"}
+    # --no-dashboard alone still serves HTTP (health, metrics) on 0.0.0.0: bind that to loopback too
+    loopback_http = ["--no-dashboard", "--dashboard-address", "127.0.0.1:0"]
     procs = [subprocess.Popen([str(DASK), "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                               "--no-dashboard"], env=env, start_new_session=True,
+                               *loopback_http], env=env, start_new_session=True,
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
     try:
         for name in ("ext0", "ext1"):
             procs.append(subprocess.Popen(
                 [str(DASK), "worker", f"tcp://127.0.0.1:{port}", "--host", "127.0.0.1", "--nthreads", "1",
-                 "--name", name, "--no-dashboard"], env=env, start_new_session=True,
+                 "--name", name, *loopback_http], env=env, start_new_session=True,
                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         from distributed import Client
 
@@ -117,6 +131,7 @@ def test_existing_cluster_on_loopback(tmp_path):
                 if time.monotonic() > deadline:
                     raise
                 time.sleep(0.5)
+        assert _listening_hosts(p.pid for p in procs) == {"127.0.0.1"}  # the scheduler, nannies and workers
         spec = torque_spec([3.0, 4.0], keep_best=True)
         summary = run_sweep(spec, tmp_path, scheduler=f"tcp://127.0.0.1:{port}", progress=False, plots=False,
                             say=lambda _s: None)
@@ -167,3 +182,56 @@ def test_ctrl_c_keeps_finished_rows_and_the_rerun_completes(client, tmp_path):
     summary = run_sweep(load_sweep(sweep), out, client=client, progress=False, plots=False, say=lambda _s: None)
     assert summary.skipped == len(kept) and summary.solved == 3 - len(kept)
     assert sorted(r["task_id"] for r in rows_of(out)) == sorted(t.task_id for t in sweep_tasks(load_sweep(sweep)))
+
+
+def test_map_preset_on_a_6dof_base(client, tmp_path):
+    """``ffspace map``'s sweep for a 3-DoF arm on a free-flying base: final joint pairs as axes, same path as planar."""
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_space_formulations_spatial import ARM_URDF
+
+    from ffspace.commands.map import PAPER_MESH, PAPER_OBJECTIVE, map_sweep_data, parse_grid
+    from ffspace.model.mount import mount_arm
+    from ffspace.sweep.plots import point_summary
+
+    (tmp_path / "arm3.urdf").write_text(ARM_URDF)
+    mount_arm(tmp_path / "arm3.urdf", 40.0, (1.5, 2.0, 2.5), (0.1, 0.0, 0.3), out_path=tmp_path / "servicer.urdf",
+              base_kind="spatial")
+    problem = tmp_path / "problem.toml"
+    problem.write_text("""
+[model]
+urdf = "servicer.urdf"
+[time]
+tf = 3.0
+[objective]
+name = "effort"
+[initial]
+joints = { j1 = 0.0, j2 = 0.3, j3 = -0.6 }
+[final]
+joints = { j1 = 1.0, j2 = -0.4, j3 = 0.5 }
+joint_rates = { j1 = 0.0, j2 = 0.0, j3 = 0.0 }
+[bounds]
+torque = { j1 = 4.0, j2 = 4.0, j3 = 4.0 }
+[solver]
+intervals = 3
+degree = 6
+max_mesh_iterations = 1
+""")
+    axes = parse_grid("final.joints.j1=0.5:1.0:2", "--x"), parse_grid("final.joints.j3=-0.2:0.5:2", "--y")
+    paper = map_sweep_data(problem, *axes)
+    assert paper["set"] == {"objective.name": PAPER_OBJECTIVE, **PAPER_MESH}
+    data = map_sweep_data(problem, *axes, objective="attitude_final + 0.01*effort")
+    assert data["set"] == {"objective.name": "attitude_final + 0.01*effort"}  # the file's [solver] applies as is
+    # least effort verifies on the file's one coarse mesh: the cheapest solve that draws a real map
+    data = map_sweep_data(problem, *axes, objective="effort", settings=[("time.tf", 3.0)])
+    assert data["set"] == {"objective.name": "effort", "time.tf": 3.0}
+    spec = parse_sweep(data)
+    summary = run_sweep(spec, tmp_path / "map", client=client, progress=False, say=lambda _s: None)
+    assert summary.solved == 4 and (tmp_path / "map" / "map.png").stat().st_size > 5000
+    points = point_summary(summary.rows, spec.axis_keys)
+    assert sorted(p["values"] for p in points) == [(0.5, -0.2), (0.5, 0.5), (1.0, -0.2), (1.0, 0.5)]
+    assert all(p["kind"] == "verified" for p in points), [(p["values"], p["best"]) for p in points]
+    attitudes = [p["attitude_deg"] for p in points]
+    # each target is its own problem: the base turns by different amounts, more for the longer j1 move
+    assert len({round(a, 6) for a in attitudes}) == 4 and all(a > 0 for a in attitudes)
+    by = {p["values"]: p["attitude_deg"] for p in points}
+    assert by[(1.0, -0.2)] > by[(0.5, -0.2)]
