@@ -72,13 +72,12 @@ class _SQPStats:
 
 
 def _paper(objective: str, solver: str, **settings):
-    from ffspace.space.planner import solve_space_problem
-    from ffspace.space.problem_file import load_problem
+    from ffspace.space import load_problem, solve
 
     problem = load_problem(PAPER, objective=objective).with_solver(nlp_solver=solver, **settings)
     with _SQPStats() as rec:
         start = time.perf_counter()
-        result = solve_space_problem(problem)
+        result = solve(problem)
         wall = time.perf_counter() - start
     sol = result.solution
     return _row(sol, wall, rec, result.status)
@@ -92,12 +91,9 @@ def _row(sol, wall, rec, status):
 
 def _ur5(solver: str):
     import importlib.metadata
-    from dataclasses import replace
 
     from ffspace.cli import main as ffspace_main
-    from ffspace.dynamics import SymbolicDynamics
-    from ffspace.model import load_servicer
-    from ffspace.space.spatial import load_spatial_problem, solve_spatial_problem
+    from ffspace.space import load_context, load_problem, solve
 
     out = Path("/tmp") / "ffspace_bench_sqp_ur5"
     out.mkdir(parents=True, exist_ok=True)
@@ -107,14 +103,12 @@ def _ur5(solver: str):
         arm = Path(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")) / "ur_description/urdf/ur5_robot.urdf"
         ffspace_main(["mount", str(arm), "--base-mass", "100", "--base-inertia", "16", "16", "16",
                       "--mount-xyz", "0", "0", "0.5", "--spatial", "-o", str(urdf)])
-    problem, target, pose0 = load_spatial_problem(ROOT / "examples" / "ur5_servicer.toml", urdf=urdf)
-    servicer = load_servicer(problem.urdf, ee_frame=problem.ee_frame)
-    servicer = replace(servicer, package_dirs=tuple(servicer.package_dirs))
-    dynamics = SymbolicDynamics(servicer.model)
-    problem = problem.with_objective("effort").with_solver(nlp_solver=solver)
+    problem = load_problem(ROOT / "examples" / "ur5_servicer.toml", objective="effort", urdf=urdf)
+    problem = problem.with_solver(nlp_solver=solver)
+    context = load_context(problem)  # model and dynamics: not the solvers' time
     with _SQPStats() as rec:
         start = time.perf_counter()
-        res = solve_spatial_problem(problem, servicer, dynamics, ee_target=target, base_pose0=pose0)
+        res = solve(problem, context)
         wall = time.perf_counter() - start
     return _row(res.solution, wall, rec, res.status)
 

@@ -112,9 +112,13 @@ def _solve_mesh(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, 
     tr = Transcription(problem, mesh, nodes0, scaling=scaling, expand=expand, derivatives=derivatives)
     lam0: np.ndarray | None = None
     lam_x0: np.ndarray | None = None
-    if previous is not None and solver == "ipopt":
+    if previous is not None and solver in ("ipopt", "sqp-proxqp"):
+        # the previous mesh's costates: for the SQP, its first QPs see the
+        # constraints' curvature as at the solution (least-squares multipliers
+        # at the interpolated guess made those QPs indefinite)
         lam0, lam_x0 = tr.warm_multipliers(previous)
-        solver_options = _merge(_IPOPT_WARM, solver_options)
+        if solver == "ipopt":
+            solver_options = _merge(_IPOPT_WARM, solver_options)
     nlp = dict(tr.nlp)
     nlp["expand"] = tr.expand
     if tr.derivatives is not None:

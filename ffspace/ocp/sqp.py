@@ -61,9 +61,16 @@ SQP_DEFAULTS: dict[str, Any] = {
     "delta_init": 1e-4,         # ... else H + delta I, delta from here ...
     "delta_growth": 100.0,      # ... times this per failed try (each costs a QP solve) ...
     "delta_max": 1e8,           # ... up to this (then the iteration fails)
+    "inertia": True,            # delta from inertia tests of the KKT matrix (sparse LU), not failed QPs
+    "inertia_reg": 1e-7,        # -this on the KKT's constraint block: definiteness of H + A'A / this
     "elastic_delta": 1.0,       # still "infeasible" at this delta: a relaxed linearisation
     "qp_rho": 1e-3,             # ProxQP's proximal weight (default 1e-6: 3x the iterations on
                                 # the first QPs, where the Hessian is singular)
+    "qp_mu_eq": (1e-7, 1e-3),   # ProxQP's initial equality penalty (its default 1e-3): in this range,
+                                # qp_mu_factor times the KKT error (stiff near a solution, where the
+                                # warm start is good: 1-3 ProxQP iterations instead of 10-20)
+    "qp_mu_factor": 1e-2,
+    "qp_mu_ratio": 100.0,       # inequality penalty = this times the equality one (ProxQP's 1e-1 : 1e-3)
     "qp_max_iter_in": 20,       # ProxQP inner iterations per outer one (a failing QP fails sooner)
     "armijo": 1e-4,             # sufficient decrease of the merit function
     "merit_noise": 1e-13,       # relative rounding level of the merit function (steps below it pass)
@@ -207,14 +214,15 @@ class ProxqpSQP:
         return self._structure
 
     def _solve(self, x, par, lbx, ubx, lbg, ubg, lam_x, lam_g):
+        import scipy.sparse
         from proxsuite import proxqp
 
         o = self.opts
         t_start = time.perf_counter()
-        times = {"t_eval": 0.0, "t_qp": 0.0, "t_setup": 0.0, "t_convexify": 0.0}
+        times = {"t_eval": 0.0, "t_qp": 0.0, "t_setup": 0.0, "t_convexify": 0.0, "t_inertia": 0.0}
         counts = {"n_qp": 0, "n_qp_iter": 0, "n_qp_cold": 0, "n_soc": 0, "n_soc_accepted": 0,
                   "n_convexified": 0, "n_regularised": 0, "n_short_step_retries": 0, "n_relaxed": 0,
-                  "n_noise_steps": 0, "n_f_eval": 0, "n_deriv_eval": 0}
+                  "n_noise_steps": 0, "n_f_eval": 0, "n_deriv_eval": 0, "n_inertia": 0, "n_convex_global": 0}
         t0 = time.perf_counter()
         st = self._setup_qp(lbx, ubx, lbg, ubg)
         times["t_setup"] += time.perf_counter() - t0
@@ -274,11 +282,13 @@ class ProxqpSQP:
                 Am = st.A.values(Jnz) if n_eq else None
                 Cm = st.C.values(Jnz) if n_in else None
                 if not st.initialised:
-                    qp.init(H, grad, Am, b, Cm, lo, hi, rho=float(o["qp_rho"]))
+                    qp.init(H, grad, Am, b, Cm, lo, hi, rho=float(o["qp_rho"]), mu_eq=mu_eq,
+                            mu_in=mu_eq * float(o["qp_mu_ratio"]))
                     st.initialised = True
                 else:
                     qp.update(H=H, g=grad, A=Am, b=b, C=Cm, l=lo, u=hi,
-                              update_preconditioner=bool(o["update_preconditioner"]))
+                              update_preconditioner=bool(o["update_preconditioner"]), mu_eq=mu_eq,
+                              mu_in=mu_eq * float(o["qp_mu_ratio"]))
             else:  # same matrices, new right-hand sides (second-order correction)
                 qp.update(b=b, l=lo, u=hi)
             # dual warm start: the current multipliers; if that fails (a poor
@@ -310,8 +320,22 @@ class ProxqpSQP:
             return d, lg, lx
 
         def convex_step(Hbase, delta, grad, Jnz, gv, lam_g, lam_x):
-            """The QP step with H + delta I, delta raised until the step shows curvature."""
+            """The QP step with H + delta I, delta chosen by inertia tests before any QP is tried.
+
+            First the smallest delta (0, then delta_init x10) for which H + delta I
+            is positive definite on the null space of the equality rows and the
+            inequality rows active at the current multipliers (the QP's local
+            convexity, which keeps Newton's convergence near a solution); if
+            ProxQP does not solve that QP, the smallest delta (x4) that makes it
+            convex on the whole null space of the equalities, where ProxQP
+            converges whatever its active set; only then larger tries.
+            """
             state["relax"] = 1.0
+            use_inertia = bool(o["inertia"])
+            z_act = np.concatenate([lam_g[in_rows], lam_x[boxed]]) != 0.0
+            if use_inertia:
+                delta = inertia_delta(Hbase, delta, Jnz, z_act, o["delta_init"], 10.0)
+            tried_global = not use_inertia
             while True:
                 delta_now[0] = delta
                 Hq = Hbase.copy()
@@ -334,9 +358,38 @@ class ProxqpSQP:
                             state["relax"] = relax
                             return res, delta
                 counts["n_regularised"] += 1
+                if not tried_global:
+                    tried_global = True
+                    counts["n_convex_global"] += 1
+                    delta = inertia_delta(Hbase, max(delta, o["delta_init"]), Jnz, None, o["delta_init"], 4.0)
+                    continue
                 delta = o["delta_init"] if delta == 0.0 else o["delta_growth"] * delta
                 if delta > o["delta_max"]:
                     return None, delta
+
+        def inertia_delta(Hbase, delta, Jnz, z_act, delta_init, growth):
+            """Smallest delta from ``delta`` on (times ``growth``) with the KKT inertia (n, m).
+
+            ``z_act``: the inequality rows counted as equalities (None: none).
+            """
+            t = time.perf_counter()
+            rows = st.A.values(Jnz) if n_eq else None
+            if z_act is not None and z_act.any() and n_in:
+                act = st.C.values(Jnz)[:, :].tocsr()[np.flatnonzero(z_act)]
+                rows = act if rows is None else scipy.sparse.vstack([rows, act])
+            Hq = Hbase.copy()
+            H_up = st.H.copy()
+            try:
+                while delta <= o["delta_max"]:
+                    counts["n_inertia"] += 1
+                    H_up.data = Hq.copy()
+                    H_up.data[st.diag_free] += delta
+                    if _inertia_ok(H_up, rows, float(o["inertia_reg"])):
+                        return delta
+                    delta = delta_init if delta == 0.0 else growth * delta
+                return delta
+            finally:
+                times["t_inertia"] += time.perf_counter() - t
 
         def line_search(d, nu, viol, lam_g_qp, lam_x_qp, Jnz):
             """Armijo on the l1 merit function, with a second-order correction of the full step."""
@@ -413,6 +466,9 @@ class ProxqpSQP:
             # hides the decrease of the merit function near a solution)
             qp_eps = float(np.clip(min(o["qp_eps_factor"] * max(pr_inf, du_inf), 0.01 * pr_inf),
                                    o["qp_eps_abs"], 1e-6))
+            mu_lo, mu_hi = (float(v) for v in o["qp_mu_eq"])
+            mu_eq = float(np.clip(o["qp_mu_factor"] * max(pr_inf, du_inf), mu_lo, mu_hi))
+            qp.settings.default_mu_eq, qp.settings.default_mu_in = mu_eq, mu_eq * float(o["qp_mu_ratio"])
             t = time.perf_counter()
             Hbase, changed = st.convex_hessian(Hnz, o["convexify"], o["eig_floor"])
             times["t_convexify"] += time.perf_counter() - t
@@ -577,6 +633,36 @@ class _QPStructure:
             H[P[rows]] = np.einsum("kij,kj,klj->kil", Vb, w2, Vb)
             changed = True
         return H, changed
+
+
+def _inertia_ok(H_triu, rows, reg: float) -> bool:
+    """Whether ``[[H, J'], [J, -reg I]]`` has inertia ``(n, m, 0)``: ``H + J'J / reg`` positive definite.
+
+    A sparse LU with diagonal pivots only (SuperLU, symmetric mode): its
+    pivots are then the ``D`` of an ``LDL'``, whose signs give the inertia
+    (Sylvester).  A factorisation that had to pivot off the diagonal (a zero
+    pivot) or is singular counts as "no": more regularisation settles it.
+    """
+    import scipy.sparse
+    import scipy.sparse.linalg
+
+    n = H_triu.shape[0]
+    H = H_triu + H_triu.T - scipy.sparse.diags(H_triu.diagonal())
+    if rows is None or rows.shape[0] == 0:
+        K = H.tocsc()
+        m = 0
+    else:
+        m = rows.shape[0]
+        K = scipy.sparse.bmat([[H, rows.T], [rows, -reg * scipy.sparse.eye(m)]], format="csc")
+    try:
+        lu = scipy.sparse.linalg.splu(K, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                                      options={"SymmetricMode": True})
+    except RuntimeError:  # exactly singular
+        return False
+    if not np.array_equal(lu.perm_r, lu.perm_c):
+        return False
+    pivots = lu.U.diagonal()
+    return int(np.count_nonzero(pivots > 0.0)) == n and int(np.count_nonzero(pivots < 0.0)) == m
 
 
 def _sym_mult(H_triu, d: np.ndarray) -> np.ndarray:
