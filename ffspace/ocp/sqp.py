@@ -636,33 +636,29 @@ class _QPStructure:
 
 
 def _inertia_ok(H_triu, rows, reg: float) -> bool:
-    """Whether ``[[H, J'], [J, -reg I]]`` has inertia ``(n, m, 0)``: ``H + J'J / reg`` positive definite.
+    """Whether ``H + J'J / reg`` is positive definite (the KKT matrix ``[[H, J'], [J, -reg I]]`` has inertia (n, m, 0)).
 
-    A sparse LU with diagonal pivots only (SuperLU, symmetric mode): its
-    pivots are then the ``D`` of an ``LDL'``, whose signs give the inertia
-    (Sylvester).  A factorisation that had to pivot off the diagonal (a zero
-    pivot) or is singular counts as "no": more regularisation settles it.
+    ``H`` on the null space of ``J`` is then positive definite (for ``reg``
+    small), which is the QP's convexity on that subspace; the matrix is what
+    ProxQP factorises with its stiffest penalty.  A sparse LU with diagonal
+    pivots only (SuperLU, symmetric mode) has positive pivots exactly when the
+    matrix is positive definite; a pivot that is not positive, or one that
+    forced an off-diagonal pivot (zero), means it is not.
     """
     import scipy.sparse
     import scipy.sparse.linalg
 
-    n = H_triu.shape[0]
-    H = H_triu + H_triu.T - scipy.sparse.diags(H_triu.diagonal())
-    if rows is None or rows.shape[0] == 0:
-        K = H.tocsc()
-        m = 0
-    else:
-        m = rows.shape[0]
-        K = scipy.sparse.bmat([[H, rows.T], [rows, -reg * scipy.sparse.eye(m)]], format="csc")
+    M = H_triu + H_triu.T - scipy.sparse.diags(H_triu.diagonal())
+    if rows is not None and rows.shape[0]:
+        M = M + (rows.T @ rows) / reg
     try:
-        lu = scipy.sparse.linalg.splu(K, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+        lu = scipy.sparse.linalg.splu(M.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                                       options={"SymmetricMode": True})
     except RuntimeError:  # exactly singular
         return False
     if not np.array_equal(lu.perm_r, lu.perm_c):
         return False
-    pivots = lu.U.diagonal()
-    return int(np.count_nonzero(pivots > 0.0)) == n and int(np.count_nonzero(pivots < 0.0)) == m
+    return bool(np.all(lu.U.diagonal() > 0.0))
 
 
 def _sym_mult(H_triu, d: np.ndarray) -> np.ndarray:
