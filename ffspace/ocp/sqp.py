@@ -64,8 +64,9 @@ SQP_DEFAULTS: dict[str, Any] = {
     "inertia": True,            # delta from inertia tests of the KKT matrix (sparse LU), not failed QPs
     "inertia_reg": 1e-7,        # -this on the KKT's constraint block: definiteness of H + A'A / this
     "elastic_delta": 1.0,       # still "infeasible" at this delta: a relaxed linearisation
-    "qp_rho": 1e-3,             # ProxQP's proximal weight (default 1e-6: 3x the iterations on
-                                # the first QPs, where the Hessian is singular)
+    "qp_rho": (1e-6, 1e-3),     # ProxQP's proximal weight (its default 1e-6): in this range, 10 x the
+                                # equality penalty (1e-3 far from a solution, where the Hessian can be
+                                # singular: 3x fewer iterations; 1e-6 near one: 1-2 iterations per QP)
     "qp_mu_eq": (1e-7, 1e-3),   # ProxQP's initial equality penalty (its default 1e-3): in this range,
                                 # qp_mu_factor times the KKT error (stiff near a solution, where the
                                 # warm start is good: 1-3 ProxQP iterations instead of 10-20)
@@ -282,12 +283,12 @@ class ProxqpSQP:
                 Am = st.A.values(Jnz) if n_eq else None
                 Cm = st.C.values(Jnz) if n_in else None
                 if not st.initialised:
-                    qp.init(H, grad, Am, b, Cm, lo, hi, rho=float(o["qp_rho"]), mu_eq=mu_eq,
+                    qp.init(H, grad, Am, b, Cm, lo, hi, rho=rho, mu_eq=mu_eq,
                             mu_in=mu_eq * float(o["qp_mu_ratio"]))
                     st.initialised = True
                 else:
                     qp.update(H=H, g=grad, A=Am, b=b, C=Cm, l=lo, u=hi,
-                              update_preconditioner=bool(o["update_preconditioner"]), mu_eq=mu_eq,
+                              update_preconditioner=bool(o["update_preconditioner"]), rho=rho, mu_eq=mu_eq,
                               mu_in=mu_eq * float(o["qp_mu_ratio"]))
             else:  # same matrices, new right-hand sides (second-order correction)
                 qp.update(b=b, l=lo, u=hi)
@@ -468,6 +469,7 @@ class ProxqpSQP:
                                    o["qp_eps_abs"], 1e-6))
             mu_lo, mu_hi = (float(v) for v in o["qp_mu_eq"])
             mu_eq = float(np.clip(o["qp_mu_factor"] * max(pr_inf, du_inf), mu_lo, mu_hi))
+            rho = float(np.clip(10.0 * mu_eq, *(float(v) for v in o["qp_rho"])))
             qp.settings.default_mu_eq, qp.settings.default_mu_in = mu_eq, mu_eq * float(o["qp_mu_ratio"])
             t = time.perf_counter()
             Hbase, changed = st.convex_hessian(Hnz, o["convexify"], o["eig_floor"])
