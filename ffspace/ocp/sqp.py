@@ -37,6 +37,7 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
+import numpy.typing as npt
 
 from ..errors import SolverError
 
@@ -85,8 +86,16 @@ SQP_DEFAULTS: dict[str, Any] = {
 
 _INF = 1e20  # ProxQP takes large finite values for absent bounds
 
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+BoolArray = npt.NDArray[np.bool_]
+#: A SciPy sparse matrix (SciPy ships no type information).
+Sparse = Any
+#: One QP's step and multipliers: ``(d, lam_g, lam_x)``.
+QPStep = tuple[FloatArray, FloatArray, FloatArray]
 
-def _csc_from_sparsity(sp: ca.Sparsity, values: np.ndarray):
+
+def _csc_from_sparsity(sp: ca.Sparsity, values: FloatArray) -> Sparse:
     import scipy.sparse
 
     colind, row = sp.get_ccs()
@@ -118,12 +127,12 @@ class _Stacked:
         self.is_ident = tags < 0
         self.shape = full.shape
 
-    def values(self, nz: np.ndarray):
+    def values(self, nz: FloatArray) -> Sparse:
         m = self.matrix
         m.data = np.where(self.is_ident, 1.0, nz[self.src]) if self.src.size else m.data
         return m
 
-    def mask(self):
+    def mask(self) -> Sparse:
         out = self.matrix.copy()
         out.data = np.ones_like(out.data)
         return out.astype(bool)
@@ -151,7 +160,7 @@ class ProxqpSQP:
         An unknown option.
     """
 
-    def __init__(self, nlp: dict, options: dict | None = None, verbose: bool = False):
+    def __init__(self, nlp: dict[str, Any], options: dict[str, Any] | None = None, verbose: bool = False):
         nlp = dict(nlp)
         unknown = sorted(set(options or {}) - set(SQP_DEFAULTS))
         if unknown:
@@ -183,16 +192,16 @@ class ProxqpSQP:
         self._structure: _QPStructure | None = None
 
     # ---- casadi.Function-like surface ------------------------------------------------------
-    def stats(self) -> dict:
+    def stats(self) -> dict[str, Any]:
         """Statistics of the last call (``return_status``, ``success``, ``iter_count``, QP counts/times)."""
         return dict(self._stats)
 
-    def __call__(self, x0=None, p=None, lbx=None, ubx=None, lbg=None, ubg=None, lam_x0=None,
-                 lam_g0=None) -> dict[str, ca.DM]:
+    def __call__(self, x0: Any = None, p: Any = None, lbx: Any = None, ubx: Any = None, lbg: Any = None,
+                 ubg: Any = None, lam_x0: Any = None, lam_g0: Any = None) -> dict[str, Any]:
         """Solve from ``x0``; the arguments and results of a CasADi ``nlpsol`` call."""
         n, m = self.nx, self.ng
 
-        def vec(v, size, fill):
+        def vec(v: Any, size: int, fill: float) -> FloatArray:
             if v is None:
                 return np.full(size, fill, dtype=float)
             a = np.asarray(v, dtype=float).ravel()
@@ -207,14 +216,15 @@ class ProxqpSQP:
         return self._solve(x, par, lbx, ubx, lbg, ubg, lam_x, lam_g)
 
     # ---- the method --------------------------------------------------------------------------
-    def _setup_qp(self, lbx, ubx, lbg, ubg) -> "_QPStructure":
+    def _setup_qp(self, lbx: FloatArray, ubx: FloatArray, lbg: FloatArray, ubg: FloatArray) -> "_QPStructure":
         """The QP structure for these bounds (built once, reused while the bounds stay the same)."""
         key = (lbx.tobytes(), ubx.tobytes(), lbg.tobytes(), ubg.tobytes())
         if self._structure is None or self._structure.key != key:
             self._structure = _QPStructure(key, self, lbx, ubx, lbg, ubg)
         return self._structure
 
-    def _solve(self, x, par, lbx, ubx, lbg, ubg, lam_x, lam_g):
+    def _solve(self, x: FloatArray, par: FloatArray, lbx: FloatArray, ubx: FloatArray, lbg: FloatArray,
+               ubg: FloatArray, lam_x: FloatArray, lam_g: FloatArray) -> dict[str, Any]:
         import scipy.sparse
         from proxsuite import proxqp
 
@@ -236,17 +246,18 @@ class ProxqpSQP:
         ubg_i = np.where(np.isfinite(ubg[in_rows]), ubg[in_rows], _INF)
         Jsp = self.jac_sp
 
-        def f_g(xv):
+        def f_g(xv: FloatArray) -> tuple[float, FloatArray]:
             t = time.perf_counter()
             fv, gv = self._fg(xv, par)
             times["t_eval"] += time.perf_counter() - t
             counts["n_f_eval"] += 1
             return float(fv), np.asarray(gv, dtype=float).ravel()
 
-        def violation(gv):
+        def violation(gv: FloatArray) -> FloatArray:
             return np.maximum(np.maximum(lbg - gv, gv - ubg), 0.0)
 
-        def derivatives(xv, lam):
+        def derivatives(xv: FloatArray,
+                        lam: FloatArray) -> tuple[float, FloatArray, FloatArray, FloatArray, FloatArray]:
             t = time.perf_counter()
             fv, grad = self._grad_f(xv, par)
             gv, jac = self._jac_g(xv, par)
@@ -256,7 +267,7 @@ class ProxqpSQP:
             return (float(fv), np.asarray(grad, dtype=float).ravel(), np.asarray(gv, dtype=float).ravel(),
                     np.asarray(jac.nonzeros()), np.asarray(hess.nonzeros()))
 
-        def rhs(gv, relax=1.0):
+        def rhs(gv: FloatArray, relax: float = 1.0) -> tuple[FloatArray | None, FloatArray | None, FloatArray | None]:
             # relax < 1: only that fraction of each violation is to be removed
             # (Powell's relaxation; d = 0 is feasible for relax = 0)
             lo_g, hi_g = lbg_i - gv[in_rows], ubg_i - gv[in_rows]
@@ -267,7 +278,7 @@ class ProxqpSQP:
             hi = np.concatenate([hi_g, ubx_b - x[boxed]])
             return (b if n_eq else None), (lo if n_in else None), (hi if n_in else None)
 
-        def qp_run(y0, z0):
+        def qp_run(y0: FloatArray, z0: FloatArray) -> bool:
             t = time.perf_counter()
             qp.solve(np.zeros(self.nx), y0, z0)
             times["t_qp"] += time.perf_counter() - t
@@ -276,7 +287,8 @@ class ProxqpSQP:
             return qp.results.info.status in (proxqp.QPSolverOutput.PROXQP_SOLVED,
                                               proxqp.QPSolverOutput.PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE)
 
-        def qp_solve(H, grad, Jnz, gv, lam_g_now, lam_x_now, new_matrices, relax=1.0):
+        def qp_solve(H: Sparse, grad: FloatArray, Jnz: FloatArray, gv: FloatArray, lam_g_now: FloatArray,
+                     lam_x_now: FloatArray, new_matrices: bool, relax: float = 1.0) -> QPStep | None:
             """Step and QP multipliers (lam_g, lam_x); None if ProxQP did not solve it."""
             b, lo, hi = rhs(gv, relax)
             if new_matrices:
@@ -320,7 +332,8 @@ class ProxqpSQP:
             lx[boxed] = z[in_rows.size:]
             return d, lg, lx
 
-        def convex_step(Hbase, delta, grad, Jnz, gv, lam_g, lam_x):
+        def convex_step(Hbase: FloatArray, delta: float, grad: FloatArray, Jnz: FloatArray, gv: FloatArray,
+                        lam_g: FloatArray, lam_x: FloatArray) -> tuple[QPStep | None, float]:
             """The QP step with H + delta I, delta chosen by inertia tests before any QP is tried.
 
             First the smallest delta (0, then delta_init x10) for which H + delta I
@@ -368,7 +381,8 @@ class ProxqpSQP:
                 if delta > o["delta_max"]:
                     return None, delta
 
-        def inertia_delta(Hbase, delta, Jnz, z_act, delta_init, growth):
+        def inertia_delta(Hbase: FloatArray, delta: float, Jnz: FloatArray, z_act: BoolArray | None,
+                          delta_init: float, growth: float) -> float:
             """Smallest delta from ``delta`` on (times ``growth``) with the KKT inertia (n, m).
 
             ``z_act``: the inequality rows counted as equalities (None: none).
@@ -392,7 +406,8 @@ class ProxqpSQP:
             finally:
                 times["t_inertia"] += time.perf_counter() - t
 
-        def line_search(d, nu, viol, lam_g_qp, lam_x_qp, Jnz):
+        def line_search(d: FloatArray, nu: float, viol: FloatArray, lam_g_qp: FloatArray, lam_x_qp: FloatArray,
+                        Jnz: FloatArray) -> tuple[bool, float, FloatArray | None]:
             """Armijo on the l1 merit function, with a second-order correction of the full step."""
             theta = float(viol.sum())
             phi0 = fx + nu * theta
@@ -469,7 +484,8 @@ class ProxqpSQP:
                                    o["qp_eps_abs"], 1e-6))
             mu_lo, mu_hi = (float(v) for v in o["qp_mu_eq"])
             mu_eq = float(np.clip(o["qp_mu_factor"] * max(pr_inf, du_inf), mu_lo, mu_hi))
-            rho = float(np.clip(10.0 * mu_eq, *(float(v) for v in o["qp_rho"])))
+            rho_lo, rho_hi = (float(v) for v in o["qp_rho"])
+            rho = float(np.clip(10.0 * mu_eq, rho_lo, rho_hi))
             qp.settings.default_mu_eq, qp.settings.default_mu_in = mu_eq, mu_eq * float(o["qp_mu_ratio"])
             t = time.perf_counter()
             Hbase, changed = st.convex_hessian(Hnz, o["convexify"], o["eig_floor"])
@@ -514,6 +530,7 @@ class ProxqpSQP:
                 else:
                     status = "Stalled (line search: no decrease of the merit function)"
                 break
+            assert x_new is not None  # accepted
             x = np.clip(x_new, lbx, ubx)
             alpha_last = alpha
             lam_g = lam_g + alpha * (lam_g_qp - lam_g)
@@ -543,7 +560,8 @@ class _QPStructure:
     times are fixed), so that a block can be convexified in place.
     """
 
-    def __init__(self, key, sqp: "ProxqpSQP", lbx, ubx, lbg, ubg):
+    def __init__(self, key: tuple[bytes, ...], sqp: "ProxqpSQP", lbx: FloatArray, ubx: FloatArray, lbg: FloatArray,
+                 ubg: FloatArray):
         import scipy.sparse
         from proxsuite import proxqp
         from scipy.sparse.csgraph import connected_components
@@ -588,7 +606,7 @@ class _QPStructure:
         colptr = np.searchsorted(kc, np.arange(n + 1))
         self.H = scipy.sparse.csc_matrix((np.ones(keys.size), kr, colptr), shape=(n, n))
 
-        def pos(r, c):
+        def pos(r: IntArray, c: IntArray) -> IntArray:
             lo, hi = np.minimum(r, c), np.maximum(r, c)
             return np.searchsorted(keys, hi * n + lo)
 
@@ -637,7 +655,7 @@ class _QPStructure:
         return H, changed
 
 
-def _inertia_ok(H_triu, rows, reg: float) -> bool:
+def _inertia_ok(H_triu: Sparse, rows: Sparse | None, reg: float) -> bool:
     """Whether ``H + J'J / reg`` is positive definite (the KKT matrix ``[[H, J'], [J, -reg I]]`` has inertia (n, m, 0)).
 
     ``H`` on the null space of ``J`` is then positive definite (for ``reg``
@@ -663,7 +681,7 @@ def _inertia_ok(H_triu, rows, reg: float) -> bool:
     return bool(np.all(lu.U.diagonal() > 0.0))
 
 
-def _sym_mult(H_triu, d: np.ndarray) -> np.ndarray:
+def _sym_mult(H_triu: Sparse, d: FloatArray) -> FloatArray:
     """``H d`` for a matrix given by its upper triangle."""
     upper = H_triu @ d
-    return upper + H_triu.T @ d - H_triu.diagonal() * d
+    return np.asarray(upper + H_triu.T @ d - H_triu.diagonal() * d, dtype=float)
