@@ -52,7 +52,8 @@ SQP_DEFAULTS: dict[str, Any] = {
     "acceptable_tol_du": 1e-6,  # ... ("Solved_To_Acceptable_Level", as IPOPT's acceptable_tol) ...
     "acceptable_iter": 4,       # ... and so do this many iterations in a row within them
     "qp_eps_abs": 1e-11,        # ProxQP's absolute tolerance for each QP
-    "qp_eps_factor": 1e-4,      # ... or this times the KKT error, if larger (at most 1e-6)
+    "qp_eps_factor": 1e-6,      # ... or this times the KKT error, if larger (at most 1e-6; 1e-4: 17 instead
+                                # of 14 SQP iterations on the paper problem, effort)
     "qp_max_iter": 400,         # ProxQP iterations of a cold-started QP
     "qp_warm_max_iter": 60,     # ProxQP iterations of the warm-started try (then a cold start)
     "convexify": "none",        # per-block eigenvalues of the Lagrangian Hessian: none | reflect | clip
@@ -109,13 +110,18 @@ class _Stacked:
     order) to the stacked matrix's data without any sparse algebra per call.
     """
 
-    def __init__(self, sp: ca.Sparsity, rows: np.ndarray, ident_cols: np.ndarray, n: int):
+    def __init__(self, sp: ca.Sparsity, rows: IntArray, ident_cols: IntArray, n: int, drop_cols: IntArray):
         import scipy.sparse
 
         nnz = sp.nnz()
         # tag each source nonzero with its (1-based) index, then select rows
         tagged = _csc_from_sparsity(sp, np.arange(1, nnz + 1, dtype=float)).tocsr()
         sel = tagged[rows, :] if rows.size else scipy.sparse.csr_matrix((0, n))
+        if drop_cols.size:
+            keep = np.ones(n)
+            keep[drop_cols] = 0.0
+            sel = (sel @ scipy.sparse.diags(keep)).tocsr()
+            sel.eliminate_zeros()
         # identity rows are tagged with negative numbers -1, -2, ...
         eye = scipy.sparse.csr_matrix((-np.arange(1, ident_cols.size + 1, dtype=float),
                                        (np.arange(ident_cols.size), ident_cols)), shape=(ident_cols.size, n))
@@ -212,7 +218,7 @@ class ProxqpSQP:
         lbx, ubx = vec(lbx, n, -np.inf), vec(ubx, n, np.inf)
         lbg, ubg = vec(lbg, m, -np.inf), vec(ubg, m, np.inf)
         lam_g = vec(lam_g0, m, 0.0)
-        lam_x = vec(lam_x0, n, 0.0)
+        lam_x = vec(lam_x0, n, 0.0).copy()  # its fixed components are written in place
         return self._solve(x, par, lbx, ubx, lbg, ubg, lam_x, lam_g)
 
     # ---- the method --------------------------------------------------------------------------
@@ -456,7 +462,11 @@ class ProxqpSQP:
             # ---- convergence test at the current iterate
             viol = violation(gv)
             pr_inf = float(viol.max(initial=0.0))
-            grad_lag = grad + np.asarray(ca.mtimes(ca.DM(Jsp, Jnz).T, ca.DM(lam_g))).ravel() + lam_x
+            grad_lag = grad + np.asarray(ca.mtimes(ca.DM(Jsp, Jnz).T, ca.DM(lam_g))).ravel()
+            # a fixed variable's bound multiplier is whatever makes its
+            # component of grad L vanish (the QP does not see its columns)
+            lam_x[fixed] = -grad_lag[fixed]
+            grad_lag = grad_lag + lam_x
             du_inf = float(np.abs(grad_lag).max(initial=0.0))
             # as IPOPT's s_d: large multipliers loosen the dual test
             s_d = max(1.0, (np.abs(lam_g).sum() + np.abs(lam_x).sum()) / max(1, self.ng + self.nx) / 100.0)
@@ -574,8 +584,14 @@ class _QPStructure:
         self.eq_rows = np.flatnonzero(lbg == ubg)
         self.in_rows = np.flatnonzero(lbg != ubg)
         self.boxed = np.flatnonzero((np.isfinite(lbx) | np.isfinite(ubx)) & free)
-        self.A = _Stacked(sqp.jac_sp, self.eq_rows, self.fixed, n)
-        self.C = _Stacked(sqp.jac_sp, self.in_rows, self.boxed, n)
+        # the fixed variables' columns are left out of the Jacobian rows (their
+        # step is 0 by an identity row): with a fixed t0 or tf, those columns
+        # meet every collocation row, and ProxQP's factorisation fills in
+        # completely (UR5 on a spatial base: 0.9 s per ProxQP iteration with
+        # them, 0.1 s without); their bound multipliers come from
+        # stationarity instead (``_solve``)
+        self.A = _Stacked(sqp.jac_sp, self.eq_rows, self.fixed, n, self.fixed)
+        self.C = _Stacked(sqp.jac_sp, self.in_rows, self.boxed, n, self.fixed)
         self.n_eq, self.n_in = self.A.shape[0], self.C.shape[0]
 
         # ---- Hessian pattern
