@@ -3,7 +3,8 @@
 Prints medians over ``--repeat`` runs, per problem and solver: NLP time
 (``solve_s``, all meshes), meshes, NLP iterations, QP solves, ProxQP
 iterations, time per QP, and where the SQP's time goes (QP solves, function
-and derivative evaluations, the rest: Python bookkeeping, line search), and
+and derivative evaluations, the inertia tests' sparse LUs and their count, the
+rest: Python bookkeeping, line search), and
 the objective (relative difference to IPOPT's).
 
 * the paper's problem (``problems/crain_ulrich.toml``) to a verified optimum
@@ -62,7 +63,8 @@ class _SQPStats:
         solvers.SOLVERS["sqp-proxqp"] = self._orig
 
     def totals(self) -> dict:
-        keys = ("n_qp", "n_qp_iter", "t_qp", "t_eval", "t_wall", "n_qp_cold", "n_regularised", "n_soc")
+        keys = ("n_qp", "n_qp_iter", "t_qp", "t_eval", "t_inertia", "t_wall", "n_qp_cold", "n_regularised", "n_soc",
+                "n_inertia")
         out = {k: 0.0 for k in keys}
         for fn in self.made:
             st = fn.stats()
@@ -163,8 +165,9 @@ def _print(label: str, solver: str, r: dict, ref: dict | None) -> None:
     rel = abs(r["J"] - ref["J"]) / max(1e-300, abs(ref["J"])) if ref else 0.0
     sqp = solver != "ipopt" and r["n_qp"] > 0
     qp = (f"{int(r['n_qp']):5d} {int(r['n_qp_iter']):7d} {1e3 * r['t_qp'] / max(1, r['n_qp']):8.1f} "
-          f"{r['t_qp']:6.2f} {r['t_eval']:6.2f} {max(0.0, r['t_wall'] - r['t_qp'] - r['t_eval']):6.2f}"
-          if sqp else f"{'':5s} {'':7s} {'':8s} {'':6s} {'':6s} {'':6s}")
+          f"{r['t_qp']:6.2f} {r['t_eval']:6.2f} {r['t_inertia']:6.2f} {int(r['n_inertia']):4d} "
+          f"{max(0.0, r['t_wall'] - r['t_qp'] - r['t_eval'] - r['t_inertia']):6.2f}"
+          if sqp else f"{'':5s} {'':7s} {'':8s} {'':6s} {'':6s} {'':6s} {'':4s} {'':6s}")
     ratio = f"{r['solve_s'] / ref['solve_s']:6.1f}x" if ref else f"{'':7s}"
     print(f"  {label:30s} {solver:16s} {r['solve_s']:8.2f} {ratio} {int(r['meshes']):3d} {int(r['iters']):5d} "
           f"{qp} {r['J']:18.12g} {rel:8.1e} {r['status']}", flush=True)
@@ -173,7 +176,7 @@ def _print(label: str, solver: str, r: dict, ref: dict | None) -> None:
 def _header(title: str) -> None:
     print(title)
     print(f"  {'problem':30s} {'solver':16s} {'NLP s':>8s} {'/ipopt':>7s} {'msh':>3s} {'iters':>5s} "
-          f"{'QPs':>5s} {'QP its':>7s} {'ms/QP':>8s} {'QP s':>6s} {'eval s':>6s} {'rest s':>6s} "
+          f"{'QPs':>5s} {'QP its':>7s} {'ms/QP':>8s} {'QP s':>6s} {'eval s':>6s} {'LU s':>6s} {'LUs':>4s} {'rest s':>6s} "
           f"{'J':>18s} {'rel.dJ':>8s} status")
 
 
