@@ -223,8 +223,14 @@ class ProxqpSQP:
 
     # ---- the method --------------------------------------------------------------------------
     def _setup_qp(self, lbx: FloatArray, ubx: FloatArray, lbg: FloatArray, ubg: FloatArray) -> "_QPStructure":
-        """The QP structure for these bounds (built once, reused while the bounds stay the same)."""
-        key = (lbx.tobytes(), ubx.tobytes(), lbg.tobytes(), ubg.tobytes())
+        """The QP structure for these bounds (built once, reused while the bounds' kinds stay the same).
+
+        Only which variables are fixed or bounded and which rows are
+        equalities shape the QP; the bound values enter its right-hand sides,
+        so a re-solve with moved bounds (a new target) keeps the ProxQP
+        instance (and its warm start).
+        """
+        key = ((lbx == ubx).tobytes(), (np.isfinite(lbx) | np.isfinite(ubx)).tobytes(), (lbg == ubg).tobytes())
         if self._structure is None or self._structure.key != key:
             self._structure = _QPStructure(key, self, lbx, ubx, lbg, ubg)
         return self._structure
