@@ -176,6 +176,46 @@ def test_warm_start_from_own_solution_and_structure_reuse():
     assert float(again["f"]) == pytest.approx(float(res["f"]), abs=1e-12)
 
 
+def test_resolve_with_a_moved_target_keeps_the_qp_and_matches_a_fresh_solve():
+    # a sweep: only the value of a fixed variable changes, the QP's pattern
+    # (and ProxQP's instance) stays; the answer is the fresh solve's
+    problem = _pendulum()
+    tr, nlp = _transcription(problem, Mesh.uniform(2, 10))
+    fn = make_solver("sqp-proxqp", nlp)
+    lbz, ubz = tr.bounds_scaled()
+    res = fn(x0=tr.z0, lbx=lbz, ubx=ubz, lbg=tr.lbg, ubg=tr.ubg)
+    structure = fn._structure
+    i_end = (tr.layout.n_points - 1) * problem.nx  # th(tf) in z
+    lbz, ubz = lbz.copy(), ubz.copy()
+    lbz[i_end] = ubz[i_end] = (1.05 - tr.z_shift[i_end]) / tr.z_scale[i_end]
+    args = dict(lbx=lbz, ubx=ubz, lbg=tr.lbg, ubg=tr.ubg)
+    warm = fn(x0=res["x"], lam_g0=res["lam_g"], lam_x0=res["lam_x"], **args)
+    assert fn._structure is structure
+    assert fn.stats()["success"]
+    fresh_fn = make_solver("sqp-proxqp", nlp)
+    fresh = fresh_fn(x0=tr.z0, **args)
+    assert fresh_fn.stats()["success"]
+    assert float(warm["f"]) == pytest.approx(float(fresh["f"]), rel=1e-9)
+    assert float(warm["f"]) != pytest.approx(float(res["f"]), rel=1e-3)  # the target did move
+    # the fixed variables' multipliers (from stationarity) are the fresh solve's too
+    assert np.allclose(np.array(warm["lam_x"]), np.array(fresh["lam_x"]), atol=1e-6)
+
+
+def test_inertia_test_tells_convex_on_the_null_space_from_indefinite():
+    import scipy.sparse
+
+    from ffspace.ocp.sqp import _inertia_ok
+
+    H = scipy.sparse.csc_matrix(np.diag([1.0, -1.0]))
+    # curvature -1 along x2: convex once x2 is held by a constraint row, not when x1 is
+    assert _inertia_ok(H, scipy.sparse.csr_matrix([[0.0, 1.0]]), 1e-7)
+    assert not _inertia_ok(H, scipy.sparse.csr_matrix([[1.0, 0.0]]), 1e-7)
+    assert not _inertia_ok(H, None, 1e-7)
+    # a singular Hessian (zero curvature along an unconstrained variable) is not definite
+    assert not _inertia_ok(scipy.sparse.csc_matrix(np.diag([1.0, 0.0])), None, 1e-7)
+    assert _inertia_ok(scipy.sparse.csc_matrix(np.diag([1.0, 0.0])), scipy.sparse.csr_matrix([[1.0, 1.0]]), 1e-7)
+
+
 def test_result_signature_matches_a_casadi_solver():
     tr, nlp = _transcription(_lq(), Mesh.uniform(1, 6))
     fn = make_solver("sqp-proxqp", dict(nlp))
