@@ -45,6 +45,10 @@ __all__ = ["SQP_DEFAULTS", "ProxqpSQP"]
 
 #: Options of :class:`ProxqpSQP` (``solver_options`` merge over them).
 SQP_DEFAULTS: dict[str, Any] = {
+    "objective_scale": "auto",  # the SQP minimises this times f (its tolerances and delta are absolute);
+                                # "auto": 1, or, when |f| < 0.1 after the first iteration, a restart
+                                # on f / |f| (attitude objective, J ~ 1e-3: 10 instead of 149
+                                # iterations on the paper's first mesh, to IPOPT's optimum)
     "max_iter": 300,            # SQP iterations (then "Maximum_Iterations_Exceeded", a failure)
     "tol_pr": 1e-9,             # max violation of the (scaled) constraints and bounds
     "tol_du": 1e-8,             # max |grad L|, times IPOPT's s_d = max(1, mean |multiplier| / 100)
@@ -219,7 +223,27 @@ class ProxqpSQP:
         lbg, ubg = vec(lbg, m, -np.inf), vec(ubg, m, np.inf)
         lam_g = vec(lam_g0, m, 0.0)
         lam_x = vec(lam_x0, n, 0.0).copy()  # its fixed components are written in place
-        return self._solve(x, par, lbx, ubx, lbg, ubg, lam_x, lam_g)
+        given = self.opts["objective_scale"]
+        auto = given == "auto"
+        w = 1.0 if auto else float(given)
+        out = self._solve(x, par, lbx, ubx, lbg, ubg, lam_x * w, lam_g * w, w, probe=auto)
+        if self._stats["return_status"] == "probe":
+            # |f| far below 1 after the first step (the guess's value can be 0):
+            # the tolerances and the regularisation are absolute, so start again
+            # on f / |f| (the first step's cost is counted in the stats)
+            first = self._stats
+            w = min(1.0 / abs(float(out["f"])), 1e6)
+            assert self._structure is not None
+            self._structure.initialised = False  # ProxQP's equilibration for the new scale
+            out = self._solve(x, par, lbx, ubx, lbg, ubg, lam_x * w, lam_g * w, w)
+            for key, value in first.items():
+                if key.startswith(("n_", "t_")) and key != "t_per_qp" and isinstance(value, (int, float)):
+                    self._stats[key] += value
+            self._stats["iter_count"] += first["iter_count"]
+            self._stats["n_scale_restarts"] = 1
+        # the SQP minimised w f: its multipliers are w times f's
+        out["f"], out["lam_x"], out["lam_g"] = out["f"] / w, out["lam_x"] / w, out["lam_g"] / w
+        return out
 
     # ---- the method --------------------------------------------------------------------------
     def _setup_qp(self, lbx: FloatArray, ubx: FloatArray, lbg: FloatArray, ubg: FloatArray) -> "_QPStructure":
@@ -236,7 +260,8 @@ class ProxqpSQP:
         return self._structure
 
     def _solve(self, x: FloatArray, par: FloatArray, lbx: FloatArray, ubx: FloatArray, lbg: FloatArray,
-               ubg: FloatArray, lam_x: FloatArray, lam_g: FloatArray) -> dict[str, Any]:
+               ubg: FloatArray, lam_x: FloatArray, lam_g: FloatArray, w_f: float,
+               probe: bool = False) -> dict[str, Any]:
         import scipy.sparse
         from proxsuite import proxqp
 
@@ -263,7 +288,7 @@ class ProxqpSQP:
             fv, gv = self._fg(xv, par)
             times["t_eval"] += time.perf_counter() - t
             counts["n_f_eval"] += 1
-            return float(fv), np.asarray(gv, dtype=float).ravel()
+            return w_f * float(fv), np.asarray(gv, dtype=float).ravel()
 
         def violation(gv: FloatArray) -> FloatArray:
             return np.maximum(np.maximum(lbg - gv, gv - ubg), 0.0)
@@ -273,10 +298,10 @@ class ProxqpSQP:
             t = time.perf_counter()
             fv, grad = self._grad_f(xv, par)
             gv, jac = self._jac_g(xv, par)
-            hess = self._hess(xv, par, 1.0, lam)
+            hess = self._hess(xv, par, w_f, lam)
             times["t_eval"] += time.perf_counter() - t
             counts["n_deriv_eval"] += 1
-            return (float(fv), np.asarray(grad, dtype=float).ravel(), np.asarray(gv, dtype=float).ravel(),
+            return (w_f * float(fv), w_f * np.asarray(grad, dtype=float).ravel(), np.asarray(gv, dtype=float).ravel(),
                     np.asarray(jac.nonzeros()), np.asarray(hess.nonzeros()))
 
         def rhs(gv: FloatArray, relax: float = 1.0) -> tuple[FloatArray | None, FloatArray | None, FloatArray | None]:
@@ -552,10 +577,13 @@ class ProxqpSQP:
             lam_g = lam_g + alpha * (lam_g_qp - lam_g)
             lam_x = lam_x + alpha * (lam_x_qp - lam_x)
             fx, grad, gv, Jnz, Hnz = derivatives(x, lam_g)
+            if probe and it == 1 and 0.0 < abs(fx) < 0.1:
+                status = "probe"  # the caller starts again with f scaled
+                break
 
         wall = time.perf_counter() - t_start
         self._stats = {
-            "return_status": status, "success": success, "iter_count": it,
+            "return_status": status, "success": success, "iter_count": it, "objective_scale": w_f,
             "pr_inf": pr_inf, "du_inf": du_inf, "t_wall": wall, **times, **counts,
             "t_per_qp": times["t_qp"] / max(1, counts["n_qp"]),
             "qp_size": {"n": self.nx, "n_eq": int(n_eq), "n_in": int(n_in),
