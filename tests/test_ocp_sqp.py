@@ -239,3 +239,22 @@ def test_snopt_when_the_library_is_present():
     sol = solve(_lq(), Mesh.uniform(1, 12), solver="snopt")
     assert sol.optimal
     assert sol.objective == pytest.approx(np.tanh(1) / 2, abs=1e-8)
+
+
+def test_paper_attitude_objective_reaches_ipopts_optimum_on_the_first_mesh():
+    # J ~ 1e-3 against absolute tolerances and regularisation: without the
+    # objective scaling the SQP crawled 149 iterations and stopped at an
+    # "acceptable" point 4e-4 (relative) above IPOPT's optimum
+    from pathlib import Path
+
+    from ffspace.space import load_problem
+    from ffspace.space import solve as solve_space
+
+    paper = Path(__file__).resolve().parents[1] / "problems" / "crain_ulrich.toml"
+    problem = load_problem(paper, objective="attitude").with_solver(max_mesh_iterations=0)
+    a = solve_space(problem.with_solver(nlp_solver="ipopt")).solution
+    b = solve_space(problem.with_solver(nlp_solver="sqp-proxqp")).solution
+    assert a.success and b.success, (a.status, b.status)
+    assert b.stats["objective_scale"] > 100.0  # scaled up from J ~ 1e-3
+    assert b.iterations <= 30
+    assert b.objective == pytest.approx(a.objective, rel=2e-6)

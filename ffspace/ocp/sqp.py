@@ -46,9 +46,10 @@ __all__ = ["SQP_DEFAULTS", "ProxqpSQP"]
 #: Options of :class:`ProxqpSQP` (``solver_options`` merge over them).
 SQP_DEFAULTS: dict[str, Any] = {
     "objective_scale": "auto",  # the SQP minimises this times f (its tolerances and delta are absolute);
-                                # "auto": 1, or, when |f| < 0.1 after the first iteration, a restart
-                                # on f / |f| (attitude objective, J ~ 1e-3: 10 instead of 149
-                                # iterations on the paper's first mesh, to IPOPT's optimum)
+                                # "auto": 1 / |f(x0)| if that is below 0.1, or when |f| < 0.1 after
+                                # the first iteration, a restart on f / |f| (attitude objective,
+                                # J ~ 1e-3: 8 instead of 149 iterations on the paper's first mesh,
+                                # to IPOPT's optimum)
     "max_iter": 300,            # SQP iterations (then "Maximum_Iterations_Exceeded", a failure)
     "tol_pr": 1e-9,             # max violation of the (scaled) constraints and bounds
     "tol_du": 1e-8,             # max |grad L|, times IPOPT's s_d = max(1, mean |multiplier| / 100)
@@ -90,6 +91,7 @@ SQP_DEFAULTS: dict[str, Any] = {
 }
 
 _INF = 1e20  # ProxQP takes large finite values for absent bounds
+_SMALL_F = 0.1  # objective_scale "auto": an |f| below this is scaled up to 1
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -226,6 +228,11 @@ class ProxqpSQP:
         given = self.opts["objective_scale"]
         auto = given == "auto"
         w = 1.0 if auto else float(given)
+        if auto:
+            # a start at a small objective value (a refined mesh, a re-solve) is scaled at once
+            f0 = abs(float(self._fg(np.clip(x, lbx, ubx), par)[0]))
+            if 0.0 < f0 < _SMALL_F:
+                w, auto = min(1.0 / f0, 1e6), False
         out = self._solve(x, par, lbx, ubx, lbg, ubg, lam_x * w, lam_g * w, w, probe=auto)
         if self._stats["return_status"] == "probe":
             # |f| far below 1 after the first step (the guess's value can be 0):
@@ -577,7 +584,7 @@ class ProxqpSQP:
             lam_g = lam_g + alpha * (lam_g_qp - lam_g)
             lam_x = lam_x + alpha * (lam_x_qp - lam_x)
             fx, grad, gv, Jnz, Hnz = derivatives(x, lam_g)
-            if probe and it == 1 and 0.0 < abs(fx) < 0.1:
+            if probe and it == 1 and 0.0 < abs(fx) < _SMALL_F:
                 status = "probe"  # the caller starts again with f scaled
                 break
 
