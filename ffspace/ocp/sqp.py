@@ -231,7 +231,7 @@ class ProxqpSQP:
         if auto:
             # a start at a small objective value (a refined mesh, a re-solve) is scaled at once
             f0 = abs(float(self._fg(np.clip(x, lbx, ubx), par)[0]))
-            if 0.0 < f0 < _SMALL_F:
+            if 1e-9 < f0 < _SMALL_F:  # (a value within rounding of 0, as at a guess at rest, tells nothing)
                 w, auto = min(1.0 / f0, 1e6), False
         out = self._solve(x, par, lbx, ubx, lbg, ubg, lam_x * w, lam_g * w, w, probe=auto)
         if self._stats["return_status"] == "probe":
