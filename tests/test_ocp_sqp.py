@@ -153,6 +153,13 @@ def test_unknown_option_is_named():
         solve(_lq(), Mesh.uniform(1, 6), solver="sqp-proxqp", solver_options={"hessian_approximation": "exact"})
 
 
+def test_bad_objective_scale_is_named():
+    with pytest.raises(SolverError, match="objective_scale.*'big'"):
+        solve(_lq(), Mesh.uniform(1, 6), solver="sqp-proxqp", solver_options={"objective_scale": "big"})
+    with pytest.raises(SolverError, match="objective_scale"):
+        solve(_lq(), Mesh.uniform(1, 6), solver="sqp-proxqp", solver_options={"objective_scale": -1.0})
+
+
 def _transcription(problem, mesh):
     tr = Transcription(problem, mesh, guess_nodes(problem, mesh, None)[0])
     nlp = dict(tr.nlp, expand=tr.expand, derivatives=tr.derivatives)

@@ -10,12 +10,20 @@ Hessian its convexification either crawled or aborted.  Here
 * every QP is warm-started: the primal from a zero step, the duals from the
   current multipliers (which the QP's solution differs little from near a
   solution, so the QP takes a few ProxQP iterations);
+* the fixed variables' columns are left out of the QP's constraint matrices
+  (a fixed ``tf`` would make dense columns, which ProxQP's factorisation does
+  not survive);
+* ProxQP's penalties and proximal weight follow the KKT error (its defaults
+  far from a solution, stiff near one: 1-3 ProxQP iterations per QP);
 * the Hessian is the exact Lagrangian Hessian, taken from the transcription's
-  structured derivatives when the NLP dict brings them; it is convexified only
-  when a QP step shows too little curvature (``d' H d < kappa |d|^2``) or the
-  QP fails: a multiple of the identity is added, raised (x100 per try) until
-  the step passes and lowered tenfold per iteration after (as IPOPT's inertia
-  correction, but tested on the step, which needs no inertia);
+  structured derivatives when the NLP dict brings them; ``H + delta I`` with
+  the smallest delta for which an inertia test (a sparse LU of
+  ``H + J'J / reg``, ``J`` the equality and active rows) shows the QP convex
+  on the null space of its active constraints, as IPOPT's inertia
+  correction; a QP that still fails gets the delta that makes it convex on
+  the null space of the equalities alone, then larger tries;
+* the objective is scaled up when it is far below 1 (the tolerances and delta
+  are absolute);
 * the globalisation is an l1 merit function with Armijo backtracking, and a
   second-order correction (one more QP with the constraints re-linearised at
   the trial point, same matrices) when the full step is rejected: that is
@@ -178,6 +186,10 @@ class ProxqpSQP:
         if unknown:
             raise SolverError(f"solver 'sqp-proxqp': unknown option(s) {unknown}; valid: {sorted(SQP_DEFAULTS)}")
         self.opts = {**SQP_DEFAULTS, **(options or {})}
+        scale = self.opts["objective_scale"]
+        if scale != "auto" and not (isinstance(scale, (int, float)) and np.isfinite(scale) and scale > 0):
+            raise SolverError(f"solver 'sqp-proxqp': option 'objective_scale' must be 'auto' or a positive "
+                              f"number, got {scale!r}")
         self.verbose = bool(verbose)
         expand = bool(nlp.pop("expand", False))
         derivs = nlp.pop("derivatives", None)
