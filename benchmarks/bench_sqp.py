@@ -3,7 +3,8 @@
 Prints medians over ``--repeat`` runs, per problem and solver: NLP time
 (``solve_s``, all meshes), meshes, NLP iterations, QP solves, ProxQP
 iterations, time per QP, and where the SQP's time goes (QP solves, function
-and derivative evaluations, the rest: Python bookkeeping, line search), and
+and derivative evaluations, the inertia tests' sparse LUs and their count, the
+rest: Python bookkeeping, line search), and
 the objective (relative difference to IPOPT's).
 
 * the paper's problem (``problems/crain_ulrich.toml``) to a verified optimum
@@ -62,7 +63,8 @@ class _SQPStats:
         solvers.SOLVERS["sqp-proxqp"] = self._orig
 
     def totals(self) -> dict:
-        keys = ("n_qp", "n_qp_iter", "t_qp", "t_eval", "t_wall", "n_qp_cold", "n_regularised", "n_soc")
+        keys = ("n_qp", "n_qp_iter", "t_qp", "t_eval", "t_inertia", "t_wall", "n_qp_cold", "n_regularised", "n_soc",
+                "n_inertia")
         out = {k: 0.0 for k in keys}
         for fn in self.made:
             st = fn.stats()
@@ -72,13 +74,12 @@ class _SQPStats:
 
 
 def _paper(objective: str, solver: str, **settings):
-    from ffspace.space.planner import solve_space_problem
-    from ffspace.space.problem_file import load_problem
+    from ffspace.space import load_problem, solve
 
     problem = load_problem(PAPER, objective=objective).with_solver(nlp_solver=solver, **settings)
     with _SQPStats() as rec:
         start = time.perf_counter()
-        result = solve_space_problem(problem)
+        result = solve(problem)
         wall = time.perf_counter() - start
     sol = result.solution
     return _row(sol, wall, rec, result.status)
@@ -92,12 +93,9 @@ def _row(sol, wall, rec, status):
 
 def _ur5(solver: str):
     import importlib.metadata
-    from dataclasses import replace
 
     from ffspace.cli import main as ffspace_main
-    from ffspace.dynamics import SymbolicDynamics
-    from ffspace.model import load_servicer
-    from ffspace.space.spatial import load_spatial_problem, solve_spatial_problem
+    from ffspace.space import load_context, load_problem, solve
 
     out = Path("/tmp") / "ffspace_bench_sqp_ur5"
     out.mkdir(parents=True, exist_ok=True)
@@ -107,14 +105,12 @@ def _ur5(solver: str):
         arm = Path(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")) / "ur_description/urdf/ur5_robot.urdf"
         ffspace_main(["mount", str(arm), "--base-mass", "100", "--base-inertia", "16", "16", "16",
                       "--mount-xyz", "0", "0", "0.5", "--spatial", "-o", str(urdf)])
-    problem, target, pose0 = load_spatial_problem(ROOT / "examples" / "ur5_servicer.toml", urdf=urdf)
-    servicer = load_servicer(problem.urdf, ee_frame=problem.ee_frame)
-    servicer = replace(servicer, package_dirs=tuple(servicer.package_dirs))
-    dynamics = SymbolicDynamics(servicer.model)
-    problem = problem.with_objective("effort").with_solver(nlp_solver=solver)
+    problem = load_problem(ROOT / "examples" / "ur5_servicer.toml", objective="effort", urdf=urdf)
+    problem = problem.with_solver(nlp_solver=solver)
+    context = load_context(problem)  # model and dynamics: not the solvers' time
     with _SQPStats() as rec:
         start = time.perf_counter()
-        res = solve_spatial_problem(problem, servicer, dynamics, ee_target=target, base_pose0=pose0)
+        res = solve(problem, context)
         wall = time.perf_counter() - start
     return _row(res.solution, wall, rec, res.status)
 
@@ -169,8 +165,9 @@ def _print(label: str, solver: str, r: dict, ref: dict | None) -> None:
     rel = abs(r["J"] - ref["J"]) / max(1e-300, abs(ref["J"])) if ref else 0.0
     sqp = solver != "ipopt" and r["n_qp"] > 0
     qp = (f"{int(r['n_qp']):5d} {int(r['n_qp_iter']):7d} {1e3 * r['t_qp'] / max(1, r['n_qp']):8.1f} "
-          f"{r['t_qp']:6.2f} {r['t_eval']:6.2f} {max(0.0, r['t_wall'] - r['t_qp'] - r['t_eval']):6.2f}"
-          if sqp else f"{'':5s} {'':7s} {'':8s} {'':6s} {'':6s} {'':6s}")
+          f"{r['t_qp']:6.2f} {r['t_eval']:6.2f} {r['t_inertia']:6.2f} {int(r['n_inertia']):4d} "
+          f"{max(0.0, r['t_wall'] - r['t_qp'] - r['t_eval'] - r['t_inertia']):6.2f}"
+          if sqp else f"{'':5s} {'':7s} {'':8s} {'':6s} {'':6s} {'':6s} {'':4s} {'':6s}")
     ratio = f"{r['solve_s'] / ref['solve_s']:6.1f}x" if ref else f"{'':7s}"
     print(f"  {label:30s} {solver:16s} {r['solve_s']:8.2f} {ratio} {int(r['meshes']):3d} {int(r['iters']):5d} "
           f"{qp} {r['J']:18.12g} {rel:8.1e} {r['status']}", flush=True)
@@ -179,7 +176,7 @@ def _print(label: str, solver: str, r: dict, ref: dict | None) -> None:
 def _header(title: str) -> None:
     print(title)
     print(f"  {'problem':30s} {'solver':16s} {'NLP s':>8s} {'/ipopt':>7s} {'msh':>3s} {'iters':>5s} "
-          f"{'QPs':>5s} {'QP its':>7s} {'ms/QP':>8s} {'QP s':>6s} {'eval s':>6s} {'rest s':>6s} "
+          f"{'QPs':>5s} {'QP its':>7s} {'ms/QP':>8s} {'QP s':>6s} {'eval s':>6s} {'LU s':>6s} {'LUs':>4s} {'rest s':>6s} "
           f"{'J':>18s} {'rel.dJ':>8s} status")
 
 

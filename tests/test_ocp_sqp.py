@@ -153,6 +153,13 @@ def test_unknown_option_is_named():
         solve(_lq(), Mesh.uniform(1, 6), solver="sqp-proxqp", solver_options={"hessian_approximation": "exact"})
 
 
+def test_bad_objective_scale_is_named():
+    with pytest.raises(SolverError, match="objective_scale.*'big'"):
+        solve(_lq(), Mesh.uniform(1, 6), solver="sqp-proxqp", solver_options={"objective_scale": "big"})
+    with pytest.raises(SolverError, match="objective_scale"):
+        solve(_lq(), Mesh.uniform(1, 6), solver="sqp-proxqp", solver_options={"objective_scale": -1.0})
+
+
 def _transcription(problem, mesh):
     tr = Transcription(problem, mesh, guess_nodes(problem, mesh, None)[0])
     nlp = dict(tr.nlp, expand=tr.expand, derivatives=tr.derivatives)
@@ -174,6 +181,46 @@ def test_warm_start_from_own_solution_and_structure_reuse():
     assert fn._structure is structure
     assert fn.stats()["success"] and fn.stats()["iter_count"] <= 1 < first["iter_count"]
     assert float(again["f"]) == pytest.approx(float(res["f"]), abs=1e-12)
+
+
+def test_resolve_with_a_moved_target_keeps_the_qp_and_matches_a_fresh_solve():
+    # a sweep: only the value of a fixed variable changes, the QP's pattern
+    # (and ProxQP's instance) stays; the answer is the fresh solve's
+    problem = _pendulum()
+    tr, nlp = _transcription(problem, Mesh.uniform(2, 10))
+    fn = make_solver("sqp-proxqp", nlp)
+    lbz, ubz = tr.bounds_scaled()
+    res = fn(x0=tr.z0, lbx=lbz, ubx=ubz, lbg=tr.lbg, ubg=tr.ubg)
+    structure = fn._structure
+    i_end = (tr.layout.n_points - 1) * problem.nx  # th(tf) in z
+    lbz, ubz = lbz.copy(), ubz.copy()
+    lbz[i_end] = ubz[i_end] = (1.05 - tr.z_shift[i_end]) / tr.z_scale[i_end]
+    args = dict(lbx=lbz, ubx=ubz, lbg=tr.lbg, ubg=tr.ubg)
+    warm = fn(x0=res["x"], lam_g0=res["lam_g"], lam_x0=res["lam_x"], **args)
+    assert fn._structure is structure
+    assert fn.stats()["success"]
+    fresh_fn = make_solver("sqp-proxqp", nlp)
+    fresh = fresh_fn(x0=tr.z0, **args)
+    assert fresh_fn.stats()["success"]
+    assert float(warm["f"]) == pytest.approx(float(fresh["f"]), rel=1e-9)
+    assert float(warm["f"]) != pytest.approx(float(res["f"]), rel=1e-3)  # the target did move
+    # the fixed variables' multipliers (from stationarity) are the fresh solve's too
+    assert np.allclose(np.array(warm["lam_x"]), np.array(fresh["lam_x"]), atol=1e-6)
+
+
+def test_inertia_test_tells_convex_on_the_null_space_from_indefinite():
+    import scipy.sparse
+
+    from ffspace.ocp.sqp import _inertia_ok
+
+    H = scipy.sparse.csc_matrix(np.diag([1.0, -1.0]))
+    # curvature -1 along x2: convex once x2 is held by a constraint row, not when x1 is
+    assert _inertia_ok(H, scipy.sparse.csr_matrix([[0.0, 1.0]]), 1e-7)
+    assert not _inertia_ok(H, scipy.sparse.csr_matrix([[1.0, 0.0]]), 1e-7)
+    assert not _inertia_ok(H, None, 1e-7)
+    # a singular Hessian (zero curvature along an unconstrained variable) is not definite
+    assert not _inertia_ok(scipy.sparse.csc_matrix(np.diag([1.0, 0.0])), None, 1e-7)
+    assert _inertia_ok(scipy.sparse.csc_matrix(np.diag([1.0, 0.0])), scipy.sparse.csr_matrix([[1.0, 1.0]]), 1e-7)
 
 
 def test_result_signature_matches_a_casadi_solver():
@@ -199,3 +246,22 @@ def test_snopt_when_the_library_is_present():
     sol = solve(_lq(), Mesh.uniform(1, 12), solver="snopt")
     assert sol.optimal
     assert sol.objective == pytest.approx(np.tanh(1) / 2, abs=1e-8)
+
+
+def test_paper_attitude_objective_reaches_ipopts_optimum_on_the_first_mesh():
+    # J ~ 1e-3 against absolute tolerances and regularisation: without the
+    # objective scaling the SQP crawled 149 iterations and stopped at an
+    # "acceptable" point 4e-4 (relative) above IPOPT's optimum
+    from pathlib import Path
+
+    from ffspace.space import load_problem
+    from ffspace.space import solve as solve_space
+
+    paper = Path(__file__).resolve().parents[1] / "problems" / "crain_ulrich.toml"
+    problem = load_problem(paper, objective="attitude").with_solver(max_mesh_iterations=0)
+    a = solve_space(problem.with_solver(nlp_solver="ipopt")).solution
+    b = solve_space(problem.with_solver(nlp_solver="sqp-proxqp")).solution
+    assert a.success and b.success, (a.status, b.status)
+    assert b.stats["objective_scale"] > 100.0  # scaled up from J ~ 1e-3
+    assert b.iterations <= 30
+    assert b.objective == pytest.approx(a.objective, rel=2e-6)

@@ -10,12 +10,20 @@ Hessian its convexification either crawled or aborted.  Here
 * every QP is warm-started: the primal from a zero step, the duals from the
   current multipliers (which the QP's solution differs little from near a
   solution, so the QP takes a few ProxQP iterations);
+* the fixed variables' columns are left out of the QP's constraint matrices
+  (a fixed ``tf`` would make dense columns, which ProxQP's factorisation does
+  not survive);
+* ProxQP's penalties and proximal weight follow the KKT error (its defaults
+  far from a solution, stiff near one: 1-3 ProxQP iterations per QP);
 * the Hessian is the exact Lagrangian Hessian, taken from the transcription's
-  structured derivatives when the NLP dict brings them; it is convexified only
-  when a QP step shows too little curvature (``d' H d < kappa |d|^2``) or the
-  QP fails: a multiple of the identity is added, raised (x100 per try) until
-  the step passes and lowered tenfold per iteration after (as IPOPT's inertia
-  correction, but tested on the step, which needs no inertia);
+  structured derivatives when the NLP dict brings them; ``H + delta I`` with
+  the smallest delta for which an inertia test (a sparse LU of
+  ``H + J'J / reg``, ``J`` the equality and active rows) shows the QP convex
+  on the null space of its active constraints, as IPOPT's inertia
+  correction; a QP that still fails gets the delta that makes it convex on
+  the null space of the equalities alone, then larger tries;
+* the objective is scaled up when it is far below 1 (the tolerances and delta
+  are absolute);
 * the globalisation is an l1 merit function with Armijo backtracking, and a
   second-order correction (one more QP with the constraints re-linearised at
   the trial point, same matrices) when the full step is rejected: that is
@@ -37,6 +45,7 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
+import numpy.typing as npt
 
 from ..errors import SolverError
 
@@ -44,6 +53,11 @@ __all__ = ["SQP_DEFAULTS", "ProxqpSQP"]
 
 #: Options of :class:`ProxqpSQP` (``solver_options`` merge over them).
 SQP_DEFAULTS: dict[str, Any] = {
+    "objective_scale": "auto",  # the SQP minimises this times f (its tolerances and delta are absolute);
+                                # "auto": 1 / |f(x0)| if that is below 0.1, or when |f| < 0.1 after
+                                # the first iteration, a restart on f / |f| (attitude objective,
+                                # J ~ 1e-3: 8 instead of 149 iterations on the paper's first mesh,
+                                # to IPOPT's optimum)
     "max_iter": 300,            # SQP iterations (then "Maximum_Iterations_Exceeded", a failure)
     "tol_pr": 1e-9,             # max violation of the (scaled) constraints and bounds
     "tol_du": 1e-8,             # max |grad L|, times IPOPT's s_d = max(1, mean |multiplier| / 100)
@@ -51,7 +65,8 @@ SQP_DEFAULTS: dict[str, Any] = {
     "acceptable_tol_du": 1e-6,  # ... ("Solved_To_Acceptable_Level", as IPOPT's acceptable_tol) ...
     "acceptable_iter": 4,       # ... and so do this many iterations in a row within them
     "qp_eps_abs": 1e-11,        # ProxQP's absolute tolerance for each QP
-    "qp_eps_factor": 1e-4,      # ... or this times the KKT error, if larger (at most 1e-6)
+    "qp_eps_factor": 1e-6,      # ... or this times the KKT error, if larger (at most 1e-6; 1e-4: 17 instead
+                                # of 14 SQP iterations on the paper problem, effort)
     "qp_max_iter": 400,         # ProxQP iterations of a cold-started QP
     "qp_warm_max_iter": 60,     # ProxQP iterations of the warm-started try (then a cold start)
     "convexify": "none",        # per-block eigenvalues of the Lagrangian Hessian: none | reflect | clip
@@ -61,9 +76,17 @@ SQP_DEFAULTS: dict[str, Any] = {
     "delta_init": 1e-4,         # ... else H + delta I, delta from here ...
     "delta_growth": 100.0,      # ... times this per failed try (each costs a QP solve) ...
     "delta_max": 1e8,           # ... up to this (then the iteration fails)
+    "inertia": True,            # delta from inertia tests of the KKT matrix (sparse LU), not failed QPs
+    "inertia_reg": 1e-7,        # -this on the KKT's constraint block: definiteness of H + A'A / this
     "elastic_delta": 1.0,       # still "infeasible" at this delta: a relaxed linearisation
-    "qp_rho": 1e-3,             # ProxQP's proximal weight (default 1e-6: 3x the iterations on
-                                # the first QPs, where the Hessian is singular)
+    "qp_rho": (1e-6, 1e-3),     # ProxQP's proximal weight (its default 1e-6): in this range, 10 x the
+                                # equality penalty (1e-3 far from a solution, where the Hessian can be
+                                # singular: 3x fewer iterations; 1e-6 near one: 1-2 iterations per QP)
+    "qp_mu_eq": (1e-7, 1e-3),   # ProxQP's initial equality penalty (its default 1e-3): in this range,
+                                # qp_mu_factor times the KKT error (stiff near a solution, where the
+                                # warm start is good: 1-3 ProxQP iterations instead of 10-20)
+    "qp_mu_factor": 1e-2,
+    "qp_mu_ratio": 100.0,       # inequality penalty = this times the equality one (ProxQP's 1e-1 : 1e-3)
     "qp_max_iter_in": 20,       # ProxQP inner iterations per outer one (a failing QP fails sooner)
     "armijo": 1e-4,             # sufficient decrease of the merit function
     "merit_noise": 1e-13,       # relative rounding level of the merit function (steps below it pass)
@@ -76,9 +99,18 @@ SQP_DEFAULTS: dict[str, Any] = {
 }
 
 _INF = 1e20  # ProxQP takes large finite values for absent bounds
+_SMALL_F = 0.1  # objective_scale "auto": an |f| below this is scaled up to 1
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+BoolArray = npt.NDArray[np.bool_]
+#: A SciPy sparse matrix (SciPy ships no type information).
+Sparse = Any
+#: One QP's step and multipliers: ``(d, lam_g, lam_x)``.
+QPStep = tuple[FloatArray, FloatArray, FloatArray]
 
 
-def _csc_from_sparsity(sp: ca.Sparsity, values: np.ndarray):
+def _csc_from_sparsity(sp: ca.Sparsity, values: FloatArray) -> Sparse:
     import scipy.sparse
 
     colind, row = sp.get_ccs()
@@ -92,13 +124,18 @@ class _Stacked:
     order) to the stacked matrix's data without any sparse algebra per call.
     """
 
-    def __init__(self, sp: ca.Sparsity, rows: np.ndarray, ident_cols: np.ndarray, n: int):
+    def __init__(self, sp: ca.Sparsity, rows: IntArray, ident_cols: IntArray, n: int, drop_cols: IntArray):
         import scipy.sparse
 
         nnz = sp.nnz()
         # tag each source nonzero with its (1-based) index, then select rows
         tagged = _csc_from_sparsity(sp, np.arange(1, nnz + 1, dtype=float)).tocsr()
         sel = tagged[rows, :] if rows.size else scipy.sparse.csr_matrix((0, n))
+        if drop_cols.size:
+            keep = np.ones(n)
+            keep[drop_cols] = 0.0
+            sel = (sel @ scipy.sparse.diags(keep)).tocsr()
+            sel.eliminate_zeros()
         # identity rows are tagged with negative numbers -1, -2, ...
         eye = scipy.sparse.csr_matrix((-np.arange(1, ident_cols.size + 1, dtype=float),
                                        (np.arange(ident_cols.size), ident_cols)), shape=(ident_cols.size, n))
@@ -110,12 +147,12 @@ class _Stacked:
         self.is_ident = tags < 0
         self.shape = full.shape
 
-    def values(self, nz: np.ndarray):
+    def values(self, nz: FloatArray) -> Sparse:
         m = self.matrix
         m.data = np.where(self.is_ident, 1.0, nz[self.src]) if self.src.size else m.data
         return m
 
-    def mask(self):
+    def mask(self) -> Sparse:
         out = self.matrix.copy()
         out.data = np.ones_like(out.data)
         return out.astype(bool)
@@ -143,12 +180,16 @@ class ProxqpSQP:
         An unknown option.
     """
 
-    def __init__(self, nlp: dict, options: dict | None = None, verbose: bool = False):
+    def __init__(self, nlp: dict[str, Any], options: dict[str, Any] | None = None, verbose: bool = False):
         nlp = dict(nlp)
         unknown = sorted(set(options or {}) - set(SQP_DEFAULTS))
         if unknown:
             raise SolverError(f"solver 'sqp-proxqp': unknown option(s) {unknown}; valid: {sorted(SQP_DEFAULTS)}")
         self.opts = {**SQP_DEFAULTS, **(options or {})}
+        scale = self.opts["objective_scale"]
+        if scale != "auto" and not (isinstance(scale, (int, float)) and np.isfinite(scale) and scale > 0):
+            raise SolverError(f"solver 'sqp-proxqp': option 'objective_scale' must be 'auto' or a positive "
+                              f"number, got {scale!r}")
         self.verbose = bool(verbose)
         expand = bool(nlp.pop("expand", False))
         derivs = nlp.pop("derivatives", None)
@@ -175,16 +216,16 @@ class ProxqpSQP:
         self._structure: _QPStructure | None = None
 
     # ---- casadi.Function-like surface ------------------------------------------------------
-    def stats(self) -> dict:
+    def stats(self) -> dict[str, Any]:
         """Statistics of the last call (``return_status``, ``success``, ``iter_count``, QP counts/times)."""
         return dict(self._stats)
 
-    def __call__(self, x0=None, p=None, lbx=None, ubx=None, lbg=None, ubg=None, lam_x0=None,
-                 lam_g0=None) -> dict[str, ca.DM]:
+    def __call__(self, x0: Any = None, p: Any = None, lbx: Any = None, ubx: Any = None, lbg: Any = None,
+                 ubg: Any = None, lam_x0: Any = None, lam_g0: Any = None) -> dict[str, Any]:
         """Solve from ``x0``; the arguments and results of a CasADi ``nlpsol`` call."""
         n, m = self.nx, self.ng
 
-        def vec(v, size, fill):
+        def vec(v: Any, size: int, fill: float) -> FloatArray:
             if v is None:
                 return np.full(size, fill, dtype=float)
             a = np.asarray(v, dtype=float).ravel()
@@ -195,26 +236,60 @@ class ProxqpSQP:
         lbx, ubx = vec(lbx, n, -np.inf), vec(ubx, n, np.inf)
         lbg, ubg = vec(lbg, m, -np.inf), vec(ubg, m, np.inf)
         lam_g = vec(lam_g0, m, 0.0)
-        lam_x = vec(lam_x0, n, 0.0)
-        return self._solve(x, par, lbx, ubx, lbg, ubg, lam_x, lam_g)
+        lam_x = vec(lam_x0, n, 0.0).copy()  # its fixed components are written in place
+        given = self.opts["objective_scale"]
+        auto = given == "auto"
+        w = 1.0 if auto else float(given)
+        if auto:
+            # a start at a small objective value (a refined mesh, a re-solve) is scaled at once
+            f0 = abs(float(self._fg(np.clip(x, lbx, ubx), par)[0]))
+            if 1e-9 < f0 < _SMALL_F:  # (a value within rounding of 0, as at a guess at rest, tells nothing)
+                w, auto = min(1.0 / f0, 1e6), False
+        out = self._solve(x, par, lbx, ubx, lbg, ubg, lam_x * w, lam_g * w, w, probe=auto)
+        if self._stats["return_status"] == "probe":
+            # |f| far below 1 after the first step (the guess's value can be 0):
+            # the tolerances and the regularisation are absolute, so start again
+            # on f / |f| (the first step's cost is counted in the stats)
+            first = self._stats
+            w = min(1.0 / abs(float(out["f"])), 1e6)
+            assert self._structure is not None
+            self._structure.initialised = False  # ProxQP's equilibration for the new scale
+            out = self._solve(x, par, lbx, ubx, lbg, ubg, lam_x * w, lam_g * w, w)
+            for key, value in first.items():
+                if key.startswith(("n_", "t_")) and key != "t_per_qp" and isinstance(value, (int, float)):
+                    self._stats[key] += value
+            self._stats["iter_count"] += first["iter_count"]
+            self._stats["n_scale_restarts"] = 1
+        # the SQP minimised w f: its multipliers are w times f's
+        out["f"], out["lam_x"], out["lam_g"] = out["f"] / w, out["lam_x"] / w, out["lam_g"] / w
+        return out
 
     # ---- the method --------------------------------------------------------------------------
-    def _setup_qp(self, lbx, ubx, lbg, ubg) -> "_QPStructure":
-        """The QP structure for these bounds (built once, reused while the bounds stay the same)."""
-        key = (lbx.tobytes(), ubx.tobytes(), lbg.tobytes(), ubg.tobytes())
+    def _setup_qp(self, lbx: FloatArray, ubx: FloatArray, lbg: FloatArray, ubg: FloatArray) -> "_QPStructure":
+        """The QP structure for these bounds (built once, reused while the bounds' kinds stay the same).
+
+        Only which variables are fixed or bounded and which rows are
+        equalities shape the QP; the bound values enter its right-hand sides,
+        so a re-solve with moved bounds (a new target) keeps the ProxQP
+        instance (and its warm start).
+        """
+        key = ((lbx == ubx).tobytes(), (np.isfinite(lbx) | np.isfinite(ubx)).tobytes(), (lbg == ubg).tobytes())
         if self._structure is None or self._structure.key != key:
             self._structure = _QPStructure(key, self, lbx, ubx, lbg, ubg)
         return self._structure
 
-    def _solve(self, x, par, lbx, ubx, lbg, ubg, lam_x, lam_g):
+    def _solve(self, x: FloatArray, par: FloatArray, lbx: FloatArray, ubx: FloatArray, lbg: FloatArray,
+               ubg: FloatArray, lam_x: FloatArray, lam_g: FloatArray, w_f: float,
+               probe: bool = False) -> dict[str, Any]:
+        import scipy.sparse
         from proxsuite import proxqp
 
         o = self.opts
         t_start = time.perf_counter()
-        times = {"t_eval": 0.0, "t_qp": 0.0, "t_setup": 0.0, "t_convexify": 0.0}
+        times = {"t_eval": 0.0, "t_qp": 0.0, "t_setup": 0.0, "t_convexify": 0.0, "t_inertia": 0.0}
         counts = {"n_qp": 0, "n_qp_iter": 0, "n_qp_cold": 0, "n_soc": 0, "n_soc_accepted": 0,
                   "n_convexified": 0, "n_regularised": 0, "n_short_step_retries": 0, "n_relaxed": 0,
-                  "n_noise_steps": 0, "n_f_eval": 0, "n_deriv_eval": 0}
+                  "n_noise_steps": 0, "n_f_eval": 0, "n_deriv_eval": 0, "n_inertia": 0, "n_convex_global": 0}
         t0 = time.perf_counter()
         st = self._setup_qp(lbx, ubx, lbg, ubg)
         times["t_setup"] += time.perf_counter() - t0
@@ -227,27 +302,28 @@ class ProxqpSQP:
         ubg_i = np.where(np.isfinite(ubg[in_rows]), ubg[in_rows], _INF)
         Jsp = self.jac_sp
 
-        def f_g(xv):
+        def f_g(xv: FloatArray) -> tuple[float, FloatArray]:
             t = time.perf_counter()
             fv, gv = self._fg(xv, par)
             times["t_eval"] += time.perf_counter() - t
             counts["n_f_eval"] += 1
-            return float(fv), np.asarray(gv, dtype=float).ravel()
+            return w_f * float(fv), np.asarray(gv, dtype=float).ravel()
 
-        def violation(gv):
+        def violation(gv: FloatArray) -> FloatArray:
             return np.maximum(np.maximum(lbg - gv, gv - ubg), 0.0)
 
-        def derivatives(xv, lam):
+        def derivatives(xv: FloatArray,
+                        lam: FloatArray) -> tuple[float, FloatArray, FloatArray, FloatArray, FloatArray]:
             t = time.perf_counter()
             fv, grad = self._grad_f(xv, par)
             gv, jac = self._jac_g(xv, par)
-            hess = self._hess(xv, par, 1.0, lam)
+            hess = self._hess(xv, par, w_f, lam)
             times["t_eval"] += time.perf_counter() - t
             counts["n_deriv_eval"] += 1
-            return (float(fv), np.asarray(grad, dtype=float).ravel(), np.asarray(gv, dtype=float).ravel(),
+            return (w_f * float(fv), w_f * np.asarray(grad, dtype=float).ravel(), np.asarray(gv, dtype=float).ravel(),
                     np.asarray(jac.nonzeros()), np.asarray(hess.nonzeros()))
 
-        def rhs(gv, relax=1.0):
+        def rhs(gv: FloatArray, relax: float = 1.0) -> tuple[FloatArray | None, FloatArray | None, FloatArray | None]:
             # relax < 1: only that fraction of each violation is to be removed
             # (Powell's relaxation; d = 0 is feasible for relax = 0)
             lo_g, hi_g = lbg_i - gv[in_rows], ubg_i - gv[in_rows]
@@ -258,7 +334,7 @@ class ProxqpSQP:
             hi = np.concatenate([hi_g, ubx_b - x[boxed]])
             return (b if n_eq else None), (lo if n_in else None), (hi if n_in else None)
 
-        def qp_run(y0, z0):
+        def qp_run(y0: FloatArray, z0: FloatArray) -> bool:
             t = time.perf_counter()
             qp.solve(np.zeros(self.nx), y0, z0)
             times["t_qp"] += time.perf_counter() - t
@@ -267,18 +343,21 @@ class ProxqpSQP:
             return qp.results.info.status in (proxqp.QPSolverOutput.PROXQP_SOLVED,
                                               proxqp.QPSolverOutput.PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE)
 
-        def qp_solve(H, grad, Jnz, gv, lam_g_now, lam_x_now, new_matrices, relax=1.0):
+        def qp_solve(H: Sparse, grad: FloatArray, Jnz: FloatArray, gv: FloatArray, lam_g_now: FloatArray,
+                     lam_x_now: FloatArray, new_matrices: bool, relax: float = 1.0) -> QPStep | None:
             """Step and QP multipliers (lam_g, lam_x); None if ProxQP did not solve it."""
             b, lo, hi = rhs(gv, relax)
             if new_matrices:
                 Am = st.A.values(Jnz) if n_eq else None
                 Cm = st.C.values(Jnz) if n_in else None
                 if not st.initialised:
-                    qp.init(H, grad, Am, b, Cm, lo, hi, rho=float(o["qp_rho"]))
+                    qp.init(H, grad, Am, b, Cm, lo, hi, rho=rho, mu_eq=mu_eq,
+                            mu_in=mu_eq * float(o["qp_mu_ratio"]))
                     st.initialised = True
                 else:
                     qp.update(H=H, g=grad, A=Am, b=b, C=Cm, l=lo, u=hi,
-                              update_preconditioner=bool(o["update_preconditioner"]))
+                              update_preconditioner=bool(o["update_preconditioner"]), rho=rho, mu_eq=mu_eq,
+                              mu_in=mu_eq * float(o["qp_mu_ratio"]))
             else:  # same matrices, new right-hand sides (second-order correction)
                 qp.update(b=b, l=lo, u=hi)
             # dual warm start: the current multipliers; if that fails (a poor
@@ -309,9 +388,24 @@ class ProxqpSQP:
             lx[boxed] = z[in_rows.size:]
             return d, lg, lx
 
-        def convex_step(Hbase, delta, grad, Jnz, gv, lam_g, lam_x):
-            """The QP step with H + delta I, delta raised until the step shows curvature."""
+        def convex_step(Hbase: FloatArray, delta: float, grad: FloatArray, Jnz: FloatArray, gv: FloatArray,
+                        lam_g: FloatArray, lam_x: FloatArray) -> tuple[QPStep | None, float]:
+            """The QP step with H + delta I, delta chosen by inertia tests before any QP is tried.
+
+            First the smallest delta (0, then delta_init x10) for which H + delta I
+            is positive definite on the null space of the equality rows and the
+            inequality rows active at the current multipliers (the QP's local
+            convexity, which keeps Newton's convergence near a solution); if
+            ProxQP does not solve that QP, the smallest delta (x4) that makes it
+            convex on the whole null space of the equalities, where ProxQP
+            converges whatever its active set; only then larger tries.
+            """
             state["relax"] = 1.0
+            use_inertia = bool(o["inertia"])
+            z_act = np.concatenate([lam_g[in_rows], lam_x[boxed]]) != 0.0
+            if use_inertia:
+                delta = inertia_delta(Hbase, delta, Jnz, z_act, o["delta_init"], 10.0)
+            tried_global = not use_inertia
             while True:
                 delta_now[0] = delta
                 Hq = Hbase.copy()
@@ -334,11 +428,42 @@ class ProxqpSQP:
                             state["relax"] = relax
                             return res, delta
                 counts["n_regularised"] += 1
+                if not tried_global:
+                    tried_global = True
+                    counts["n_convex_global"] += 1
+                    delta = inertia_delta(Hbase, max(delta, o["delta_init"]), Jnz, None, o["delta_init"], 4.0)
+                    continue
                 delta = o["delta_init"] if delta == 0.0 else o["delta_growth"] * delta
                 if delta > o["delta_max"]:
                     return None, delta
 
-        def line_search(d, nu, viol, lam_g_qp, lam_x_qp, Jnz):
+        def inertia_delta(Hbase: FloatArray, delta: float, Jnz: FloatArray, z_act: BoolArray | None,
+                          delta_init: float, growth: float) -> float:
+            """Smallest delta from ``delta`` on (times ``growth``) with the KKT inertia (n, m).
+
+            ``z_act``: the inequality rows counted as equalities (None: none).
+            """
+            t = time.perf_counter()
+            rows = st.A.values(Jnz) if n_eq else None
+            if z_act is not None and z_act.any() and n_in:
+                act = st.C.values(Jnz)[:, :].tocsr()[np.flatnonzero(z_act)]
+                rows = act if rows is None else scipy.sparse.vstack([rows, act])
+            Hq = Hbase.copy()
+            H_up = st.H.copy()
+            try:
+                while delta <= o["delta_max"]:
+                    counts["n_inertia"] += 1
+                    H_up.data = Hq.copy()
+                    H_up.data[st.diag_free] += delta
+                    if _inertia_ok(H_up, rows, float(o["inertia_reg"])):
+                        return delta
+                    delta = delta_init if delta == 0.0 else growth * delta
+                return delta
+            finally:
+                times["t_inertia"] += time.perf_counter() - t
+
+        def line_search(d: FloatArray, nu: float, viol: FloatArray, lam_g_qp: FloatArray, lam_x_qp: FloatArray,
+                        Jnz: FloatArray) -> tuple[bool, float, FloatArray | None]:
             """Armijo on the l1 merit function, with a second-order correction of the full step."""
             theta = float(viol.sum())
             phi0 = fx + nu * theta
@@ -387,7 +512,11 @@ class ProxqpSQP:
             # ---- convergence test at the current iterate
             viol = violation(gv)
             pr_inf = float(viol.max(initial=0.0))
-            grad_lag = grad + np.asarray(ca.mtimes(ca.DM(Jsp, Jnz).T, ca.DM(lam_g))).ravel() + lam_x
+            grad_lag = grad + np.asarray(ca.mtimes(ca.DM(Jsp, Jnz).T, ca.DM(lam_g))).ravel()
+            # a fixed variable's bound multiplier is whatever makes its
+            # component of grad L vanish (the QP does not see its columns)
+            lam_x[fixed] = -grad_lag[fixed]
+            grad_lag = grad_lag + lam_x
             du_inf = float(np.abs(grad_lag).max(initial=0.0))
             # as IPOPT's s_d: large multipliers loosen the dual test
             s_d = max(1.0, (np.abs(lam_g).sum() + np.abs(lam_x).sum()) / max(1, self.ng + self.nx) / 100.0)
@@ -413,6 +542,11 @@ class ProxqpSQP:
             # hides the decrease of the merit function near a solution)
             qp_eps = float(np.clip(min(o["qp_eps_factor"] * max(pr_inf, du_inf), 0.01 * pr_inf),
                                    o["qp_eps_abs"], 1e-6))
+            mu_lo, mu_hi = (float(v) for v in o["qp_mu_eq"])
+            mu_eq = float(np.clip(o["qp_mu_factor"] * max(pr_inf, du_inf), mu_lo, mu_hi))
+            rho_lo, rho_hi = (float(v) for v in o["qp_rho"])
+            rho = float(np.clip(10.0 * mu_eq, rho_lo, rho_hi))
+            qp.settings.default_mu_eq, qp.settings.default_mu_in = mu_eq, mu_eq * float(o["qp_mu_ratio"])
             t = time.perf_counter()
             Hbase, changed = st.convex_hessian(Hnz, o["convexify"], o["eig_floor"])
             times["t_convexify"] += time.perf_counter() - t
@@ -456,15 +590,19 @@ class ProxqpSQP:
                 else:
                     status = "Stalled (line search: no decrease of the merit function)"
                 break
+            assert x_new is not None  # accepted
             x = np.clip(x_new, lbx, ubx)
             alpha_last = alpha
             lam_g = lam_g + alpha * (lam_g_qp - lam_g)
             lam_x = lam_x + alpha * (lam_x_qp - lam_x)
             fx, grad, gv, Jnz, Hnz = derivatives(x, lam_g)
+            if probe and it == 1 and 0.0 < abs(fx) < _SMALL_F:
+                status = "probe"  # the caller starts again with f scaled
+                break
 
         wall = time.perf_counter() - t_start
         self._stats = {
-            "return_status": status, "success": success, "iter_count": it,
+            "return_status": status, "success": success, "iter_count": it, "objective_scale": w_f,
             "pr_inf": pr_inf, "du_inf": du_inf, "t_wall": wall, **times, **counts,
             "t_per_qp": times["t_qp"] / max(1, counts["n_qp"]),
             "qp_size": {"n": self.nx, "n_eq": int(n_eq), "n_in": int(n_in),
@@ -485,7 +623,8 @@ class _QPStructure:
     times are fixed), so that a block can be convexified in place.
     """
 
-    def __init__(self, key, sqp: "ProxqpSQP", lbx, ubx, lbg, ubg):
+    def __init__(self, key: tuple[bytes, ...], sqp: "ProxqpSQP", lbx: FloatArray, ubx: FloatArray, lbg: FloatArray,
+                 ubg: FloatArray):
         import scipy.sparse
         from proxsuite import proxqp
         from scipy.sparse.csgraph import connected_components
@@ -498,8 +637,14 @@ class _QPStructure:
         self.eq_rows = np.flatnonzero(lbg == ubg)
         self.in_rows = np.flatnonzero(lbg != ubg)
         self.boxed = np.flatnonzero((np.isfinite(lbx) | np.isfinite(ubx)) & free)
-        self.A = _Stacked(sqp.jac_sp, self.eq_rows, self.fixed, n)
-        self.C = _Stacked(sqp.jac_sp, self.in_rows, self.boxed, n)
+        # the fixed variables' columns are left out of the Jacobian rows (their
+        # step is 0 by an identity row): with a fixed t0 or tf, those columns
+        # meet every collocation row, and ProxQP's factorisation fills in
+        # completely (UR5 on a spatial base: 0.9 s per ProxQP iteration with
+        # them, 0.1 s without); their bound multipliers come from
+        # stationarity instead (``_solve``)
+        self.A = _Stacked(sqp.jac_sp, self.eq_rows, self.fixed, n, self.fixed)
+        self.C = _Stacked(sqp.jac_sp, self.in_rows, self.boxed, n, self.fixed)
         self.n_eq, self.n_in = self.A.shape[0], self.C.shape[0]
 
         # ---- Hessian pattern
@@ -530,7 +675,7 @@ class _QPStructure:
         colptr = np.searchsorted(kc, np.arange(n + 1))
         self.H = scipy.sparse.csc_matrix((np.ones(keys.size), kr, colptr), shape=(n, n))
 
-        def pos(r, c):
+        def pos(r: IntArray, c: IntArray) -> IntArray:
             lo, hi = np.minimum(r, c), np.maximum(r, c)
             return np.searchsorted(keys, hi * n + lo)
 
@@ -579,7 +724,33 @@ class _QPStructure:
         return H, changed
 
 
-def _sym_mult(H_triu, d: np.ndarray) -> np.ndarray:
+def _inertia_ok(H_triu: Sparse, rows: Sparse | None, reg: float) -> bool:
+    """Whether ``H + J'J / reg`` is positive definite (the KKT matrix ``[[H, J'], [J, -reg I]]`` has inertia (n, m, 0)).
+
+    ``H`` on the null space of ``J`` is then positive definite (for ``reg``
+    small), which is the QP's convexity on that subspace; the matrix is what
+    ProxQP factorises with its stiffest penalty.  A sparse LU with diagonal
+    pivots only (SuperLU, symmetric mode) has positive pivots exactly when the
+    matrix is positive definite; a pivot that is not positive, or one that
+    forced an off-diagonal pivot (zero), means it is not.
+    """
+    import scipy.sparse
+    import scipy.sparse.linalg
+
+    M = H_triu + H_triu.T - scipy.sparse.diags(H_triu.diagonal())
+    if rows is not None and rows.shape[0]:
+        M = M + (rows.T @ rows) / reg
+    try:
+        lu = scipy.sparse.linalg.splu(M.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                                      options={"SymmetricMode": True})
+    except RuntimeError:  # exactly singular
+        return False
+    if not np.array_equal(lu.perm_r, lu.perm_c):
+        return False
+    return bool(np.all(lu.U.diagonal() > 0.0))
+
+
+def _sym_mult(H_triu: Sparse, d: FloatArray) -> FloatArray:
     """``H d`` for a matrix given by its upper triangle."""
     upper = H_triu @ d
-    return upper + H_triu.T @ d - H_triu.diagonal() * d
+    return np.asarray(upper + H_triu.T @ d - H_triu.diagonal() * d, dtype=float)
