@@ -11,7 +11,9 @@ from __future__ import annotations
 import argparse
 import contextlib
 import importlib
+import os
 import re
+import signal
 import sys
 import warnings
 from collections.abc import Iterator, Sequence
@@ -19,7 +21,7 @@ from collections.abc import Iterator, Sequence
 from ._interrupt import exit_status, handling_signals, raise_if_interrupted, received_signal, settle
 from .errors import FFSpaceError
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "console_main"]
 
 # Modules under ffspace.commands, in the order of ``ffspace --help``; each
 # defines ``add_parser(subparsers)`` (which names the subcommand) and ``run(args) -> int``.
@@ -139,5 +141,36 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 128 + signum
 
 
+def console_main() -> None:
+    """The ``ffspace`` program: :func:`main`, with no window where a signal kills it by default.
+
+    :func:`main` handles SIGINT and SIGTERM while it runs and restores the
+    previous handlers when it returns, as a library function must.  A process
+    has two more moments: before :func:`main` installs its handlers, and after
+    it returns while the interpreter shuts down (casadi and pinocchio take a
+    while to unload).  A signal there used to end the process by its default
+    action (exit -15) -- after a run that had finished and written its results,
+    the caller then saw a killed run.  Here such a signal ends the process at
+    once: with 128 + the signal number before :func:`main` has touched anything,
+    and with :func:`main`'s own status once it has returned (the run is complete).
+    """
+    finished: list[int] = []
+
+    def late(signum: int, frame: object) -> None:
+        if not finished:
+            os.write(2, b"ffspace: interrupted\n")
+        with contextlib.suppress(Exception):
+            sys.stdout.flush()
+            sys.stderr.flush()
+        os._exit(finished[0] if finished else 128 + signum)
+
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        # an inherited "ignore SIGINT" (a background job) stays ignored
+        if not (signum == signal.SIGINT and signal.getsignal(signum) is signal.SIG_IGN):
+            signal.signal(signum, late)
+    finished.append(main())
+    sys.exit(finished[0])
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    console_main()

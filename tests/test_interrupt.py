@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
+import sys
 
 import casadi as ca
 import pytest
@@ -106,3 +108,22 @@ def test_settled_interrupt_is_not_delivered_again():
         except KeyboardInterrupt:
             settle()
             time.sleep(1.5)  # clean-up after Ctrl-C is not interrupted again
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_after_the_run_does_not_turn_it_into_a_killed_one(signum):
+    # A finished run (main returned 0) that gets a signal while the interpreter shuts down
+    # must exit 0, not -15 / -2: its results are complete.
+    code = ("import atexit, os, signal, ffspace.cli as cli\n"
+            "cli.main = lambda argv=None: 0\n"
+            f"atexit.register(lambda: (os.kill(os.getpid(), {int(signum)}), __import__('time').sleep(1)))\n"
+            "cli.console_main()\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    # and before main has started its work, the same signal is an interrupt: 128 + signum, said so
+    code = ("import os, signal, ffspace.cli as cli\n"
+            f"cli.main = lambda argv=None: (os.kill(os.getpid(), {int(signum)}), __import__('time').sleep(1), 0)[2]\n"
+            "cli.console_main()\n")
+    early = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert early.returncode == 128 + int(signum)
+    assert early.stderr.strip().endswith("ffspace: interrupted")
