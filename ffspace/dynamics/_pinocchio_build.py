@@ -97,11 +97,9 @@ def cache_dir() -> Path:
     pathlib.Path
         The folder (not created here).
     """
-    if os.environ.get(CACHE_ENV):
-        return Path(os.environ[CACHE_ENV]).expanduser()
-    xdg = os.environ.get("XDG_CACHE_HOME")
-    base = Path(xdg).expanduser() if xdg else Path.home() / ".cache"
-    return base / "ffspace"
+    from .._cache import cache_root
+
+    return cache_root()
 
 
 def compiler() -> str:

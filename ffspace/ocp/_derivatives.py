@@ -31,6 +31,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike
 
+from . import _compiled
 from .layout import MeshLayout
 from .mesh import Mesh
 from .problem import OptimalControlProblem
@@ -93,17 +94,70 @@ class NodeFunctions:
         ``end_hess(w, mult_end)`` with ``mult_end = (sigma, lam_b[nb])``,
         ``end_jac(w)`` of the boundary function, ``end_grad(w)`` of the Mayer
         cost (None when absent).
+    compiled : bool
+        Whether ``hess``, ``jac`` and ``grad`` are compiled libraries from the
+        cache (:mod:`ffspace.ocp._compiled`) rather than SX functions.
     """
 
     def __init__(self, problem: OptimalControlProblem) -> None:
         pr = problem
         nx, nu, npar, nc, nb = pr.nx, pr.nu, pr.np, pr.nc, pr.nb
-        node_funs = [f for f in (pr.f_dynamics, pr.f_lagrange, pr.f_path) if f is not None]
         end_funs = [f for f in (pr.f_mayer, pr.f_boundary) if f is not None]
         self.nv = nx + nu + npar + 2
         self.n_mult = 1 + nx + nc
         self.nw = 2 * nx + 2 + npar
 
+        # Node functions compiled and cached by an earlier solve of the same problem
+        # (ffspace.ocp._compiled): load them and skip the symbolic differentiation.
+        key = _compiled.problem_key([pr.f_dynamics, pr.f_lagrange, pr.f_path], nx, nu, npar, nc)
+        cached = _compiled.load(key, pr.f_lagrange is not None)
+        self.compiled = cached is not None
+        if cached is not None:
+            self.hess, self.jac, self.grad = cached.functions
+            self.hess_rc, self.jac_rc, self.grad_rc = cached.patterns
+            self.curved_controls = cached.curved_controls
+        else:
+            self._differentiate_node_share(pr)
+            # they run at every LG point in every solver iteration: compile them for the
+            # next solve while this one runs interpreted
+            _compiled.start(key, (self.hess, self.jac, self.grad), (self.hess_rc, self.jac_rc, self.grad_rc),
+                            self.curved_controls)
+
+        # ---- end-point share ---------------------------------------------------------
+        self.end_hess: ca.Function | None = None
+        self.end_jac: ca.Function | None = None
+        self.end_grad: ca.Function | None = None
+        self.end_hess_rc: Pattern | None = None
+        self.end_jac_rc: Pattern | None = None
+        self.end_grad_rc: Pattern | None = None
+        if end_funs:
+            sym = ca.SX if all(f.is_a("SXFunction") for f in end_funs) else ca.MX
+            simplify = ca.cse if sym is ca.SX else _identity
+            xa, xb, p = sym.sym("x0", nx), sym.sym("xf", nx), sym.sym("p", npar)
+            ta, tb = sym.sym("t0"), sym.sym("tf")
+            w = ca.vertcat(xa, ta, xb, tb, p)
+            mult_e = sym.sym("mult_end", 1 + nb)
+            share = 0
+            if pr.f_mayer is not None:
+                phi = pr.f_mayer(xa, ta, xb, tb, p)
+                share = mult_e[0] * phi
+                gphi = ca.jacobian(phi, w)
+                self.end_grad = ca.Function("gpm_end_grad", [w], [simplify(ca.vec(gphi.nz[:]))])
+                self.end_grad_rc = _pattern(gphi)
+            if nb and pr.f_boundary is not None:
+                B = pr.f_boundary(xa, ta, xb, tb, p)
+                share = share + ca.dot(mult_e[1:], B)
+                JB = ca.jacobian(B, w)
+                self.end_jac = ca.Function("gpm_end_jac", [w], [simplify(ca.vec(JB.nz[:]))])
+                self.end_jac_rc = _pattern(JB)
+            He: Any = ca.triu(ca.hessian(share, w)[0])
+            self.end_hess = ca.Function("gpm_end_hess", [w, mult_e], [simplify(ca.vec(He.nz[:]))])
+            self.end_hess_rc = _pattern(He)
+
+    def _differentiate_node_share(self, pr: OptimalControlProblem) -> None:
+        """Build ``hess``, ``jac``, ``grad``, their patterns and ``curved_controls`` symbolically."""
+        nx, nu, npar, nc = pr.nx, pr.nu, pr.np, pr.nc
+        node_funs = [f for f in (pr.f_dynamics, pr.f_lagrange, pr.f_path) if f is not None]
         # ---- node share --------------------------------------------------------------
         # SX (with common-subexpression elimination) when every function is SX
         sym: Any = ca.SX if all(f.is_a("SXFunction") for f in node_funs) else ca.MX
@@ -147,37 +201,6 @@ class NodeFunctions:
             gL = ca.jacobian(simplify(L), v)  # 1 x nv row
             self.grad = ca.Function("gpm_node_grad", [v, s], [simplify(ca.vec(gL.nz[:]))])
             self.grad_rc = _pattern(gL)
-
-        # ---- end-point share ---------------------------------------------------------
-        self.end_hess: ca.Function | None = None
-        self.end_jac: ca.Function | None = None
-        self.end_grad: ca.Function | None = None
-        self.end_hess_rc: Pattern | None = None
-        self.end_jac_rc: Pattern | None = None
-        self.end_grad_rc: Pattern | None = None
-        if end_funs:
-            sym = ca.SX if all(f.is_a("SXFunction") for f in end_funs) else ca.MX
-            simplify = ca.cse if sym is ca.SX else _identity
-            xa, xb, p = sym.sym("x0", nx), sym.sym("xf", nx), sym.sym("p", npar)
-            ta, tb = sym.sym("t0"), sym.sym("tf")
-            w = ca.vertcat(xa, ta, xb, tb, p)
-            mult_e = sym.sym("mult_end", 1 + nb)
-            share = 0
-            if pr.f_mayer is not None:
-                phi = pr.f_mayer(xa, ta, xb, tb, p)
-                share = mult_e[0] * phi
-                gphi = ca.jacobian(phi, w)
-                self.end_grad = ca.Function("gpm_end_grad", [w], [simplify(ca.vec(gphi.nz[:]))])
-                self.end_grad_rc = _pattern(gphi)
-            if nb and pr.f_boundary is not None:
-                B = pr.f_boundary(xa, ta, xb, tb, p)
-                share = share + ca.dot(mult_e[1:], B)
-                JB = ca.jacobian(B, w)
-                self.end_jac = ca.Function("gpm_end_jac", [w], [simplify(ca.vec(JB.nz[:]))])
-                self.end_jac_rc = _pattern(JB)
-            He: Any = ca.triu(ca.hessian(share, w)[0])
-            self.end_hess = ca.Function("gpm_end_hess", [w, mult_e], [simplify(ca.vec(He.nz[:]))])
-            self.end_hess_rc = _pattern(He)
 
 
 # Node functions depend on the problem only: build them once and reuse them on
