@@ -4,11 +4,17 @@ from __future__ import annotations
 
 import base64
 import importlib.metadata
+import os
 import re
 from pathlib import Path
 
 import numpy as np
 import pytest
+
+# No C compilers of node functions from the suite (ffspace.ocp._compiled): a fresh cache
+# (CI) would compile every problem the tests build.  tests/test_ocp_compiled.py switches
+# them on, with its own cache folder.
+os.environ.setdefault("FFSPACE_COMPILE", "0")
 
 REPO_DIR = Path(__file__).resolve().parents[1]
 ROBOTS_DIR = REPO_DIR / "robots"

@@ -74,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
     from .._background import Background
     from ..errors import UrdfError
     from ..model import load_servicer
-    from ..model.urdf import yourdfpy_problem
+    from ..model.urdf import yourdfpy_problem, yourdfpy_verdict_cached
     from ..results import TRAJECTORY_FILE, write_results_dir
     from ..space import load_context, load_problem, run_baseline, solve
     from ..trajectory import Trajectory
@@ -95,9 +95,14 @@ def run(args: argparse.Namespace) -> int:
         guess = Trajectory.read_csv(source / TRAJECTORY_FILE if source.is_dir() else source)
     # Two helpers (a 2-core machine is the target): one loads the URDF with yourdfpy, the last
     # validation step, while this process solves; both import matplotlib meanwhile and then
-    # draw the figures in parallel.  (FFSPACE_HELPERS=0 runs everything in this process.)
-    with Background(workers=2, preload=() if args.no_plots else ("matplotlib.pyplot",)) as helpers:
-        yourdfpy_check = helpers.submit(yourdfpy_problem, problem.urdf)
+    # draw the figures in parallel.  yourdfpy's verdict on these very bytes may be on disk
+    # from an earlier run: then it is read here, and without figures no helper starts at all
+    # (importing yourdfpy costs more CPU than the paper problem's solve).
+    # (FFSPACE_HELPERS=0 runs everything in this process.)
+    verdict_known = yourdfpy_verdict_cached(problem.urdf)[0]
+    workers = 2 if not args.no_plots else (0 if verdict_known else 1)
+    with Background(workers=workers, preload=() if args.no_plots else ("matplotlib.pyplot",)) as helpers:
+        yourdfpy_check = None if verdict_known else helpers.submit(yourdfpy_problem, problem.urdf)
         servicer = load_servicer(problem.urdf, base=problem.base, ee_frame=problem.ee_frame, yourdfpy_check=False)
         context = load_context(problem, servicer=servicer)
         bound = context.bound
@@ -108,7 +113,7 @@ def run(args: argparse.Namespace) -> int:
         baseline = None
         if servicer.base_kind == "planar" and not args.no_plots:
             baseline = run_baseline(context)
-        message = yourdfpy_check.result()
+        message = yourdfpy_problem(problem.urdf) if yourdfpy_check is None else yourdfpy_check.result()
         if message is not None:
             raise UrdfError(problem.urdf, None, f"yourdfpy cannot load the file: {message}")
         write_results_dir(args.out, result, baseline=baseline, figures=not args.no_plots, executor=helpers)

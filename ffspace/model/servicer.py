@@ -17,7 +17,7 @@ import pinocchio as pin
 
 from .._frames import find_frame_id
 from ..errors import ChoiceError, ModelError, UrdfError
-from .urdf import _load_yourdfpy, _Tree, validated_tree
+from .urdf import _check_with_yourdfpy, _Tree, validated_tree
 
 __all__ = ["BASE_KINDS", "ServicerModel", "load_servicer"]
 
@@ -357,7 +357,7 @@ def load_servicer(
     path = Path(path)
     tree = validated_tree(path)  # parsed once: the tree below is the validated one
     if yourdfpy_check:
-        _load_yourdfpy(tree.path)
+        _check_with_yourdfpy(tree.path)
     _warn_mimic(tree)
     if base is not None and base not in BASE_KINDS:
         raise ChoiceError("base kind", base, BASE_KINDS)

@@ -33,6 +33,7 @@ __all__ = [
     "validate_urdf",
     "urdf_joint_types",
     "yourdfpy_problem",
+    "yourdfpy_verdict_cached",
 ]
 
 #: Joint types defined by the URDF specification.
@@ -503,13 +504,17 @@ def validated_tree(path: str | Path) -> _Tree:
     return tree
 
 
+#: How a yourdfpy failure starts in a :class:`UrdfError`.
+_YOURDFPY_FAILS = "yourdfpy cannot load the file: "
+
+
 def _load_yourdfpy(path: Path) -> yourdfpy.URDF:
     import yourdfpy
 
     try:
         return yourdfpy.URDF.load(str(path), build_scene_graph=True, load_meshes=False)
     except Exception as exc:  # yourdfpy raises bare library errors
-        raise UrdfError(path, None, f"yourdfpy cannot load the file: {exc}") from None
+        raise UrdfError(path, None, f"{_YOURDFPY_FAILS}{exc}") from None
 
 
 def urdf_joint_types(path: str | Path) -> dict[str, str]:
@@ -538,6 +543,8 @@ def yourdfpy_problem(path: str | Path) -> str | None:
     The last step of :func:`validate_urdf` on its own, returning the message
     instead of raising (so that it can run in a helper process and travel
     back as plain data); the caller raises ``UrdfError(path, None, message)``.
+    The verdict is kept on disk (:func:`yourdfpy_verdict_cached`): the same
+    bytes under the same yourdfpy get it back without importing yourdfpy.
 
     Parameters
     ----------
@@ -548,8 +555,86 @@ def yourdfpy_problem(path: str | Path) -> str | None:
     -------
     str or None
     """
+    known, message = yourdfpy_verdict_cached(path)
+    if known:
+        return message
     try:
         _load_yourdfpy(Path(path))
     except UrdfError as exc:
-        return exc.problem
-    return None
+        message = exc.problem.removeprefix(_YOURDFPY_FAILS)
+    _store_verdict(path, message)
+    return message
+
+
+def _verdict_file(path: str | Path) -> Path | None:
+    """The cache file of yourdfpy's verdict on these bytes, or None (unreadable file, no yourdfpy)."""
+    import hashlib
+    import importlib.metadata
+
+    from .._cache import cache_root
+
+    try:
+        data = Path(path).read_bytes()
+        version = importlib.metadata.version("yourdfpy")
+    except (OSError, importlib.metadata.PackageNotFoundError):
+        return None
+    h = hashlib.sha256(data)
+    # the verdict also depends on how this module asks (load options, message form)
+    h.update(version.encode() + b"\0" + Path(__file__).read_bytes())
+    return cache_root() / "yourdfpy" / f"verdict-{h.hexdigest()[:32]}.json"
+
+
+def yourdfpy_verdict_cached(path: str | Path) -> tuple[bool, str | None]:
+    """Return yourdfpy's verdict on a URDF file from an earlier check of the same bytes, if there was one.
+
+    Importing yourdfpy (with trimesh, SciPy and networkx) costs most of a CPU
+    second, more than the paper problem's whole solve; its verdict depends on
+    nothing but the file's bytes, the yourdfpy version and this module, which
+    is what the cache key hashes.
+
+    Parameters
+    ----------
+    path
+        The URDF file.
+
+    Returns
+    -------
+    tuple of (bool, str or None)
+        ``(True, message)`` when the verdict is known (``message`` None: yourdfpy
+        loads the file), else ``(False, None)``.
+    """
+    import json
+
+    file = _verdict_file(path)
+    if file is None:
+        return False, None
+    try:
+        record = json.loads(file.read_text(encoding="utf-8"))
+        message = record["problem"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return False, None
+    if message is not None and not isinstance(message, str):
+        return False, None
+    return True, message
+
+
+def _store_verdict(path: str | Path, message: str | None) -> None:
+    import json
+
+    from .._io import atomic_write_text
+
+    file = _verdict_file(path)
+    if file is None:
+        return
+    try:
+        file.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(file, lambda f: json.dump({"urdf": str(path), "problem": message}, f))
+    except OSError:  # a read-only or full cache: check again next time
+        pass
+
+
+def _check_with_yourdfpy(path: Path) -> None:
+    """Raise the :class:`UrdfError` of :func:`yourdfpy_problem`, if it finds one."""
+    message = yourdfpy_problem(path)
+    if message is not None:
+        raise UrdfError(path, None, f"{_YOURDFPY_FAILS}{message}")

@@ -1,0 +1,208 @@
+"""Node functions compiled to C and cached on disk (ffspace.ocp._compiled)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from ffspace.ocp import Mesh, OptimalControlProblem, _compiled, solve
+from ffspace.ocp._derivatives import NodeFunctions
+
+needs_cc = pytest.mark.skipif(_compiled._compiler() is None or not sys.platform.startswith("linux"),
+                              reason="no C compiler (or no /proc and PR_SET_PDEATHSIG) on this machine")
+
+
+def _problem(gain: float = 1.0) -> OptimalControlProblem:
+    """Nonlinear, with a running cost and a bound: every node function (Hessian, Jacobian, gradient) is nontrivial."""
+    return OptimalControlProblem(
+        dynamics=lambda x, u, p, t: ca.vertcat(x[1], gain * ca.sin(x[0]) + u[0]), states=2, controls=1,
+        lagrange=lambda x, u, p, t: u[0] ** 2 + x[0] ** 4, tf=2.0, x0=[0.5, 0.0], xf=[0.0, 0.0],
+        u_lb=-3, u_ub=3)
+
+
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("FFSPACE_COMPILE", "1")
+    monkeypatch.setenv("FFSPACE_CACHE_DIR", str(tmp_path))
+    yield tmp_path / "gpm-node"
+    _compiled.terminate()
+    _compiled._STARTED.clear()
+
+
+@needs_cc
+def test_compiled_node_functions_are_bit_identical_and_loaded_once_cached(cache):
+    first = NodeFunctions(_problem())
+    assert not first.compiled and first.hess.is_a("SXFunction")  # nothing cached yet: interpreted
+    assert _compiled.pending() == 1  # ... and one compiler started
+    assert _compiled.finish() == 1
+    assert sorted(p.suffix for p in cache.iterdir()) == [".npz", ".so"]  # no temporaries left
+    second = NodeFunctions(_problem())
+    assert second.compiled and not second.hess.is_a("SXFunction")
+    assert _compiled.pending() == 0  # a cached problem starts no compiler
+    for name in ("hess_rc", "jac_rc", "grad_rc"):
+        for a, b in zip(getattr(first, name), getattr(second, name)):
+            assert np.array_equal(a, b)
+    assert np.array_equal(first.curved_controls, second.curved_controls)
+    rng = np.random.default_rng(0)
+    for name in ("hess", "jac", "grad"):
+        vm, lib = getattr(first, name), getattr(second, name)
+        args = [rng.normal(size=vm.size_in(i)) for i in range(vm.n_in())]
+        assert np.array_equal(np.array(vm(*args)), np.array(lib(*args)))
+
+
+@needs_cc
+def test_a_solve_with_the_compiled_functions_gives_the_same_optimum(cache):
+    mesh = Mesh.uniform(3, 6)
+    plain = solve(_problem(), mesh, verify=False)
+    assert _compiled.finish() == 1
+    fast = solve(_problem(), mesh, verify=False)
+    assert plain.success and fast.success
+    assert fast.objective == plain.objective
+    assert fast.iterations == plain.iterations
+
+
+def test_the_key_follows_the_functions_the_compiler_and_the_switch(cache, monkeypatch):
+    if _compiled._compiler() is None:
+        assert _compiled.problem_key([_problem().f_dynamics], 2) is None  # nothing to compile with
+        return
+    a, b = _problem(1.0), _problem(2.0)
+    key = _compiled.problem_key([a.f_dynamics, a.f_lagrange, None], 2, 1)
+    assert key == _compiled.problem_key([_problem(1.0).f_dynamics, _problem(1.0).f_lagrange, None], 2, 1)
+    assert key != _compiled.problem_key([b.f_dynamics, b.f_lagrange, None], 2, 1)
+    assert key != _compiled.problem_key([a.f_dynamics, a.f_lagrange, None], 2, 2)
+    assert key != _compiled.problem_key([a.f_dynamics, None, a.f_lagrange], 2, 1)  # which slot is which
+    monkeypatch.setattr(_compiled, "_compiler", lambda: ("cc", "another-compiler:1:2"))
+    assert _compiled.problem_key([a.f_dynamics, a.f_lagrange, None], 2, 1) != key
+    monkeypatch.setattr(_compiled, "_compiler", lambda: None)
+    assert _compiled.problem_key([a.f_dynamics, a.f_lagrange, None], 2, 1) is None
+    monkeypatch.setenv("FFSPACE_COMPILE", "0")
+    assert _compiled.problem_key([a.f_dynamics], 2) is None
+
+
+def test_an_mx_problem_is_never_compiled(cache):
+    x, u = ca.MX.sym("x", 2), ca.MX.sym("u", 1)
+    f = ca.Function("f", [x, u, ca.MX.sym("p", 0), ca.MX.sym("t")], [ca.vertcat(x[1], u[0])])
+    assert _compiled.problem_key([f], 2) is None
+
+
+def test_switched_off_nothing_is_compiled_or_written(tmp_path, monkeypatch):
+    monkeypatch.setenv("FFSPACE_COMPILE", "0")
+    monkeypatch.setenv("FFSPACE_CACHE_DIR", str(tmp_path))
+    nf = NodeFunctions(_problem(3.0))
+    assert not nf.compiled and nf.hess.is_a("SXFunction")
+    assert _compiled.pending() == 0
+    assert not list(tmp_path.rglob("*"))
+
+
+@needs_cc
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into a read-only folder")
+def test_a_read_only_cache_falls_back_to_the_interpreter(cache):
+    cache.mkdir(parents=True)
+    cache.chmod(0o500)
+    try:
+        sol = solve(_problem(4.0), Mesh.uniform(2, 5), verify=False)
+        assert sol.success and _compiled.pending() == 0
+        assert not list(cache.iterdir())
+    finally:
+        cache.chmod(0o700)
+
+
+@needs_cc
+def test_an_unwritable_cache_falls_back_to_the_interpreter(cache):
+    cache.parent.mkdir(parents=True, exist_ok=True)
+    cache.write_text("a file where the folder should be")
+    plain = NodeFunctions(_problem(5.0))
+    assert not plain.compiled and _compiled.pending() == 0
+    assert solve(_problem(5.0), Mesh.uniform(2, 5), verify=False).success
+
+
+@needs_cc
+def test_a_broken_library_is_not_loaded(cache):
+    NodeFunctions(_problem(6.0))
+    assert _compiled.finish() == 1
+    library = next(cache.glob("*.so"))
+    library.write_bytes(b"not a shared object")
+    again = NodeFunctions(_problem(6.0))
+    assert not again.compiled and again.hess.is_a("SXFunction")
+
+
+_KILLED_PARENT = """
+import os, sys, time
+import casadi as ca
+from ffspace.ocp import OptimalControlProblem, _compiled
+from ffspace.ocp._derivatives import NodeFunctions
+# a slow compiler: the supervisor's cc sleeps, standing in for a big library
+pr = OptimalControlProblem(dynamics=lambda x, u, p, t: ca.vertcat(x[1], ca.cos(x[0]) + u[0]), states=2,
+                           controls=1, lagrange=lambda x, u, p, t: u[0] ** 2, tf=1.0, x0=[0, 0], xf=[1, 0])
+NodeFunctions(pr)
+print(_compiled._STARTED[0][0].pid, flush=True)
+time.sleep(60)
+"""
+
+
+@needs_cc
+def test_no_compiler_outlives_a_killed_parent(cache, tmp_path):
+    # cc is replaced by a script that sleeps (a compile that takes long); the parent is
+    # SIGKILLed while it runs: the supervisor and everything in its group must go too
+    fake = tmp_path / "bin"
+    fake.mkdir()
+    cc = fake / "cc"
+    cc.write_text("#!/bin/sh\nsleep 30\n")
+    cc.chmod(0o755)
+    env = dict(os.environ, CC=str(cc), FFSPACE_COMPILE="1", FFSPACE_CACHE_DIR=str(cache.parent))
+    parent = subprocess.Popen([sys.executable, "-c", _KILLED_PARENT], stdout=subprocess.PIPE, text=True, env=env)
+    try:
+        supervisor = int(parent.stdout.readline())
+        group = os.getpgid(supervisor)
+        assert group == supervisor  # the supervisor leads its own group (cc and its children are in it)
+        parent.send_signal(signal.SIGKILL)
+        parent.wait()
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and _group_alive(group):
+            time.sleep(0.05)
+        assert not _group_alive(group)
+        assert not [p for p in cache.iterdir() if p.name.endswith(".tmp")]  # its work folder removed
+    finally:
+        if parent.poll() is None:
+            parent.kill()
+            parent.wait()
+
+
+def _group_alive(group: int) -> bool:
+    """Whether a process of the group still runs (a zombie waiting for a reaper does not)."""
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            stat = open(f"/proc/{entry}/stat").read()
+        except OSError:
+            continue
+        fields = stat.rsplit(")", 1)[1].split()
+        if int(fields[2]) == group and fields[0] != "Z":
+            return True
+    return False
+
+
+@needs_cc
+def test_finish_stops_a_compiler_that_takes_too_long(cache, tmp_path, monkeypatch):
+    cc = tmp_path / "slowcc"
+    cc.write_text("#!/bin/sh\nsleep 30\n")
+    cc.chmod(0o755)
+    monkeypatch.setenv("CC", str(cc))
+    NodeFunctions(_problem(7.0))
+    proc = _compiled._STARTED[0][0]
+    start = time.monotonic()
+    assert _compiled.finish(timeout_s=0.5) == 0  # nothing written
+    assert time.monotonic() - start < 10
+    assert proc.poll() is not None
+    assert not _group_alive(proc.pid)
+    assert not list(cache.iterdir())  # no library, no temporaries
+    assert shutil.which(str(cc))
