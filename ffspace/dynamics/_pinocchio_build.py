@@ -22,7 +22,6 @@ from __future__ import annotations
 import atexit
 import fcntl
 import hashlib
-import importlib.metadata
 import json
 import os
 import shutil
@@ -130,6 +129,8 @@ def compiler() -> str:
 
 def _site_paths() -> tuple[Path, Path]:
     """The installed wheels' prefixes: ``cmeel.prefix`` (pin and Boost) and the casadi package."""
+    import importlib.metadata  # (here: 35 ms to import, and only a build needs it)
+
     casadi_dir = Path(ca.__file__).resolve().parent
     candidates = []
     try:

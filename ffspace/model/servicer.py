@@ -422,9 +422,9 @@ def _check_mass_matrix(model: pin.Model, path: Path) -> None:
     # degrees of freedom), which only the matrix itself shows.  Two
     # configurations, so that a singular neutral pose alone does not hide it.
     data = model.createData()
-    rng = np.random.default_rng(0)
     q_neutral = pin.neutral(model)
-    q_other = pin.integrate(model, q_neutral, rng.uniform(-1.0, 1.0, model.nv))
+    # a generic direction in [-1, 1] (no numpy.random: importing it costs 30 ms of every load)
+    q_other = pin.integrate(model, q_neutral, np.sin(1.7 * np.arange(1, model.nv + 1) + 0.3))
     for q in (q_neutral, q_other):
         mass_matrix = pin.crba(model, data, q)
         mass_matrix = np.triu(mass_matrix) + np.triu(mass_matrix, 1).T

@@ -569,18 +569,23 @@ def yourdfpy_problem(path: str | Path) -> str | None:
 def _verdict_file(path: str | Path) -> Path | None:
     """The cache file of yourdfpy's verdict on these bytes, or None (unreadable file, no yourdfpy)."""
     import hashlib
-    import importlib.metadata
+    import importlib.util
 
     from .._cache import cache_root
 
     try:
         data = Path(path).read_bytes()
-        version = importlib.metadata.version("yourdfpy")
-    except (OSError, importlib.metadata.PackageNotFoundError):
+        # yourdfpy's loader itself rather than its version (importlib.metadata costs 35 ms to
+        # import): a patched or upgraded yourdfpy is asked again
+        spec = importlib.util.find_spec("yourdfpy")
+        if spec is None or not spec.submodule_search_locations:
+            return None
+        loader = Path(next(iter(spec.submodule_search_locations))) / "urdf.py"
+        h = hashlib.sha256(data)
+        # the verdict also depends on how this module asks (load options, message form)
+        h.update(b"\0" + loader.read_bytes() + b"\0" + Path(__file__).read_bytes())
+    except (OSError, ImportError, ValueError):
         return None
-    h = hashlib.sha256(data)
-    # the verdict also depends on how this module asks (load options, message form)
-    h.update(version.encode() + b"\0" + Path(__file__).read_bytes())
     return cache_root() / "yourdfpy" / f"verdict-{h.hexdigest()[:32]}.json"
 
 
@@ -589,8 +594,8 @@ def yourdfpy_verdict_cached(path: str | Path) -> tuple[bool, str | None]:
 
     Importing yourdfpy (with trimesh, SciPy and networkx) costs most of a CPU
     second, more than the paper problem's whole solve; its verdict depends on
-    nothing but the file's bytes, the yourdfpy version and this module, which
-    is what the cache key hashes.
+    nothing but the file's bytes, yourdfpy's loader (``yourdfpy/urdf.py``) and
+    this module, which is what the cache key hashes.
 
     Parameters
     ----------

@@ -186,9 +186,10 @@ def detect_switches(solution: Solution, min_separation: float = 1e-3) -> SwitchS
         hi = inside.size - (_RINGING_POINTS if k < edges.size - 2 else 0)
         core = inside[lo:hi] if hi > lo else inside
         for r in range(pr.nu):
-            vals = np.unique(cls[r, core])
+            vals = cls[r, core]
             # held only where the control sits on one bound throughout the arc
-            activity[k, r] = int(vals[0]) if vals.size == 1 else 0
+            # (no np.unique: in numpy 2 it imports numpy.ma, 45 ms, on the first call)
+            activity[k, r] = int(vals[0]) if vals.size and bool(np.all(vals == vals[0])) else 0
     return SwitchStructure(np.asarray(out, dtype=float), activity)
 
 
