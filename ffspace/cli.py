@@ -112,13 +112,17 @@ def main(argv: Sequence[str] | None = None) -> int:
             args = parser.parse_args(argv)
             command = f"ffspace {args.command}"
             with _one_line_warnings(args.command):
-                return int(args.func(args) or 0)
+                status = int(args.func(args) or 0)
+            _finish_compilers(command)
+            return status
         except FFSpaceError as exc:
             settle()
+            _finish_compilers(command)
             print(f"{command}: error: {exc}", file=sys.stderr)
             return 2
         except KeyboardInterrupt as exc:
             settle()
+            _stop_compilers()
             print(f"{command}: interrupted", file=sys.stderr)
             return exit_status(exc)
         except BrokenPipeError:
@@ -135,6 +139,22 @@ def main(argv: Sequence[str] | None = None) -> int:
                 raise
             print(f"{command}: interrupted", file=sys.stderr)
             return 128 + signum
+
+
+def _finish_compilers(command: str) -> None:
+    """Wait for the node-function compilers a first solve started (ffspace.ocp._compiled), saying why."""
+    compiled = sys.modules.get("ffspace.ocp._compiled")
+    if compiled is not None and compiled.pending():
+        print(f"{command}: compiling this problem's node functions for later runs (once per problem and "
+              f"machine; FFSPACE_COMPILE=0 skips it)", file=sys.stderr, flush=True)
+        compiled.finish()
+
+
+def _stop_compilers() -> None:
+    """Stop those compilers at once: an interrupted run does not wait for them."""
+    compiled = sys.modules.get("ffspace.ocp._compiled")
+    if compiled is not None:
+        compiled.terminate()
 
 
 if __name__ == "__main__":  # pragma: no cover

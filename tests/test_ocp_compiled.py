@@ -206,3 +206,25 @@ def test_finish_stops_a_compiler_that_takes_too_long(cache, tmp_path, monkeypatc
     assert not _group_alive(proc.pid)
     assert not list(cache.iterdir())  # no library, no temporaries
     assert shutil.which(str(cc))
+
+
+@needs_cc
+def test_ffspace_solve_waits_for_its_compilers_and_the_next_run_uses_them(cache, tmp_path, capsys):
+    from ffspace.cli import main
+
+    from test_commands_solve import _quick_problem_file
+
+    problem = _quick_problem_file(tmp_path)
+    assert main(["solve", str(problem), "--out", str(tmp_path / "a"), "--no-plots", "--quiet"]) == 0
+    # (the compilers may finish during the solve; if not, main waits for them, saying so)
+    capsys.readouterr()
+    assert _compiled.pending() == 0 and len(list(cache.glob("*.so"))) >= 1
+    libraries = sorted(cache.glob("*.so"))
+    assert main(["solve", str(problem), "--out", str(tmp_path / "b"), "--no-plots", "--quiet"]) == 0
+    assert "compiling" not in capsys.readouterr().err  # all loaded from the cache
+    assert sorted(cache.glob("*.so")) == libraries
+    first, second = ((tmp_path / d / "solution.json").read_text() for d in ("a", "b"))
+    import json
+
+    a, b = json.loads(first), json.loads(second)
+    assert a["objective"] == b["objective"] and a["status"] == b["status"] == "optimal"
