@@ -13,13 +13,15 @@ exception in a helper is re-raised by ``result()`` in the parent.
 from __future__ import annotations
 
 import importlib
-import multiprocessing
 import os
 import signal
 import sys
 from collections.abc import Callable, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor
-from typing import Any
+from concurrent.futures import Future
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from concurrent.futures import ProcessPoolExecutor
 
 __all__ = ["Background", "collect", "die_with_parent"]
 
@@ -97,8 +99,15 @@ class Background:
         self._pool: ProcessPoolExecutor | None = None
         if os.environ.get("FFSPACE_HELPERS", "").strip() == "0":
             workers = 0  # asked to stay in one process (e.g. inside a threaded host program)
-        if workers > 0 and sys.platform.startswith("linux") and \
-                "fork" in multiprocessing.get_all_start_methods():
+        if workers > 0 and sys.platform.startswith("linux"):
+            self._start(workers, preload)
+
+    def _start(self, workers: int, preload: Sequence[str]) -> None:
+        # (imported here: a run without helpers does not pay for multiprocessing)
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        if "fork" in multiprocessing.get_all_start_methods():
             try:
                 self._pool = ProcessPoolExecutor(max_workers=workers,
                                                  mp_context=multiprocessing.get_context("fork"),

@@ -43,7 +43,7 @@ def test_compiled_node_functions_are_bit_identical_and_loaded_once_cached(cache)
     assert not first.compiled and first.hess.is_a("SXFunction")  # nothing cached yet: interpreted
     assert _compiled.pending() == 1  # ... and one compiler started
     assert _compiled.finish() == 1
-    assert sorted(p.suffix for p in cache.iterdir()) == [".npz", ".so"]  # no temporaries left
+    assert sorted(p.suffix for p in cache.iterdir()) == [".json", ".so"]  # no temporaries left
     second = NodeFunctions(_problem())
     assert second.compiled and not second.hess.is_a("SXFunction")
     assert _compiled.pending() == 0  # a cached problem starts no compiler

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import atexit
 import hashlib
+import json
 import os
 import platform
 import shutil
@@ -156,7 +157,7 @@ def problem_key(functions: Sequence[ca.Function | None], *extra: object) -> str 
 def _paths(key: str) -> tuple[Path, Path]:
     directory = cache_dir()
     assert directory is not None
-    return directory / f"gpm_node-{key}.so", directory / f"gpm_node-{key}.npz"
+    return directory / f"gpm_node-{key}.so", directory / f"gpm_node-{key}.json"
 
 
 @dataclass(frozen=True)
@@ -199,12 +200,13 @@ def load(key: str | None, has_grad: bool) -> CachedNodeFunctions | None:
         return None
     names = NODE_NAMES if has_grad else NODE_NAMES[:2]
     try:
-        with np.load(meta) as data:
-            patterns: list[Pattern | None] = [
-                (data[f"{n}_rows"].astype(int), data[f"{n}_cols"].astype(int)) for n in names]
-            curved = data["curved_controls"].astype(bool)
+        # (JSON, not .npz: np.load of an archive imports zipfile, 10 ms of every first solve)
+        data = json.loads(meta.read_text(encoding="utf-8"))
+        patterns: list[Pattern | None] = [
+            (np.asarray(data[f"{n}_rows"], dtype=int), np.asarray(data[f"{n}_cols"], dtype=int)) for n in names]
+        curved = np.asarray(data["curved_controls"], dtype=bool)
         functions: list[ca.Function | None] = [ca.external(name, str(library)) for name in names]
-    except (OSError, RuntimeError, ValueError, KeyError):  # a broken or foreign file: build anew
+    except (OSError, RuntimeError, ValueError, KeyError, TypeError):  # a broken or foreign file: build anew
         return None
     if not has_grad:
         functions.append(None)
@@ -241,7 +243,7 @@ try:
     done = subprocess.call([cc, *flags, source, "-o", partial], stdin=subprocess.DEVNULL,
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) == 0
     if done:
-        os.replace(os.path.join(work, "gpm_node.npz"), meta)
+        os.replace(os.path.join(work, "gpm_node.json"), meta)
         os.replace(partial, library)
 finally:
     shutil.rmtree(work, ignore_errors=True)
@@ -287,10 +289,11 @@ def start(key: str | None, functions: Sequence[ca.Function | None], patterns: Se
     except OSError:  # a read-only or full disk: stay interpreted
         return False
     try:
-        arrays = {"curved_controls": np.asarray(curved_controls, dtype=bool)}
+        meta_data: dict[str, list] = {"curved_controls": [bool(c) for c in curved_controls]}
         for f, (rows, cols) in present:
-            arrays[f"{f.name()}_rows"], arrays[f"{f.name()}_cols"] = rows, cols
-        np.savez(work / "gpm_node.npz", **arrays)
+            meta_data[f"{f.name()}_rows"] = [int(r) for r in rows]
+            meta_data[f"{f.name()}_cols"] = [int(c) for c in cols]
+        (work / "gpm_node.json").write_text(json.dumps(meta_data), encoding="utf-8")
         gen = ca.CodeGenerator("gpm_node.c", {"with_header": False})
         for f, _ in present:
             gen.add(f)

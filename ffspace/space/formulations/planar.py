@@ -94,8 +94,9 @@ def _total_mass(coords: "PlanarCoordinates", m_at_q0: np.ndarray) -> float:
     on it, so it is checked here rather than assumed.
     """
     m_total = float(sum(inertia.mass for inertia in coords.servicer.model.inertias))
-    rng = np.random.default_rng(0)
-    for m_q in (m_at_q0, np.array(coords.mass_matrix(rng.uniform(-1, 1, coords.n)))):
+    # a generic configuration in [-1, 1] (no numpy.random: importing it costs 30 ms of every solve)
+    q_other = np.sin(1.7 * np.arange(1, coords.n + 1) + 0.3)
+    for m_q in (m_at_q0, np.array(coords.mass_matrix(q_other))):
         if not np.allclose(m_q[0:2, 0:2], m_total * np.eye(2), rtol=1e-10, atol=1e-9):
             raise ValueError("the translation block of the mass matrix is not m_total * I; "
                              "the minimal coordinates are not those of the base CM")
