@@ -77,7 +77,7 @@ Pattern = tuple[np.ndarray, np.ndarray]
 NODE_NAMES = ("gpm_node_hess", "gpm_node_jac", "gpm_node_grad")
 
 #: Supervisors started by this process, and the libraries they build.
-_STARTED: list[tuple[subprocess.Popen, Path]] = []
+_STARTED: list[tuple[subprocess.Popen[bytes], Path]] = []
 _ATEXIT = {"registered": False}
 
 
@@ -289,7 +289,7 @@ def start(key: str | None, functions: Sequence[ca.Function | None], patterns: Se
     except OSError:  # a read-only or full disk: stay interpreted
         return False
     try:
-        meta_data: dict[str, list] = {"curved_controls": [bool(c) for c in curved_controls]}
+        meta_data: dict[str, list[bool] | list[int]] = {"curved_controls": [bool(c) for c in curved_controls]}
         for f, (rows, cols) in present:
             meta_data[f"{f.name()}_rows"] = [int(r) for r in rows]
             meta_data[f"{f.name()}_cols"] = [int(c) for c in cols]

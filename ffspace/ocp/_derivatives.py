@@ -112,6 +112,8 @@ class NodeFunctions:
         key = _compiled.problem_key([pr.f_dynamics, pr.f_lagrange, pr.f_path], nx, nu, npar, nc)
         cached = _compiled.load(key, pr.f_lagrange is not None)
         self.compiled = cached is not None
+        self.grad: ca.Function | None = None
+        self.grad_rc: Pattern | None = None
         if cached is not None:
             self.hess, self.jac, self.grad = cached.functions
             self.hess_rc, self.jac_rc, self.grad_rc = cached.patterns
@@ -195,8 +197,6 @@ class NodeFunctions:
         self.curved_controls = np.array([i in diag for i in u_idx], dtype=bool)
         self.jac = ca.Function("gpm_node_jac", [v, s], [simplify(ca.vec(J.nz[:]))])
         self.jac_rc = _pattern(J)
-        self.grad: ca.Function | None = None
-        self.grad_rc: Pattern | None = None
         if L is not None:
             gL = ca.jacobian(simplify(L), v)  # 1 x nv row
             self.grad = ca.Function("gpm_node_grad", [v, s], [simplify(ca.vec(gL.nz[:]))])

@@ -198,7 +198,8 @@ def make_solver(name: str, nlp: Options, options: Options | None = None, verbose
     SolverError
         The back end rejected the options.
     """
-    if name not in available_solvers():
+    # (IPOPT ships with CasADi: no probe of the plugins, which costs a millisecond per mesh)
+    if name != "ipopt" and name not in available_solvers():
         raise ChoiceError("solver", name, available_solvers())
     try:
         return SOLVERS[name](dict(nlp), options, verbose)
