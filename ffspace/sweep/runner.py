@@ -301,6 +301,11 @@ def _drive(client, spec: SweepSpec, store: ResultsStore, todo: list[Task], attem
                 store.write_tables()
                 last_table = time.perf_counter()
     except KeyboardInterrupt:
+        # it reached the code that handles it: no redelivery (ffspace._interrupt) may cut short
+        # the cluster's shutdown and the tables written on the way out
+        from .._interrupt import settle
+
+        settle()
         client.cancel(list(by_future))
         raise
     finally:
