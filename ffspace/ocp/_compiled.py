@@ -29,7 +29,7 @@ about as fast; no ``-march`` flag, so no fused multiply-adds: the outputs are
 the virtual machine's bit for bit.
 
 The folder is ``<cache>/gpm-node`` (:func:`ffspace._cache.cache_root`).
-``FFSPACE_COMPILE=0``, no C compiler, an MX problem, a function above
+``FFSPACE_COMPILE=0``, not Linux, no C compiler, an MX problem, a function above
 :data:`MAX_INSTRUCTIONS` or a folder that cannot be written: interpreted, as
 before, with the same answers.
 """
@@ -136,11 +136,14 @@ def problem_key(functions: Sequence[ca.Function | None], *extra: object) -> str 
     Returns
     -------
     str or None
-        32 hexadecimal digits; None with compiling off, without a compiler, or
-        when a function is not an SX function (an MX graph is not hashed).
+        32 hexadecimal digits; None with compiling off, without a compiler, off
+        Linux, or when a function is not an SX function (an MX graph is not hashed).
     """
     present = [f for f in functions if f is not None]
-    if cache_dir() is None or not all(f.is_a("SXFunction") for f in present):
+    # Linux only: the supervisor's death signal (PR_SET_PDEATHSIG) is what guarantees that no
+    # compiler outlives its parent; elsewhere the functions stay interpreted
+    if not sys.platform.startswith("linux") or cache_dir() is None or \
+            not all(f.is_a("SXFunction") for f in present):
         return None
     cc = _compiler()
     if cc is None:
