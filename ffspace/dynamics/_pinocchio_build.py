@@ -22,7 +22,6 @@ from __future__ import annotations
 import atexit
 import fcntl
 import hashlib
-import importlib.metadata
 import json
 import os
 import shutil
@@ -97,11 +96,9 @@ def cache_dir() -> Path:
     pathlib.Path
         The folder (not created here).
     """
-    if os.environ.get(CACHE_ENV):
-        return Path(os.environ[CACHE_ENV]).expanduser()
-    xdg = os.environ.get("XDG_CACHE_HOME")
-    base = Path(xdg).expanduser() if xdg else Path.home() / ".cache"
-    return base / "ffspace"
+    from .._cache import cache_root
+
+    return cache_root()
 
 
 def compiler() -> str:
@@ -132,6 +129,8 @@ def compiler() -> str:
 
 def _site_paths() -> tuple[Path, Path]:
     """The installed wheels' prefixes: ``cmeel.prefix`` (pin and Boost) and the casadi package."""
+    import importlib.metadata  # (here: 35 ms to import, and only a build needs it)
+
     casadi_dir = Path(ca.__file__).resolve().parent
     candidates = []
     try:

@@ -17,7 +17,7 @@ import pinocchio as pin
 
 from .._frames import find_frame_id
 from ..errors import ChoiceError, FrameError, ModelError, UrdfError
-from .urdf import _load_yourdfpy, _Tree, validated_tree
+from .urdf import _check_with_yourdfpy, _Tree, validated_tree
 
 __all__ = ["BASE_KINDS", "ServicerModel", "load_servicer"]
 
@@ -359,7 +359,7 @@ def load_servicer(
     path = Path(path)
     tree = validated_tree(path)  # parsed once: the tree below is the validated one
     if yourdfpy_check:
-        _load_yourdfpy(tree.path)
+        _check_with_yourdfpy(tree.path)
     _warn_mimic(tree)
     if base is not None and base not in BASE_KINDS:
         raise ChoiceError("base kind", base, BASE_KINDS)
@@ -424,9 +424,9 @@ def _check_mass_matrix(model: pin.Model, path: Path) -> None:
     # degrees of freedom), which only the matrix itself shows.  Two
     # configurations, so that a singular neutral pose alone does not hide it.
     data = model.createData()
-    rng = np.random.default_rng(0)
     q_neutral = pin.neutral(model)
-    q_other = pin.integrate(model, q_neutral, rng.uniform(-1.0, 1.0, model.nv))
+    # a generic direction in [-1, 1] (no numpy.random: importing it costs 30 ms of every load)
+    q_other = pin.integrate(model, q_neutral, np.sin(1.7 * np.arange(1, model.nv + 1) + 0.3))
     for q in (q_neutral, q_other):
         mass_matrix = pin.crba(model, data, q)
         mass_matrix = np.triu(mass_matrix) + np.triu(mass_matrix, 1).T
