@@ -9,6 +9,7 @@ stderr with exit status 2, never as a traceback.
 from __future__ import annotations
 
 import argparse
+import atexit
 import contextlib
 import importlib
 import os
@@ -189,7 +190,16 @@ def console_main() -> None:
         if not (signum == signal.SIGINT and signal.getsignal(signum) is signal.SIG_IGN):
             signal.signal(signum, late)
     finished.append(main())
-    sys.exit(finished[0])
+    # What a normal exit runs (atexit: multiprocessing's joins, the compilers'
+    # wait), then the exit itself without the rest of interpreter shutdown:
+    # that is where Python puts the default signal handlers back, so a SIGTERM
+    # landing while casadi and pinocchio unload would still end a finished run
+    # as killed (seen under load); skipping it also makes the exit faster.
+    atexit._run_exitfuncs()
+    with contextlib.suppress(Exception):
+        sys.stdout.flush()
+        sys.stderr.flush()
+    os._exit(finished[0])
 
 
 if __name__ == "__main__":  # pragma: no cover
