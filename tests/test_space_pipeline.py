@@ -170,3 +170,18 @@ def test_an_unknown_ee_frame_names_the_problem_file_key():
     with pytest.raises(ProblemFileError, match=r"crain_ulrich\.toml: model\.ee_frame: .*unknown end-effector "
                                                r"frame 'end_efector'; link frames: .*'end_effector'"):
         load_context(problem)
+
+
+def test_the_progress_line_names_the_bound_violation_that_drives_a_refinement():
+    from types import SimpleNamespace
+
+    from ffspace.space.pipeline import _progress_line
+
+    lines: list[str] = []
+    record = SimpleNamespace(iteration=0, intervals=4, degrees=[10] * 4, n_variables=100, nlp_iterations=7,
+                             status="Solve_Succeeded", objective=1.0, error=1e-7, violation=7.7e-4,
+                             build_s=0.1, solve_s=0.2)
+    _progress_line(lines.append)(record)
+    _progress_line(lines.append)(SimpleNamespace(**{**record.__dict__, "violation": 0.0}))
+    assert "max rel. error 1.00e-07, bound/path violation 7.7e-04" in lines[0]
+    assert "violation" not in lines[1]

@@ -399,10 +399,13 @@ def _solve_once(problem: SpaceProblem, context: SpaceContext, guess: Any, *, pro
 
 def _progress_line(progress: Callable[[str], None]) -> Callable[[Any], None]:
     def callback(record: Any) -> None:
+        # the violation is the other reason a mesh is refined: a mesh whose error is already
+        # below the tolerance is refined when a bound or path constraint is crossed between nodes
+        violation = f", bound/path violation {record.violation:.1e}" if record.violation > 0.0 else ""
         progress(f"mesh {record.iteration}: {record.intervals} intervals, "
                  f"{sum(record.degrees)} LG points, {record.n_variables} variables; "
                  f"{record.nlp_iterations} solver iterations ({record.status}), "
-                 f"objective {record.objective:.8g}, max rel. error {record.error:.2e}, "
+                 f"objective {record.objective:.8g}, max rel. error {record.error:.2e}{violation}, "
                  f"{record.build_s + record.solve_s:.2f} s")
     return callback
 
