@@ -219,6 +219,8 @@ def test_inertia_with_a_negative_moment(write_urdf):
     )
     # the message gives the link's mass and principal moments
     assert "mass 1 kg" in err.problem and "(-0.1, 0.1, 0.1)" in err.problem
+    # and says what to do about it
+    assert "fix the link's <inertia>" in err.problem and "point mass" in err.problem
 
 
 @pytest.mark.parametrize("inertial", [

@@ -234,7 +234,9 @@ def _check_inertial(path: Path, where: str, inertial: _Inertial) -> None:
         raise UrdfError(
             path,
             where,
-            f"inertia tensor has a negative principal moment ({body}): no rigid body has it",
+            f"inertia tensor has a negative principal moment ({body}): no rigid body has it; "
+            "fix the link's <inertia> in the URDF (a placeholder link of negligible mass can be "
+            "a point mass: all six entries 0)",
         )
     i1, i2, i3 = np.maximum(moments, 0.0)
     if i1 + i2 < i3 * (1.0 - TRIANGLE_RTOL):
