@@ -118,13 +118,9 @@ def test_cli_bad_backend_in_the_file_is_an_input_error(tmp_path, capsys):
 def test_spatial_servicer_solves_to_the_same_optimum_with_both_backends(tmp_path, pinocchio_exporter):
     """The 3-DoF arm on a 6-DoF base of the spatial-formulation tests, one coarse mesh."""
     sys.path.insert(0, str(Path(__file__).parent))
-    from test_space_formulations_spatial import ARM_URDF, QF, Q0
+    from test_space_formulations_spatial import QF, Q0, mount_arm3
 
-    from ffspace.model.mount import mount_arm
-
-    (tmp_path / "arm3.urdf").write_text(ARM_URDF)
-    urdf = mount_arm(tmp_path / "arm3.urdf", 40.0, (1.5, 2.0, 2.5), (0.1, 0.0, 0.3),
-                     out_path=tmp_path / "servicer.urdf", base_kind="spatial")
+    urdf = mount_arm3(tmp_path)
     raw = {"model": {"urdf": str(urdf)}, "time": {"tf": 3.0}, "objective": {"name": "effort"},
            "initial": {"joints": dict(Q0)},
            "final": {"joints": dict(QF), "joint_rates": {j: 0.0 for j in QF}},

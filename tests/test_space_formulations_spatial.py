@@ -57,14 +57,40 @@ ARM_URDF = (
 )
 
 
-@pytest.fixture(scope="module")
-def model_side(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("spatial")
+def mount_arm3(folder: Path) -> Path:
+    """``folder/servicer.urdf``: ARM_URDF on a 40 kg free-flying base, the servicer these tests and others use."""
     arm = folder / "arm3.urdf"
     arm.write_text(ARM_URDF)
-    out = mount_arm(arm, 40.0, (1.5, 2.0, 2.5), (0.1, 0.0, 0.3), out_path=folder / "servicer.urdf",
-                    base_kind="spatial")
-    servicer = load_servicer(out)
+    return mount_arm(arm, 40.0, (1.5, 2.0, 2.5), (0.1, 0.0, 0.3), out_path=folder / "servicer.urdf",
+                     base_kind="spatial")
+
+
+def arm3_problem_toml(urdf: str) -> str:
+    """A least-effort move of the arm3 servicer in 3 s on one coarse mesh, as a problem file's text."""
+    return f"""
+[model]
+urdf = "{urdf}"
+[time]
+tf = 3.0
+[objective]
+name = "effort"
+[initial]
+joints = {{ j1 = 0.0, j2 = 0.3, j3 = -0.6 }}
+[final]
+joints = {{ j1 = 1.0, j2 = -0.4, j3 = 0.5 }}
+joint_rates = {{ j1 = 0.0, j2 = 0.0, j3 = 0.0 }}
+[bounds]
+torque = {{ j1 = 4.0, j2 = 4.0, j3 = 4.0 }}
+[solver]
+intervals = 3
+degree = 6
+max_mesh_iterations = 1
+"""
+
+
+@pytest.fixture(scope="module")
+def model_side(tmp_path_factory):
+    servicer = load_servicer(mount_arm3(tmp_path_factory.mktemp("spatial")))
     return servicer, SymbolicDynamics(servicer.model)
 
 

@@ -16,13 +16,12 @@ import pytest
 
 from ffspace.errors import ProblemFileError
 from ffspace.model import load_servicer
-from ffspace.model.mount import mount_arm
 from ffspace.results import write_results_dir
 from ffspace.space import load_context, load_problem, solve
 from ffspace.space.problem_file import parse_problem
 from ffspace.trajectory import Trajectory
 from conftest import REPO_DIR
-from test_space_formulations_spatial import ARM_URDF, JOINTS, Q0, QF
+from test_space_formulations_spatial import JOINTS, Q0, QF, mount_arm3
 from test_space_problem_features import J_EFFECTIVE, ONE_JOINT_URDF
 
 PLANAR_3LINK = REPO_DIR / "benchmarks" / "problems" / "planar_3link.toml"
@@ -161,10 +160,7 @@ def test_torque_rate_penalty_and_limit_end_the_chattering_of_the_planar_3link_ar
 
 
 def test_spatial_base_rate_limit_with_numeric_pinocchio(tmp_path):
-    arm = tmp_path / "arm3.urdf"
-    arm.write_text(ARM_URDF)
-    servicer = load_servicer(mount_arm(arm, 40.0, (1.5, 2.0, 2.5), (0.1, 0.0, 0.3),
-                                       out_path=tmp_path / "servicer.urdf", base_kind="spatial"))
+    servicer = load_servicer(mount_arm3(tmp_path))
     limit = [3.0, 1.5, 1.0]
     problem = parse_problem({
         "model": {"urdf": str(servicer.urdf_path)}, "time": {"tf": 3.0},

@@ -187,35 +187,14 @@ def test_ctrl_c_keeps_finished_rows_and_the_rerun_completes(client, tmp_path):
 def test_map_preset_on_a_6dof_base(client, tmp_path):
     """``ffspace map``'s sweep for a 3-DoF arm on a free-flying base: final joint pairs as axes, same path as planar."""
     sys.path.insert(0, str(Path(__file__).parent))
-    from test_space_formulations_spatial import ARM_URDF
+    from test_space_formulations_spatial import arm3_problem_toml, mount_arm3
 
     from ffspace.commands.map import PAPER_MESH, PAPER_OBJECTIVE, map_sweep_data, parse_grid
-    from ffspace.model.mount import mount_arm
     from ffspace.sweep.plots import point_summary
 
-    (tmp_path / "arm3.urdf").write_text(ARM_URDF)
-    mount_arm(tmp_path / "arm3.urdf", 40.0, (1.5, 2.0, 2.5), (0.1, 0.0, 0.3), out_path=tmp_path / "servicer.urdf",
-              base_kind="spatial")
+    mount_arm3(tmp_path)
     problem = tmp_path / "problem.toml"
-    problem.write_text("""
-[model]
-urdf = "servicer.urdf"
-[time]
-tf = 3.0
-[objective]
-name = "effort"
-[initial]
-joints = { j1 = 0.0, j2 = 0.3, j3 = -0.6 }
-[final]
-joints = { j1 = 1.0, j2 = -0.4, j3 = 0.5 }
-joint_rates = { j1 = 0.0, j2 = 0.0, j3 = 0.0 }
-[bounds]
-torque = { j1 = 4.0, j2 = 4.0, j3 = 4.0 }
-[solver]
-intervals = 3
-degree = 6
-max_mesh_iterations = 1
-""")
+    problem.write_text(arm3_problem_toml("servicer.urdf"))
     axes = parse_grid("final.joints.j1=0.5:1.0:2", "--x"), parse_grid("final.joints.j3=-0.2:0.5:2", "--y")
     paper = map_sweep_data(problem, *axes)
     assert paper["set"] == {"objective.name": PAPER_OBJECTIVE, **PAPER_MESH}

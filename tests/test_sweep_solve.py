@@ -75,32 +75,10 @@ def test_spatial_problem_through_the_same_adapter(tmp_path):
     import sys
 
     sys.path.insert(0, str(Path(__file__).parent))
-    from test_space_formulations_spatial import ARM_URDF
+    from test_space_formulations_spatial import arm3_problem_toml, mount_arm3
 
-    from ffspace.model.mount import mount_arm
-
-    (tmp_path / "arm3.urdf").write_text(ARM_URDF)
-    mount_arm(tmp_path / "arm3.urdf", 40.0, (1.5, 2.0, 2.5), (0.1, 0.0, 0.3), out_path=tmp_path / "servicer.urdf",
-              base_kind="spatial")
-    text = """
-[model]
-urdf = "robot.urdf"
-[time]
-tf = 3.0
-[objective]
-name = "effort"
-[initial]
-joints = { j1 = 0.0, j2 = 0.3, j3 = -0.6 }
-[final]
-joints = { j1 = 1.0, j2 = -0.4, j3 = 0.5 }
-joint_rates = { j1 = 0.0, j2 = 0.0, j3 = 0.0 }
-[bounds]
-torque = { j1 = 4.0, j2 = 4.0, j3 = 4.0 }
-[solver]
-intervals = 3
-degree = 6
-max_mesh_iterations = 1
-"""
+    mount_arm3(tmp_path)
+    text = arm3_problem_toml("robot.urdf")
     files = {"robot.urdf": (tmp_path / "servicer.urdf").read_bytes()}
     line, rand = (solve_point(text, files, start, seed=3, solution_files=(start == 1)) for start in (0, 1))
     for r in (line, rand):
@@ -116,14 +94,11 @@ def test_warm_up_problem_is_feasible_whatever_the_task(tmp_path):
     import tomllib
 
     sys.path.insert(0, str(Path(__file__).parent))
-    from test_space_formulations_spatial import ARM_URDF
+    from test_space_formulations_spatial import mount_arm3
 
-    from ffspace.model.mount import mount_arm
     from ffspace.sweep.tasks import warm_up_problem_text
 
-    (tmp_path / "arm3.urdf").write_text(ARM_URDF)
-    mount_arm(tmp_path / "arm3.urdf", 40.0, (1.5, 2.0, 2.5), (0.1, 0.0, 0.3), out_path=tmp_path / "servicer.urdf",
-              base_kind="spatial")
+    mount_arm3(tmp_path)
     # a far move in 0.3 s on 0.01 N m with the base held to 1e-6 rad: no motion does it
     task = """
 [model]
