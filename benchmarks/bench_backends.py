@@ -62,6 +62,8 @@ from ffspace.dynamics import SymbolicDynamics  # noqa: E402
 from ffspace.ocp import _derivatives  # noqa: E402
 from ffspace.space import load_context, load_problem, solve  # noqa: E402
 
+from bench_dynamics import N_MAP, _per_eval_us  # noqa: E402  (one timing of a mapped function)
+
 #: robot label -> problem file
 ROBOTS = {
     "paper": ROOT / "problems" / "crain_ulrich.toml",
@@ -69,7 +71,6 @@ ROBOTS = {
     "xarm7": ROOT / "benchmarks" / "problems" / "xarm7_joint.toml",
 }
 BACKENDS = ("own", "pinocchio")
-N_MAP = 200
 _IDENTITY_POSE = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
 
 
@@ -90,19 +91,6 @@ def _functions(dyn: SymbolicDynamics) -> dict[str, ca.Function]:
                                       ["q", "v", "tau"], ["J"]),
         "aba_derivatives": dyn.aba_derivatives,
     }
-
-
-def _per_eval_us(fn: ca.Function, args: list[np.ndarray], repeat: int) -> float:
-    """Median over ``repeat`` runs of the time per evaluation inside one map of N_MAP, us."""
-    mapped = fn.map(N_MAP)
-    stacked = [np.column_stack([np.asarray(a, dtype=float).ravel()] * N_MAP) for a in args]
-    mapped(*stacked)  # warm-up
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        mapped(*stacked)
-        times.append((time.perf_counter() - t0) / N_MAP)
-    return 1e6 * statistics.median(times)
 
 
 def functions_table(contexts: dict[tuple[str, str], Any], repeat: int) -> None:

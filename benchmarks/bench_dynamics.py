@@ -81,7 +81,7 @@ def _quantities(dyn: SymbolicDynamics) -> dict[str, ca.Function]:
 def _per_eval_us(fn: ca.Function, args: list[np.ndarray], repeat: int) -> float:
     """Median over ``repeat`` runs of the time per evaluation inside one map, microseconds."""
     mapped = fn.map(N_MAP)
-    stacked = [np.column_stack([a] * N_MAP) for a in args]
+    stacked = [np.column_stack([np.asarray(a, dtype=float).ravel()] * N_MAP) for a in args]
     mapped(*stacked)  # warm-up
     times = []
     for _ in range(repeat):
