@@ -14,8 +14,8 @@ from ..errors import ChoiceError, ProblemDefinitionError
 from ._derivatives import node_functions
 from .error_estimate import interval_errors
 from .guess import check_guess, guess_nodes
-from .layout import NodeValues
-from .mesh import Mesh, MeshRefinement, refine_mesh
+from .layout import NodeValues, layout_of
+from .mesh import IntervalError, Mesh, MeshRefinement, refine_mesh
 from .problem import OptimalControlProblem
 from .scaling import Scaling
 from .solution import MeshRecord, Solution, tolerance_shortfall
@@ -196,11 +196,31 @@ def _solve_switch_times(problem: OptimalControlProblem, first: Solution, setting
     # refined on the original problem from the mesh they give
     inner = replace(settings, switch_times=False, kinks=True,
                     max_iterations=max(min(settings.max_iterations - 2, _ARC_REFINEMENTS), 0))
-    sol = solve(rewritten.problem, rewritten.mesh(degree, first.mesh.intervals), solver=solver, refine=inner,
-                guess=rewritten.guess(first), scaling=scaling, solver_options=_arc_options(solver, solver_options),
-                verify=False,
-                expand=expand, derivatives=derivatives, verbose=verbose, callback=shifted)
+    arc_mesh = rewritten.mesh(degree, first.mesh.intervals)
+    arc_guess = rewritten.guess(first)
+    nodes0, from_user = guess_nodes(rewritten.problem, arc_mesh, arc_guess)
+    check_guess(rewritten.problem, arc_mesh, nodes0, from_user)
+    sol = _refine(rewritten.problem, arc_mesh, nodes0, arc_guess, solver, inner, scaling,
+                  _arc_options(solver, solver_options), None, expand, derivatives, verbose, shifted,
+                  junctions_refine=False)
     return rewritten.physical_solution(sol, history_before=first.mesh_history)
+
+
+def _split_junctions(problem: OptimalControlProblem, sol: Solution, settings: MeshRefinement,
+                     bound_samples: int) -> Mesh:
+    """The mesh of ``sol`` with its misplaced kink junctions split (see :attr:`MeshRefinement.kinks`).
+
+    The switch-time solve stops on a mesh that meets the tolerances; the
+    re-solve of the original problem then runs on this mesh instead of the
+    switch-time problem being solved once more on it (paper problem: one mesh
+    and 6 iterations fewer, the same optimum to 1e-11).
+    """
+    errors = interval_errors(problem, layout_of(sol.mesh), sol.nodes, bound_samples, kinks=True)
+    if all(e.junction is None for e in errors):
+        return sol.mesh
+    # only the junctions: every interval already meets the tolerances
+    moved = [IntervalError(0.0, junction=e.junction) for e in errors]
+    return refine_mesh(sol.mesh, moved, settings)
 
 
 def solve(
@@ -278,13 +298,24 @@ def solve(
     if not isinstance(mesh, Mesh):
         raise ProblemDefinitionError(f"solve: mesh must be a Mesh, got {type(mesh).__name__}")
     verify_opts = VerifyOptions() if verify is True else (verify or None)
-    # refine until the verification's bound check can pass (its tolerance, also
-    # when verification is off, so that the refined mesh is the same)
-    bound_tol = (verify_opts or VerifyOptions()).path_tol
-    bound_samples = (verify_opts or VerifyOptions()).samples_per_interval
-
     nodes0, from_user = guess_nodes(problem, mesh, guess)
     check_guess(problem, mesh, nodes0, from_user)
+    return _refine(problem, mesh, nodes0, guess, solver, settings, scaling, solver_options, verify_opts,
+                   expand, derivatives, verbose, callback)
+
+
+def _refine(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, guess: Any, solver: str,
+            settings: MeshRefinement | None, scaling: str | Scaling, solver_options: Options | None,
+            verify_opts: VerifyOptions | None, expand: bool | str, derivatives: str, verbose: bool,
+            callback: Callable[[MeshRecord], None] | None, junctions_refine: bool = True) -> Solution:
+    """The mesh-refinement loop of :func:`solve` (its arguments checked, the first guess built).
+
+    ``junctions_refine=False`` stops at a mesh that meets both tolerances even
+    when it misplaces a kink junction: the switch-time solve leaves that split
+    to the re-solve of the original problem (see :func:`_split_junctions`).
+    """
+    bound_tol = (verify_opts or VerifyOptions()).path_tol
+    bound_samples = (verify_opts or VerifyOptions()).samples_per_interval
 
     previous: Solution | None = None  # the last mesh's solution: warm start of the next one
     history: list[MeshRecord] = []
@@ -330,7 +361,9 @@ def solve(
                     nodes0, _ = guess_nodes(problem, mesh, rest)
                     previous = rest
                     continue
-        misplaced = any(e.junction is not None for e in errors)
+        # refine until the verification's bound check can pass (its tolerance,
+        # also when verification is off, so that the refined mesh is the same)
+        misplaced = junctions_refine and any(e.junction is not None for e in errors)
         converged = max_err <= settings.tol and max_viol <= bound_tol and not misplaced if settings else True
         if not settings or not success or converged or iteration >= settings.max_iterations:
             break
@@ -351,7 +384,7 @@ def solve(
                     # re-solve the original problem with its full boxes on the mesh
                     # whose breaks are the optimised switch times (see switching.py)
                     iteration += 1
-                    mesh = arcs.mesh
+                    mesh = _split_junctions(problem, arcs, settings, bound_samples)
                     nodes0, _ = guess_nodes(problem, mesh, arcs)
                     previous = arcs
                     continue
