@@ -162,6 +162,10 @@ def _stop_compilers() -> None:
         compiled.terminate()
 
 
+#: The environment variables that cap the BLAS and OpenMP thread pools of numpy and casadi.
+_BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")
+
+
 def console_main() -> None:
     """The ``ffspace`` program: :func:`main`, with no window where a signal kills it by default.
 
@@ -176,6 +180,13 @@ def console_main() -> None:
     and with :func:`main`'s own status once it has returned (the run is complete).
     """
     finished: list[int] = []
+    # One BLAS thread: ffspace's matrices are small, and an idle OpenBLAS
+    # worker spins on the second core (the paper solve: 0.66 CPU s for 0.35 s
+    # of wall time; two sweep workers on two cores lost a third of their CPU
+    # to it).  Only the program does this, before numpy loads; a library user
+    # keeps their own setting.
+    for name in _BLAS_THREAD_VARIABLES:
+        os.environ.setdefault(name, "1")
 
     def late(signum: int, frame: object) -> None:
         if not finished:

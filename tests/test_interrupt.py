@@ -127,3 +127,19 @@ def test_a_signal_after_the_run_does_not_turn_it_into_a_killed_one(signum):
     early = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert early.returncode == 128 + int(signum)
     assert early.stderr.strip().endswith("ffspace: interrupted")
+
+
+@pytest.mark.parametrize("given", [None, "3"])
+def test_the_program_runs_one_blas_thread_unless_told(given):
+    # An idle OpenBLAS worker spins on the second core; the program caps the pools before numpy
+    # loads, and a value the user set is kept.
+    code = ("import os, ffspace.cli as cli\n"
+            "cli.main = lambda argv=None: (print(os.environ.get('OPENBLAS_NUM_THREADS'), "
+            "os.environ.get('OMP_NUM_THREADS'), flush=True), 0)[1]\n"
+            "cli.console_main()\n")
+    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
+    if given is not None:
+        env["OPENBLAS_NUM_THREADS"] = given
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, env=env)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == [given or "1", "1"]
