@@ -72,7 +72,7 @@ def run(name: str, arm_relpath: str, mount_args: list[str], argv: list[str] | No
         results[label] = res
         m = res.motion.metrics()
         print(f"{label:16s} objective {objective!r}: {res.status}, base attitude angle final "
-              f"{math.degrees(m['attitude_final_rad']):.3f} deg, max {math.degrees(m['attitude_max_rad']):.3f} deg, "
+              f"{math.degrees(m['attitude_final_rad']):.3f} deg, max {math.degrees(m['attitude_max_abs_rad']):.3f} deg, "
               f"effort {m['integral_effort']:.4g} N^2 m^2 s, peak |m_com| {m['peak_m_com']:.3g} N m, "
               f"{time.perf_counter() - t0:.1f} s", flush=True)
     dist = results["min_disturbance"].motion.metrics()

@@ -19,9 +19,11 @@ from ffspace.results import write_results_dir
 from ffspace.space import EETarget, load_context, load_problem, solve
 from ffspace.space._quaternion import attitude_angle
 from ffspace.space.formulations import PlanarFormulation, SpatialFormulation
+from ffspace.space.motion import evaluate_motion
 from ffspace.space.problem_file import parse_problem
 from ffspace.space.resimulation import resimulate_pinocchio
 from ffspace.trajectory import Trajectory
+from conftest import REPO_DIR
 
 JOINTS = ("j1", "j2", "j3")
 Q0 = {"j1": 0.0, "j2": 0.3, "j3": -0.6}
@@ -192,7 +194,15 @@ def test_solution_is_optimal_and_quaternion_stays_unit(effort_result):
     assert res.checks["quat_norm_error_samples"] < 1e-6
     assert res.checks["quat_norm_error_pinocchio"] < 1e-12
     # the base really turns, so the check above is not vacuous
-    assert res.motion.metrics()["attitude_max_rad"] > 1e-3
+    metrics = res.motion.metrics()
+    assert metrics["attitude_max_abs_rad"] > 1e-3
+    assert metrics["attitude_max_abs_rad"] == pytest.approx(res.motion.attitude_max_abs_rad)
+    # a sweep or a study reads the same attitude keys from either base
+    planar = load_context(load_problem(REPO_DIR / "problems" / "crain_ulrich.toml")).formulation.coords
+    t = np.linspace(0.0, 1.0, 5)
+    planar_metrics = evaluate_motion(planar, "end_effector", t, np.zeros((5, 5)), np.zeros((5, 5)),
+                                     np.zeros((5, 2))).metrics()
+    assert {k for k in metrics if k.startswith("attitude")} == {k for k in planar_metrics if k.startswith("attitude")}
     np.testing.assert_allclose(np.linalg.norm(res.motion.q[:, 3:7], axis=1), 1.0, atol=1e-12)
     # final joints reached at rest
     np.testing.assert_allclose(res.motion.q[-1, 7:], [QF[j] for j in JOINTS], atol=1e-7)
@@ -238,7 +248,7 @@ def test_minimising_attitude_disturbance_beats_effort(effort_result, attitude_re
     att = attitude_result.motion.metrics()
     eff = effort_result.motion.metrics()
     assert att["integral_omega_sq"] < eff["integral_omega_sq"]
-    assert att["attitude_max_rad"] < eff["attitude_max_rad"]
+    assert att["attitude_max_abs_rad"] < eff["attitude_max_abs_rad"]
     assert att["integral_effort"] > eff["integral_effort"]  # it costs effort
 
 

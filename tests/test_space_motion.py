@@ -62,3 +62,4 @@ def test_reaction_moments_against_numeric_pinocchio_rnea():
         pin.framesForwardKinematics(model, data, q_pin)
         np.testing.assert_allclose(m.ee_xy[k], data.oMf[model.getFrameId("end_effector")].translation[:2],
                                    atol=1e-12)
+

@@ -403,7 +403,8 @@ class SpatialMotion:
             ``integral_m_shoulder_sq`` and ``integral_m_com_sq`` (N^2 m^2 s),
             ``peak_m_shoulder``, ``peak_m_com`` (N m), ``integral_omega_sq``
             (rad^2/s), ``integral_effort`` (N^2 m^2 s), ``attitude_final_rad``,
-            ``attitude_max_rad``, ``max_abs_momentum``, ``ee_final`` (m, list), and those of
+            ``attitude_max_abs_rad`` (the largest rotation angle, named as on a planar base),
+            ``max_abs_momentum``, ``ee_final`` (m, list), and those of
             :func:`torque_smoothness`.
         """
         m_sh = np.linalg.norm(self.w_shoulder[:, 3:], axis=1)
@@ -416,7 +417,7 @@ class SpatialMotion:
             "integral_omega_sq": trapezoid(np.sum(self.v[:, 3:6] ** 2, axis=1), self.t),
             "integral_effort": trapezoid(np.sum(self.tau**2, axis=1), self.t),
             "attitude_final_rad": float(self.attitude[-1]),
-            "attitude_max_rad": float(self.attitude.max()),
+            "attitude_max_abs_rad": self.attitude_max_abs_rad,
             "max_abs_momentum": float(np.abs(self.momentum).max()),
             "ee_final": self.ee_position[-1].tolist(),
             **torque_smoothness(self.t, self.tau),
