@@ -228,3 +228,26 @@ def test_ffspace_solve_waits_for_its_compilers_and_the_next_run_uses_them(cache,
 
     a, b = json.loads(first), json.loads(second)
     assert a["objective"] == b["objective"] and a["status"] == b["status"] == "optimal"
+
+
+@needs_cc
+def test_the_least_recently_used_libraries_are_pruned(cache, monkeypatch):
+    monkeypatch.setattr(_compiled, "MAX_LIBRARIES", 2)
+    for gain in (1.0, 2.0):
+        NodeFunctions(_problem(gain))
+        assert _compiled.finish() == 1
+    libraries = sorted(cache.glob("*.so"))
+    assert len(libraries) == 2
+    # both old, the first problem's used again (loaded: touched), the second's not
+    for lib in libraries:
+        os.utime(lib, (time.time() - 3600, time.time() - 3600))
+    assert NodeFunctions(_problem(1.0)).compiled
+    kept = max(libraries, key=lambda p: p.stat().st_mtime)
+    # a third problem's compiler makes room: the least recently used library goes, with its patterns
+    NodeFunctions(_problem(3.0))
+    assert _compiled.finish() == 1
+    names = {p.name for p in cache.iterdir()}
+    assert len([n for n in names if n.endswith(".so")]) == 2 and kept.name in names
+    assert {n[:-3] for n in names if n.endswith(".so")} == {n[:-5] for n in names if n.endswith(".json")}
+    assert NodeFunctions(_problem(1.0)).compiled and NodeFunctions(_problem(3.0)).compiled
+    assert not NodeFunctions(_problem(2.0)).compiled

@@ -37,6 +37,7 @@ before, with the same answers.
 from __future__ import annotations
 
 import atexit
+import contextlib
 import hashlib
 import json
 import os
@@ -53,8 +54,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-__all__ = ["COMPILE_ENV", "MAX_INSTRUCTIONS", "CachedNodeFunctions", "cache_dir", "finish", "load", "pending",
-           "problem_key", "start", "terminate"]
+__all__ = ["COMPILE_ENV", "MAX_INSTRUCTIONS", "MAX_LIBRARIES", "CachedNodeFunctions", "cache_dir", "finish", "load",
+           "pending", "problem_key", "prune", "start", "terminate"]
 
 #: ``FFSPACE_COMPILE=0`` switches compiling and loading off.
 COMPILE_ENV = "FFSPACE_COMPILE"
@@ -69,6 +70,11 @@ CFLAGS = ("-O0", "-fPIC", "-shared")
 
 #: How long :func:`finish` waits for the compilers at exit before stopping them (s).
 EXIT_WAIT_S = 120.0
+
+#: Libraries kept in the folder: starting one more removes the least recently used beyond this
+#: (a library is touched when loaded), so that problems solved once do not pile up (about
+#: 0.2 MB each).
+MAX_LIBRARIES = 200
 
 #: (row, column) indices of the nonzeros of a node function's output.
 Pattern = tuple[np.ndarray, np.ndarray]
@@ -211,6 +217,8 @@ def load(key: str | None, has_grad: bool) -> CachedNodeFunctions | None:
         functions: list[ca.Function | None] = [ca.external(name, str(library)) for name in names]
     except (OSError, RuntimeError, ValueError, KeyError, TypeError):  # a broken or foreign file: build anew
         return None
+    with contextlib.suppress(OSError):  # used: the last to be pruned (see prune)
+        os.utime(library)
     if not has_grad:
         functions.append(None)
         patterns.append(None)
@@ -288,6 +296,7 @@ def start(key: str | None, functions: Sequence[ca.Function | None], patterns: Se
         from .._io import clean_stale_temporaries
 
         clean_stale_temporaries(library, quiet=True)
+        prune(MAX_LIBRARIES - 1)
         work = Path(tempfile.mkdtemp(prefix=f".{library.name}.p{os.getpid()}-", suffix=".tmp", dir=library.parent))
     except OSError:  # a read-only or full disk: stay interpreted
         return False
@@ -313,6 +322,39 @@ def start(key: str | None, functions: Sequence[ca.Function | None], patterns: Se
         _ATEXIT["registered"] = True
         atexit.register(finish)
     return True
+
+
+def prune(keep: int = MAX_LIBRARIES) -> int:
+    """Remove all but the ``keep`` most recently used libraries (and their patterns) from the cache.
+
+    A library another process is loading at that moment fails to load there and is
+    built anew; one already loaded stays usable (the open file outlives its name).
+
+    Parameters
+    ----------
+    keep
+        Libraries to keep.
+
+    Returns
+    -------
+    int
+        Libraries removed.
+    """
+    directory = cache_dir()
+    if directory is None or not directory.is_dir():
+        return 0
+    found = []
+    for library in directory.glob("gpm_node-*.so"):
+        with contextlib.suppress(OSError):
+            found.append((library.stat().st_mtime, library))
+    found.sort(reverse=True)
+    removed = 0
+    for _, library in found[max(keep, 0):]:
+        with contextlib.suppress(OSError):
+            library.unlink()  # the library first: a library present means its patterns are too
+            library.with_suffix(".json").unlink(missing_ok=True)
+            removed += 1
+    return removed
 
 
 def pending() -> int:
