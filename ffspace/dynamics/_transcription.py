@@ -62,6 +62,8 @@ class Transcription:
         self.frames = [
             (int(f.parentJoint), sp.placement_from_se3(f.placement)) for f in model.frames
         ]
+        self._placement_memo: tuple[Any, ...] | None = None
+        self._velocity_memo: tuple[Any, ...] | None = None
 
     def _make_joints(self, model: pin.Model) -> list[_Joint]:
         # index 0 is the universe, which has no joint model and is never read
@@ -87,30 +89,53 @@ class Transcription:
         With ``gravity`` the root acceleration is ``-g`` (Pinocchio's trick to fold gravity
         into RNEA); accelerations are then not the true ones.
         """
-        liMi: list[Any] = [None] * self.njoints
-        oMi: list[Any] = [None] * self.njoints
+        liMi, oMi = self._placements(q)
         vel: list[Any] = [None] * self.njoints
         acc: list[Any] = [None] * self.njoints
-        oMi[0] = (ca.SX.eye(3), ca.SX.zeros(3, 1))
         if v is not None:
-            vel[0] = ca.SX.zeros(6, 1)
+            vel = self._velocities(q, v, liMi)
         if a is not None:
             acc[0] = self.a_world if gravity else ca.SX.zeros(6, 1)
-        for i in range(1, self.njoints):
-            joint = self.joints[i]
-            p = self.parents[i]
-            liMi[i] = sp.compose(self.joint_placements[i], joint.placement(self._q(q, i)))
-            oMi[i] = sp.compose(oMi[p], liMi[i])
-            if v is not None:
+        if v is not None and a is not None:
+            for i in range(1, self.njoints):
+                joint = self.joints[i]
                 v_joint = ca.mtimes(joint.S, self._v(v, i))
-                vel[i] = sp.motion_act_inv(liMi[i], vel[p]) + v_joint
-                if a is not None:
-                    acc[i] = (
-                        sp.motion_act_inv(liMi[i], acc[p])
-                        + ca.mtimes(joint.S, self._v(a, i))
-                        + sp.motion_cross(vel[i], v_joint)
-                    )
+                acc[i] = (
+                    sp.motion_act_inv(liMi[i], acc[self.parents[i]])
+                    + ca.mtimes(joint.S, self._v(a, i))
+                    + sp.motion_cross(vel[i], v_joint)
+                )
         return liMi, oMi, vel, acc
+
+    # SymbolicDynamics passes one q (and one v) symbol to every algorithm: CRBA, RNEA and the
+    # reaction wrench then share the placements and velocities instead of building them again
+    # (a third of the paper model's symbolic build).  The memo holds its q and v, so their ids
+    # are never reused while it lives.
+
+    def _placements(self, q: ca.SX) -> tuple[list[Any], list[Any]]:
+        """``liMi`` and ``oMi`` of every joint at ``q`` (remembered for the last ``q``)."""
+        memo = self._placement_memo
+        if memo is None or memo[0] is not q:
+            liMi: list[Any] = [None] * self.njoints
+            oMi: list[Any] = [None] * self.njoints
+            oMi[0] = (ca.SX.eye(3), ca.SX.zeros(3, 1))
+            for i in range(1, self.njoints):
+                liMi[i] = sp.compose(self.joint_placements[i], self.joints[i].placement(self._q(q, i)))
+                oMi[i] = sp.compose(oMi[self.parents[i]], liMi[i])
+            memo = self._placement_memo = (q, tuple(liMi), tuple(oMi))
+        return list(memo[1]), list(memo[2])
+
+    def _velocities(self, q: ca.SX, v: ca.SX, liMi: list[Any]) -> list[Any]:
+        """Local spatial velocities of every joint at ``(q, v)`` (remembered for the last pair)."""
+        memo = self._velocity_memo
+        if memo is None or memo[0] is not q or memo[1] is not v:
+            vel: list[Any] = [None] * self.njoints
+            vel[0] = ca.SX.zeros(6, 1)
+            for i in range(1, self.njoints):
+                v_joint = ca.mtimes(self.joints[i].S, self._v(v, i))
+                vel[i] = sp.motion_act_inv(liMi[i], vel[self.parents[i]]) + v_joint
+            memo = self._velocity_memo = (q, v, tuple(vel))
+        return list(memo[2])
 
     def rnea(
         self, q: ca.SX, v: ca.SX, a: ca.SX, gravity: bool = True
