@@ -31,7 +31,7 @@ from .mesh import IntervalError
 from .nodes import GaussMatrices, gauss_matrices, interpolation_matrix
 from .problem import OptimalControlProblem
 
-__all__ = ["interval_errors"]
+__all__ = ["interval_errors", "misplaced_junctions"]
 
 # IPOPT relaxes bounds by 1e-8 (bound_relax_factor): violations below this are
 # the solver's, not the polynomial's, and locate nothing
@@ -174,6 +174,15 @@ def interval_errors(problem: OptimalControlProblem, layout: MeshLayout, nodes: N
         out.append(IntervalError(e, smooth, switch, bracket, viol))
         off += g.n
     return _check_junctions(pr, lay, nodes, out) if kinks else out
+
+
+def misplaced_junctions(problem: OptimalControlProblem, layout: MeshLayout, nodes: NodeValues) -> list[float | None]:
+    """The kink junctions a mesh misplaces, per interval (see :attr:`IntervalError.junction`).
+
+    The check of :func:`interval_errors` with ``kinks`` alone, without the error
+    estimate: it reads the controls and their bounds only.
+    """
+    return [e.junction for e in _check_junctions(problem, layout, nodes, [IntervalError(0.0)] * layout.K)]
 
 
 def _check_junctions(problem: OptimalControlProblem, layout: MeshLayout, nodes: NodeValues,

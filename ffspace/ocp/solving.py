@@ -12,7 +12,7 @@ import numpy as np
 
 from ..errors import ChoiceError, ProblemDefinitionError
 from ._derivatives import node_functions
-from .error_estimate import interval_errors
+from .error_estimate import interval_errors, misplaced_junctions
 from .guess import check_guess, guess_nodes
 from .layout import NodeValues, layout_of
 from .mesh import IntervalError, Mesh, MeshRefinement, refine_mesh
@@ -206,8 +206,7 @@ def _solve_switch_times(problem: OptimalControlProblem, first: Solution, setting
     return rewritten.physical_solution(sol, history_before=first.mesh_history)
 
 
-def _split_junctions(problem: OptimalControlProblem, sol: Solution, settings: MeshRefinement,
-                     bound_samples: int) -> Mesh:
+def _split_junctions(problem: OptimalControlProblem, sol: Solution, settings: MeshRefinement) -> Mesh:
     """The mesh of ``sol`` with its misplaced kink junctions split (see :attr:`MeshRefinement.kinks`).
 
     The switch-time solve stops on a mesh that meets the tolerances; the
@@ -215,12 +214,11 @@ def _split_junctions(problem: OptimalControlProblem, sol: Solution, settings: Me
     switch-time problem being solved once more on it (paper problem: one mesh
     and 6 iterations fewer, the same optimum to 1e-11).
     """
-    errors = interval_errors(problem, layout_of(sol.mesh), sol.nodes, bound_samples, kinks=True)
-    if all(e.junction is None for e in errors):
+    junctions = misplaced_junctions(problem, layout_of(sol.mesh), sol.nodes)
+    if all(j is None for j in junctions):
         return sol.mesh
     # only the junctions: every interval already meets the tolerances
-    moved = [IntervalError(0.0, junction=e.junction) for e in errors]
-    return refine_mesh(sol.mesh, moved, settings)
+    return refine_mesh(sol.mesh, [IntervalError(0.0, junction=j) for j in junctions], settings)
 
 
 def solve(
@@ -384,7 +382,7 @@ def _refine(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, gues
                     # re-solve the original problem with its full boxes on the mesh
                     # whose breaks are the optimised switch times (see switching.py)
                     iteration += 1
-                    mesh = _split_junctions(problem, arcs, settings, bound_samples)
+                    mesh = _split_junctions(problem, arcs, settings)
                     nodes0, _ = guess_nodes(problem, mesh, arcs)
                     previous = arcs
                     continue
