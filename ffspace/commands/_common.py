@@ -30,10 +30,10 @@ def angle_rad(text: str) -> float:
     import argparse
 
     from ..errors import ProblemFileError
-    from ..space.problem_file import _angle
+    from ..space.problem_file import parse_angle
 
     try:
-        return _angle(float(text) if _is_float(text) else text, None, "angle")
+        return parse_angle(float(text) if _is_float(text) else text, None, "angle")
     except ProblemFileError as exc:
         raise argparse.ArgumentTypeError(exc.problem) from None
 

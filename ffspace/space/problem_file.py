@@ -62,7 +62,7 @@ from .problem import (
     SpaceProblem,
 )
 
-__all__ = ["load_problem", "parse_problem", "read_problem_toml"]
+__all__ = ["load_problem", "parse_angle", "parse_problem", "read_problem_toml"]
 
 _TOP_KEYS = {"model", "time", "objective", "initial", "final", "bounds", "solver", "baseline", "target",
              "constraints"}
@@ -74,8 +74,26 @@ _BOUNDARY_KEYS = {"joints", "joint_rates", "base_pose", "base_twist"}
 _ANGLE_RE = re.compile(r"^\s*([+-]?)\s*(?:(\d+(?:\.\d*)?|\.\d+)\s*\*?\s*)?pi\s*(?:/\s*(\d+(?:\.\d*)?))?\s*$")
 
 
-def _angle(value: Any, path: Path | None, key: str) -> float:
-    """A number, or a string such as ``"pi/2"`` or ``"-0.25*pi"``."""
+def parse_angle(value: Any, path: Path | None, key: str) -> float:
+    """An angle in radians from a number or a string such as ``"pi/2"`` or ``"-0.25*pi"``.
+
+    Parameters
+    ----------
+    value
+        The value as read (a TOML number or string, or a command-line token).
+    path, key
+        The file and the key it came from, for the error message (``path`` None: the command line).
+
+    Returns
+    -------
+    float
+        The angle, rad.
+
+    Raises
+    ------
+    ProblemFileError
+        Not a finite number nor a multiple of pi.
+    """
     if isinstance(value, bool):
         raise ProblemFileError(path, key, f"expected a number, got {value!r}")
     if isinstance(value, (int, float)):
@@ -113,7 +131,7 @@ def _check_keys(table: dict, allowed: set[str] | tuple[str, ...], path: Path | N
 def _numbers(table: dict, path: Path | None, where: str) -> dict[str, float]:
     if not isinstance(table, dict):
         raise ProblemFileError(path, where, "expected a table of numbers")
-    return {name: _angle(v, path, f"{where}.{name}") for name, v in table.items()}
+    return {name: parse_angle(v, path, f"{where}.{name}") for name, v in table.items()}
 
 
 def _boundary(raw: dict, side: str, path: Path | None) -> dict[str, dict[str, float]]:
@@ -237,7 +255,7 @@ def parse_problem(raw: dict, path: Path | None = None, base_dir: Path | None = N
         key = f"bounds.position.{name}"
         if not isinstance(pair, list) or len(pair) != 2:
             raise ProblemFileError(path, key, "expected [lower, upper] in rad")
-        lo, hi = (_angle(v, path, key) for v in pair)
+        lo, hi = (parse_angle(v, path, key) for v in pair)
         if not lo < hi:
             raise ProblemFileError(path, key, f"lower bound {lo:g} is not below upper bound {hi:g}")
         position[name] = (lo, hi)
@@ -281,15 +299,15 @@ def _time(raw: dict, path: Path | None) -> tuple[float, float, tuple[float, floa
     _check_keys(time, {"t0", "tf"}, path, "time.")
     if "tf" not in time:
         raise ProblemFileError(path, "time.tf", "missing: the final time, s (a number, or [lower, upper] if free)")
-    t0 = _angle(time.get("t0", 0.0), path, "time.t0")
+    t0 = parse_angle(time.get("t0", 0.0), path, "time.t0")
     if isinstance(time["tf"], list):
         if len(time["tf"]) != 2:
             raise ProblemFileError(path, "time.tf", "a free final time is [lower, upper] in s")
-        lo, hi = (_angle(v, path, "time.tf") for v in time["tf"])
+        lo, hi = (parse_angle(v, path, "time.tf") for v in time["tf"])
         if not t0 < lo < hi:
             raise ProblemFileError(path, "time.tf", f"need t0 = {t0:g} s < lower {lo:g} s < upper {hi:g} s")
         return t0, 0.5 * (lo + hi), (lo, hi)
-    tf = _angle(time["tf"], path, "time.tf")
+    tf = parse_angle(time["tf"], path, "time.tf")
     if not tf > t0:
         raise ProblemFileError(path, "time.tf", f"the final time {tf:g} s must exceed t0 = {t0:g} s")
     return t0, tf, None
@@ -344,7 +362,7 @@ def _solver(raw: dict, path: Path | None) -> SolverOptions:
 def _constraints(raw: dict, path: Path | None) -> ConstraintOptions:
     table = _table(raw, "constraints", path, "")
     _check_keys(table, {"attitude_final_max", "attitude_max", "keep_out"}, path, "constraints.")
-    angles = {key: _positive(_angle(table[key], path, f"constraints.{key}"), path, f"constraints.{key}", "rad")
+    angles = {key: _positive(parse_angle(table[key], path, f"constraints.{key}"), path, f"constraints.{key}", "rad")
               for key in ("attitude_final_max", "attitude_max") if key in table}
     spheres = []
     keep_out = table.get("keep_out", [])
@@ -360,7 +378,7 @@ def _constraints(raw: dict, path: Path | None) -> ConstraintOptions:
         center = item.get("center")
         if not isinstance(center, list) or len(center) != 3:
             raise ProblemFileError(path, f"{where}.center", "expected [x, y, z] in m, base frame")
-        c = tuple(_angle(v, path, f"{where}.center") for v in center)
+        c = tuple(parse_angle(v, path, f"{where}.center") for v in center)
         spheres.append(KeepOutSphere(center=(c[0], c[1], c[2]),
                                      radius=_positive(item.get("radius"), path, f"{where}.radius", "m")))
     return ConstraintOptions(attitude_final_max=angles.get("attitude_final_max"),
