@@ -251,3 +251,23 @@ def test_the_least_recently_used_libraries_are_pruned(cache, monkeypatch):
     assert {n[:-3] for n in names if n.endswith(".so")} == {n[:-5] for n in names if n.endswith(".json")}
     assert NodeFunctions(_problem(1.0)).compiled and NodeFunctions(_problem(3.0)).compiled
     assert not NodeFunctions(_problem(2.0)).compiled
+
+
+@needs_cc
+def test_a_big_problem_is_compiled_from_its_second_solve(cache, monkeypatch):
+    # above EAGER_INSTRUCTIONS a one-off solve would wait at exit for a compiler it never uses
+    monkeypatch.setattr(_compiled, "EAGER_INSTRUCTIONS", 10)
+    first = NodeFunctions(_problem())
+    assert not first.compiled and _compiled.pending() == 0
+    assert [p.suffix for p in cache.iterdir()] == [".seen"]
+    assert not NodeFunctions(_problem()).compiled and _compiled.pending() == 0  # the same process: still one run
+    monkeypatch.setattr(_compiled, "_MARKED", set())  # as a later process sees the marker
+    second = NodeFunctions(_problem())
+    assert not second.compiled and _compiled.pending() == 1
+    assert _compiled.finish() == 1
+    assert NodeFunctions(_problem()).compiled
+    # ... and a function above MAX_INSTRUCTIONS never is
+    monkeypatch.setattr(_compiled, "MAX_INSTRUCTIONS", 10)
+    for _ in range(2):
+        assert not NodeFunctions(_problem(2.0)).compiled
+    assert _compiled.pending() == 0

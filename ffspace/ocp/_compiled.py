@@ -9,7 +9,10 @@ seconds, longer than the whole solve, so:
 
 * the first solve of a problem generates the C source of its three node
   functions in-process (a few 10 ms) and starts one *supervised* compiler
-  (``cc -O0``), then goes on with the virtual machine;
+  (``cc -O0``), then goes on with the virtual machine; a problem whose node
+  functions are above :data:`EAGER_INSTRUCTIONS` (a 6- or 7-joint arm's) is
+  compiled from its solve in a second process on, so that a one-off run never waits at
+  exit for a compiler it does not use;
 * the supervisor is a small Python process in its own process group that dies
   with its parent (``PR_SET_PDEATHSIG``) and takes ``cc`` and its
   sub-processes with it; the library is renamed into place only when whole;
@@ -54,16 +57,23 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-__all__ = ["COMPILE_ENV", "MAX_INSTRUCTIONS", "MAX_LIBRARIES", "CachedNodeFunctions", "cache_dir", "finish", "load",
-           "pending", "problem_key", "prune", "start", "terminate"]
+__all__ = ["COMPILE_ENV", "EAGER_INSTRUCTIONS", "MAX_CACHE_BYTES", "MAX_INSTRUCTIONS", "MAX_LIBRARIES",
+           "CachedNodeFunctions", "cache_dir", "finish", "load", "pending", "problem_key", "prune", "start",
+           "terminate"]
 
 #: ``FFSPACE_COMPILE=0`` switches compiling and loading off.
 COMPILE_ENV = "FFSPACE_COMPILE"
 
-#: Largest SX function compiled (instructions; the paper's node Hessian has 10-12 000): compile
-#: time grows with it, and a compiler of a big arm's Hessian would compete with the solves for
-#: minutes on a 2-core machine.
-MAX_INSTRUCTIONS = 50_000
+#: Largest SX function compiled at the first solve of a problem (instructions; the paper's node
+#: Hessian has 10-12 000, compiled in about 1 s).
+EAGER_INSTRUCTIONS = 50_000
+
+#: Largest SX function compiled at all.  Between the two the compiler starts at the second solve
+#: of the same problem (:func:`start` leaves a marker at the first): a 6- or 7-joint arm's node
+#: Hessian (120 000-250 000 instructions) takes 6-15 s to compile, which a process that solved
+#: once would wait for at exit, while a problem solved again (another target, a sweep, a
+#: benchmark) then runs 2-3 times faster (UR5: 1.66 -> 0.62 CPU s; xArm7 3.5 -> 1.5).
+MAX_INSTRUCTIONS = 400_000
 
 #: Compiler flags (part of the key).
 CFLAGS = ("-O0", "-fPIC", "-shared")
@@ -75,6 +85,9 @@ EXIT_WAIT_S = 120.0
 #: (a library is touched when loaded), so that problems solved once do not pile up (about
 #: 0.2 MB each).
 MAX_LIBRARIES = 200
+
+#: ... and at most this many bytes of libraries (a 7-joint arm's is about 7 MB).
+MAX_CACHE_BYTES = 500_000_000
 
 #: (row, column) indices of the nonzeros of a node function's output.
 Pattern = tuple[np.ndarray, np.ndarray]
@@ -266,7 +279,8 @@ def start(key: str | None, functions: Sequence[ca.Function | None], patterns: Se
     """Start compiling a problem's node functions into the cache; return whether a compiler started.
 
     Nothing happens when compiling is off, without a compiler, when a function
-    is above :data:`MAX_INSTRUCTIONS`, when this process already started the
+    is above :data:`MAX_INSTRUCTIONS` (or above :data:`EAGER_INSTRUCTIONS` at the first solve of
+    the problem), when this process already started the
     same library, or when the folder cannot be written.
 
     Parameters
@@ -290,6 +304,8 @@ def start(key: str | None, functions: Sequence[ca.Function | None], patterns: Se
         return False
     library, meta = _paths(key)
     if library.exists() or any(lib == library and proc.poll() is None for proc, lib in _STARTED):
+        return False
+    if any(f.n_instructions() > EAGER_INSTRUCTIONS for f, _ in present) and not _seen_before(library):
         return False
     try:
         library.parent.mkdir(parents=True, exist_ok=True)
@@ -324,6 +340,25 @@ def start(key: str | None, functions: Sequence[ca.Function | None], patterns: Se
     return True
 
 
+#: Markers this process left: a problem solved twice in one run (the least-effort reference,
+#: then the constrained form) is still a first solve for the cache.
+_MARKED: set[Path] = set()
+
+
+def _seen_before(library: Path) -> bool:
+    """Whether an earlier process solved this library's problem; leave the marker that says so if not."""
+    marker = library.with_suffix(".seen")
+    if marker in _MARKED:
+        return False
+    if marker.exists():
+        return True
+    with contextlib.suppress(OSError):
+        marker.parent.mkdir(parents=True, exist_ok=True)
+        marker.touch()
+        _MARKED.add(marker)
+    return False
+
+
 def prune(keep: int = MAX_LIBRARIES) -> int:
     """Remove all but the ``keep`` most recently used libraries (and their patterns) from the cache.
 
@@ -346,14 +381,28 @@ def prune(keep: int = MAX_LIBRARIES) -> int:
     found = []
     for library in directory.glob("gpm_node-*.so"):
         with contextlib.suppress(OSError):
-            found.append((library.stat().st_mtime, library))
+            info = library.stat()
+            found.append((info.st_mtime, info.st_size, library))
     found.sort(reverse=True)
-    removed = 0
-    for _, library in found[max(keep, 0):]:
+    removed, total = 0, 0
+    for rank, (_, size, library) in enumerate(found):
+        total += size
+        if rank < keep and total <= MAX_CACHE_BYTES:
+            continue
         with contextlib.suppress(OSError):
             library.unlink()  # the library first: a library present means its patterns are too
             library.with_suffix(".json").unlink(missing_ok=True)
+            library.with_suffix(".seen").unlink(missing_ok=True)
             removed += 1
+    # markers of problems met once and never compiled: the most recent few thousand
+    markers = []
+    for marker in directory.glob("gpm_node-*.seen"):
+        with contextlib.suppress(OSError):
+            markers.append((marker.stat().st_mtime, marker))
+    markers.sort(reverse=True)
+    for _, marker in markers[10 * max(keep, 1):]:
+        with contextlib.suppress(OSError):
+            marker.unlink()
     return removed
 
 
