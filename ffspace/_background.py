@@ -63,9 +63,9 @@ def _helper_start(parent_pid: int, modules: Sequence[str]) -> None:
     # A helper dies with the parent (a SIGKILLed `ffspace solve` must not leave
     # 100 MB processes behind), and leaves Ctrl-C and SIGTERM to the parent,
     # which stops it (a terminal sends SIGINT to the whole process group).
-    die_with_parent(parent_pid)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    die_with_parent(parent_pid)
     for name in modules:
         try:
             importlib.import_module(name)

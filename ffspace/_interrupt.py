@@ -13,6 +13,7 @@ until the code that handles it calls :func:`settle`.
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
 import sys
 import threading
@@ -22,7 +23,7 @@ __all__ = ["Terminated", "handling_signals", "raise_if_interrupted", "received_s
            "exit_status"]
 
 _received: list[int] = []
-_state = {"active": False}
+_state = {"active": False, "pid": os.getpid()}
 
 # How often, and how many times, a signal that has not ended the run is
 # delivered again (see handling_signals).
@@ -39,6 +40,11 @@ def _exception(signum: int) -> KeyboardInterrupt:
 
 
 def _handler(signum: int, frame) -> None:
+    if os.getpid() != _state["pid"]:
+        # a child forked while the handlers were in place (a background helper that has not
+        # yet set its own): it is being stopped, and a traceback of its start-up would land
+        # on the user's terminal before the parent's one-line error
+        os._exit(128 + signum)
     _received.append(signum)
     if _state["active"]:
         raise _exception(signum)
@@ -76,6 +82,7 @@ def handling_signals() -> Iterator[None]:
         yield
         return
     previous = {}
+    _state["pid"] = os.getpid()
     for signum in (signal.SIGINT, signal.SIGTERM):
         if signal.getsignal(signum) is signal.SIG_IGN and signum == signal.SIGINT:
             continue

@@ -143,3 +143,26 @@ def test_the_program_runs_one_blas_thread_unless_told(given):
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, env=env)
     assert done.returncode == 0, done.stderr
     assert done.stdout.split() == [given or "1", "1"]
+
+
+def test_a_child_forked_under_the_handlers_is_stopped_without_a_traceback():
+    # A background helper forked while the handlers are in place and stopped before it sets its
+    # own (a URDF error found at once): it leaves quietly, so the parent's one-line error is all
+    # the user sees.
+    code = ("import os, signal, sys, time\n"
+            "from ffspace._interrupt import handling_signals\n"
+            "with handling_signals():\n"
+            "    r, w = os.pipe()\n"
+            "    pid = os.fork()\n"
+            "    if pid == 0:\n"
+            "        os.write(w, b'x')\n"
+            "        time.sleep(10)\n"
+            "        os._exit(0)\n"
+            "    os.read(r, 1)\n"
+            "    os.kill(pid, signal.SIGTERM)\n"
+            "    _, status = os.waitpid(pid, 0)\n"
+            "print(os.waitstatus_to_exitcode(status))\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == [str(128 + signal.SIGTERM)]
+    assert "Traceback" not in done.stderr and done.stderr == ""
