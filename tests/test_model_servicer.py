@@ -153,6 +153,14 @@ def test_ee_frame_choice(paper_urdf):
     assert load_servicer(paper_urdf, ee_frame="link2").ee_frame == "link2"
 
 
+@pytest.mark.parametrize("joint, link", [("elbow", "link2"), ("ee_fixed", "end_effector")])
+def test_a_joint_is_no_end_effector_and_its_link_is_named(paper_urdf, joint, link):
+    # Pinocchio has a frame for every joint too: a joint's frame sits at the joint, not at the
+    # tool, and a target would silently be met by the wrong point
+    with pytest.raises(ModelError, match=f"'{joint}' is a joint, not a link.*its link is '{link}'"):
+        load_servicer(paper_urdf, ee_frame=joint)
+
+
 def test_unknown_ee_frame_lists_frames(paper_urdf):
     with pytest.raises(ModelError, match="unknown end-effector frame 'gripper'.*'end_effector'"):
         load_servicer(paper_urdf, ee_frame="gripper")

@@ -8,6 +8,7 @@ constraints, end-effector targets, keep-out distances), or the unconstrained opt
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import replace
 
 import numpy as np
@@ -165,3 +166,51 @@ def test_planar_target_needs_two_coordinates(paper_urdf):
     problem = replace(load_problem(PAPER), ee_target=EETarget.from_rpy([1.0, 0.0, 0.0]))
     with pytest.raises(Exception, match=r"ee_position = \[x, y\]"):
         problem.bind(servicer)
+
+
+def test_the_program_prints_a_free_final_time_and_warns_on_its_bound(tmp_path, capsys):
+    # a minimum time that ends on the box's lower end is the user's own bound, not the motors'
+    from ffspace.cli import main
+
+    (tmp_path / "one_joint.urdf").write_text(ONE_JOINT_URDF)
+    text = """[model]
+urdf = "one_joint.urdf"
+ee_frame = "tip"
+[time]
+tf = [%s, 5.0]
+[objective]
+name = "time"
+[initial]
+joints = { hinge = 0.0 }
+joint_rates = { hinge = 0.0 }
+[final]
+joints = { hinge = 1.0 }
+joint_rates = { hinge = 0.0 }
+[bounds]
+torque = { hinge = 2.0 }
+"""
+    expected_s = 2.0 * math.sqrt(J_EFFECTIVE * 1.0 / 2.0)
+    for lower, on_bound in ((0.5, False), (1.2 * expected_s, True)):
+        path = tmp_path / "min_time.toml"
+        path.write_text(text % lower)
+        assert main(["solve", str(path), "--out", str(tmp_path / "out"), "--no-plots"]) == 0
+        out, err = capsys.readouterr()
+        found = re.search(r"tf = ([0-9.]+) s \(free in \[([0-9.]+), 5\]\)", out)
+        assert found and float(found.group(2)) == pytest.approx(lower, rel=1e-5)
+        assert float(found.group(1)) == pytest.approx(lower if on_bound else expected_s, rel=1e-4)
+        assert ("final time ended on its lower bound" in err) is on_bound
+
+
+def test_the_time_term_with_a_fixed_final_time_is_refused(tmp_path):
+    # a fixed horizon makes "time" a constant: the user meant tf = [lower, upper]
+    from ffspace.errors import ProblemFileError
+
+    urdf = tmp_path / "one_joint.urdf"
+    urdf.write_text(ONE_JOINT_URDF)
+    problem = parse_problem({
+        "model": {"urdf": str(urdf), "ee_frame": "tip"}, "time": {"tf": 4.0},
+        "objective": {"name": "time + 0.1*effort"},
+        "initial": {"joints": {"hinge": 0.0}, "joint_rates": {"hinge": 0.0}},
+        "final": {"joints": {"hinge": 1.0}, "joint_rates": {"hinge": 0.0}}}, path=tmp_path / "p.toml")
+    with pytest.raises(ProblemFileError, match=r"objective.name: the term 'time' .* needs a free final time"):
+        solve(problem)

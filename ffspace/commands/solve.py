@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import sys
 import time
 from pathlib import Path
@@ -79,10 +80,9 @@ def run(args: argparse.Namespace) -> int:
     """
     from .._background import Background
     from ..errors import UrdfError
-    from ..model import load_servicer
     from ..model.urdf import yourdfpy_problem, yourdfpy_verdict_cached
     from ..results import TRAJECTORY_FILE, write_results_dir
-    from ..space import load_context, load_problem, run_baseline, solve
+    from ..space import load_context, load_problem, load_problem_servicer, run_baseline, solve
     from ..trajectory import Trajectory
 
     start = time.perf_counter()
@@ -111,12 +111,14 @@ def run(args: argparse.Namespace) -> int:
     workers = 2 if not args.no_plots else (0 if verdict_known else 1)
     with Background(workers=workers, preload=() if args.no_plots else ("matplotlib.pyplot",)) as helpers:
         yourdfpy_check = None if verdict_known else helpers.submit(yourdfpy_problem, problem.urdf)
-        servicer = load_servicer(problem.urdf, base=problem.base, ee_frame=problem.ee_frame, yourdfpy_check=False)
+        servicer = load_problem_servicer(problem, yourdfpy_check=False)
         context = load_context(problem, servicer=servicer)
         bound = context.bound
         formulation = bound.solver.formulation if servicer.base_kind == "planar" else "spatial"
+        horizon = f"tf = {problem.tf:g} s" if problem.tf_bounds is None else \
+            f"tf free in [{problem.tf_bounds[0]:g}, {problem.tf_bounds[1]:g}] s"
         say(f"problem {args.problem}: {servicer.base_kind} base, objective {problem.objective.name}, "
-            f"tf = {problem.tf:g} s, {formulation} formulation, {problem.solver.nlp_solver}, "
+            f"{horizon}, {formulation} formulation, {problem.solver.nlp_solver}, "
             f"{context.dynamics.backend} dynamics")
         result = solve(problem, context=context, progress=say, guess=guess)
         baseline = None
@@ -128,14 +130,36 @@ def run(args: argparse.Namespace) -> int:
         write_results_dir(args.out, result, baseline=baseline, figures=not args.no_plots, executor=helpers)
     rec = result.record()
     ver = rec["verification"]
-    print(f"{result.status}: objective {rec['objective']:.8g} ({rec['objective_name']}), "
-          f"base attitude final {rec['attitude']['final_rad']:.6f} rad, "
-          f"peak {rec['attitude']['max_abs_rad']:.6f} rad; "
-          f"verified {rec['verified']} (max state error {_fmt(ver['max_state_error'])}); "
+    checks = rec.get("checks") or {}
+    resim = f"re-simulation max state error {_fmt(ver['max_state_error'])}"
+    if "pinocchio_max_v_error" in checks:
+        resim += (f", numeric Pinocchio q/v error {_fmt(checks['pinocchio_max_q_error'])}/"
+                  f"{_fmt(checks['pinocchio_max_v_error'])}")
+    horizon = ""
+    if rec["tf_bounds"] is not None:
+        lo, hi = rec["tf_bounds"]
+        horizon = f"tf = {rec['tf']:.6g} s (free in [{lo:g}, {hi:g}]); "
+        side = _on_bound(rec["tf"], lo, hi)
+        if side is not None:
+            print(f"ffspace solve: warning: the final time ended on its {side} bound (tf = {rec['tf']:.6g} s): "
+                  f"the optimum may lie beyond [time] tf = [{lo:g}, {hi:g}]", file=sys.stderr)
+    att_final, att_peak = rec["attitude"]["final_rad"], rec["attitude"]["max_abs_rad"]
+    print(f"{result.status}: objective {rec['objective']:.8g} ({rec['objective_name']}), {horizon}"
+          f"base attitude final {att_final:.6f} rad ({math.degrees(att_final):.3g} deg), "
+          f"peak {att_peak:.6f} rad ({math.degrees(att_peak):.3g} deg); "
+          f"verified {rec['verified']} ({resim}); "
           f"{rec['backend']} dynamics; "
           f"build {rec['timing']['build_s'] + context.build_s:.2f} s, solve {rec['timing']['solve_s']:.2f} s, "
           f"process {time.perf_counter() - start:.2f} s -> {args.out}")
     return _exit_status(result)
+
+
+def _on_bound(tf: float, lo: float, hi: float) -> str | None:
+    """``"lower"``/``"upper"`` when a free final time ended on that end of its box (to 1e-6 relative)."""
+    for side, value in (("lower", lo), ("upper", hi)):
+        if abs(tf - value) <= 1e-6 * max(1.0, abs(value)):
+            return side
+    return None
 
 
 def _exit_status(result) -> int:

@@ -308,6 +308,29 @@ def _default_ee_link(tree: _Tree, candidates: set[str]) -> str:
     return max(leaves, key=depth)
 
 
+def _check_ee_is_a_link(model: pin.Model, path: Path, ee_frame: str) -> None:
+    """Refuse a joint's name as the end effector: Pinocchio has a frame for every joint too.
+
+    A joint frame sits at the joint, not at the tool (UR's ``wrist_3_joint`` is 8 cm short of
+    ``tool0``), so a target would be met by the wrong point, silently.
+    """
+    frame = model.frames[model.getFrameId(ee_frame)]
+    if frame.type not in (pin.FrameType.JOINT, pin.FrameType.FIXED_JOINT):
+        return
+    fid = model.getFrameId(ee_frame)
+    # the link the joint carries: the body frame whose parent is this joint's frame (a fixed
+    # joint) or that hangs from this joint at its origin (a movable one)
+    children = [f.name for f in model.frames
+                if f.type == pin.FrameType.BODY and (int(f.parentFrame) == fid or (
+                    frame.type == pin.FrameType.JOINT and int(f.parentJoint) == int(frame.parentJoint)
+                    and f.placement.isIdentity()))]
+    hint = f"its link is {children[0]!r}" if children else "name a link"
+    raise FrameError(
+        f"{path}: end-effector frame {ee_frame!r} is a joint, not a link: the end effector is a link "
+        f"(or a frame added to one); {hint}"
+    )
+
+
 def load_servicer(
     path: str | Path,
     base: str | None = None,
@@ -405,6 +428,8 @@ def load_servicer(
         raise FrameError(
             f"{path}: unknown end-effector frame {ee_frame!r}; link frames: {listed}"
         )
+    else:
+        _check_ee_is_a_link(model, path, ee_frame)
 
     arm_joint_names = tuple(model.names[j] for j in range(2, model.njoints))
     return ServicerModel(

@@ -15,7 +15,16 @@ layer, in :mod:`ffspace.results`.  See ``docs/space.md``.
 from .formulations import FORMULATIONS, Formulation, SpaceOCP, formulation_for
 from .motion import Motion, PlanarMotion, SpatialMotion
 from .objectives import OBJECTIVE_TERMS, ObjectiveSpec, parse_objective
-from .pipeline import N_SAMPLES, SpaceContext, SpaceSolution, baseline_record, load_context, run_baseline, solve
+from .pipeline import (
+    N_SAMPLES,
+    SpaceContext,
+    SpaceSolution,
+    baseline_record,
+    load_context,
+    load_problem_servicer,
+    run_baseline,
+    solve,
+)
 from .problem import BoundProblem, EETarget, SpaceProblem
 from .problem_file import load_problem
 
@@ -37,6 +46,7 @@ __all__ = [
     "baseline_record",
     "formulation_for",
     "load_context",
+    "load_problem_servicer",
     "load_problem",
     "parse_objective",
     "run_baseline",

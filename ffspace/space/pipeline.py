@@ -43,8 +43,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..ocp import Mesh, Solution
     from .motion import Motion
 
-__all__ = ["N_SAMPLES", "SpaceContext", "SpaceSolution", "baseline_record", "load_context", "run_baseline",
-           "solve"]
+__all__ = ["N_SAMPLES", "SpaceContext", "SpaceSolution", "baseline_record", "load_context", "load_problem_servicer",
+           "run_baseline", "solve"]
 
 #: Uniform samples of a solved motion (trajectory.csv; the contract asks for >= 2000).
 N_SAMPLES = 2001
@@ -75,6 +75,36 @@ class SpaceContext:
     build_s: float
 
 
+def load_problem_servicer(problem: SpaceProblem, yourdfpy_check: bool = True) -> ServicerModel:
+    """The servicer of a problem file: its URDF, base kind and end-effector frame.
+
+    Parameters
+    ----------
+    problem
+        The problem (``urdf``, ``base``, ``ee_frame``).
+    yourdfpy_check
+        Also load the URDF with yourdfpy (see :func:`ffspace.model.load_servicer`).
+
+    Returns
+    -------
+    ServicerModel
+
+    Raises
+    ------
+    UrdfError, ModelError
+        If the URDF is not a valid servicer.
+    ProblemFileError
+        If ``ee_frame`` is no frame of it, or a joint's (the message names ``model.ee_frame``).
+    """
+    from ..model import load_servicer
+
+    try:
+        return load_servicer(problem.urdf, base=problem.base, ee_frame=problem.ee_frame,
+                             yourdfpy_check=yourdfpy_check)
+    except FrameError as exc:  # the name came from the problem file: name its key
+        raise ProblemFileError(problem.path, "model.ee_frame", str(exc)) from None
+
+
 def load_context(problem: SpaceProblem, servicer: ServicerModel | None = None) -> SpaceContext:
     """Load the servicer of a problem, build its dynamics and formulation, bind the problem.
 
@@ -103,14 +133,10 @@ def load_context(problem: SpaceProblem, servicer: ServicerModel | None = None) -
         (e.g. no C++ compiler; see :class:`ffspace.dynamics.SymbolicDynamics`).
     """
     from ..dynamics import SymbolicDynamics
-    from ..model import load_servicer
 
     start = time.perf_counter()
     if servicer is None:
-        try:
-            servicer = load_servicer(problem.urdf, base=problem.base, ee_frame=problem.ee_frame)
-        except FrameError as exc:  # the name came from the problem file: name its key
-            raise ProblemFileError(problem.path, "model.ee_frame", str(exc)) from None
+        servicer = load_problem_servicer(problem)
     bound = problem.bind(servicer)
     dynamics = SymbolicDynamics(servicer.model, backend=problem.backend)
     formulation = formulation_for(servicer, dynamics)
@@ -184,7 +210,8 @@ class SpaceSolution:
         mesh_history = [asdict(m) for m in sol.mesh_history]
         record = {
             **contract_record(self.problem, sol, self.status, self.timing, motion.attitude_final_rad,
-                              motion.attitude_max_abs_rad, self.servicer.urdf_path),
+                              motion.attitude_max_abs_rad, self.servicer.urdf_path, self.servicer.ee_frame,
+                              checks_passed=bool(self.checks.get("ok", True)) if self.checks else True),
             "mesh": {
                 "iterations": len(mesh_history),
                 "intervals": sol.mesh.intervals,

@@ -386,6 +386,11 @@ class SpaceProblem:
         """
         joints = tuple(servicer.arm_joint_names)
         self._check_joint_names(joints)
+        if self.tf_bounds is None and any(name == "time" for name, _ in self.objective.terms):
+            # a fixed horizon makes the term a constant: the user meant a free final time
+            raise ProblemFileError(self.path, "objective.name",
+                                   f"the term 'time' of {self.objective.name!r} needs a free final time: "
+                                   f"give [time] tf = [lower, upper] in s (it is fixed at {self.tf:g} s)")
         initial_joints = self.initial.get("joints", {})
         final_joints = self.final.get("joints", {})
         missing = [j for j in joints if j not in initial_joints]

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 __all__ = ["verification_record", "contract_status", "contract_record", "diagnose"]
 
 
@@ -65,7 +67,8 @@ def contract_status(solution: Any, checks_passed: bool = True) -> str:
 
 
 def contract_record(problem: Any, solution: Any, status: str, timing: dict, attitude_final_rad: float,
-                    attitude_max_abs_rad: float, urdf: Any) -> dict:
+                    attitude_max_abs_rad: float, urdf: Any, ee_frame: str | None = None,
+                    checks_passed: bool = True) -> dict:
     """The keys of ``solution.json`` that planar and spatial bases share.
 
     Parameters
@@ -82,6 +85,12 @@ def contract_record(problem: Any, solution: Any, status: str, timing: dict, atti
         Base attitude displacement at tf and its peak.
     urdf
         The servicer's URDF path.
+    ee_frame
+        The end-effector frame the targets and figures used.
+    checks_passed
+        The formulation's own re-simulation (a spatial base's numeric Pinocchio) agrees:
+        ``verified`` is true only when every re-simulation verifies the solution
+        (``verification`` holds the optimiser's own, ``checks`` the other).
 
     Returns
     -------
@@ -95,15 +104,27 @@ def contract_record(problem: Any, solution: Any, status: str, timing: dict, atti
         "t0": float(solution.t0),
         "tf": float(solution.tf),
         "tf_bounds": None if problem.tf_bounds is None else list(problem.tf_bounds),
-        "verified": bool(solution.verified),
+        "verified": bool(solution.verified and checks_passed),
         "verification": verification_record(solution.verification),
         "timing": dict(timing),
         "attitude": {"final_rad": attitude_final_rad, "max_abs_rad": attitude_max_abs_rad},
         "nlp_solver": problem.solver.nlp_solver,
         "solver_status": str(solution.status),
         "urdf": str(urdf),
+        "ee_frame": ee_frame,
         "problem_file": None if problem.path is None else str(problem.path),
     }
+
+
+def _round_up(x: float) -> float:
+    """The next 1, 2 or 5 times a power of ten at or above ``x`` (a tolerance to suggest)."""
+    if not (x > 0.0) or not np.isfinite(x):
+        return x
+    exponent = np.floor(np.log10(x))
+    for mantissa in (1.0, 2.0, 5.0, 10.0):
+        if mantissa * 10.0**exponent >= x * (1 - 1e-12):
+            return float(mantissa * 10.0**exponent)
+    return float(10.0 ** (exponent + 1))
 
 
 def diagnose(solution: Any, checks: dict[str, Any], tolerance: float, max_mesh_iterations: int
@@ -169,8 +190,10 @@ def diagnose(solution: Any, checks: dict[str, Any], tolerance: float, max_mesh_i
                        f"{checks.get('pinocchio_max_q_error', float('nan')):.2g}, v error "
                        f"{checks.get('pinocchio_max_v_error', float('nan')):.2g} > "
                        f"{checks.get('pinocchio_tol', float('nan')):.2g}")
-        advice.append("a finer mesh (lower [solver] tolerance) makes the interpolated torques reproduce "
-                      "the states")
+        worst = max(checks.get("pinocchio_max_q_error", 0.0), checks.get("pinocchio_max_v_error", 0.0))
+        advice.append(f"a finer mesh (lower [solver] tolerance, now {tolerance:g}) makes the interpolated torques "
+                      f"reproduce the states more closely; [solver] verify_tolerance = {_round_up(worst):g} "
+                      f"would accept this one (its error is {worst:.2g})")
     if not reasons:
         return None, []
     return "; ".join(reasons), advice
