@@ -141,3 +141,12 @@ def test_held_joints_sit_where_the_movable_joint_would_put_them(erd_arm_urdfs, t
         main(common + ["--fixed-joint", "=1", "-o", str(tmp_path / "bad.urdf")])
     assert main(common + ["--arm-joint", "panda_joint9", "-o", str(tmp_path / "bad.urdf")]) == 2
     assert "no movable joint of that name to keep" in capsys.readouterr().err
+
+
+def test_an_angle_of_more_than_a_turn_is_warned_about():
+    # --mount-rpy 0 90 0 is 90 rad: degrees, most likely
+    from ffspace.commands._common import angle_rad
+
+    with pytest.warns(UserWarning, match=r"angle 90 is 90 rad \(5157 deg\): angles are radians"):
+        assert angle_rad("90") == 90.0
+    assert angle_rad("-pi/2") == pytest.approx(-math.pi / 2)

@@ -219,3 +219,24 @@ def test_problem_file_solver_names_are_the_optimisers_registry():
     from ffspace.space.problem import NLP_SOLVERS
 
     assert set(NLP_SOLVERS) == set(SOLVERS)
+
+
+@pytest.mark.parametrize("table, key", [
+    ({"constraints": {"attitude_final_max": 0.5}}, "constraints.attitude_final_max = 0.5 rad"),
+    ({"target": {"ee_position": [0.3, 0.0, 0.5], "ee_rpy": [0.0, 90.0, 0.0]}}, "target.ee_rpy\\[1\\] = 90 rad"),
+])
+def test_angles_that_look_like_degrees_are_warned_about(table, key):
+    # radians everywhere; a bound in degrees would be far from active and say nothing
+    raw = _raw(**table)
+    with pytest.warns(UserWarning, match=key + r" .*angles in a problem file are radians"):
+        parse_problem(raw)
+
+
+def test_small_angles_are_not_warned_about():
+    import warnings as _warnings
+
+    raw = _raw(constraints={"attitude_final_max": 0.0087},
+               target={"ee_position": [0.3, 0.0, 0.5], "ee_rpy": [0.0, 1.5, -3.1]})
+    with _warnings.catch_warnings():
+        _warnings.simplefilter("error")
+        parse_problem(raw)

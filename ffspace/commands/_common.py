@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import math
 import sys
+import warnings
 from typing import Any
 
 __all__ = ["add_base_argument", "angle_rad", "print_json"]
@@ -33,9 +35,13 @@ def angle_rad(text: str) -> float:
     from ..space.problem_file import parse_angle
 
     try:
-        return parse_angle(float(text) if _is_float(text) else text, None, "angle")
+        value = parse_angle(float(text) if _is_float(text) else text, None, "angle")
     except ProblemFileError as exc:
         raise argparse.ArgumentTypeError(exc.problem) from None
+    if abs(value) > 2 * math.pi:  # more than a turn: degrees written as radians, most likely
+        warnings.warn(f"angle {text} is {value:g} rad ({math.degrees(value):.4g} deg): angles are radians "
+                      f"(pi/2 or 1.5708 for 90 deg)", stacklevel=2)
+    return value
 
 
 def _is_float(text: str) -> bool:

@@ -43,6 +43,7 @@ from __future__ import annotations
 import math
 import re
 import tomllib
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -152,11 +153,26 @@ def _boundary(raw: dict, side: str, path: Path | None) -> dict[str, dict[str, fl
     return out
 
 
+#: An attitude bound this large (rad, 28.6 deg) is more likely degrees written as radians.
+_DEGREES_SUSPECT_RAD = 0.5
+
+
+def _warn_degrees(path: Path | None, key: str, value: float, meant: str) -> None:
+    """Warn that an angle looks like degrees: problem files take radians (a bound far from active says nothing)."""
+    warnings.warn(f"{path if path is not None else 'problem'}: {key} = {value:g} rad ({math.degrees(value):.4g} deg): "
+                  f"angles in a problem file are radians; if degrees were meant, {meant}", stacklevel=3)
+
+
 def _target(raw: dict, path: Path | None) -> EETarget | None:
     if "target" not in raw:
         return None
     table = _table(raw, "target", path, "")
     _check_keys(table, {"ee_position", "ee_rpy"}, path, "target.")
+    rpy = table.get("ee_rpy")
+    if isinstance(rpy, list):
+        for k, v in enumerate(rpy):
+            if isinstance(v, (int, float)) and not isinstance(v, bool) and abs(v) > 2 * math.pi:
+                _warn_degrees(path, f"target.ee_rpy[{k}]", float(v), f"{v:g} deg is {math.radians(v):.4g} rad")
     if "ee_position" not in table:
         raise ProblemFileError(path, "target.ee_position", "missing: [x, y, z] in m, world frame")
     try:
@@ -364,6 +380,10 @@ def _constraints(raw: dict, path: Path | None) -> ConstraintOptions:
     _check_keys(table, {"attitude_final_max", "attitude_max", "keep_out"}, path, "constraints.")
     angles = {key: _positive(parse_angle(table[key], path, f"constraints.{key}"), path, f"constraints.{key}", "rad")
               for key in ("attitude_final_max", "attitude_max") if key in table}
+    for key, value in angles.items():
+        if value >= _DEGREES_SUSPECT_RAD:
+            _warn_degrees(path, f"constraints.{key}", value,
+                          f"a bound of {value:g} deg is {math.radians(value):.4g} rad")
     spheres = []
     keep_out = table.get("keep_out", [])
     if isinstance(keep_out, dict):
