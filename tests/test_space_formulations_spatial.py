@@ -424,3 +424,26 @@ def test_lie_bracket_against_cross_products():
         expected[0:3] = np.cross(x[3:6], y[0:3]) - np.cross(y[3:6], x[0:3])
         expected[3:6] = np.cross(x[3:6], y[3:6])
         np.testing.assert_allclose(_bracket(x, y), expected, atol=1e-14)
+
+
+def test_keep_out_clearance_is_reported_in_the_base_frame(tmp_path):
+    # the clearance in solution.json against numeric Pinocchio: the end effector of the sampled
+    # motion, seen from the base link
+    urdf = mount_arm3(tmp_path)
+    text = arm3_problem_toml(str(urdf)) + """
+[constraints]
+keep_out = [{ center = [0.3, 0.2, 0.6], radius = 0.05 }]
+"""
+    (tmp_path / "p.toml").write_text(text)
+    result = solve(load_problem(tmp_path / "p.toml"))
+    (reported,) = result.record()["keep_out"]
+    model = result.context.servicer.model
+    data = model.createData()
+    frame = result.context.servicer.ee_frame_id
+    distances = []
+    for q in result.motion.q:
+        pin.framesForwardKinematics(model, data, q)
+        base_M_ee = data.oMi[1].actInv(data.oMf[frame])
+        distances.append(np.linalg.norm(base_M_ee.translation - [0.3, 0.2, 0.6]) - 0.05)
+    assert reported["min_clearance_m"] == pytest.approx(min(distances), abs=1e-6)
+    assert reported["min_clearance_m"] >= -1e-5

@@ -131,6 +131,10 @@ def test_keep_out_sphere_is_avoided(paper_context):
     distance = np.linalg.norm(ee_base - center, axis=1)
     assert distance.min() >= 0.04 * (1 - 1e-2)
     assert np.linalg.norm(ee_base_free(free, coords, servicer, com) - center, axis=1).min() < 0.04  # it had to
+    # solution.json says how close the hand came: the independent distance above, and the ball bit
+    (reported,) = avoided.record()["keep_out"]
+    assert reported["min_clearance_m"] == pytest.approx(distance.min() - 0.04, abs=1e-5)
+    assert reported["active"] and reported["radius"] == 0.04
 
 
 def ee_base_free(result, coords, servicer, com):

@@ -229,12 +229,40 @@ class SpaceSolution:
         # torques as states (a torque-rate term or limit): the limit per joint, N m / s, null where none
         record["torque_rate_max"] = None if rate_max is None else \
             [float(r) if np.isfinite(r) else None for r in rate_max]
+        if self.bound.constraints.keep_out:
+            record["keep_out"] = self.keep_out_clearance()
         if self.checks:
             record["checks"] = {k: v for k, v in self.checks.items() if k != "ok"}
         record["reason"], record["advice"] = self.diagnosis()
         if "objective" in self.info:
             record["objective_terms"] = self.info["objective"]
         return record
+
+    def keep_out_clearance(self, n_samples: int = N_SAMPLES) -> list[dict[str, Any]]:
+        """How close the end effector came to each keep-out ball, on uniform samples of the solution.
+
+        Returns
+        -------
+        list of dict
+            Per ball: ``center`` and ``radius`` (m, base link frame), ``min_clearance_m`` (the least
+            distance of the end-effector frame's origin from the ball's surface; negative inside)
+            and ``t_closest_s``; ``active`` when that clearance is below 1 mm (the ball shaped
+            the motion).
+        """
+        sol = self.solution
+        ts = np.linspace(sol.t0, sol.tf, n_samples)
+        nx = int(self.space_ocp.data.get("torque_state", self.space_ocp.ocp.nx))
+        ee_base = self.space_ocp.data["ee_base"]
+        xs = np.asarray(sol.x(ts), dtype=float)[:, :nx]
+        p_base = np.asarray(ee_base.map(len(ts))(xs.T), dtype=float).T  # (N, 3)
+        out = []
+        for ball in self.bound.constraints.keep_out:
+            gap = np.linalg.norm(p_base - np.asarray(ball.center), axis=1) - ball.radius
+            k = int(np.argmin(gap))
+            out.append({"center": list(ball.center), "radius": float(ball.radius),
+                        "min_clearance_m": float(gap[k]), "t_closest_s": float(ts[k]),
+                        "active": bool(gap[k] < 1e-3)})
+        return out
 
     def diagnosis(self) -> tuple[str | None, list[str]]:
         """Why the solve is not optimal (``None`` if it is) and what to change (see :func:`.record.diagnose`)."""

@@ -373,4 +373,4 @@ class PlanarFormulation(Formulation):
 
         return torque_state_ocp(SpaceOCP(bound=bound, ocp=ocp, formulation=formulation, guess=guess,
                                          data={"to_full": to_full, "x0_full": np.concatenate([q0, v0]),
-                                               "keep": keep}))
+                                               "keep": keep, "ee_base": ca.Function("ee_base", [x], [ee_base])}))

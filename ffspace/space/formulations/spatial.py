@@ -252,7 +252,8 @@ class SpatialFormulation(Formulation):
             return np.column_stack([q_g, v_g]), np.zeros((t.size, n_arm))
 
         return torque_state_ocp(SpaceOCP(bound=bound, ocp=ocp, formulation="spatial", guess=guess,
-                                         data={"q0": q0, "v0": v0, "quantities": quantities}))
+                                         data={"q0": q0, "v0": v0, "quantities": quantities,
+                                               "ee_base": ca.Function("ee_base", [x], [ee_base])}))
 
     def state_from_trajectory(self, space_ocp: SpaceOCP, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """States are Pinocchio's configuration and velocity, as trajectory.csv has them."""
