@@ -66,3 +66,29 @@ def test_far_torque_bounds_do_not_flatten_the_curves():
     assert visible_bounds([3.0], 3.0) == [3.0]
     assert visible_bounds([1.0, 100.0], 0.5) == [1.0]
     assert visible_bounds([5.0], 0.0) == [5.0]
+
+
+def test_the_problem_s_bounds_and_target_are_drawn(tmp_path, monkeypatch):
+    # the attitude bound the user stated, and the end-effector target, appear in the figures
+    seen = {}
+    finish = plots._finish
+
+    def keep(fig, ax, path, title):
+        seen[title] = ax
+        return finish(fig, ax, path, title)
+
+    monkeypatch.setattr(plots, "_finish", keep)
+    marks = plots.FigureMarks(attitude_max_rad=0.02, attitude_final_max_rad=0.01, ee_target_xy=(1.9, 0.2))
+    motion = _motion("effort")
+    plots.plot_base_attitude(motion, tmp_path / "att.png", marks)
+    plots.plot_end_effector_path([motion], tmp_path / "ee.png", marks)
+    attitude, ee = seen["Base attitude displacement"], seen["End-effector path (o start, s end)"]
+    levels = sorted(float(line.get_ydata()[0]) for line in attitude.get_lines() if line.get_color() == "tab:red")
+    assert levels == [-0.02, 0.02]  # a planar base's attitude is signed: the path bound both ways
+    labels = [h.get_label() for h in attitude.get_legend_handles_labels()[0]]
+    assert "attitude_max" in labels and "attitude_final_max" in labels
+    target = [line for line in ee.get_lines() if line.get_label() == "target"]
+    assert len(target) == 1 and tuple(target[0].get_xydata()[0]) == (1.9, 0.2)
+    # without marks, nothing of the kind
+    plots.plot_base_attitude(motion, tmp_path / "att2.png")
+    assert "attitude_max" not in [h.get_label() for h in seen["Base attitude displacement"].get_legend_handles_labels()[0]]

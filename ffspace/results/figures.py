@@ -54,14 +54,19 @@ def figure_jobs(out_dir: str | Path, result: SpaceSolution, baseline: BaselineRe
     dict
         Figure key -> job.
     """
-    from ..viz.plots import paper_figure_jobs, spatial_figure_jobs
+    from ..viz.plots import FigureMarks, paper_figure_jobs, spatial_figure_jobs
 
     tau_max = [float(x) for x in result.bound.torque_max]
     joints = list(result.bound.joint_names)
+    constraints, target = result.bound.constraints, result.bound.ee_target
+    marks = FigureMarks(attitude_max_rad=constraints.attitude_max,
+                        attitude_final_max_rad=constraints.attitude_final_max,
+                        ee_target_xy=None if target is None else (float(target.position[0]), float(target.position[1])))
     if result.servicer.base_kind == "spatial":
-        return spatial_figure_jobs(out_dir, result.motion, joint_names=joints, tau_max=tau_max)  # type: ignore[arg-type]
+        return spatial_figure_jobs(out_dir, result.motion, joint_names=joints, tau_max=tau_max,  # type: ignore[arg-type]
+                                   marks=marks)
     return paper_figure_jobs(out_dir, result.motion, None if baseline is None else baseline.motion,
-                             others=others, joint_names=joints, tau_max=tau_max)
+                             others=others, joint_names=joints, tau_max=tau_max, marks=marks)
 
 
 def run_jobs(jobs: Jobs, executor: Executor | None = None) -> dict[str, Path]:

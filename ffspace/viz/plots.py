@@ -10,6 +10,7 @@ non-interactive Agg backend, so the solver's command stays quick to start.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -23,6 +24,7 @@ __all__ = [
     "SPATIAL_FIGURE_FILES",
     "plot_attitude_angle",
     "plot_reaction_wrench",
+    "FigureMarks",
     "spatial_figure_jobs",
     "paper_figure_jobs",
     "plot_joint_torques",
@@ -54,6 +56,40 @@ SPATIAL_FIGURE_FILES = {
     "attitude": "base_attitude_angle.png",
     "wrench": "reaction_wrench_base_com.png",
 }
+
+
+@dataclass(frozen=True)
+class FigureMarks:
+    """What the problem asked for, drawn over the solution's curves.
+
+    Attributes
+    ----------
+    attitude_max_rad
+        The path bound on the base rotation (``[constraints] attitude_max``), or None.
+    attitude_final_max_rad
+        The bound on the rotation at tf (``attitude_final_max``), or None.
+    ee_target_xy
+        The end-effector target's inertial x, y (m), or None.
+    """
+
+    attitude_max_rad: float | None = None
+    attitude_final_max_rad: float | None = None
+    ee_target_xy: tuple[float, float] | None = None
+
+
+def _attitude_marks(ax: Any, marks: FigureMarks | None, t_final: float, signed: bool) -> None:
+    """The attitude bounds: dashed levels for the path bound, a bar at tf for the final one."""
+    if marks is None:
+        return
+    sides = (1.0, -1.0) if signed else (1.0,)
+    if marks.attitude_max_rad is not None:
+        for k, side in enumerate(sides):
+            ax.axhline(side * marks.attitude_max_rad, color="tab:red", ls="--", lw=0.8,
+                       label="attitude_max" if k == 0 else None)
+    if marks.attitude_final_max_rad is not None:
+        bound = marks.attitude_final_max_rad
+        ax.errorbar([t_final], [0.0], yerr=[[bound if signed else 0.0], [bound]], fmt="none", ecolor="tab:red",
+                    capsize=5, lw=1.2, label="attitude_final_max")
 
 
 def _pyplot():
@@ -155,7 +191,8 @@ def visible_bounds(bounds: Sequence[float], peak: float, ratio: float = 5.0) -> 
     return [b for b in bounds if b <= ratio * peak]
 
 
-def plot_end_effector_path(motions: Motion | Sequence[Motion], path: str | Path) -> Path:
+def plot_end_effector_path(motions: Motion | Sequence[Motion], path: str | Path,
+                           marks: FigureMarks | None = None) -> Path:
     """Figure 3: the end-effector path in the inertial plane.
 
     Parameters
@@ -164,6 +201,8 @@ def plot_end_effector_path(motions: Motion | Sequence[Motion], path: str | Path)
         One motion or several (overlaid).
     path
         PNG file to write.
+    marks
+        The end-effector target, drawn as a cross.
 
     Returns
     -------
@@ -177,6 +216,8 @@ def plot_end_effector_path(motions: Motion | Sequence[Motion], path: str | Path)
         line, = ax.plot(m.ee_xy[:, 0], m.ee_xy[:, 1], label=m.label)
         ax.plot(m.ee_xy[0, 0], m.ee_xy[0, 1], "o", color=line.get_color())
         ax.plot(m.ee_xy[-1, 0], m.ee_xy[-1, 1], "s", color=line.get_color())
+    if marks is not None and marks.ee_target_xy is not None:
+        ax.plot(*marks.ee_target_xy, "x", color="tab:red", ms=10, mew=2, label="target")
     ax.set_xlabel("end-effector x, inertial (m)")
     ax.set_ylabel("end-effector y, inertial (m)")
     ax.set_aspect("equal", adjustable="datalim")
@@ -207,7 +248,7 @@ def plot_reaction_torque(motion: Any, path: str | Path) -> Path:
                            f"Reaction torque on the base ({motion.label})")
 
 
-def plot_base_attitude(motion: Any, path: str | Path) -> Path:
+def plot_base_attitude(motion: Any, path: str | Path, marks: FigureMarks | None = None) -> Path:
     """Figure 5: the base attitude displacement.
 
     Parameters
@@ -216,14 +257,27 @@ def plot_base_attitude(motion: Any, path: str | Path) -> Path:
         The sampled motion.
     path
         PNG file to write.
+    marks
+        The attitude bounds of the problem, drawn in red.
 
     Returns
     -------
     pathlib.Path
         ``path``.
     """
-    return _plot_over_time(path, [(motion.t, motion.attitude, {"label": motion.label})],
-                           "base attitude displacement q0 - q0(t0) (rad)", "Base attitude displacement")
+    return _attitude_figure(motion, path, "base attitude displacement q0 - q0(t0) (rad)",
+                            "Base attitude displacement", marks, signed=True)
+
+
+def _attitude_figure(motion: Any, path: str | Path, ylabel: str, title: str, marks: FigureMarks | None,
+                     signed: bool) -> Path:
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    ax.plot(motion.t, motion.attitude, label=motion.label)
+    _attitude_marks(ax, marks, float(motion.t[-1]), signed)
+    ax.set_xlabel("time t (s)")
+    ax.set_ylabel(ylabel)
+    return _finish(fig, ax, path, title)
 
 
 def plot_baseline_attitude(optimal: Any, baseline: Any, path: str | Path) -> Path:
@@ -293,7 +347,8 @@ def plot_attitude_overlay(motions: Sequence[Any], path: str | Path) -> Path:
 
 def paper_figure_jobs(out_dir: str | Path, optimal: Any, baseline: Any | None = None,
                       others: Sequence[Any] = (), joint_names: Sequence[str] | None = None,
-                      tau_max: Sequence[float] | None = None) -> dict[str, tuple]:
+                      tau_max: Sequence[float] | None = None, marks: FigureMarks | None = None
+                      ) -> dict[str, tuple]:
     """The figures :func:`write_paper_figures` draws, as ``key -> (function, *arguments)``.
 
     Each job is a module-level function and plain data, so it can run in
@@ -303,6 +358,8 @@ def paper_figure_jobs(out_dir: str | Path, optimal: Any, baseline: Any | None = 
     ----------
     out_dir, optimal, baseline, others, joint_names, tau_max
         As for :func:`write_paper_figures`.
+    marks
+        The problem's attitude bounds and end-effector target, drawn over Figures 3 and 5.
 
     Returns
     -------
@@ -313,9 +370,9 @@ def paper_figure_jobs(out_dir: str | Path, optimal: Any, baseline: Any | None = 
     jobs: dict[str, tuple] = {
         "fig2": (plot_joint_torques, optimal, out_dir / FIGURE_FILES["fig2"], joint_names, tau_max),
         "fig3": (plot_end_effector_path, [optimal] + ([baseline] if baseline is not None else []),
-                 out_dir / FIGURE_FILES["fig3"]),
+                 out_dir / FIGURE_FILES["fig3"], marks),
         "fig4": (plot_reaction_torque, optimal, out_dir / FIGURE_FILES["fig4"]),
-        "fig5": (plot_base_attitude, optimal, out_dir / FIGURE_FILES["fig5"]),
+        "fig5": (plot_base_attitude, optimal, out_dir / FIGURE_FILES["fig5"], marks),
     }
     if baseline is not None:
         jobs["fig6"] = (plot_baseline_attitude, optimal, baseline, out_dir / FIGURE_FILES["fig6"])
@@ -368,7 +425,7 @@ def write_paper_figures(out_dir: str | Path, optimal: Any, baseline: Any | None 
     return collect({key: submit(fn, *args) for key, (fn, *args) in jobs.items()})
 
 
-def plot_attitude_angle(motion: Motion, path: str | Path) -> Path:
+def plot_attitude_angle(motion: Motion, path: str | Path, marks: FigureMarks | None = None) -> Path:
     """The rotation angle of a spatial base from its initial attitude.
 
     Parameters
@@ -377,14 +434,16 @@ def plot_attitude_angle(motion: Motion, path: str | Path) -> Path:
         The sampled motion (``attitude``: the angle of ``quat_0^-1 quat(t)``, rad).
     path
         PNG file to write.
+    marks
+        The attitude bounds of the problem, drawn in red.
 
     Returns
     -------
     pathlib.Path
         ``path``.
     """
-    return _plot_over_time(path, [(motion.t, motion.attitude, {"label": motion.label})],
-                           "base rotation angle from t0 (rad)", "Base attitude disturbance")
+    return _attitude_figure(motion, path, "base rotation angle from t0 (rad)", "Base attitude disturbance",
+                            marks, signed=False)
 
 
 def plot_reaction_wrench(motion: SpatialMotion, path: str | Path) -> Path:
@@ -431,7 +490,8 @@ def _finish_two(fig: Any, ax_top: Any, ax_bottom: Any, path: str | Path, title: 
 
 
 def spatial_figure_jobs(out_dir: str | Path, motion: SpatialMotion, joint_names: Sequence[str] | None = None,
-                        tau_max: Sequence[float] | None = None) -> dict[str, tuple[Any, ...]]:
+                        tau_max: Sequence[float] | None = None, marks: FigureMarks | None = None
+                        ) -> dict[str, tuple[Any, ...]]:
     """The figures of a spatial base's solution, as ``key -> (function, *arguments)`` jobs.
 
     Joint torques, the end-effector path (x-y projection), the base rotation
@@ -445,6 +505,8 @@ def spatial_figure_jobs(out_dir: str | Path, motion: SpatialMotion, joint_names:
         The sampled spatial motion.
     joint_names, tau_max
         For the torque figure.
+    marks
+        The problem's attitude bounds and end-effector target.
 
     Returns
     -------
@@ -455,7 +517,7 @@ def spatial_figure_jobs(out_dir: str | Path, motion: SpatialMotion, joint_names:
     files = SPATIAL_FIGURE_FILES
     return {
         "torques": (plot_joint_torques, motion, out_dir / files["torques"], joint_names, tau_max),
-        "ee_path": (plot_end_effector_path, [motion], out_dir / files["ee_path"]),
-        "attitude": (plot_attitude_angle, motion, out_dir / files["attitude"]),
+        "ee_path": (plot_end_effector_path, [motion], out_dir / files["ee_path"], marks),
+        "attitude": (plot_attitude_angle, motion, out_dir / files["attitude"], marks),
         "wrench": (plot_reaction_wrench, motion, out_dir / files["wrench"]),
     }
