@@ -184,7 +184,7 @@ def test_ctrl_c_keeps_finished_rows_and_the_rerun_completes(client, tmp_path):
     assert sorted(r["task_id"] for r in rows_of(out)) == sorted(t.task_id for t in sweep_tasks(load_sweep(sweep)))
 
 
-def test_map_preset_on_a_6dof_base(client, tmp_path):
+def test_map_preset_on_a_6dof_base(client, tmp_path, capsys):
     """``ffspace map``'s sweep for a 3-DoF arm on a free-flying base: final joint pairs as axes, same path as planar."""
     sys.path.insert(0, str(Path(__file__).parent))
     from test_space_formulations_spatial import arm3_problem_toml, mount_arm3
@@ -214,3 +214,11 @@ def test_map_preset_on_a_6dof_base(client, tmp_path):
     assert len({round(a, 6) for a in attitudes}) == 4 and all(a > 0 for a in attitudes)
     by = {p["values"]: p["attitude_deg"] for p in points}
     assert by[(1.0, -0.2)] > by[(0.5, -0.2)]
+    # the printed table lists the points in the order of the axes, whatever order they finished in
+    from ffspace.commands.sweep import report
+
+    summary.rows.reverse()
+    report(summary, spec)
+    printed = capsys.readouterr().out.splitlines()[1:5]
+    assert [tuple(float(v) for v in line.split()[:2]) for line in printed] == \
+        [(0.5, -0.2), (0.5, 0.5), (1.0, -0.2), (1.0, 0.5)]

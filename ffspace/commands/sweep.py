@@ -75,8 +75,11 @@ def report(summary, spec) -> int:
     from ..sweep.plots import point_summary
     from ..sweep.store import FAILED_OUTCOMES
 
-    points = point_summary(summary.rows, spec.axis_keys)
     keys = spec.axis_keys
+    # in the order of the axes, not of finishing (numbers before anything else on an axis)
+    points = sorted(point_summary(summary.rows, keys),
+                    key=lambda p: tuple((0, v, "") if isinstance(v, (int, float)) else (1, 0.0, str(v))
+                                        for v in p["values"]))
     print(("  ".join(f"{k:>22}" for k in keys) + "  " if keys else "")
           + f"{'least attitude (deg)':>21}  {'objective':>12}  starts reaching best")
     for p in points[:40]:
