@@ -203,3 +203,54 @@ def test_cli_warnings_are_one_line(tmp_path):
     assert proc.returncode == 0, proc.stderr
     lines = proc.stderr.splitlines()
     assert len(lines) == 1 and lines[0].startswith("ffspace mount: warning: ") and "/etc/shadow" in lines[0]
+
+
+@pytest.mark.parametrize("spelling", ["share", "share/pkg", "share/pkg/meshes", "share/pkg/meshes/..",
+                                      "share/pkg/meshes/../.."])
+def test_mesh_dir_resolves_a_package_uri(layout, monkeypatch, spelling):
+    # A copy of a package's URDF elsewhere (trial 2, finding 4): --mesh-dir naming the folder
+    # that holds the package, the package itself, a folder inside it, or any of these spelt
+    # with "..", finds package://pkg/...
+    monkeypatch.delenv("ROS_PACKAGE_PATH", raising=False)
+    root, urdf = layout
+    uri = "package://pkg/meshes/p.stl"
+    with pytest.raises(MeshRefused):
+        MeshPolicy(urdf).resolve(uri)
+    found = MeshPolicy(urdf, mesh_dirs=[str(root / spelling)]).resolve(uri)
+    assert found == (root / "share" / "pkg" / "meshes" / "p.stl").resolve()
+
+
+def test_package_not_found_names_the_options_and_folders(layout, monkeypatch):
+    monkeypatch.delenv("ROS_PACKAGE_PATH", raising=False)
+    root, urdf = layout
+    with pytest.raises(MeshRefused) as info:
+        MeshPolicy(urdf, mesh_dirs=[str(root / "secret")]).resolve("package://pkg/meshes/p.stl")
+    message = str(info.value)
+    assert "--mesh-dir" in message and "ROS_PACKAGE_PATH (unset)" in message
+    assert str(root / "secret") in message and str(urdf.parent) in message
+    assert info.value.shared_reason is not None and info.value.shared_reason in message
+    # found through ROS_PACKAGE_PATH (the folder that holds the package), as the warning says
+    monkeypatch.setenv("ROS_PACKAGE_PATH", str(root / "share"))
+    assert MeshPolicy(urdf).resolve("package://pkg/meshes/p.stl").name == "p.stl"
+
+
+def test_mount_warns_once_per_missing_package(tmp_path, monkeypatch):
+    from ffspace.model.mount import mount_arm
+
+    monkeypatch.delenv("ROS_PACKAGE_PATH", raising=False)
+    inertial = ('<inertial><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" '
+                'izz="0.1"/></inertial>')
+    visual = '<visual><geometry><mesh filename="package://nopkg/m{k}.stl"/></geometry></visual>'
+    arm = tmp_path / "arm.urdf"
+    arm.write_text(
+        f'<robot name="a"><link name="r">{inertial}{visual.format(k=1)}</link>'
+        f'<link name="l">{inertial}{visual.format(k=2)}{visual.format(k=3)}</link>'
+        '<joint name="j" type="revolute"><parent link="r"/><child link="l"/><axis xyz="0 0 1"/>'
+        '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>')
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        mount_arm(arm, 10.0, (1, 1, 1), (0, 0, 0), out_path=tmp_path / "s.urdf", base_kind="spatial")
+    about = [str(w.message) for w in caught if "nopkg" in str(w.message)]
+    assert len(about) == 1, about
+    assert "'package://nopkg/m1.stl' and 2 more (3 references)" in about[0] and "--mesh-dir" in about[0]
+    assert ET.parse(tmp_path / "s.urdf").getroot().find(".//mesh") is None

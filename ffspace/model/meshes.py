@@ -38,7 +38,21 @@ _PACKAGE_MARKER = "package.xml"
 
 
 class MeshRefused(ModelError):
-    """A URDF mesh reference that the mesh policy does not allow (or that is not there)."""
+    """A URDF mesh reference that the mesh policy does not allow (or that is not there).
+
+    Parameters
+    ----------
+    message
+        The whole message: URDF, mesh and reason.
+    shared_reason
+        For a refusal that every mesh of one cause shares (a package not found),
+        that reason without the mesh's name, so callers can warn once for all
+        of them; None otherwise.
+    """
+
+    def __init__(self, message: str, shared_reason: str | None = None) -> None:
+        super().__init__(message)
+        self.shared_reason = shared_reason
 
 
 def _inside(path: Path, root: Path) -> bool:
@@ -55,10 +69,13 @@ class MeshPolicy:
         The URDF file whose ``<mesh filename=...>`` attributes are resolved.
     package_dirs
         Folders that hold packages (``<dir>/<NAME>`` is package ``NAME``), or
-        are the package folder themselves; searched before the URDF's ancestors
-        and ``ROS_PACKAGE_PATH``.
+        are the package folder themselves; searched before ``ROS_PACKAGE_PATH``
+        (whose folders hold packages), ``mesh_dirs`` and the URDF's folder
+        and its ancestors.
     mesh_dirs
-        Further folders whose trees are allowed (``--mesh-dir``).
+        Further folders whose trees are allowed (``--mesh-dir``).  Each also
+        resolves ``package://NAME/...`` when it is the package folder ``NAME``,
+        holds it, or lies inside it (``.../NAME/robots``).
     check_content
         Whether :meth:`resolve` parses the file (with trimesh) to check that it
         is the mesh format its name claims.
@@ -75,17 +92,36 @@ class MeshPolicy:
         self._urdf_dir = self.urdf_path.absolute().parent
         self._roots = [self._urdf_dir.resolve()] + [Path(d).resolve() for d in self.mesh_dirs]
 
-    def _package_folders(self, package: str) -> list[Path]:
-        dirs = [Path(d) for d in self.package_dirs]
-        dirs += [Path(d) for d in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if d]
-        dirs += [Path(d) for d in self.mesh_dirs]
-        dirs += [self._urdf_dir, *self._urdf_dir.parents]
-        out = []
-        for folder in dirs:
+    def _package_folders(self, package: str) -> tuple[list[Path], str]:
+        """Folders that may be package ``package``, and where they were looked for (for a message)."""
+        def absolute(dirs) -> list[Path]:
+            # normpath, not resolve(): "robots/.." must count as the folder it
+            # names (its .name is "..", which matched no package before), while
+            # symbolic links are judged later, against the folder found
+            return [Path(os.path.normpath(os.path.abspath(d))) for d in dirs if str(d)]
+
+        given = absolute(self.package_dirs)
+        ros = absolute(d for d in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if d)
+        mesh = absolute(self.mesh_dirs)
+        urdf_dir = Path(os.path.normpath(self._urdf_dir))
+        out: list[Path] = []
+        for folder in given + ros + mesh + [urdf_dir, *urdf_dir.parents]:
             if folder.name == package:
                 out.append(folder)
             out.append(folder / package)
-        return [f for f in out if f.is_dir()]
+        # a --mesh-dir inside the package (its robots/ or meshes/ folder) names
+        # the package too: the nearest enclosing folder of the package's name
+        for folder in mesh:
+            out += [a for a in folder.parents if a.name == package][:1]
+        found = [f for f in dict.fromkeys(out) if f.is_dir()]
+        places = [
+            f"--mesh-dir {' '.join(map(str, mesh))}" if mesh else "--mesh-dir (none given)",
+            f"ROS_PACKAGE_PATH {os.pathsep.join(map(str, ros))}" if ros else "ROS_PACKAGE_PATH (unset)",
+        ]
+        if given:
+            places.append(f"package folders {' '.join(map(str, given))}")
+        places.append(f"the URDF's folder {urdf_dir} and its {len(urdf_dir.parents)} parent folders")
+        return found, "; ".join(places)
 
     def _in_package(self, real: Path) -> bool:
         # The nearest folder holding package.xml, at or above the file.
@@ -146,7 +182,7 @@ class MeshPolicy:
                 or posixpath.isabs(rest) or "\\" in package):
             raise MeshRefused(f"{where}: the path climbs out of package {package!r} "
                               "(or names no file in it); refused")
-        folders = self._package_folders(package)
+        folders, places = self._package_folders(package)
         for folder in folders:
             candidate = folder / normal
             if candidate.is_file():
@@ -155,8 +191,13 @@ class MeshPolicy:
                     raise MeshRefused(f"{where}: {candidate} is a link to {real}, outside package "
                                       f"folder {root}; refused")
                 return real
-        raise MeshRefused(f"{where}: not found in any folder of package {package!r} "
-                          f"({len(folders)} searched)")
+        if folders:
+            seen = f"package folder(s) {', '.join(map(str, folders))} hold no {normal}"
+        else:
+            seen = f"looked for a folder named {package!r} at or in: {places}"
+        reason = (f"not found: {seen}; give the folder that holds {package!r} (or the package "
+                  f"folder itself) with --mesh-dir DIR, or add the folder that holds it to ROS_PACKAGE_PATH")
+        raise MeshRefused(f"{where}: {reason}", shared_reason=reason)
 
     def _content_problem(self, real: Path) -> str | None:
         if real not in self._checked:

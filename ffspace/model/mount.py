@@ -117,6 +117,8 @@ def _rewrite_mesh_paths(
     policy = MeshPolicy(arm_urdf, (), tuple(mesh_dirs))
     out_real = out_dir.resolve()
     outside: set[Path] = set()
+    # meshes refused for one shared reason (their package not found): one warning for all
+    shared: dict[str, list[str]] = {}
     for geometry in robot.iter("geometry"):
         mesh = geometry.find("mesh")
         if mesh is None:
@@ -125,8 +127,11 @@ def _rewrite_mesh_paths(
         try:
             target = policy.resolve(filename)
         except MeshRefused as exc:
-            warnings.warn(f"{exc}; the servicer gets a sphere of radius {STAND_IN_RADIUS_M:g} m "
-                          "in its place", stacklevel=3)
+            if exc.shared_reason is not None:
+                shared.setdefault(exc.shared_reason, []).append(filename)
+            else:
+                warnings.warn(f"{exc}; the servicer gets a sphere of radius {STAND_IN_RADIUS_M:g} m "
+                              "in its place", stacklevel=3)
             geometry.remove(mesh)
             ET.SubElement(geometry, "sphere", radius=repr(STAND_IN_RADIUS_M))
             continue
@@ -135,6 +140,11 @@ def _rewrite_mesh_paths(
         if not any(target == r or r in target.parents for r in allowed) and \
                 not any((folder / "package.xml").is_file() for folder in target.parents):
             outside.add(target.parent)
+    for reason, names in shared.items():
+        unique = list(dict.fromkeys(names))
+        more = f" and {len(unique) - 1} more ({len(names)} references)" if len(names) > 1 else ""
+        warnings.warn(f"{arm_urdf}: mesh {unique[0]!r}{more}: {reason}; the servicer gets a sphere of "
+                      f"radius {STAND_IN_RADIUS_M:g} m in place of each", stacklevel=3)
     if outside:
         dirs = " ".join(f"--mesh-dir {d}" for d in sorted(outside)[:3])
         warnings.warn(
