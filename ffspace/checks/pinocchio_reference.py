@@ -22,8 +22,9 @@ from ._sampling import random_states
 
 if TYPE_CHECKING:
     from ..dynamics import SymbolicDynamics
+    from ..model import ServicerModel
 
-__all__ = ["compare_with_pinocchio"]
+__all__ = ["compare_with_pinocchio", "servicer_check_frames"]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -63,8 +64,29 @@ def _lie_bracket_matrix(model, v) -> np.ndarray:
     return ad
 
 
+def servicer_check_frames(servicer: ServicerModel) -> list[str]:
+    """The frames ``ffspace check`` checks on a servicer: its base body and its end effector.
+
+    The end effector is :attr:`ServicerModel.ee_frame <ffspace.model.ServicerModel.ee_frame>`,
+    the frame ``ffspace mount`` prints and ``ffspace solve`` plans with (one rule,
+    :func:`ffspace.model.load_servicer`'s), not the model's last frame: on a humanoid
+    mounted by one arm, that is often a hand fixed to the base.
+
+    Parameters
+    ----------
+    servicer
+        The loaded servicer.
+
+    Returns
+    -------
+    list of str
+        Frame names, without repeats.
+    """
+    return list(dict.fromkeys([servicer.base_frame, servicer.ee_frame]))
+
+
 def _default_frames(model) -> list[str]:
-    """The base body's frame, the last body frame and the last frame (usually the tool)."""
+    """The base body's frame, the last body frame and the last frame (for a bare pin.Model)."""
     bodies = [f for f in model.frames if f.type == pin.FrameType.BODY]
     base = [f.name for f in bodies if f.parentJoint == 1][:1]
     last_body = [f.name for f in bodies[-1:]]
@@ -114,7 +136,8 @@ def compare_with_pinocchio(
         function and sample).
     frames
         Frames whose placement, velocity and Jacobian are checked; default the base
-        body's frame, the last body frame and the last frame.
+        body's frame, the last body frame and the last frame (a model knows no end
+        effector: for a servicer pass :func:`servicer_check_frames`, as ``ffspace check`` does).
 
     Returns
     -------

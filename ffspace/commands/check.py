@@ -49,6 +49,9 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     parser.add_argument("--backend", choices=("own", "pinocchio", "both"), default="own",
                         help="symbolic dynamics to check: ffspace's own transcription, "
                              "Pinocchio's C++ algorithms on casadi::SX, or both (three-way)")
+    parser.add_argument("--ee-frame", default=None, metavar="FRAME",
+                        help="end-effector frame whose kinematics are checked (default: the one mount "
+                             "and solve use, ffspace.model.load_servicer's rule)")
     parser.add_argument("--json", action="store_true", help="one JSON object on stdout")
     parser.set_defaults(func=run)
 
@@ -106,22 +109,25 @@ def _run_paper(args: argparse.Namespace) -> int:
 def _run_numeric(args: argparse.Namespace) -> int:
     from ..checks.backends import compare_backends
     from ..checks.invariants import check_invariants
-    from ..checks.pinocchio_reference import compare_with_pinocchio
+    from ..checks.pinocchio_reference import compare_with_pinocchio, servicer_check_frames
     from ..dynamics import SymbolicDynamics
     from ..model import load_servicer
 
-    servicer = load_servicer(args.urdf, base=args.base)
+    servicer = load_servicer(args.urdf, base=args.base, ee_frame=args.ee_frame)
     samples = 20 if args.samples is None else args.samples
     model = servicer.model
+    # the frames mount prints and solve plans with: the base body and the end effector
+    frames = servicer_check_frames(servicer)
     backends = [SymbolicDynamics(model, backend=name) for name in _backends(args)]
     results = []
     for dynamics in backends:
         prefix = f"{dynamics.backend}~numeric:" if len(backends) > 1 else ""
-        checks = list(compare_with_pinocchio(model, dynamics, samples=samples, seed=args.seed))
+        checks = list(compare_with_pinocchio(model, dynamics, samples=samples, seed=args.seed, frames=frames))
         checks += list(check_invariants(model, dynamics, samples=samples, seed=args.seed))
         results += [replace(r, name=prefix + r.name) for r in checks]
     if len(backends) > 1:
-        results += compare_backends(model, backends[0], backends[1], samples=samples, seed=args.seed)
+        results += compare_backends(model, backends[0], backends[1], samples=samples, seed=args.seed,
+                                    frames=frames)
     passed = all(r.passed for r in results)
     backend_names = ", ".join(d.backend for d in backends)
     if args.json:
@@ -131,6 +137,7 @@ def _run_numeric(args: argparse.Namespace) -> int:
             "backend": args.backend,
             "nq": servicer.nq,
             "nv": servicer.nv,
+            "ee_frame": servicer.ee_frame,
             "samples": samples,
             "passed": passed,
             "checks": [
@@ -142,7 +149,7 @@ def _run_numeric(args: argparse.Namespace) -> int:
     else:
         print(f"ffspace check: {args.urdf}")
         print(f"base {servicer.base_kind}, nq = {servicer.nq}, nv = {servicer.nv}, "
-              f"backend {backend_names}, {samples} random states")
+              f"backend {backend_names}, {samples} random states, end effector {servicer.ee_frame!r}")
         print()
         width = max(len(r.name) for r in results)
         print(f"{'check':<{width}}  {'max abs err':>12}  {'max rel err':>12}  {'tol':>8}  result")

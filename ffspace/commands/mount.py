@@ -61,6 +61,9 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     parser.add_argument("--arm-joint", action="append", default=None, metavar="JOINT",
                         help="keep only these movable joints (repeatable), e.g. one arm of a humanoid; "
                              "every other movable joint is held at zero or at its --fixed-joint value")
+    parser.add_argument("--continuous-as-revolute", action="store_true",
+                        help="write each continuous arm joint as revolute, with the URDF's <limit lower/upper> "
+                             "or [-2 pi, 2 pi] (a spatial base needs revolute or prismatic arm joints)")
     parser.add_argument("-o", "--output", required=True, metavar="SERVICER.urdf",
                         help="the servicer URDF to write")
     parser.set_defaults(func=run)
@@ -91,10 +94,13 @@ def run(args: argparse.Namespace) -> int:
     FFSpaceError
         An arm URDF, mass, inertia or mount pose that cannot make a servicer.
     """
-    from ..model import load_servicer
-    from ..model.mount import mount_arm
+    import warnings
 
-    out_path = mount_arm(
+    from ..model import load_servicer
+    from ..model.mount import mount_arm_report
+    from ..model.urdf import UnknownElementWarning
+
+    report = mount_arm_report(
         args.arm_urdf,
         args.base_mass,
         args.base_inertia,
@@ -106,12 +112,27 @@ def run(args: argparse.Namespace) -> int:
         mesh_dirs=args.mesh_dir,
         fixed_joints=dict(args.fixed_joint),
         arm_joints=args.arm_joint,
+        continuous_as_revolute=args.continuous_as_revolute,
     )
-    servicer = load_servicer(out_path)
+    with warnings.catch_warnings():
+        # the copied elements were warned about with the arm file's lines, which the user edits
+        warnings.simplefilter("ignore", UnknownElementWarning)
+        servicer = load_servicer(report.path)
     print(
-        f"wrote {out_path}: {servicer.base_kind} base {servicer.base_link!r} "
+        f"wrote {report.path}: {servicer.base_kind} base {servicer.base_link!r} "
         f"({args.base_mass:g} kg), {servicer.n_arm} arm joints "
         f"({', '.join(servicer.arm_joint_names)}), nq={servicer.nq}, nv={servicer.nv}, "
         f"end effector {servicer.ee_frame!r}"
+    )
+    for name, (lower, upper, from_file) in report.revolute_from_continuous.items():
+        source = "its URDF <limit>" if from_file else "no lower/upper in the URDF: the default"
+        print(f"continuous joint {name!r} written as revolute in [{lower:.6g}, {upper:.6g}] rad ({source})")
+    mass_kg, com_m, inertia = servicer.rigid_base_inertia()
+    held = len(report.held_joints)
+    print(
+        f"rigid base body: {mass_kg:.6g} kg (the {args.base_mass:g} kg bus with every link fixed to it"
+        + (f", among them the links of {held} held joint(s)" if held else "")
+        + f"), CM ({', '.join(f'{c:.4g}' for c in com_m)}) m in the base frame, inertia about it "
+        f"diag ({', '.join(f'{v:.4g}' for v in inertia.diagonal())}) kg m^2"
     )
     return 0

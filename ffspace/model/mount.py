@@ -19,6 +19,7 @@ import os
 import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -36,7 +37,10 @@ __all__ = [
     "BASE_JOINT",
     "MOUNT_JOINT",
     "STAND_IN_RADIUS_M",
+    "CONTINUOUS_DEFAULT_RANGE_RAD",
+    "MountReport",
     "mount_arm",
+    "mount_arm_report",
 ]
 
 #: Names that the mounted servicer adds; arm links and joints must not use them.
@@ -52,6 +56,37 @@ STAND_IN_RADIUS_M = 0.05
 
 # Smallest box side written for a derived visual, so a flat bus still shows.
 _MIN_BOX_SIDE_M = 0.01
+
+#: Position range written for a continuous joint made revolute whose URDF
+#: ``<limit>`` gives no lower/upper: one full turn either way, rad.
+CONTINUOUS_DEFAULT_RANGE_RAD: tuple[float, float] = (-2.0 * math.pi, 2.0 * math.pi)
+
+
+@dataclass(frozen=True)
+class MountReport:
+    """What :func:`mount_arm_report` wrote, beyond the arm copied as it is.
+
+    Attributes
+    ----------
+    path
+        The servicer URDF written.
+    held_joints
+        Movable arm joints written as ``fixed`` (``--fixed-joint``, or every
+        joint not kept by ``--arm-joint``) and the position each is held at
+        (rad or m), in file order; their links are part of the rigid base body.
+    revolute_from_continuous
+        Continuous arm joints written as revolute: name -> (lower, upper, from
+        the file), the range in rad and whether the URDF's ``<limit>`` gave it
+        (else :data:`CONTINUOUS_DEFAULT_RANGE_RAD`).
+    continuous_joints
+        Continuous arm joints left continuous (``continuous_as_revolute``
+        False), in file order.
+    """
+
+    path: Path
+    held_joints: dict[str, float] = field(default_factory=dict)
+    revolute_from_continuous: dict[str, tuple[float, float, bool]] = field(default_factory=dict)
+    continuous_joints: tuple[str, ...] = ()
 
 
 def _vector(name: str, values: Sequence[float], n: int) -> np.ndarray:
@@ -225,6 +260,32 @@ def _hold_fixed(robot: ET.Element, held: dict[str, float]) -> None:
                 joint.remove(child)
 
 
+def _continuous_to_revolute(robot: ET.Element) -> dict[str, tuple[float, float, bool]]:
+    """Write every continuous joint left in ``robot`` as revolute; return name -> (lower, upper, from file)."""
+    done: dict[str, tuple[float, float, bool]] = {}
+    for joint in robot.iter("joint"):
+        if joint.get("type") != "continuous":
+            continue
+        limit = joint.find("limit")
+        if limit is None:
+            # a revolute <limit> must carry effort and velocity (urdfdom refuses it
+            # otherwise); effort 0, like the missing limit before, is no usable torque
+            # bound, so a problem file must still give [bounds.torque]
+            limit = ET.SubElement(joint, "limit", effort="0", velocity="0")
+        lower_text, upper_text = limit.get("lower"), limit.get("upper")
+        from_file = lower_text is not None and upper_text is not None
+        # validate_urdf has checked both are finite numbers where given
+        lower = float(lower_text) if lower_text is not None else CONTINUOUS_DEFAULT_RANGE_RAD[0]
+        upper = float(upper_text) if upper_text is not None else CONTINUOUS_DEFAULT_RANGE_RAD[1]
+        if not lower < upper:
+            lower, upper, from_file = *CONTINUOUS_DEFAULT_RANGE_RAD, False
+        limit.set("lower", _num(lower))
+        limit.set("upper", _num(upper))
+        joint.set("type", "revolute")
+        done[joint.get("name", "")] = (lower, upper, from_file)
+    return done
+
+
 def mount_arm(
     arm_urdf: str | Path,
     base_mass_kg: float,
@@ -238,6 +299,7 @@ def mount_arm(
     mesh_dirs: Sequence[str | os.PathLike[str]] = (),
     fixed_joints: Sequence[str] | Mapping[str, float] = (),
     arm_joints: Sequence[str] | None = None,
+    continuous_as_revolute: bool = False,
 ) -> Path:
     """Write a servicer URDF: the arm mounted on a free-floating spacecraft base.
 
@@ -281,17 +343,25 @@ def mount_arm(
     arm_joints
         The movable joints to keep (e.g. one arm of a humanoid); every other
         movable joint is held at zero, or at its ``fixed_joints`` position.
+    continuous_as_revolute
+        Write each continuous arm joint as revolute, with the ``<limit
+        lower/upper>`` of the URDF where it gives both, else
+        :data:`CONTINUOUS_DEFAULT_RANGE_RAD` ([-2 pi, 2 pi]); the spatial
+        formulation handles revolute and prismatic arm joints only.
 
     Returns
     -------
     Path
-        ``out_path``.
+        ``out_path``.  :func:`mount_arm_report` also says what was held,
+        and which joints were made revolute.
 
     Warns
     -----
     UserWarning
-        For each mesh the policy refuses (replaced by a sphere), and when
-        kept meshes lie where ``ffspace play`` needs ``--mesh-dir`` to read them.
+        For each mesh the policy refuses (replaced by a sphere; once for all
+        meshes of a package that is not found), when kept meshes lie where
+        ``ffspace play`` needs ``--mesh-dir`` to read them, and when a spatial
+        servicer keeps a continuous arm joint (``continuous_as_revolute`` False).
 
     Raises
     ------
@@ -308,6 +378,52 @@ def mount_arm(
         output folder does not exist, ``out_path`` is the arm file itself, or
         the mounted servicer does not load (e.g. an arm joint leaving the
         plane of a planar base).
+    """
+    return mount_arm_report(
+        arm_urdf, base_mass_kg, base_inertia_diag, mount_xyz, out_path=out_path, mount_rpy=mount_rpy,
+        base_kind=base_kind, base_size=base_size, mesh_dirs=mesh_dirs, fixed_joints=fixed_joints,
+        arm_joints=arm_joints, continuous_as_revolute=continuous_as_revolute,
+    ).path
+
+
+def mount_arm_report(
+    arm_urdf: str | Path,
+    base_mass_kg: float,
+    base_inertia_diag: Sequence[float],
+    mount_xyz: Sequence[float],
+    *,
+    out_path: str | Path,
+    mount_rpy: Sequence[float] = (0.0, 0.0, 0.0),
+    base_kind: str = "planar",
+    base_size: Sequence[float] | None = None,
+    mesh_dirs: Sequence[str | os.PathLike[str]] = (),
+    fixed_joints: Sequence[str] | Mapping[str, float] = (),
+    arm_joints: Sequence[str] | None = None,
+    continuous_as_revolute: bool = False,
+) -> MountReport:
+    """Write a servicer URDF as :func:`mount_arm` does, and say what was changed on the way.
+
+    Parameters
+    ----------
+    arm_urdf, base_mass_kg, base_inertia_diag, mount_xyz, out_path, mount_rpy, base_kind, base_size, \
+mesh_dirs, fixed_joints, arm_joints, continuous_as_revolute
+        As :func:`mount_arm`.
+
+    Returns
+    -------
+    MountReport
+        The file written, the joints held fixed, and the continuous joints
+        made revolute (or left continuous).
+
+    Warns
+    -----
+    UserWarning
+        As :func:`mount_arm`.
+
+    Raises
+    ------
+    UrdfError, ChoiceError, ModelError
+        As :func:`mount_arm`.
     """
     arm_urdf = Path(arm_urdf)
     out_path = Path(out_path)
@@ -390,6 +506,14 @@ def mount_arm(
         tree, drop_root, xyz, rpy, base_kind, float(base_mass_kg), inertia_diag, size
     )
     _hold_fixed(robot, held)
+    revolute = _continuous_to_revolute(robot) if continuous_as_revolute else {}
+    continuous = tuple(j.get("name", "") for j in robot.iter("joint") if j.get("type") == "continuous")
+    if continuous and base_kind == "spatial":
+        warnings.warn(
+            f"{arm_urdf}: continuous arm joint(s) {', '.join(map(repr, continuous))}: ffspace solve refuses "
+            "continuous joints on a spatial base; mount again with --continuous-as-revolute "
+            "(mount_arm(..., continuous_as_revolute=True)) to write them as revolute, with the URDF's "
+            "<limit lower/upper> or [-2 pi, 2 pi]", stacklevel=3)
     _rewrite_mesh_paths(robot, arm_urdf, out_dir, mesh_dirs)
     ET.indent(robot, space="  ")
     text = ET.tostring(robot, encoding="unicode")
@@ -400,7 +524,13 @@ def mount_arm(
         "from the base CM. -->\n"
     )
     _write_checked(out_path, out_dir, header + text + "\n")
-    return out_path
+    order = [j.name for j in tree.joints]
+    return MountReport(
+        path=out_path,
+        held_joints={name: float(held[name]) for name in order if name in held},
+        revolute_from_continuous=revolute,
+        continuous_joints=continuous,
+    )
 
 
 def _servicer_tree(

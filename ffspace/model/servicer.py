@@ -171,6 +171,23 @@ class ServicerModel:
                 upper += [np.inf] * joint.nv
         return np.array(lower), np.array(upper)
 
+    def rigid_base_inertia(self) -> tuple[float, np.ndarray, np.ndarray]:
+        """The rigid base body as the dynamics see it: mass, CM and inertia about the CM.
+
+        That is the body of the floating joint together with every link fixed
+        to it (Pinocchio lumps them): the spacecraft bus, the arm's root link,
+        and the links of joints a mount held fixed (a humanoid's legs and other
+        arm), which can outweigh the bus mass that was asked for.
+
+        Returns
+        -------
+        tuple of (float, numpy.ndarray, numpy.ndarray)
+            Mass in kg; CM position in the base frame in m, shape (3,); inertia
+            tensor about that CM in base axes in kg m^2, shape (3, 3).
+        """
+        inertia = self.model.inertias[1]
+        return float(inertia.mass), np.array(inertia.lever, dtype=float), np.array(inertia.inertia, dtype=float)
+
     @property
     def effort_limits_arm(self) -> np.ndarray:
         """Joint effort limits (N m or N), one per arm velocity entry."""

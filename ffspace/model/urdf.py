@@ -12,6 +12,7 @@ and only then lets yourdfpy load the file.
 from __future__ import annotations
 
 import math
+import warnings
 import weakref
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
@@ -30,6 +31,9 @@ __all__ = [
     "JOINT_TYPES",
     "MOVABLE_JOINT_TYPES",
     "TRIANGLE_RTOL",
+    "URDF_CHILDREN",
+    "URDF_EXTENSIONS",
+    "UnknownElementWarning",
     "validate_urdf",
     "urdf_joint_types",
     "yourdfpy_problem",
@@ -53,6 +57,34 @@ MOVABLE_JOINT_TYPES: tuple[str, ...] = tuple(t for t in JOINT_TYPES if t != "fix
 #: moments.  Real files round their inertias to a few digits and thin links
 #: (rods, plates) sit on the boundary, so an exact test would reject them.
 TRIANGLE_RTOL: float = 1e-2
+
+#: Child elements the URDF specification (wiki.ros.org/urdf/XML) defines for
+#: each element ffspace reads; any other child is warned about (a typo such as
+#: ``<axs>`` would otherwise be ignored: the joint turns about x, the default).
+URDF_CHILDREN: dict[str, tuple[str, ...]] = {
+    "joint": ("origin", "parent", "child", "axis", "calibration", "dynamics", "limit", "mimic",
+              "safety_controller"),
+    "link": ("inertial", "visual", "collision"),
+    "inertial": ("origin", "mass", "inertia"),
+    "visual": ("origin", "geometry", "material"),
+    "collision": ("origin", "geometry"),
+}
+
+
+#: Children outside the specification that common files carry and URDF readers
+#: ignore on purpose (PyBullet's ``<contact>``, a ``<material>`` or urdfdom's
+#: ``<verbose>`` in a collision, Gazebo's link flags): not warned about.
+URDF_EXTENSIONS: dict[str, tuple[str, ...]] = {
+    "link": ("contact", "gravity", "kinematic", "self_collision_checking", "self_filter",
+             "collision_checking", "gazebo"),
+    "joint": ("gazebo",),
+    "collision": ("material", "verbose"),
+}
+
+
+class UnknownElementWarning(UserWarning):
+    """A child element the URDF specification does not define (ignored, as URDF readers do)."""
+
 
 # Relative tolerance (of the largest moment) under which a negative principal
 # moment counts as zero, the round-off of a file's printed digits.
@@ -503,7 +535,43 @@ def validated_tree(path: str | Path) -> _Tree:
     """
     tree = _parse_tree(path)
     _check_physics(tree)
+    _warn_unknown_elements(tree)
     return tree
+
+
+def _warn_unknown_elements(tree: _Tree) -> None:
+    # Warned, not refused: vendors extend URDF (Gazebo, PyBullet, Drake), and URDF
+    # readers ignore what they do not know.  Namespaced tags (drake:...) are
+    # extensions by construction.  One warning per file, each tag once with its
+    # first line and count, so a file full of <contact> stays one line.
+    found: dict[tuple[str, str], list[tuple[str, int | None]]] = {}
+
+    def check(elem: ET.Element, owner: str) -> None:
+        valid = URDF_CHILDREN[elem.tag]
+        for child in elem:
+            tag = child.tag if isinstance(child.tag, str) else ""
+            if not tag or tag in valid or ":" in tag or tag in URDF_EXTENSIONS.get(elem.tag, ()):
+                continue
+            found.setdefault((elem.tag, tag), []).append((owner, _element_line(child)))
+
+    for joint in tree.root.findall("joint"):
+        check(joint, f"joint {joint.get('name')!r}")
+    for link in tree.root.findall("link"):
+        owner = f"link {link.get('name')!r}"
+        check(link, owner)
+        for tag in ("inertial", "visual", "collision"):
+            for sub in link.findall(tag):
+                check(sub, f"the <{tag}> of {owner}")
+    if not found:
+        return
+    parts = []
+    for (parent, tag), where in found.items():
+        owner, line = where[0]
+        more = f" and {len(where) - 1} more" if len(where) > 1 else ""
+        parts.append(f"<{tag}> in {owner}" + (f" (line {line})" if line else "") + more
+                     + f" (valid children of <{parent}>: {', '.join(URDF_CHILDREN[parent])})")
+    warnings.warn(f"{tree.path}: element(s) that URDF does not define, ignored: {'; '.join(parts)}",
+                  UnknownElementWarning, stacklevel=4)
 
 
 #: How a yourdfpy failure starts in a :class:`UrdfError`.
