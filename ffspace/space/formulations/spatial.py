@@ -134,7 +134,7 @@ class SpatialFormulation(Formulation):
             if jm.nq != jm.nv:
                 raise ModelError(f"{servicer.urdf_path}: joint {servicer.model.names[j]!r} is continuous "
                                  f"({jm.nq} configuration entries for {jm.nv} velocity); the spatial solver "
-                                 "handles revolute and prismatic arm joints (ffspace mount --continuous-as-revolute writes it as one)")
+                                 "handles revolute and prismatic arm joints: mount with --continuous-as-revolute")
         self.pinocchio_tol = pinocchio_tol
         self.steps_per_interval = steps_per_interval
 
