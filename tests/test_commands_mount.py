@@ -141,3 +141,112 @@ def test_held_joints_sit_where_the_movable_joint_would_put_them(erd_arm_urdfs, t
         main(common + ["--fixed-joint", "=1", "-o", str(tmp_path / "bad.urdf")])
     assert main(common + ["--arm-joint", "panda_joint9", "-o", str(tmp_path / "bad.urdf")]) == 2
     assert "no movable joint of that name to keep" in capsys.readouterr().err
+
+
+def _continuous_arm():
+    """A 3-joint arm: j1 continuous with lower/upper, j2 continuous with effort only, j3 continuous bare."""
+    return (
+        '<robot name="wheels">'
+        f'<link name="root">{_INERTIAL}</link><link name="a">{_INERTIAL}</link>'
+        f'<link name="b">{_INERTIAL}</link><link name="c">{_INERTIAL}</link>'
+        '<joint name="j1" type="continuous"><parent link="root"/><child link="a"/><axis xyz="0 0 1"/>'
+        '<limit lower="-3" upper="2.5" effort="7" velocity="1"/></joint>'
+        '<joint name="j2" type="continuous"><parent link="a"/><child link="b"/><origin xyz="0.3 0 0"/>'
+        '<axis xyz="0 1 0"/><limit effort="4" velocity="2"/></joint>'
+        '<joint name="j3" type="continuous"><parent link="b"/><child link="c"/><origin xyz="0.3 0 0"/>'
+        '<axis xyz="0 1 0"/></joint>'
+        '</robot>'
+    )
+
+
+def _spatial_argv(arm, out, *extra):
+    return ["mount", str(arm), "--base-mass", "10", "--base-inertia", "1", "1", "1",
+            "--mount-xyz", "0", "0", "0.2", "--spatial", "-o", str(out), *extra]
+
+
+def test_continuous_joints_warned_then_written_as_revolute(write_urdf, tmp_path, capsys):
+    import xml.etree.ElementTree as ET
+
+    from ffspace.dynamics import SymbolicDynamics
+    from ffspace.errors import ModelError
+    from ffspace.space.formulations.spatial import SpatialFormulation
+
+    arm = write_urdf(_continuous_arm(), name="wheels.urdf")
+    # without the option: a warning that says what to do, and solve's refusal says it too
+    with pytest.warns(UserWarning, match=r"'j1', 'j2', 'j3'.*--continuous-as-revolute"):
+        assert main(_spatial_argv(arm, tmp_path / "cont.urdf")) == 0
+    capsys.readouterr()
+    continuous = load_servicer(tmp_path / "cont.urdf")
+    assert continuous.nq == 7 + 6
+    with pytest.raises(ModelError, match="is continuous.*mount with --continuous-as-revolute"):
+        SpatialFormulation(continuous, SymbolicDynamics(continuous.model))
+
+    out = tmp_path / "rev.urdf"
+    assert main(_spatial_argv(arm, out, "--continuous-as-revolute")) == 0
+    printed = capsys.readouterr().out
+    assert "'j1' written as revolute in [-3, 2.5] rad (its URDF <limit>)" in printed
+    assert "'j2' written as revolute in [-6.28319, 6.28319] rad (no lower/upper in the URDF" in printed
+    assert "'j3' written as revolute in [-6.28319, 6.28319] rad" in printed
+    joints = {j.get("name"): j for j in ET.parse(out).getroot().iter("joint")}
+    assert all(joints[n].get("type") == "revolute" for n in ("j1", "j2", "j3"))
+    assert joints["j2"].find("limit").get("effort") == "4"  # what the file gave stays
+    servicer = load_servicer(out)
+    assert servicer.nq == 7 + 3 and servicer.nv == 6 + 3
+    lower, upper = servicer.position_limits_arm
+    assert lower == pytest.approx([-3.0, -2 * math.pi, -2 * math.pi])
+    assert upper == pytest.approx([2.5, 2 * math.pi, 2 * math.pi])
+    # j3 had no effort limit before and has none now: a problem file must give its torque bound
+    assert list(servicer.effort_limits_arm) == [7.0, 4.0, 0.0]
+    SpatialFormulation(servicer, SymbolicDynamics(servicer.model))  # accepted
+
+
+def test_continuous_joint_on_a_planar_base_is_not_warned(write_urdf, tmp_path, capsys, recwarn):
+    arm = write_urdf(_continuous_arm().replace('xyz="0 1 0"', 'xyz="0 0 1"'), name="flat_wheels.urdf")
+    argv = _spatial_argv(arm, tmp_path / "p.urdf")
+    argv[argv.index("--spatial")] = "--planar"
+    assert main(argv) == 0
+    assert not [w for w in recwarn if "continuous" in str(w.message)]
+
+
+def test_mount_prints_the_rigid_base_with_its_held_joints(write_urdf, tmp_path, capsys):
+    # trial 2, finding 11: --arm-joint holds the rest of a robot on the base, which grows
+    inertial = ('<inertial><origin xyz="{x} 0 0"/><mass value="{m}"/>'
+                '<inertia ixx="{i}" ixy="0" ixz="0" iyy="{i}" iyz="0" izz="{i}"/></inertial>')
+    limit = '<limit lower="-2" upper="2" effort="5" velocity="1"/>'
+    arm = write_urdf(
+        '<robot name="torso">'
+        f'<link name="root">{inertial.format(x=0, m=1, i=0.1)}</link>'
+        f'<link name="leg">{inertial.format(x=0.5, m=2, i=0.05)}</link>'
+        f'<link name="arm">{inertial.format(x=0.2, m=1, i=0.02)}</link>'
+        f'<joint name="hip" type="revolute"><parent link="root"/><child link="leg"/><axis xyz="0 0 1"/>{limit}'
+        '</joint>'
+        f'<joint name="shoulder" type="revolute"><parent link="root"/><child link="arm"/><axis xyz="0 1 0"/>'
+        f'{limit}</joint></robot>', name="torso.urdf")
+    out = tmp_path / "s.urdf"
+    assert main(["mount", str(arm), "--base-mass", "10", "--base-inertia", "1", "2", "2.5",
+                 "--mount-xyz", "0", "0", "0", "--spatial", "--arm-joint", "shoulder", "-o", str(out)]) == 0
+    printed = capsys.readouterr().out
+    # by hand: bus 10 kg at 0, root 1 kg at 0, the held leg 2 kg at x = 0.5
+    masses = np.array([10.0, 1.0, 2.0])
+    x = np.array([0.0, 0.0, 0.5])
+    com_x = masses @ x / masses.sum()
+    own = np.array([[1.0, 2.0, 2.5], [0.1, 0.1, 0.1], [0.05, 0.05, 0.05]]).sum(axis=0)
+    lever = masses @ (x - com_x) ** 2  # parallel axis: y and z moments only
+    diag = own + np.array([0.0, lever, lever])
+    assert f"rigid base body: {masses.sum():.6g} kg (the 10 kg bus with every link fixed to it, among " \
+           "them the links of 1 held joint(s))" in printed
+    assert f"CM ({com_x:.4g}, 0, 0) m" in printed
+    assert f"diag ({diag[0]:.4g}, {diag[1]:.4g}, {diag[2]:.4g}) kg m^2" in printed
+    mass_kg, com_m, inertia = load_servicer(out).rigid_base_inertia()
+    assert mass_kg == pytest.approx(13.0) and com_m == pytest.approx([com_x, 0, 0])
+    assert np.diag(inertia) == pytest.approx(diag)
+
+
+def test_mount_warns_about_a_typo_once_with_the_arm_files_line(write_urdf, tmp_path, capsys, recwarn):
+    from ffspace.model.urdf import UnknownElementWarning
+
+    text = _continuous_arm().replace('<axis xyz="0 0 1"/>', '<axs xyz="0 0 1"/>', 1)
+    arm = write_urdf(text, name="typo.urdf")
+    assert main(_spatial_argv(arm, tmp_path / "s.urdf", "--continuous-as-revolute")) == 0
+    about = [str(w.message) for w in recwarn if issubclass(w.category, UnknownElementWarning)]
+    assert len(about) == 1 and about[0].startswith(f"{arm}: ") and "<axs> in joint 'j1'" in about[0]

@@ -377,3 +377,65 @@ def test_unexpanded_xacro_macro(write_urdf):
 def test_unexpanded_xacro_expression(write_urdf):
     text = _chain().replace('xyz="0.1 0 0"', 'xyz="${length} 0 0"', 1)
     _raises(write_urdf(text), "origin", "unexpanded xacro expression '${length} 0 0'")
+
+
+def _typo_robot(joint_extra="", link_extra="", inertial_extra="", visual_extra="", collision_extra=""):
+    """base -j1-> l1, with the given extra children in j1, l1 and l1's inertial/visual/collision."""
+    geometry = '<geometry><box size="0.1 0.1 0.1"/></geometry>'
+    return _robot(
+        _link("base"),
+        '<link name="l1"><inertial><mass value="1"/>'
+        f'<inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/>{inertial_extra}</inertial>'
+        f'<visual>{geometry}{visual_extra}</visual><collision>{geometry}{collision_extra}</collision>'
+        f'{link_extra}</link>',
+        '<joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>'
+        f'<limit lower="-1" upper="1" effort="1" velocity="1"/>{joint_extra}</joint>',
+    )
+
+
+def _unknown_element_warnings(path):
+    import warnings
+
+    from ffspace.model.urdf import UnknownElementWarning
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        validate_urdf(path, yourdfpy_check=False)
+    return [str(w.message) for w in caught if issubclass(w.category, UnknownElementWarning)]
+
+
+def test_misspelt_axis_is_warned_with_file_line_and_valid_names(write_urdf):
+    # trial 2, finding 10: <axs> was ignored and the joint turned about x
+    path = write_urdf(_typo_robot(joint_extra='<axs xyz="0 0 1"/>'))
+    (message,) = _unknown_element_warnings(path)
+    line = next(i for i, text in enumerate(path.read_text().splitlines(), 1) if "<axs" in text)
+    assert message.startswith(f"{path}: ") and "\n" not in message
+    assert f"<axs> in joint 'j1' (line {line})" in message
+    assert "valid children of <joint>: origin, parent, child, axis," in message
+
+
+@pytest.mark.parametrize("where, extra, name", [
+    ("link_extra", "<visul/>", "<visul> in link 'l1'"),
+    ("inertial_extra", '<inertai ixx="1"/>', "<inertai> in the <inertial> of link 'l1'"),
+    ("visual_extra", '<materail name="m"/>', "<materail> in the <visual> of link 'l1'"),
+    ("collision_extra", '<origni xyz="0 0 0"/>', "<origni> in the <collision> of link 'l1'"),
+])
+def test_unknown_children_of_each_element_are_warned(write_urdf, where, extra, name):
+    (message,) = _unknown_element_warnings(write_urdf(_typo_robot(**{where: extra})))
+    assert name in message
+
+
+def test_spec_children_and_vendor_extensions_are_not_warned(write_urdf):
+    joint_extra = ('<origin xyz="0 0 0"/><axis xyz="0 0 1"/><dynamics damping="0.1"/>'
+                   '<safety_controller soft_lower_limit="-1" soft_upper_limit="1" k_velocity="1"/>'
+                   '<calibration rising="0"/><drake:acceleration value="1"/>')
+    path = write_urdf(_typo_robot(joint_extra=joint_extra, link_extra="<contact/>",
+                                  visual_extra='<material name="m"/>', collision_extra='<material name="m"/>'))
+    assert _unknown_element_warnings(path) == []
+
+
+def test_many_unknown_elements_make_one_warning(write_urdf):
+    path = write_urdf(_typo_robot(joint_extra="<axs/><axs/><lmit/>", link_extra="<visul/>"))
+    (message,) = _unknown_element_warnings(path)
+    assert "<axs> in joint 'j1'" in message and "and 1 more" in message
+    assert "<lmit>" in message and "<visul>" in message
