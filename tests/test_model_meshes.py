@@ -216,6 +216,11 @@ def test_mesh_dir_resolves_a_package_uri(layout, monkeypatch, spelling):
     uri = "package://pkg/meshes/p.stl"
     with pytest.raises(MeshRefused):
         MeshPolicy(urdf).resolve(uri)
+    if spelling == "share/pkg/meshes":
+        # from inside, only a ROS package's root counts: no URI may name just any ancestor
+        with pytest.raises(MeshRefused):
+            MeshPolicy(urdf, mesh_dirs=[str(root / spelling)]).resolve(uri)
+        (root / "share" / "pkg" / "package.xml").write_text("<package/>")
     found = MeshPolicy(urdf, mesh_dirs=[str(root / spelling)]).resolve(uri)
     assert found == (root / "share" / "pkg" / "meshes" / "p.stl").resolve()
 

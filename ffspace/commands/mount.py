@@ -52,7 +52,8 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     kind.add_argument("--spatial", dest="base_kind", action="store_const", const="spatial",
                       help="spatial (free-flying) base")
     parser.add_argument("--mesh-dir", action="append", default=[], metavar="DIR",
-                        help="a further folder the arm's meshes may come from (repeatable)")
+                        help="a further folder the arm's meshes may come from (repeatable); for package://NAME/... "
+                             "meshes: the folder NAME, the folder holding it, or a folder inside it")
     parser.add_argument("--fixed-joint", action="append", default=[], metavar="JOINT[=VALUE]",
                         type=_held_joint,
                         help="hold this movable joint of the arm at zero, or at VALUE (rad or m; pi/2 "

@@ -75,7 +75,8 @@ class MeshPolicy:
     mesh_dirs
         Further folders whose trees are allowed (``--mesh-dir``).  Each also
         resolves ``package://NAME/...`` when it is the package folder ``NAME``,
-        holds it, or lies inside it (``.../NAME/robots``).
+        holds it, or lies inside it (``.../NAME/robots``) and ``NAME`` holds a
+        ROS ``package.xml``.
     check_content
         Whether :meth:`resolve` parses the file (with trimesh) to check that it
         is the mesh format its name claims.
@@ -110,9 +111,11 @@ class MeshPolicy:
                 out.append(folder)
             out.append(folder / package)
         # a --mesh-dir inside the package (its robots/ or meshes/ folder) names
-        # the package too: the nearest enclosing folder of the package's name
+        # the package too: the nearest enclosing folder of the package's name, if
+        # it is a ROS package (package.xml), so that a URI cannot name any
+        # ancestor of the folder the user allowed
         for folder in mesh:
-            out += [a for a in folder.parents if a.name == package][:1]
+            out += [a for a in folder.parents if a.name == package and (a / _PACKAGE_MARKER).is_file()][:1]
         found = [f for f in dict.fromkeys(out) if f.is_dir()]
         places = [
             f"--mesh-dir {' '.join(map(str, mesh))}" if mesh else "--mesh-dir (none given)",
