@@ -190,6 +190,7 @@ def test_continuous_joints_warned_then_written_as_revolute(write_urdf, tmp_path,
     joints = {j.get("name"): j for j in ET.parse(out).getroot().iter("joint")}
     assert all(joints[n].get("type") == "revolute" for n in ("j1", "j2", "j3"))
     assert joints["j2"].find("limit").get("effort") == "4"  # what the file gave stays
+    assert "Continuous joints written as revolute: j1 [-3, 2.5] rad, j2 [-6.28319, 6.28319] rad" in out.read_text()
     servicer = load_servicer(out)
     assert servicer.nq == 7 + 3 and servicer.nv == 6 + 3
     lower, upper = servicer.position_limits_arm

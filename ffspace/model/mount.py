@@ -523,6 +523,10 @@ mesh_dirs, fixed_joints, arm_joints, continuous_as_revolute
         f"({_num(base_mass_kg)} kg), mounted at xyz {_triple(xyz)} rpy {_triple(rpy)} "
         "from the base CM. -->\n"
     )
+    if revolute:
+        # "--" may not appear inside an XML comment; joint names come from the arm file
+        listed = ", ".join(f"{name} [{lo:g}, {hi:g}] rad" for name, (lo, hi, _) in revolute.items())
+        header += f"<!-- Continuous joints written as revolute: {listed.replace('--', '- -')}. -->\n"
     _write_checked(out_path, out_dir, header + text + "\n")
     order = [j.name for j in tree.joints]
     return MountReport(
