@@ -147,3 +147,20 @@ def test_cli_solve_starts_from_a_previous_results_directory(tmp_path, capsys):
     capsys.readouterr()
     assert main(["solve", str(problem), "--out", str(tmp_path / "x"), "--guess", str(tmp_path / "none")]) == 2
     assert "no such trajectory file" in capsys.readouterr().err
+
+
+def test_cli_time_limit_writes_what_it_has_and_says_why(tmp_path, capsys):
+    # a limit IPOPT cannot meet: it stops the first mesh; the files are written, exit 1, and the
+    # reason names the key to change (the trial's killed runs left nothing behind)
+    problem = _quick_problem_file(tmp_path)
+    out = tmp_path / "res"
+    rc = main(["solve", str(problem), "--out", str(out), "--no-plots", "--quiet", "--time-limit", "1e-6"])
+    captured = capsys.readouterr()
+    assert rc == 1
+    rec = json.loads((out / "solution.json").read_text())
+    assert rec["status"] != "optimal" and "time_limit" in rec["reason"]
+    assert any("time_limit" in a for a in rec["advice"])
+    assert (out / "trajectory.csv").is_file()
+    with pytest.raises(SystemExit):
+        main(["solve", str(problem), "--out", str(out), "--time-limit", "-3"])
+    assert "positive number of seconds" in capsys.readouterr().err

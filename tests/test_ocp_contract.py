@@ -13,6 +13,7 @@ The test problem of items 17 and 19 is Garg et al. (2010, Automatica 46(11)):
 import numpy as np
 import pytest
 
+from ffspace.errors import ProblemDefinitionError
 from ffspace.ocp import Mesh, MeshRefinement, OptimalControlProblem, VerifyOptions, solve, verify_solution
 from ffspace.space.record import contract_status
 
@@ -124,3 +125,26 @@ def test_callback_sees_the_restoration_meshes_in_order():
     seen = []
     sol = solve(garg(), Mesh.uniform(4, 4), refine=MeshRefinement(tol=1e-8), callback=seen.append)
     assert [r.iteration for r in seen] == [r.iteration for r in sol.mesh_history]
+
+
+def test_a_time_limit_ends_the_refinement_with_the_last_mesh_marked_not_optimal():
+    # the first mesh is solved in milliseconds; the callback then outlasts the limit, so no mesh
+    # may start after it: the coarse solution comes back, converged but not optimal, and says why
+    import time as _time
+
+    import casadi as _ca
+
+    from ffspace.ocp import MeshRefinement
+
+    problem = OptimalControlProblem(
+        dynamics=lambda x, u, p, t: _ca.vertcat(x[1], u[0]), states=["x", "v"], controls=["u"],
+        lagrange=lambda x, u, p, t: 0.5 * u[0] ** 2, t0=0.0, tf=1.0,
+        x0=[0.0, 0.0], xf=[1.0, 0.0], u_lb=-5.0, u_ub=5.0)
+    refine = MeshRefinement(tol=1e-10, max_iterations=8)
+    sol = solve(problem, refine=refine, time_limit=0.5, callback=lambda record: _time.sleep(0.6))
+    assert sol.success and not sol.optimal and len(sol.mesh_history) == 1
+    assert "time limit reached" in sol.status and sol.tolerance_reached is False
+    unlimited = solve(problem, refine=refine)
+    assert len(unlimited.mesh_history) > 1  # without it, refinement goes on
+    with pytest.raises(ProblemDefinitionError, match="time_limit must be a positive number"):
+        solve(problem, refine=refine, time_limit=0.0)

@@ -240,3 +240,10 @@ def test_small_angles_are_not_warned_about():
     with _warnings.catch_warnings():
         _warnings.simplefilter("error")
         parse_problem(raw)
+
+
+def test_solver_time_limit_is_read_and_checked():
+    assert parse_problem(_raw(solver={"time_limit": 90})).solver.time_limit == 90.0
+    assert parse_problem(_raw()).solver.time_limit is None
+    with pytest.raises(ProblemFileError, match=r"solver.time_limit: expected a positive finite number \(s\)"):
+        parse_problem(_raw(solver={"time_limit": -1}))

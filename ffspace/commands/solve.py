@@ -56,6 +56,9 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     parser.add_argument("--no-plots", action="store_true",
                         help="skip the figures (and the baseline they need)")
     parser.add_argument("--quiet", action="store_true", help="print only the final summary")
+    parser.add_argument("--time-limit", type=_seconds, default=None, metavar="S",
+                        help="wall seconds for the solve ([solver] time_limit): then the last mesh's result "
+                             "is written, marked not optimal, with the reason")
     parser.set_defaults(func=run)
 
 
@@ -93,6 +96,8 @@ def run(args: argparse.Namespace) -> int:
         changes["formulation"] = args.formulation
     if args.solver:
         changes["nlp_solver"] = args.solver
+    if args.time_limit is not None:
+        changes["time_limit"] = args.time_limit
     if changes:
         problem = problem.with_solver(**changes)
     if args.backend is not None:
@@ -152,6 +157,17 @@ def run(args: argparse.Namespace) -> int:
           f"build {rec['timing']['build_s'] + context.build_s:.2f} s, solve {rec['timing']['solve_s']:.2f} s, "
           f"process {time.perf_counter() - start:.2f} s -> {args.out}")
     return _exit_status(result)
+
+
+def _seconds(text: str) -> float:
+    """An argparse type: a positive, finite number of seconds."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
+    return value
 
 
 def _on_bound(tf: float, lo: float, hi: float) -> str | None:

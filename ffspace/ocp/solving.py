@@ -140,6 +140,13 @@ def _solve_mesh(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, 
     return _MeshSolve(tr, fn, zs, nodes, objective, lam, success, status, iters, build_s, solve_s)
 
 
+def _until(deadline: float | None, solver: str, options: Options | None) -> Options | None:
+    """The caller's solver options, with IPOPT told to stop at ``deadline`` (its ``max_wall_time``)."""
+    if deadline is None or solver != "ipopt":
+        return options
+    return _merge({"ipopt": {"max_wall_time": max(deadline - time.perf_counter(), 1e-3)}}, options)
+
+
 #: Refinements of the switch-time problem before the original problem takes over.
 _ARC_REFINEMENTS = 4
 
@@ -164,7 +171,8 @@ def _arc_options(solver: str, options: Options | None) -> Options | None:
 def _solve_switch_times(problem: OptimalControlProblem, first: Solution, settings: MeshRefinement, solver: str,
                         scaling: str | Scaling, solver_options: Options | None, expand: bool | str,
                         derivatives: str, verbose: bool,
-                        callback: Callable[[MeshRecord], None] | None) -> Solution | None:
+                        callback: Callable[[MeshRecord], None] | None,
+                        deadline: float | None = None) -> Solution | None:
     """Solve with the switch structure of ``first`` enforced and its times free.
 
     Returns the solution mapped to the original problem (not verified), or None
@@ -202,7 +210,7 @@ def _solve_switch_times(problem: OptimalControlProblem, first: Solution, setting
     check_guess(rewritten.problem, arc_mesh, nodes0, from_user)
     sol = _refine(rewritten.problem, arc_mesh, nodes0, arc_guess, solver, inner, scaling,
                   _arc_options(solver, solver_options), None, expand, derivatives, verbose, shifted,
-                  junctions_refine=False)
+                  junctions_refine=False, deadline=deadline)
     return rewritten.physical_solution(sol, history_before=first.mesh_history)
 
 
@@ -234,6 +242,7 @@ def solve(
     derivatives: str = "auto",
     verbose: bool = False,
     callback: Callable[[MeshRecord], None] | None = None,
+    time_limit: float | None = None,
 ) -> Solution:
     """Solve an optimal control problem with the Gauss pseudospectral method.
 
@@ -267,6 +276,10 @@ def solve(
         Print the solver's log.
     callback
         Called with the :class:`MeshRecord` after each mesh.
+    time_limit
+        Wall seconds for the whole solve, or None.  No mesh is started after it, and IPOPT
+        stops a mesh at it (``max_wall_time``); the last mesh's solution is returned, not
+        optimal (its status says ``"time limit"``).
 
     Returns
     -------
@@ -296,21 +309,27 @@ def solve(
     if not isinstance(mesh, Mesh):
         raise ProblemDefinitionError(f"solve: mesh must be a Mesh, got {type(mesh).__name__}")
     verify_opts = VerifyOptions() if verify is True else (verify or None)
+    if time_limit is not None and not (time_limit > 0):
+        raise ProblemDefinitionError(f"solve: time_limit must be a positive number of seconds, got {time_limit!r}")
+    deadline = None if time_limit is None else time.perf_counter() + float(time_limit)
     nodes0, from_user = guess_nodes(problem, mesh, guess)
     check_guess(problem, mesh, nodes0, from_user)
     return _refine(problem, mesh, nodes0, guess, solver, settings, scaling, solver_options, verify_opts,
-                   expand, derivatives, verbose, callback)
+                   expand, derivatives, verbose, callback, deadline=deadline)
 
 
 def _refine(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, guess: Any, solver: str,
             settings: MeshRefinement | None, scaling: str | Scaling, solver_options: Options | None,
             verify_opts: VerifyOptions | None, expand: bool | str, derivatives: str, verbose: bool,
-            callback: Callable[[MeshRecord], None] | None, junctions_refine: bool = True) -> Solution:
+            callback: Callable[[MeshRecord], None] | None, junctions_refine: bool = True,
+            deadline: float | None = None) -> Solution:
     """The mesh-refinement loop of :func:`solve` (its arguments checked, the first guess built).
 
     ``junctions_refine=False`` stops at a mesh that meets both tolerances even
     when it misplaces a kink junction: the switch-time solve leaves that split
     to the re-solve of the original problem (see :func:`_split_junctions`).
+    ``deadline`` (``time.perf_counter()`` seconds) ends the refinement (see :func:`solve`'s
+    ``time_limit``).
     """
     bound_tol = (verify_opts or VerifyOptions()).path_tol
     bound_samples = (verify_opts or VerifyOptions()).samples_per_interval
@@ -321,8 +340,9 @@ def _refine(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, gues
     total_iters = 0
     iteration = 0
     restored = False  # a failed first mesh is retried once, from a bounded restoration
+    timed_out = False
     while True:
-        run = _solve_mesh(problem, mesh, nodes0, solver, scaling, solver_options,
+        run = _solve_mesh(problem, mesh, nodes0, solver, scaling, _until(deadline, solver, solver_options),
                           expand, derivatives, verbose, previous)
         tr, success = run.transcription, run.success
         totals["build_s"] += run.build_s
@@ -345,7 +365,7 @@ def _refine(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, gues
         if not success and iteration == 0 and not restored and _restorable(run.status):
             restored = True
             rest = _solve_restoration(problem, mesh, nodes0, guess, settings, solver, scaling, solver_options,
-                                      expand, derivatives, verbose, callback, len(history))
+                                      expand, derivatives, verbose, callback, len(history), deadline)
             if rest is not None:
                 base = len(history)
                 history.extend(replace(r, iteration=base + i) for i, r in enumerate(rest.mesh_history))
@@ -365,9 +385,12 @@ def _refine(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, gues
         converged = max_err <= settings.tol and max_viol <= bound_tol and not misplaced if settings else True
         if not settings or not success or converged or iteration >= settings.max_iterations:
             break
+        if deadline is not None and time.perf_counter() >= deadline:
+            timed_out = True
+            break
         if iteration == 0 and settings.switch_times:
             arcs = _solve_switch_times(problem, sol, settings, solver, scaling, solver_options,
-                                       expand, derivatives, verbose, callback)
+                                       expand, derivatives, verbose, callback, deadline)
             if arcs is not None:
                 # its meshes count (and are reported) whether or not it is used
                 history.extend(arcs.mesh_history[len(history):])
@@ -396,6 +419,8 @@ def _refine(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, gues
         previous = sol
         iteration += 1
 
+    if timed_out:
+        sol.status = f"{sol.status}; time limit reached"
     if not success:
         sol.violations = tr.violations(run.z_scaled)
     elif settings is not None:
@@ -416,9 +441,9 @@ def _refine(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, gues
     return sol
 
 
-#: Solver statuses that a restoration cannot help: boxes only shrink an
-#: infeasible set, and an interrupted or aborted solve must stop.
-_NOT_RESTORABLE = ("infeasib", "exception", "user_requested_stop", "interrupt")
+#: Solver statuses that a restoration cannot help: boxes only shrink an infeasible set, and an
+#: interrupted, aborted or timed-out solve must stop.
+_NOT_RESTORABLE = ("infeasib", "exception", "user_requested_stop", "interrupt", "walltime", "cputime")
 
 
 def _restorable(status: str) -> bool:
@@ -455,7 +480,8 @@ def _restoration_box(lb: np.ndarray, ub: np.ndarray, values: np.ndarray,
 def _solve_restoration(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, guess: Any,
                        settings: MeshRefinement | None, solver: str, scaling: str | Scaling,
                        solver_options: Options | None, expand: bool | str, derivatives: str, verbose: bool,
-                       callback: Callable[[MeshRecord], None] | None, history_len: int) -> Solution | None:
+                       callback: Callable[[MeshRecord], None] | None, history_len: int,
+                       deadline: float | None = None) -> Solution | None:
     """Solve the problem with a temporary box on every unbounded state, control and parameter.
 
     A first mesh that fails from the default guess of a problem without
@@ -483,6 +509,7 @@ def _solve_restoration(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeV
 
         def shifted(record: MeshRecord) -> None:
             report(replace(record, iteration=record.iteration + history_len))
+    remaining = None if deadline is None else max(deadline - time.perf_counter(), 1e-3)
     return solve(bounded, mesh, solver=solver, refine=settings or False, guess=guess, scaling=scaling,
                  solver_options=solver_options, verify=False, expand=expand, derivatives=derivatives,
-                 verbose=verbose, callback=shifted)
+                 verbose=verbose, callback=shifted, time_limit=remaining)

@@ -331,7 +331,9 @@ def solve(problem: SpaceProblem, context: SpaceContext | None = None, *,
         model_s = context.build_s
     else:
         model_s = 0.0
-    options = {"progress": progress, "n_samples": n_samples, "mesh": mesh, "refine": refine, **solve_options}
+    limit = problem.solver.time_limit
+    options = {"progress": progress, "n_samples": n_samples, "mesh": mesh, "refine": refine,
+               "deadline": None if limit is None else start + limit, **solve_options}
     rate_horizon = problem.tf - problem.t0 if problem.uses_torque_state else None
     inertia_ref = accel_inertia_ref(_arm_inertia_max(context))
     if not needs_reference(problem.objective, problem.normalise, problem.regularisation):
@@ -404,7 +406,8 @@ def _arm_inertia_max(context: SpaceContext) -> float | None:
 
 
 def _solve_once(problem: SpaceProblem, context: SpaceContext, guess: Any, *, progress: Callable[[str], None] | None,
-                n_samples: int, mesh: Mesh | None, refine: bool, **solve_options: Any) -> SpaceSolution:
+                n_samples: int, mesh: Mesh | None, refine: bool, deadline: float | None = None,
+                **solve_options: Any) -> SpaceSolution:
     """One GPM solve of the problem's objective as written (see :func:`solve`)."""
     from ..ocp import Mesh, MeshRefinement, Solution, VerifyOptions
     from ..ocp import solve as solve_ocp
@@ -421,6 +424,9 @@ def _solve_once(problem: SpaceProblem, context: SpaceContext, guess: Any, *, pro
         min_degree=min(4, min(mesh.degrees))) if refine else False
     if opts.verify_tolerance is not None and "verify" not in solve_options:
         solve_options["verify"] = VerifyOptions(state_tol=float(opts.verify_tolerance))
+    if deadline is not None and "time_limit" not in solve_options:
+        # the whole solve's limit ([solver] time_limit): what the earlier solves left of it
+        solve_options["time_limit"] = max(deadline - time.perf_counter(), 1e-3)
     if guess is None:
         guess = clipped_guess(space_ocp, np.linspace(bound.t0, bound.tf, 41))
     elif isinstance(guess, SpaceSolution):

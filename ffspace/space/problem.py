@@ -88,6 +88,10 @@ class SolverOptions:
     switch_times
         Re-solve once with the switch times of bang-bang torques as unknowns
         before refining further (:mod:`ffspace.ocp.switching`).
+    time_limit
+        Wall seconds for the whole solve (every mesh, the least-effort reference included), or
+        None: no mesh starts after it and IPOPT stops the running one; what was found is written,
+        not optimal, with the reason.
     """
 
     formulation: str = "reduced"
@@ -98,6 +102,7 @@ class SolverOptions:
     max_mesh_iterations: int = 12
     verify_tolerance: float | None = 1e-4
     switch_times: bool = True
+    time_limit: float | None = None
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,7 @@ The schema (all tables but ``[model]``, ``[time]``, ``[initial]`` and
                  [r1, r2, ...] (one per arm joint, URDF joint order) or {joint = r}
     [solver]     formulation = "reduced" | "full"; nlp_solver; tolerance;
                  intervals; degree; max_mesh_iterations; verify_tolerance;
-                 switch_times
+                 switch_times; time_limit (s)
     [constraints] attitude_final_max = rad; attitude_max = rad;
                  keep_out = [{center = [x, y, z], radius = r}, ...] (base frame, m)
     [baseline]   kp; kd; settle_tolerance
@@ -362,6 +362,8 @@ def _solver(raw: dict, path: Path | None) -> SolverOptions:
             values[key] = value
         elif key in ("tolerance", "verify_tolerance"):
             values[key] = _positive(value, path, where, "relative error")
+        elif key == "time_limit":
+            values[key] = _positive(value, path, where, "s")
         elif key == "intervals":
             values[key] = _integer(value, path, where, 1, MAX_INTERVALS)
         elif key == "degree":

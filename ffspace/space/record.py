@@ -154,17 +154,27 @@ def diagnose(solution: Any, checks: dict[str, Any], tolerance: float, max_mesh_i
     advice: list[str] = []
     history = list(solution.mesh_history)
     last = history[-1] if history else None
+    time_advice = ("raise [solver] time_limit (or ffspace solve --time-limit), or start from a related "
+                   "solution (ffspace solve --guess DIR)")
     if not solution.success:
         where = f" on mesh {last.iteration}" if last is not None else ""
         reasons.append(f"the NLP solver stopped with status {solution.status!r}{where}")
-        if "infeasib" in str(solution.status).lower():
+        if "walltime" in str(solution.status).lower():
+            reasons[-1] += ": the [solver] time_limit ran out"
+            advice.append(time_advice)
+        elif "infeasib" in str(solution.status).lower():
             advice.append("check that the boundary values can be reached within [bounds] torque/rate "
                           "and the time horizon (a longer [time] tf, wider bounds)")
         else:
             advice.append("start from another guess (ffspace solve --guess DIR with a related solution) "
                           "or add a small effort term to the objective (e.g. '+ 0.01*effort')")
         return "; ".join(reasons), advice
-    if last is not None and last.error > tolerance:
+    if "time limit" in str(solution.status):
+        error = f" (error estimate {last.error:.2g} > [solver] tolerance {tolerance:.2g})" if last is not None and \
+            last.error > tolerance else ""
+        reasons.append(f"the [solver] time_limit stopped the mesh refinement after {len(history)} meshes{error}")
+        advice.append(time_advice)
+    elif last is not None and last.error > tolerance:
         reasons.append(f"mesh refinement stopped at its cap of {max_mesh_iterations} iterations with error "
                        f"estimate {last.error:.2g} > [solver] tolerance {tolerance:.2g}")
         advice.append(f"raise [solver] max_mesh_iterations (now {max_mesh_iterations}) or loosen "
