@@ -331,10 +331,12 @@ def _check_ee_is_a_link(model: pin.Model, path: Path, ee_frame: str) -> None:
     A joint frame sits at the joint, not at the tool (UR's ``wrist_3_joint`` is 8 cm short of
     ``tool0``), so a target would be met by the wrong point, silently.
     """
-    frame = model.frames[model.getFrameId(ee_frame)]
+    fid = find_frame_id(model, ee_frame)  # a link wins over a joint of the same name (Unitree Z1)
+    if fid is None:
+        return
+    frame = model.frames[fid]
     if frame.type not in (pin.FrameType.JOINT, pin.FrameType.FIXED_JOINT):
         return
-    fid = model.getFrameId(ee_frame)
     # the link the joint carries: the body frame whose parent is this joint's frame (a fixed
     # joint) or that hangs from this joint at its origin (a movable one)
     children = [f.name for f in model.frames
