@@ -406,6 +406,14 @@ class Trajectory:
             ``tau:wrist``), or a wrong order.
         """
         expected = trajectory_columns(servicer)
+        urdf = getattr(servicer, "urdf_path", None)
+        model = f" of {urdf}" if urdf is not None else ""
+        theirs, ours = list(self.tau_names), list(expected.tau)
+        if theirs and ours and not set(theirs) & set(ours):
+            # another arm altogether: its joints, not every column the two disagree on
+            raise TrajectoryError(
+                f"{self._where('trajectory')} does not match the model{model}: it is from another servicer "
+                f"(its joints are {', '.join(theirs)}; the model's are {', '.join(ours)})")
         problems = []
         for group in parts:
             if group not in _GROUPS:
@@ -428,8 +436,6 @@ class Trajectory:
                     f"expected {', '.join(want)}"
                 )
         if problems:
-            urdf = getattr(servicer, "urdf_path", None)
-            model = f" of {urdf}" if urdf is not None else ""
             raise TrajectoryError(
                 f"{self._where('trajectory')} does not match the model{model}: "
                 + "; ".join(problems)

@@ -53,5 +53,5 @@ def test_cli_play_reports_a_mismatching_urdf(paper, erd_arm_urdfs, tmp_path, cap
     (folder / "solution.json").write_text(json.dumps({"urdf": str(erd_arm_urdfs["ur5"]), "base": "spatial"}))
     assert main(["play", str(folder), "--html", str(tmp_path / "x.html")]) == 2
     err = capsys.readouterr().err
-    assert "does not match the model" in err and "q:shoulder_pan_joint" in err
+    assert "does not match the model" in err and "the model's are shoulder_pan_joint" in err
     assert not (tmp_path / "x.html").exists()

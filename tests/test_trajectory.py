@@ -191,7 +191,7 @@ def test_to_pinocchio_spatial_is_pinocchio_configuration(ur5):
 
 def test_to_pinocchio_rejects_mismatching_trajectory(paper, ur5):
     traj = _paper_trajectory(paper, n=3)
-    with pytest.raises(TrajectoryError, match="missing column"):
+    with pytest.raises(TrajectoryError, match="another servicer .*the model's are shoulder_pan_joint"):
         traj.to_pinocchio(ur5)
 
 
@@ -207,3 +207,13 @@ def test_constructor_checks_shapes_and_times(paper):
     assert traj.duration == 2.0 and traj.v.shape == (3, 5) and traj.tau.shape == (3, 2)
     with pytest.raises(TrajectoryError, match="no column 'q:wrist'"):
         traj.column("q:wrist")
+
+
+def test_a_trajectory_of_another_arm_is_named_as_such(tmp_path, paper):
+    # --guess from another servicer's results: its joints against the model's, not every column
+    header = "t,q:base_x,q:base_y,q:base_theta,q:j1,q:j2,q:j3,tau:j1,tau:j2,tau:j3"
+    traj = Trajectory.read_csv(_write(tmp_path, header + "\n0" + ",0" * 9 + "\n"))
+    with pytest.raises(TrajectoryError, match=r"does not match the model of .*crain_ulrich_2dof.urdf: it is from "
+                                              r"another servicer \(its joints are j1, j2, j3; the model's are "
+                                              r"shoulder, elbow\)$"):
+        traj.check_matches(paper)
