@@ -447,3 +447,28 @@ keep_out = [{ center = [0.3, 0.2, 0.6], radius = 0.05 }]
         distances.append(np.linalg.norm(base_M_ee.translation - [0.3, 0.2, 0.6]) - 0.05)
     assert reported["min_clearance_m"] == pytest.approx(min(distances), abs=1e-6)
     assert reported["min_clearance_m"] >= -1e-5
+
+
+def test_the_pinocchio_re_simulation_takes_steps_enough_for_its_tolerance(effort_result):
+    # a fixed step count verified the integrator, not the solution (a Kinova wrist: 1.2e-4 at 100
+    # steps per interval, 2.4e-5 at 400): the steps double until two runs agree
+    from ffspace.space.formulations.spatial import _resimulate_to
+    from ffspace.space.formulations.spatial import torque_function
+    from ffspace.space.resimulation import resimulate_pinocchio
+
+    res = effort_result
+    sol, servicer = res.solution, res.context.servicer
+    nq, nv = servicer.model.nq, servicer.model.nv
+    x0 = sol.x(sol.t0)
+    q0 = x0[:nq].copy()
+    q0[3:7] /= np.linalg.norm(q0[3:7])
+    breaks = sol.t0 + (sol.tf - sol.t0) * sol.mesh.breaks
+    tau = torque_function(res.space_ocp, sol)
+    loose = _resimulate_to(servicer, q0, x0[nq:], tau, breaks, 10, 1e-3)
+    tight = _resimulate_to(servicer, q0, x0[nq:], tau, breaks, 10, 1e-9)
+    assert loose[3] < tight[3] <= 1600
+    _, _, v_ref = resimulate_pinocchio(servicer, q0, x0[nq:], tau, breaks, 1600)
+    # the tight run's own error is what it promised, against a run with the most steps
+    stride = 1600 // tight[3]
+    assert np.abs(tight[2] - v_ref[::stride]).max() < 1e-8
+    assert res.checks["pinocchio_steps_per_interval"] >= 200

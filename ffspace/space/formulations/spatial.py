@@ -101,6 +101,35 @@ def _mesh_point_quat_error(solution, nq: int) -> float:
     return float(np.abs(norms - 1.0).max())
 
 
+#: Most RK steps per mesh interval of the numeric-Pinocchio re-simulation (the doubling's cap).
+_MAX_STEPS_PER_INTERVAL = 1600
+
+
+def _resimulate_to(servicer: ServicerModel, q0: np.ndarray, v0: np.ndarray, tau_of_t: Any, breaks: np.ndarray,
+                   steps: int, tol: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """The numeric-Pinocchio re-simulation with steps enough for its own error to stay below ``tol``.
+
+    A fixed step count is not a verification: a light wrist under a tight attitude bound (Kinova,
+    0.5 deg) gave a relative velocity error of 1.9e-3 with 50 RK4 steps per interval, 1.2e-4 with
+    100 and 2.4e-5 with 400, i.e. the integrator's error, not the solution's.  The steps are
+    doubled until two runs agree at the coarse run's points to ``15 tol`` (RK4: the finer run's
+    error is then about ``tol``), and the finer run is returned with its step count.
+    """
+    ts, q, v = resimulate_pinocchio(servicer, q0, v0, tau_of_t, breaks, steps)
+    model = servicer.model
+    while steps < _MAX_STEPS_PER_INTERVAL:
+        ts2, q2, v2 = resimulate_pinocchio(servicer, q0, v0, tau_of_t, breaks, 2 * steps)
+        # every other point of the finer run is a point of the coarser one
+        dq = np.array([pin.difference(model, a, b) for a, b in zip(q, q2[::2])])
+        scale_v = np.maximum(1.0, np.abs(v2).max(axis=0))
+        diff = max(float(np.abs(dq).max() / max(1.0, float(np.abs(q2).max()))),
+                   float((np.abs(v - v2[::2]) / scale_v).max()))
+        ts, q, v, steps = ts2, q2, v2, 2 * steps
+        if diff <= 15.0 * tol:
+            break
+    return ts, q, v, steps
+
+
 class SpatialFormulation(Formulation):
     """A servicer on a free-flying (6-DoF) base (see the module notes).
 
@@ -115,7 +144,9 @@ class SpatialFormulation(Formulation):
         ``max(1, max |x|)`` like the optimiser's own check; default the
         problem's ``[solver] verify_tolerance`` (the optimiser's own tolerance).
     steps_per_interval
-        RK steps per mesh interval of that re-simulation.
+        RK steps per mesh interval of that re-simulation to start from; doubled until the
+        integrator's own error (Richardson's estimate from two step sizes) is below a tenth
+        of ``pinocchio_tol``.
 
     Raises
     ------
@@ -311,8 +342,9 @@ class SpatialFormulation(Formulation):
         q_start = x_start[:nq] / np.r_[np.ones(3), np.full(4, np.linalg.norm(x_start[3:7])),
                                        np.ones(nq - 7)]
         nv = servicer.model.nv
-        ts, q_sim, v_sim = resimulate_pinocchio(servicer, q_start, x_start[nq:nq + nv],
-                                                torque_function(space_ocp, sol), breaks, steps_per_interval)
+        ts, q_sim, v_sim, steps_per_interval = _resimulate_to(
+            servicer, q_start, x_start[nq:nq + nv], torque_function(space_ocp, sol), breaks, steps_per_interval,
+            0.1 * pinocchio_tol)
         x_pol = sol.x(ts)
         q_pol = x_pol[:, :nq].copy()
         q_pol[:, 3:7] /= np.linalg.norm(q_pol[:, 3:7], axis=1, keepdims=True)
@@ -330,6 +362,7 @@ class SpatialFormulation(Formulation):
             "pinocchio_max_v_error": v_err,
             "pinocchio_final_ee_error_m": None,
             "pinocchio_tol": pinocchio_tol,
+            "pinocchio_steps_per_interval": steps_per_interval,
             "pinocchio_ok": bool(q_err <= pinocchio_tol and v_err <= pinocchio_tol),
             "max_abs_momentum": float(np.abs(motion.momentum).max()),
         }
