@@ -148,3 +148,31 @@ def test_a_time_limit_ends_the_refinement_with_the_last_mesh_marked_not_optimal(
     assert len(unlimited.mesh_history) > 1  # without it, refinement goes on
     with pytest.raises(ProblemDefinitionError, match="time_limit must be a positive number"):
         solve(problem, refine=refine, time_limit=0.0)
+
+
+def test_a_mesh_the_time_limit_stops_half_way_gives_back_the_last_converged_one(monkeypatch):
+    # IPOPT stopped by max_wall_time leaves an iterate that solves nothing: the solve returns the
+    # mesh before it (converged, not optimal) and says the time limit ended it
+    import casadi as _ca
+
+    import ffspace.ocp.solving as solving
+
+    problem = OptimalControlProblem(
+        dynamics=lambda x, u, p, t: _ca.vertcat(x[1], u[0]), states=["x", "v"], controls=["u"],
+        lagrange=lambda x, u, p, t: 0.5 * u[0] ** 2, t0=0.0, tf=1.0,
+        x0=[0.0, 0.0], xf=[1.0, 0.0], u_lb=-5.0, u_ub=5.0)
+    calls = []
+    until = solving._until
+
+    def second_mesh_out_of_time(deadline, solver, options):
+        calls.append(deadline)
+        options = until(deadline, solver, options)
+        return solving._merge(options or {}, {"ipopt": {"max_wall_time": 1e-9}}) if len(calls) > 1 else options
+
+    monkeypatch.setattr(solving, "_until", second_mesh_out_of_time)
+    sol = solve(problem, refine=MeshRefinement(tol=1e-10, max_iterations=8), time_limit=600.0)
+    assert len(calls) == 2 and len(sol.mesh_history) == 2
+    assert not sol.mesh_history[1].success and "WallTime" in sol.mesh_history[1].status
+    assert sol.success and not sol.optimal and "time limit reached" in sol.status
+    assert sol.mesh == Mesh.uniform(4, 4)  # the first mesh's solution, which verifies on its own terms
+    assert sol.objective == pytest.approx(sol.mesh_history[0].objective)

@@ -341,6 +341,8 @@ def _refine(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, gues
     iteration = 0
     restored = False  # a failed first mesh is retried once, from a bounded restoration
     timed_out = False
+    # the last mesh that converged, with its transcription and run (see the time limit below)
+    good: tuple[Solution, Transcription, _MeshSolve, MeshRecord] | None = None
     while True:
         run = _solve_mesh(problem, mesh, nodes0, solver, scaling, _until(deadline, solver, solver_options),
                           expand, derivatives, verbose, previous)
@@ -362,6 +364,14 @@ def _refine(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, gues
                        objective=run.objective, iterations=total_iters,
                        costate_nodes=tr.costates(run.lam_g, run.nodes), timing=dict(totals),
                        mesh_history=history, stats=_stats(run.solver), solver=solver)
+        if not success and good is not None and "walltime" in run.status.lower():
+            # the time limit stopped this mesh half way: what was found is the last converged one
+            (sol, tr, run, record), success, timed_out = good, True, True
+            sol.mesh_history = history
+            sol.timing = dict(totals)
+            break
+        if success:
+            good = (sol, tr, run, record)
         if not success and iteration == 0 and not restored and _restorable(run.status):
             restored = True
             rest = _solve_restoration(problem, mesh, nodes0, guess, settings, solver, scaling, solver_options,
