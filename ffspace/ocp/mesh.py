@@ -17,6 +17,14 @@ J. Franklin Inst. 352(10)):
   constraint between the collocation points by more than the verification's
   bound tolerance (the polynomial overshoots a bound it rides), split it at the
   bracket where the bound becomes active, whatever the dynamics error.
+
+A split never lowers the number of points per unit time: each part of an
+interval gets at least its share of the parent's points (``min_degree`` at
+least).  Parts at ``min_degree`` whatever their length (a 21 % stretch of the
+horizon at 4 points where the parent had 10) let an optimiser under a tight
+bound meet it through the discretisation error of the new coarse part: on
+TALOS's arm under a 0.5 deg attitude bound the refined mesh's objective fell
+24 % with an error estimate of 0.5, and the next mesh undid it.
 """
 
 from __future__ import annotations
@@ -204,6 +212,14 @@ class IntervalError:
     junction: float | None = None
 
 
+def _share(degree: int, part: float, settings: MeshRefinement) -> int:
+    """LG points of a part (a fraction ``part``) of an interval of ``degree`` points: its share, >= ``min_degree``.
+
+    The 1e-9 keeps a part of exactly ``k / degree`` of the interval at ``k`` points.
+    """
+    return max(settings.min_degree, min(degree, math.ceil(degree * part - 1e-9)))
+
+
 def refine_mesh(mesh: Mesh, errors: Sequence[IntervalError], settings: MeshRefinement,
                 bound_tol: float = math.inf) -> Mesh:
     """Choose the next mesh from the error estimate of each interval.
@@ -261,7 +277,7 @@ def refine_mesh(mesh: Mesh, errors: Sequence[IntervalError], settings: MeshRefin
             for part in parts:
                 fractions.append(frac * part)
                 # the switching interval keeps the degree: a finer bracket next time
-                degrees.append(keep if part == hi - lo else settings.min_degree)
+                degrees.append(keep if part == hi - lo else _share(keep, part, settings))
             continue
         if _splittable(est.switch):
             # a kink at an estimated junction: both sides are smooth, keep the degree
@@ -273,7 +289,7 @@ def refine_mesh(mesh: Mesh, errors: Sequence[IntervalError], settings: MeshRefin
         parts = [1.0 / n_parts] * n_parts
         for part in parts:
             fractions.append(frac * part)
-            degrees.append(settings.min_degree)
+            degrees.append(_share(keep, part, settings))
     if len(degrees) > settings.max_intervals:
         return mesh
     return Mesh(tuple(fractions), tuple(degrees))

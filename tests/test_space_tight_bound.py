@@ -1,0 +1,62 @@
+"""Least effort under a tight attitude bound: the refinement does not hand the optimiser a coarse part.
+
+Issue 10: under a tight ``attitude_final_max`` the hp refinement used to give the outer parts
+of a split interval ``min_degree`` points whatever their length; the optimiser then met the
+bound through the discretisation error of those parts (a refined mesh whose objective fell
+while its error estimate rose by orders of magnitude) and the next mesh undid it.  On the
+hand-written planar three-link arm with a 2 deg bound the old refinement ended unverified
+after such a mesh (J 64.52 on the second mesh against 66.26); now every refined mesh stays
+near the optimum and the result is checked against a fine uniform mesh.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import pytest
+
+from ffspace.ocp import Mesh, MeshRefinement
+from ffspace.ocp.mesh import IntervalError, refine_mesh
+from ffspace.space import load_context, load_problem, solve
+from ffspace.space.problem import ConstraintOptions
+from conftest import REPO_DIR
+
+PLANAR_3LINK = REPO_DIR / "benchmarks" / "problems" / "planar_3link.toml"
+
+
+def test_a_split_keeps_the_points_per_unit_time_of_its_parent():
+    s = MeshRefinement(tol=1e-6, min_degree=4, max_degree=14)
+    # a bound becomes active near the end of a 10-point interval: cut at both bracket points
+    new = refine_mesh(Mesh.uniform(1, 10), [IntervalError(4e-4, False, 0.885, (0.84, 0.93), 1e-3)], s, 1e-5)
+    assert new.fractions == pytest.approx((0.84, 0.09, 0.07))
+    # the long part keeps its share of the 10 points (was min_degree = 4), the bracket keeps 10,
+    # the short one min_degree
+    assert new.degrees == (9, 10, 4)
+    # a split without a located switch: two halves of a non-smooth 10-point interval, 5 points each
+    halves = refine_mesh(Mesh.uniform(1, 10), [IntervalError(1e-3, False)], s)
+    assert halves.degrees == (5, 5)
+    # a smooth interval past max_degree still splits into min_degree parts (their sum covers the need)
+    big = refine_mesh(Mesh.uniform(1, 14), [IntervalError(1e-2)], s)
+    assert big.degrees == (4, 4, 4, 4)
+
+
+@pytest.fixture(scope="module")
+def planar_context():
+    return load_context(load_problem(PLANAR_3LINK))
+
+
+def test_tight_attitude_bound_on_the_planar_3link_arm_has_no_spurious_mesh(planar_context):
+    limit_rad = math.radians(2.0)  # least effort turns the base 3.7 deg
+    problem = replace(load_problem(PLANAR_3LINK), constraints=ConstraintOptions(attitude_final_max=limit_rad))
+    result = solve(problem, context=planar_context)
+    assert result.optimal, result.record()["reason"]
+    assert result.solution.verification.verified
+    assert abs(result.motion.attitude_final_rad) <= limit_rad * (1 + 1e-4)
+    final_j = result.solution.objective
+    # no refined mesh meets the bound through its discretisation error (objective well below the optimum)
+    assert min(m.objective for m in result.solution.mesh_history) > 0.995 * final_j
+    # the same optimum on a fine uniform mesh (20 x 10 LG points, no refinement)
+    fine = solve(problem, context=planar_context, mesh=Mesh.uniform(20, 10), refine=False)
+    assert fine.solution.success
+    assert final_j == pytest.approx(fine.solution.objective, rel=1e-5)
