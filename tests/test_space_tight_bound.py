@@ -33,9 +33,11 @@ def test_a_split_keeps_the_points_per_unit_time_of_its_parent():
     # the long part keeps its share of the 10 points (was min_degree = 4), the bracket keeps 10,
     # the short one min_degree
     assert new.degrees == (9, 10, 4)
-    # a split without a located switch: two halves of a non-smooth 10-point interval, 5 points each
-    halves = refine_mesh(Mesh.uniform(1, 10), [IntervalError(1e-3, False)], s)
-    assert halves.degrees == (5, 5)
+    # a split without a located switch: two halves of a non-smooth 12-point interval, 6 points each
+    halves = refine_mesh(Mesh.uniform(1, 12), [IntervalError(1e-3, False)], s)
+    assert halves.degrees == (6, 6)
+    # a share only one point above min_degree stays at min_degree (halves of 10 points: 4, not 5)
+    assert refine_mesh(Mesh.uniform(1, 10), [IntervalError(1e-3, False)], s).degrees == (4, 4)
     # a smooth interval past max_degree still splits into min_degree parts (their sum covers the need)
     big = refine_mesh(Mesh.uniform(1, 14), [IntervalError(1e-2)], s)
     assert big.degrees == (4, 4, 4, 4)
