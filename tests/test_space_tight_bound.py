@@ -26,21 +26,19 @@ PLANAR_3LINK = REPO_DIR / "benchmarks" / "problems" / "planar_3link.toml"
 
 
 def test_a_split_keeps_the_points_per_unit_time_of_its_parent():
-    s = MeshRefinement(tol=1e-6, min_degree=4, max_degree=14)
+    s = MeshRefinement(tol=1e-6, min_degree=4, max_degree=14, keep_density=True)
     # a bound becomes active near the end of a 10-point interval: cut at both bracket points
-    new = refine_mesh(Mesh.uniform(1, 10), [IntervalError(4e-4, False, 0.885, (0.84, 0.93), 1e-3)], s, 1e-5)
+    near_end = [IntervalError(4e-4, False, 0.885, (0.84, 0.93), 1e-3)]
+    new = refine_mesh(Mesh.uniform(1, 10), near_end, s, 1e-5)
     assert new.fractions == pytest.approx((0.84, 0.09, 0.07))
-    # the long part keeps its share of the 10 points (was min_degree = 4), the bracket keeps 10,
-    # the short one min_degree
+    # the long part keeps its share of the 10 points, the bracket keeps 10, the short one min_degree
     assert new.degrees == (9, 10, 4)
-    # a split without a located switch: two halves of a non-smooth 12-point interval, 6 points each
-    halves = refine_mesh(Mesh.uniform(1, 12), [IntervalError(1e-3, False)], s)
-    assert halves.degrees == (6, 6)
-    # a share only one point above min_degree stays at min_degree (halves of 10 points: 4, not 5)
-    assert refine_mesh(Mesh.uniform(1, 10), [IntervalError(1e-3, False)], s).degrees == (4, 4)
+    # a split without a located switch: two halves of a non-smooth 10-point interval, 5 points each
+    assert refine_mesh(Mesh.uniform(1, 10), [IntervalError(1e-3, False)], s).degrees == (5, 5)
     # a smooth interval past max_degree still splits into min_degree parts (their sum covers the need)
-    big = refine_mesh(Mesh.uniform(1, 14), [IntervalError(1e-2)], s)
-    assert big.degrees == (4, 4, 4, 4)
+    assert refine_mesh(Mesh.uniform(1, 14), [IntervalError(1e-2)], s).degrees == (4, 4, 4, 4)
+    # the default keeps min_degree for every part but the bracket (bang-bang and saturation arcs)
+    assert refine_mesh(Mesh.uniform(1, 10), near_end, replace(s, keep_density=False), 1e-5).degrees == (4, 10, 4)
 
 
 @pytest.fixture(scope="module")
@@ -51,7 +49,7 @@ def planar_context():
 def test_tight_attitude_bound_on_the_planar_3link_arm_has_no_spurious_mesh(planar_context):
     limit_rad = math.radians(2.0)  # least effort turns the base 3.7 deg
     problem = replace(load_problem(PLANAR_3LINK), constraints=ConstraintOptions(attitude_final_max=limit_rad))
-    result = solve(problem, context=planar_context)
+    result = solve(problem, context=planar_context)  # an attitude bound: the pipeline keeps the density
     assert result.optimal, result.record()["reason"]
     assert result.solution.verification.verified
     assert abs(result.motion.attitude_final_rad) <= limit_rad * (1 + 1e-4)

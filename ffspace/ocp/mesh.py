@@ -18,9 +18,9 @@ J. Franklin Inst. 352(10)):
   bound tolerance (the polynomial overshoots a bound it rides), split it at the
   bracket where the bound becomes active, whatever the dynamics error.
 
-A split does not lower the number of points per unit time: each part of an
-interval gets its share of the parent's points (``min_degree`` where that
-share is less than two points above it).  Parts at ``min_degree`` whatever their length (a 21 % stretch of the
+With ``keep_density`` a split does not lower the number of points per unit
+time: each part of an interval gets its share of the parent's points
+(``min_degree`` at least).  Parts at ``min_degree`` whatever their length (a 21 % stretch of the
 horizon at 4 points where the parent had 10) let an optimiser under a tight
 bound meet it through the discretisation error of the new coarse part: on
 TALOS's arm under a 0.5 deg attitude bound the refined mesh's objective fell
@@ -153,6 +153,16 @@ class MeshRefinement:
         refinement (where the jumps are already mesh breaks); off by default,
         because on controls that only graze their bounds (the paper problem's
         base-CM objective) it splits more than bracketing does.
+    keep_density
+        Give every part of a split interval its share of the parent's points
+        per unit time (at least ``min_degree``; the bracket around a switch
+        keeps the parent's degree either way) instead of ``min_degree``.  For
+        problems whose optimiser gains from discretisation error, such as
+        least effort under a tight attitude bound (``ffspace.space`` sets it
+        then): a long part at ``min_degree`` lets it meet the bound through that
+        part's error.  Off by default: on bang-bang and saturating controls the
+        short low-degree parts are what resolves the arcs, and the existing
+        meshes of those problems (the paper's, the torque-rate cases) stay as they are.
     """
 
     tol: float = 1e-6
@@ -162,6 +172,7 @@ class MeshRefinement:
     max_intervals: int = 200
     switch_times: bool = False
     kinks: bool = False
+    keep_density: bool = False
 
     def __post_init__(self) -> None:
         """Check the tolerance and the degree range."""
@@ -213,16 +224,15 @@ class IntervalError:
 
 
 def _share(degree: int, part: float, settings: MeshRefinement) -> int:
-    """LG points of a part (a fraction ``part``) of an interval of ``degree`` points: its share, or ``min_degree``.
+    """LG points of a part (a fraction ``part``) of a split interval of ``degree`` points.
 
-    The share is kept when it is at least two points above ``min_degree``; one point more
-    changes little in resolution but changes the mesh sequence of small problems (a 7-point
-    interval's 70 % part at 5 points stalled the own SQP on Bryson & Ho's state-constrained
-    problem, which IPOPT solved in 8 iterations).  The 1e-9 keeps a part of exactly
-    ``k / degree`` of the interval at ``k`` points.
+    With :attr:`MeshRefinement.keep_density` its share of the parent's points (at least
+    ``min_degree``; the 1e-9 keeps a part of exactly ``k / degree`` at ``k`` points), else
+    ``min_degree``.
     """
-    share = min(degree, math.ceil(degree * part - 1e-9))
-    return share if share >= settings.min_degree + 2 else settings.min_degree
+    if not settings.keep_density:
+        return settings.min_degree
+    return max(settings.min_degree, min(degree, math.ceil(degree * part - 1e-9)))
 
 
 def refine_mesh(mesh: Mesh, errors: Sequence[IntervalError], settings: MeshRefinement,

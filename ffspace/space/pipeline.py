@@ -361,9 +361,12 @@ def _solve_once(problem: SpaceProblem, context: SpaceContext, guess: Any, *, pro
     space_ocp = context.formulation.transcribe(bound)
     opts = bound.solver
     mesh = mesh if mesh is not None else Mesh.uniform(opts.intervals, opts.degree)
+    # under an attitude bound a split keeps its points per unit time: the optimiser would
+    # meet the bound through the discretisation error of a long part at min_degree
+    attitude_bound = bound.constraints.attitude_final_max is not None or bound.constraints.attitude_max is not None
     refinement: bool | MeshRefinement = MeshRefinement(
         tol=opts.tolerance, max_iterations=opts.max_mesh_iterations, switch_times=opts.switch_times,
-        min_degree=min(4, min(mesh.degrees))) if refine else False
+        min_degree=min(4, min(mesh.degrees)), keep_density=attitude_bound) if refine else False
     if opts.verify_tolerance is not None and "verify" not in solve_options:
         solve_options["verify"] = VerifyOptions(state_tol=float(opts.verify_tolerance))
     if guess is None:
