@@ -11,7 +11,10 @@ The recommended least-disturbance form (``[objective] name = "effort"`` with
   an end-effector target;
 * ``baxter-joint``: Baxter's left arm (7 joints) on a 500 kg base, 4.5 s;
 * ``so100-joint`` / ``so100-joint-path``: the SO-ARM100 (5 joints) on a 12 kg base, 4.5 s,
-  without / with the path bound.
+  without / with the path bound;
+* ``kinova-joint``: the Kinova Jaco2 (6 joints, three continuous, mounted as revolute) on a
+  200 kg base, 5 s (least effort alone turns the base 2.4 deg);
+* ``ur3-joint``: the UR3 on an 80 kg base, 4 s (least effort alone: 5.7 deg).
 
 The servicers are mounted first (``ffspace mount``, the trial's commands) into
 ``benchmarks/out/tight_bound/`` (ignored by git) when missing; the problem files are in
@@ -54,6 +57,11 @@ SERVICERS: dict[str, tuple[str, list[str]]] = {
     "so100": ("so_arm_description/urdf/so100.urdf",
               ["--base-mass", "12", "--base-inertia", "0.15", "0.15", "0.12", "--mount-xyz", "0", "0", "0.15",
                "--fixed-joint", "gripper"]),
+    "kinova": ("kinova_description/robots/kinova.urdf",
+               ["--base-mass", "200", "--base-inertia", "30", "30", "30", "--mount-xyz", "0", "0", "0.5",
+                "--continuous-as-revolute"]),
+    "ur3": ("ur_description/urdf/ur3_robot.urdf",
+            ["--base-mass", "80", "--base-inertia", "8", "8", "8", "--mount-xyz", "0", "0", "0.4"]),
 }
 
 #: case name -> problem file (its own objective and constraints)
@@ -63,6 +71,8 @@ CASES: dict[str, Path] = {
     "baxter-joint": PROBLEMS / "baxter_joint_dist.toml",
     "so100-joint": PROBLEMS / "so100_joint_dist.toml",
     "so100-joint-path": PROBLEMS / "so100_joint_dist_path.toml",
+    "kinova-joint": PROBLEMS / "kinova_joint_dist.toml",
+    "ur3-joint": PROBLEMS / "ur3_joint_dist.toml",
 }
 
 

@@ -71,3 +71,37 @@ def test_cvodes_and_dop853_agree_and_bad_integrator_is_refused():
     assert a.max_state_error > 1e-6  # a coarse mesh: something to measure
     with pytest.raises(ChoiceError, match="'cvodes'"):
         VerifyOptions(integrator="rk4")
+
+
+def _unstable():
+    # x'' = 4 x + u: open-loop unstable (e^{2t}), so a re-simulation amplifies each interval's defect
+    return OptimalControlProblem(
+        dynamics=lambda x, u, p, t: ca.vertcat(x[1], 4 * x[0] + u[0]), states=["x", "v"],
+        controls=["u"], lagrange=lambda x, u, p, t: 0.5 * u[0] ** 2, tf=3.0, x0=[0, 0], xf=[1.0, 0])
+
+
+def test_a_mesh_that_meets_its_tolerance_but_misses_the_resimulation_is_refined_further():
+    from ffspace.ocp import MeshRefinement
+
+    settings = MeshRefinement(tol=1e-3, max_iterations=10, min_degree=4)
+    sol = solve(_unstable(), Mesh.uniform(2, 4), refine=settings, verify=VerifyOptions(state_tol=1e-6))
+    history = sol.mesh_history
+    first_met = next(i for i, h in enumerate(history) if h.error <= settings.tol)
+    # that mesh alone, re-simulated, misses the state tolerance ...
+    assert history[first_met].intervals == 2  # p-refinement only: the same two halves
+    alone = solve(_unstable(), Mesh((0.5, 0.5), history[first_met].degrees), verify=VerifyOptions(state_tol=1e-6))
+    assert not alone.verified and alone.verification.max_state_error > 1e-6
+    # ... so refinement went on past it, and the result verifies against the caller's tolerance
+    assert len(history) > first_met + 1
+    assert sol.optimal and sol.verified and sol.verification.max_state_error <= 1e-6
+    assert sol.mesh_tol == settings.tol
+
+
+def test_the_largest_state_error_is_located():
+    sol = solve(_pendulum(), Mesh.uniform(2, 12))
+    bad = copy.copy(sol)
+    bad.nodes = copy.deepcopy(sol.nodes)
+    bad.nodes.U[:, 12:] += 0.05  # the second interval's torques only: nothing is off before t = 1.5 s
+    v = verify_solution(bad)
+    assert not v.verified
+    assert v.worst_state in ("th", "om") and 1.5 < v.worst_time <= sol.tf

@@ -19,7 +19,7 @@ import pytest
 from ffspace.ocp import Mesh, MeshRefinement
 from ffspace.ocp.mesh import IntervalError, refine_mesh
 from ffspace.space import load_context, load_problem, solve
-from ffspace.space.problem import ConstraintOptions
+from ffspace.space.problem import ConstraintOptions, SolverOptions
 from conftest import REPO_DIR
 
 PLANAR_3LINK = REPO_DIR / "benchmarks" / "problems" / "planar_3link.toml"
@@ -51,6 +51,8 @@ def test_tight_attitude_bound_on_the_planar_3link_arm_has_no_spurious_mesh(plana
     problem = replace(load_problem(PLANAR_3LINK), constraints=ConstraintOptions(attitude_final_max=limit_rad))
     result = solve(problem, context=planar_context)  # an attitude bound: the pipeline keeps the density
     assert result.optimal, result.record()["reason"]
+    # ... and starts from short low-degree intervals, the same 40 points as 4 x 10
+    assert result.solution.mesh_history[0].degrees == (5,) * 8
     assert result.solution.verification.verified
     assert abs(result.motion.attitude_final_rad) <= limit_rad * (1 + 1e-4)
     final_j = result.solution.objective
@@ -60,3 +62,27 @@ def test_tight_attitude_bound_on_the_planar_3link_arm_has_no_spurious_mesh(plana
     fine = solve(problem, context=planar_context, mesh=Mesh.uniform(20, 10), refine=False)
     assert fine.solution.success
     assert final_j == pytest.approx(fine.solution.objective, rel=1e-5)
+
+
+def test_the_first_mesh_under_an_attitude_bound_is_8_intervals_of_5_points():
+    assert SolverOptions().first_mesh(attitude_bound=False) == (4, 10)
+    assert SolverOptions().first_mesh(attitude_bound=True) == (8, 5)
+    # what the problem file sets is kept, each value on its own
+    assert SolverOptions(intervals=6).first_mesh(attitude_bound=True) == (6, 5)
+    assert SolverOptions(degree=12).first_mesh(attitude_bound=False) == (4, 12)
+
+
+def test_a_tighter_bound_verifies_after_the_tolerance_is_tightened(planar_context):
+    # 1.5 deg: the mesh meets the 1e-5 estimate while the re-simulation drifts 1.3e-4 in the
+    # wrist rate near tf (each interval's defect, integrated over 5 s); refinement goes on
+    limit_rad = math.radians(1.5)
+    problem = replace(load_problem(PLANAR_3LINK), constraints=ConstraintOptions(attitude_final_max=limit_rad))
+    result = solve(problem, context=planar_context)
+    assert result.optimal, result.record()["reason"]
+    ver = result.solution.verification
+    assert ver.max_state_error <= ver.tolerances["state"]
+    assert abs(result.motion.attitude_final_rad) <= limit_rad * (1 + 1e-4)
+    assert result.solution.mesh_tol == problem.solver.tolerance  # reported against the user's tolerance
+    fine = solve(problem, context=planar_context, mesh=Mesh.uniform(30, 10), refine=False)
+    assert fine.solution.success
+    assert result.solution.objective == pytest.approx(fine.solution.objective, rel=1e-5)

@@ -85,6 +85,10 @@ class Verification:
         The final mesh's error estimate (:attr:`MeshRecord.error`).
     notes : tuple of str
         Why the check failed beyond the numbers, e.g. ``"tolerance not reached: ..."``.
+    worst_time : float or None
+        Time of ``max_state_error``, s (None when the re-simulation failed).
+    worst_state : str or None
+        Name of the state (:attr:`OptimalControlProblem.state_names`) where it is.
     """
 
     max_state_error: float
@@ -98,6 +102,8 @@ class Verification:
     tolerance_reached: bool | None = None
     mesh_error: float | None = None
     notes: tuple[str, ...] = ()
+    worst_time: float | None = None
+    worst_state: str | None = None
 
 
 def tolerance_shortfall(record: MeshRecord, tol: float, bound_tol: float) -> str:

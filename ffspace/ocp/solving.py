@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -343,6 +344,12 @@ def _refine(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, gues
     timed_out = False
     # the last mesh that converged, with its transcription and run (see the time limit below)
     good: tuple[Solution, Transcription, _MeshSolve, MeshRecord] | None = None
+    # a mesh that meets the tolerance can still miss the re-simulation: the estimate is of each
+    # interval's own defect, while the re-simulation integrates them, amplified by the
+    # dynamics, over the whole horizon; then the tolerance is tightened and refinement goes on
+    user_tol = settings.tol if settings else None
+    verification = None  # of ``sol``, when it was computed in the loop
+    tightened = 0
     while True:
         run = _solve_mesh(problem, mesh, nodes0, solver, scaling, _until(deadline, solver, solver_options),
                           expand, derivatives, verbose, previous)
@@ -393,6 +400,21 @@ def _refine(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, gues
         # also when verification is off, so that the refined mesh is the same)
         misplaced = junctions_refine and any(e.junction is not None for e in errors)
         converged = max_err <= settings.tol and max_viol <= bound_tol and not misplaced if settings else True
+        if (converged and settings and success and verify_opts is not None and tightened < _MAX_TIGHTENINGS
+                and iteration < settings.max_iterations
+                and (deadline is None or time.perf_counter() < deadline)):
+            t_start = time.perf_counter()
+            verification = verify_solution(sol, verify_opts)
+            totals["verify_s"] += time.perf_counter() - t_start
+            miss = verification.max_state_error / verify_opts.state_tol
+            if (not verification.verified and math.isfinite(miss) and miss > 1.0
+                    and verification.max_path_violation <= verify_opts.path_tol
+                    and verification.max_boundary_violation <= verify_opts.boundary_tol):
+                # a tenth of the tolerance at the least; the error falls about as the estimate does
+                settings = replace(settings, tol=max_err * min(0.1, 0.3 / miss))
+                tightened += 1
+                converged = False
+                verification = None
         if not settings or not success or converged or iteration >= settings.max_iterations:
             break
         if deadline is not None and time.perf_counter() >= deadline:
@@ -427,28 +449,36 @@ def _refine(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, gues
         mesh = new_mesh
         nodes0, _ = guess_nodes(problem, mesh, sol)  # warm start from the last mesh
         previous = sol
+        verification = None
         iteration += 1
 
     if timed_out:
         sol.status = f"{sol.status}; time limit reached"
     if not success:
         sol.violations = tr.violations(run.z_scaled)
-    elif settings is not None:
+    elif settings is not None and user_tol is not None:
         # refinement stopped (at its mesh cap, or with nothing left to split)
-        # before the estimate met its tolerance: not an optimal solution
-        sol.mesh_tol = settings.tol
-        shortfall = tolerance_shortfall(record, settings.tol, bound_tol)
+        # before the estimate met its tolerance (the caller's: a tightened one is the
+        # re-simulation's business): not an optimal solution
+        sol.mesh_tol = user_tol
+        shortfall = tolerance_shortfall(record, user_tol, bound_tol)
         sol.tolerance_reached = not shortfall
         if shortfall:
             sol.status = f"{sol.status}; {shortfall} after {len(history)} meshes"
     # a failed solve is not re-simulated: its last iterate is no trajectory to
     # check (integrating it floods stderr with the integrator's warnings)
     if verify_opts is not None and success:
-        t_start = time.perf_counter()
-        sol.verification = verify_solution(sol, verify_opts)
-        totals["verify_s"] = time.perf_counter() - t_start
+        if verification is None or sol.tolerance_reached is False:
+            t_start = time.perf_counter()
+            verification = verify_solution(sol, verify_opts)
+            totals["verify_s"] += time.perf_counter() - t_start
+        sol.verification = verification
     sol.timing = dict(totals)
     return sol
+
+
+#: How often a mesh that meets the tolerance but misses the re-simulation tightens the tolerance.
+_MAX_TIGHTENINGS = 2
 
 
 #: Solver statuses that a restoration cannot help: boxes only shrink an infeasible set, and an

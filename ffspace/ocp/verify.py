@@ -213,9 +213,12 @@ def verify_solution(sol: Solution, options: VerifyOptions | None = None) -> Veri
         err = np.abs(x_sim - x_int) / scale
         max_state = float(err.max())
         final_state = float(err[-1].max())
+        i_worst, j_worst = np.unravel_index(int(err.argmax()), err.shape)
+        worst: tuple[float | None, str | None] = (float(t[i_worst]), pr.state_names[j_worst])
     else:
         t = np.linspace(sol.t0, sol.tf, 200)
         max_state = final_state = float("inf")
+        worst = (None, None)
     xs = sol.x(t)
     us = sol.u(t)
     path_v = [relative_violation(xs, pr.x_lb, pr.x_ub).max(initial=0.0)]
@@ -255,4 +258,4 @@ def verify_solution(sol: Solution, options: VerifyOptions | None = None) -> Veri
     return Verification(max_state, final_state, max_path, max_bnd, tolerances, verified,
                         integrator="CVODES (CasADi)" if cvodes is not None else "scipy DOP853",
                         n_samples=int(t.size), tolerance_reached=sol.tolerance_reached, mesh_error=mesh_error,
-                        notes=tuple(notes))
+                        notes=tuple(notes), worst_time=worst[0], worst_state=worst[1])

@@ -307,8 +307,8 @@ def solve(problem: SpaceProblem, context: SpaceContext | None = None, *,
     n_samples
         Uniform samples of the returned motion.
     mesh
-        Initial mesh; default ``Mesh.uniform(intervals, degree)`` from the
-        problem's solver options.
+        Initial mesh; default from the problem's solver options, ``intervals`` x ``degree``
+        (4 x 10, or 8 x 5 under an attitude bound: :meth:`SolverOptions.first_mesh`).
     refine
         Refine the mesh to the problem's tolerance (at most
         ``max_mesh_iterations`` times).
@@ -418,10 +418,11 @@ def _solve_once(problem: SpaceProblem, context: SpaceContext, guess: Any, *, pro
     t_build = time.perf_counter()
     space_ocp = context.formulation.transcribe(bound)
     opts = bound.solver
-    mesh = mesh if mesh is not None else Mesh.uniform(opts.intervals, opts.degree)
-    # under an attitude bound a split keeps its points per unit time: the optimiser would
-    # meet the bound through the discretisation error of a long part at min_degree
+    # under an attitude bound the first mesh has short low-degree intervals and a split keeps
+    # its points per unit time: the optimiser would meet the bound through the discretisation
+    # error of long high-degree intervals or of a long part at min_degree
     attitude_bound = bound.constraints.attitude_final_max is not None or bound.constraints.attitude_max is not None
+    mesh = mesh if mesh is not None else Mesh.uniform(*opts.first_mesh(attitude_bound))
     refinement: bool | MeshRefinement = MeshRefinement(
         tol=opts.tolerance, max_iterations=opts.max_mesh_iterations, switch_times=opts.switch_times,
         min_degree=min(4, min(mesh.degrees)), keep_density=attitude_bound) if refine else False

@@ -74,9 +74,11 @@ class SolverOptions:
         Mesh-refinement tolerance (relative defect of the collocated dynamics);
         default 1e-5.
     intervals
-        Number of mesh intervals of the initial mesh.
+        Number of mesh intervals of the initial mesh; None (default): 4, or 8 under an
+        attitude bound (see :meth:`first_mesh`).
     degree
-        Collocation points per interval of the initial mesh.
+        Collocation points per interval of the initial mesh; None (default): 10, or 5 under
+        an attitude bound.
     max_mesh_iterations
         Cap on mesh-refinement iterations; default 12 (free where refinement converges earlier).
     verify_tolerance
@@ -97,12 +99,27 @@ class SolverOptions:
     formulation: str = "reduced"
     nlp_solver: str = "ipopt"
     tolerance: float = 1e-5
-    intervals: int = 4
-    degree: int = 10
+    intervals: int | None = None
+    degree: int | None = None
     max_mesh_iterations: int = 12
     verify_tolerance: float | None = 1e-4
     switch_times: bool = True
     time_limit: float | None = None
+
+    def first_mesh(self, attitude_bound: bool) -> tuple[int, int]:
+        """Intervals and LG points per interval of the first mesh, the defaults filled in.
+
+        4 x 10 by default.  Under an attitude bound (``attitude_final_max`` or
+        ``attitude_max``) 8 x 5, the same 40 points: on a 10-point interval least effort
+        under a tight bound meets the bound through aliasing (node torques alternating in
+        sign, the state polynomial off between the nodes, error estimates of 0.5-20 on the
+        first meshes), which 5-point intervals leave no room for.  Measured on six arms
+        (docs/own_arm.md, "Tight bounds"): Kinova 140 s -> 14 s, SO-ARM100 112 s -> 7 s,
+        UR3 22 s -> 7.5 s, TALOS and Baxter unchanged, the same optima.
+        """
+        intervals, degree = (8, 5) if attitude_bound else (4, 10)
+        return (self.intervals if self.intervals is not None else intervals,
+                self.degree if self.degree is not None else degree)
 
 
 @dataclass(frozen=True)

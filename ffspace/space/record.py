@@ -26,17 +26,21 @@ def verification_record(verification: Any) -> dict[str, float | None]:
     Returns
     -------
     dict
-        ``max_state_error``, ``final_state_error`` and
+        ``max_state_error``, ``final_state_error``,
         ``max_constraint_violation`` (the larger of the path and boundary
-        violations); all ``None`` without a verification.
+        violations), and where the state error is largest: ``max_state_error_t_s``
+        and ``max_state_error_state``; all ``None`` without a verification.
     """
     if verification is None:
-        return {"max_state_error": None, "final_state_error": None, "max_constraint_violation": None}
+        return {"max_state_error": None, "final_state_error": None, "max_constraint_violation": None,
+                "max_state_error_t_s": None, "max_state_error_state": None}
     return {
         "max_state_error": float(verification.max_state_error),
         "final_state_error": float(verification.final_state_error),
         "max_constraint_violation": float(max(verification.max_path_violation,
                                               verification.max_boundary_violation)),
+        "max_state_error_t_s": verification.worst_time,
+        "max_state_error_state": verification.worst_state,
     }
 
 
@@ -184,7 +188,9 @@ def diagnose(solution: Any, checks: dict[str, Any], tolerance: float, max_mesh_i
         tol = ver.tolerances
         parts = []
         if ver.max_state_error > tol.get("state", float("inf")):
-            parts.append(f"state error {ver.max_state_error:.2g} > verify tolerance {tol['state']:.2g}")
+            where = (f" at t = {ver.worst_time:.3g} s in {ver.worst_state}"
+                     if ver.worst_time is not None and ver.worst_state else "")
+            parts.append(f"state error {ver.max_state_error:.2g} > verify tolerance {tol['state']:.2g}{where}")
         if ver.max_path_violation > tol.get("path", float("inf")):
             parts.append(f"bound/path violation {ver.max_path_violation:.2g} > {tol['path']:.2g}")
         if ver.max_boundary_violation > tol.get("boundary", float("inf")):
