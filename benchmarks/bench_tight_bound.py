@@ -14,7 +14,9 @@ The recommended least-disturbance form (``[objective] name = "effort"`` with
   without / with the path bound;
 * ``kinova-joint``: the Kinova Jaco2 (6 joints, three continuous, mounted as revolute) on a
   200 kg base, 5 s (least effort alone turns the base 2.4 deg);
-* ``ur3-joint``: the UR3 on an 80 kg base, 4 s (least effort alone: 5.7 deg).
+* ``ur3-joint``: the UR3 on an 80 kg base, 4 s (least effort alone: 5.7 deg);
+* ``g1-joint``: Unitree G1's left arm (7 joints, the rest of the humanoid held) on a 500 kg
+  base, 5 s, under a 0.0005 rad (0.029 deg) bound (least effort alone: 0.079 deg).
 
 The servicers are mounted first (``ffspace mount``, the trial's commands) into
 ``benchmarks/out/tight_bound/`` (ignored by git) when missing; the problem files are in
@@ -62,6 +64,10 @@ SERVICERS: dict[str, tuple[str, list[str]]] = {
                 "--continuous-as-revolute"]),
     "ur3": ("ur_description/urdf/ur3_robot.urdf",
             ["--base-mass", "80", "--base-inertia", "8", "8", "8", "--mount-xyz", "0", "0", "0.4"]),
+    "g1": ("g1_description/urdf/g1_29dof_rev_1_0.urdf",
+           ["--base-mass", "500", "--base-inertia", "80", "80", "80", "--mount-xyz", "0", "0", "0.5",
+            *[arg for j in ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow", "wrist_roll", "wrist_pitch",
+                            "wrist_yaw") for arg in ("--arm-joint", f"left_{j}_joint")]]),
 }
 
 #: case name -> problem file (its own objective and constraints)
@@ -73,6 +79,7 @@ CASES: dict[str, Path] = {
     "so100-joint-path": PROBLEMS / "so100_joint_dist_path.toml",
     "kinova-joint": PROBLEMS / "kinova_joint_dist.toml",
     "ur3-joint": PROBLEMS / "ur3_joint_dist.toml",
+    "g1-joint": PROBLEMS / "g1_joint_dist.toml",
 }
 
 

@@ -14,6 +14,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from ffspace.errors import ProblemFileError
 from ffspace.model import load_servicer
 from ffspace.ocp import Mesh
 from ffspace.space import load_context, load_problem, solve
@@ -218,3 +219,29 @@ def test_the_time_term_with_a_fixed_final_time_is_refused(tmp_path):
         "final": {"joints": {"hinge": 1.0}, "joint_rates": {"hinge": 0.0}}}, path=tmp_path / "p.toml")
     with pytest.raises(ProblemFileError, match=r"objective.name: the term 'time' .* needs a free final time"):
         solve(problem)
+
+
+def test_an_attitude_bound_row_has_a_slope_of_order_one_whatever_the_bound():
+    # tolerances are absolute on the rows: a 0.0005 rad bound as a row in rad^2 (2.5e-7, slope
+    # 1e-3) let IPOPT end 2 % above it; divided by the bound the slope at the bound is 2
+    import casadi as ca
+
+    from ffspace.space.formulations.base import constraint_rows
+
+    theta = ca.SX.sym("theta")
+    for limit_rad in (5e-4, 0.1):
+        path, end = constraint_rows(ConstraintOptions(attitude_final_max=limit_rad, attitude_max=2 * limit_rad),
+                                    lambda angle: angle**2, theta**2, theta**2, ca.SX.zeros(3))
+        for rows, bound_rad in ((end, limit_rad), (path, 2 * limit_rad)):
+            (expr, lower, upper), = rows
+            row = ca.Function("row", [theta], [expr, ca.jacobian(expr, theta)])
+            value, slope = (float(v) for v in row(bound_rad))
+            assert lower == -np.inf and value == pytest.approx(upper, rel=1e-12)  # active at the bound
+            assert float(slope) == pytest.approx(2.0, rel=1e-12)
+
+
+@pytest.mark.parametrize("key", ["attitude_final_max", "attitude_max"])
+@pytest.mark.parametrize("value", [0.0, -0.01, math.nan, math.inf])
+def test_an_attitude_bound_that_is_not_a_positive_angle_is_refused(key, value):
+    with pytest.raises(ProblemFileError, match=rf"constraints.{key}: expected a positive angle"):
+        ConstraintOptions(**{key: value})

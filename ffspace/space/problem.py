@@ -179,6 +179,17 @@ class ConstraintOptions:
     attitude_max: float | None = None
     keep_out: tuple[KeepOutSphere, ...] = ()
 
+    def __post_init__(self) -> None:
+        """Refuse a bound that is not a positive angle (the constraint rows are divided by it)."""
+        for key in ("attitude_final_max", "attitude_max"):
+            value = getattr(self, key)
+            if value is not None and not (math.isfinite(value) and value > 0.0):
+                raise ProblemFileError(None, f"constraints.{key}", f"expected a positive angle, rad, got {value!r}")
+        for k, sphere in enumerate(self.keep_out):
+            if not sphere.radius > 0.0:
+                raise ProblemFileError(None, f"constraints.keep_out[{k}].radius",
+                                       f"expected a positive radius, m, got {sphere.radius!r}")
+
     @property
     def active(self) -> bool:
         """Whether any constraint is set."""

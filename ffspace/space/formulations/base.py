@@ -176,14 +176,22 @@ def constraint_rows(constraints: ConstraintOptions, attitude_measure: Callable[[
     Returns
     -------
     path_rows, end_rows : list
-        ``(expression, lower, upper)`` rows.
+        ``(expression, lower, upper)`` rows.  An attitude row (rad^2) is divided by its bound
+        (rad), so that its slope in the angle is about 2 whatever the bound: the solver's and the
+        verification's tolerances are absolute, and the unscaled row of a 0.0005 rad bound
+        (2.5e-7 rad^2, slope 1e-3) ended 2 % above it, 0.00051 rad, "verified".  Divided by the
+        bound squared (slope 4000 at 0.0005 rad) the constraint dominated the first iterations
+        and IPOPT ended in worse local optima (Kinova J 0.458 against 0.174, Baxter 10.65
+        against 8.50).
     """
     path: list[Row] = []
     end: list[Row] = []
     if constraints.attitude_final_max is not None:
-        end.append((attitude_change_sq_final, -np.inf, attitude_measure(constraints.attitude_final_max)))
+        bound = constraints.attitude_final_max
+        end.append((attitude_change_sq_final / bound, -np.inf, attitude_measure(bound) / bound))
     if constraints.attitude_max is not None:
-        path.append((attitude_change_sq, -np.inf, attitude_measure(constraints.attitude_max)))
+        bound = constraints.attitude_max
+        path.append((attitude_change_sq / bound, -np.inf, attitude_measure(bound) / bound))
     for sphere in constraints.keep_out:
         gap = ee_position_base - ca.DM(sphere.center)
         path.append((ca.sumsqr(gap), sphere.radius**2, np.inf))
