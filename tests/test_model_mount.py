@@ -287,3 +287,41 @@ def test_mount_warnings_never_name_its_temporary_file(erd_arm_urdfs, tmp_path):
                   out_path=tmp_path / "panda_servicer.urdf")
     messages = [str(w.message) for w in record]
     assert not [m for m in messages if ".tmp" in m], messages
+
+
+def _arm_with_a_bad_link(parent: str, held: bool):
+    # a 1 mg "antenna" whose tensor has a negative principal moment (TIAGo ships two), on a
+    # link welded to the arm's root (fixed joint) or hanging below a movable joint
+    bad = ('<link name="antenna"><inertial><origin xyz="0 0 0"/><mass value="1e-6"/>'
+           '<inertia ixx="1e-8" ixy="6e-8" ixz="0" iyy="1e-8" iyz="0" izz="9e-8"/></inertial></link>')
+    joint = _joint("antenna_joint", parent, "antenna", jtype="revolute" if held else "fixed")
+    return _planar_arm(extra=bad + joint)
+
+
+@pytest.mark.parametrize("held", [False, True])
+def test_an_unphysical_link_welded_to_the_base_is_written_physical_with_a_warning(write_urdf, tmp_path, held):
+    arm = write_urdf(_arm_with_a_bad_link("arm_root", held), name="arm.urdf")
+    with pytest.raises(UrdfError, match="negative principal moment"):
+        validate_urdf(arm)  # the arm file as it is
+    fixed = ["antenna_joint"] if held else []
+    with pytest.warns(UserWarning, match=r"link 'antenna' \(mass 1e-06 kg\): its inertia .* is not a rigid body's; "
+                                         r"it is welded to the servicer base"):
+        mount_arm(arm, BASE_MASS_KG, BASE_INERTIA, (0, 0, 0), out_path=tmp_path / "s.urdf", fixed_joints=fixed)
+    inertia = ET.parse(tmp_path / "s.urdf").getroot().find("link[@name='antenna']/inertial/inertia")
+    keys = {"xx": (0, 0), "xy": (0, 1), "xz": (0, 2), "yy": (1, 1), "yz": (1, 2), "zz": (2, 2)}
+    tensor = np.zeros((3, 3))
+    for key, (i, j) in keys.items():
+        tensor[i, j] = tensor[j, i] = float(inertia.get("i" + key))
+    moments = np.linalg.eigvalsh(tensor)
+    assert moments[0] >= -1e-20 and moments[0] + moments[1] >= moments[2] * (1 - 1e-9)
+    # the nearest physical tensor: same principal axes, the negative moment lifted to zero
+    assert moments[2] == pytest.approx(9e-8, rel=1e-6)
+    servicer = load_servicer(tmp_path / "s.urdf")
+    assert servicer.arm_joint_names == ("j1", "j2")
+
+
+def test_an_unphysical_link_that_moves_with_the_arm_is_still_refused(write_urdf, tmp_path):
+    arm = write_urdf(_arm_with_a_bad_link("fore", held=False), name="arm.urdf")
+    with pytest.raises(UrdfError, match=r"link 'antenna'.*negative principal moment"):
+        mount_arm(arm, BASE_MASS_KG, BASE_INERTIA, (0, 0, 0), out_path=tmp_path / "s.urdf")
+    assert not (tmp_path / "s.urdf").exists()

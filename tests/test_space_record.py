@@ -43,3 +43,35 @@ def test_a_pinocchio_miss_names_the_tolerances_to_change():
     reason, advice = diagnose(sol, checks, tolerance=1e-5, max_mesh_iterations=12)
     assert "v error 0.00011 > 0.0001" in reason
     assert "now 1e-05" in advice[0] and "verify_tolerance = 0.0002" in advice[0]
+
+
+def _history(errors, objectives):
+    from types import SimpleNamespace as NS
+
+    return [NS(iteration=i, error=e, objective=j) for i, (e, j) in enumerate(zip(errors, objectives))]
+
+
+def test_a_stalled_refinement_says_so_instead_of_asking_for_more_meshes():
+    from types import SimpleNamespace as NS
+
+    from ffspace.space.record import diagnose
+
+    # the TALOS end-effector run: the estimate never falls, the objective rises on every mesh
+    history = _history([7.35e-2, 5.47e-2, 6.37e-2, 6.52e-2, 7.11e-2, 7.11e-2, 7.09e-2, 7.05e-2, 5.41e-2],
+                       [0.299, 0.606, 1.618, 0.543, 1.099, 1.200, 1.312, 1.436, 1.777])
+    sol = NS(success=True, status="Solve_Succeeded; tolerance not reached", mesh_history=history, verification=None)
+    reason, advice = diagnose(sol, {}, tolerance=1e-5, max_mesh_iterations=8)
+    assert "stalled at 0.054-0.071 over the last 3 meshes (best before them 0.055)" in reason
+    assert "rose on each refined mesh (1.2 -> 1.777)" in reason
+    assert "more meshes are unlikely to help" in advice[0] and "max_mesh_iterations" not in advice[0]
+
+
+def test_a_slow_but_converging_refinement_is_not_called_stalled():
+    from ffspace.space.record import _stalled
+
+    # the planar 3-link arm under 1.5 deg: slow, but each few meshes halve the estimate
+    assert _stalled(_history([6.4e-2, 1.8e-2, 4.3e-3, 4.0e-4, 3.6e-4, 2.9e-4, 1.8e-4], [99.3] * 7), 1e-5) is None
+    # a jump up and then a collapse (the Kinova run on 4 x 10): fewer than three stalled meshes
+    assert _stalled(_history([0.98, 0.47, 14.7, 20.0, 2e-4], [0.2] * 5), 1e-5) is None
+    # stalled, but close to the tolerance: the cap, not the problem
+    assert _stalled(_history([1e-3, 5e-4, 4e-4, 4e-4, 4e-4], [1.0] * 5), 1e-5) is None

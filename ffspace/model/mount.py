@@ -21,6 +21,7 @@ import xml.etree.ElementTree as ET
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -29,7 +30,7 @@ from .._io import atomic_write_text
 from ..errors import ChoiceError, FFSpaceError, ModelError, UrdfError
 from .meshes import MeshPolicy, MeshRefused
 from .servicer import BASE_KINDS, load_servicer
-from .urdf import _parse_tree, validate_urdf
+from .urdf import _check_physics, _load_yourdfpy, _parse_tree, _warn_unknown_elements
 
 __all__ = [
     "ROOT_LINK",
@@ -440,7 +441,7 @@ mesh_dirs, fixed_joints, arm_joints, continuous_as_revolute
         if np.any(size <= 0.0):
             raise ModelError(f"servicer base size {size.tolist()} m: every side must be positive")
 
-    validate_urdf(arm_urdf)
+    # structure now; physics once it is known which links the held joints weld to the base
     tree = _parse_tree(arm_urdf)
     for joint in tree.joints:
         if joint.type in ("planar", "floating"):
@@ -468,6 +469,10 @@ mesh_dirs, fixed_joints, arm_joints, continuous_as_revolute
         held.update({name: 0.0 for name in movable if name not in arm_joints and name not in held})
     if not set(movable) - set(held):
         raise UrdfError(arm_urdf, "<robot>", "no movable joint: there is no arm to mount")
+    rigid = _rigid_links(tree, set(held))
+    repairs = _check_physics(tree, frozenset(rigid), frozenset(held))
+    _warn_unknown_elements(tree)
+    _load_yourdfpy(tree.path)
 
     # A massless root link called "world" stands for the ground: it becomes
     # the servicer base rather than a second "world".
@@ -506,6 +511,7 @@ mesh_dirs, fixed_joints, arm_joints, continuous_as_revolute
         tree, drop_root, xyz, rpy, base_kind, float(base_mass_kg), inertia_diag, size
     )
     _hold_fixed(robot, held)
+    _repair_inertias(robot, repairs, tree, arm_urdf)
     revolute = _continuous_to_revolute(robot) if continuous_as_revolute else {}
     continuous = tuple(j.get("name", "") for j in robot.iter("joint") if j.get("type") == "continuous")
     if continuous and base_kind == "spatial":
@@ -535,6 +541,40 @@ mesh_dirs, fixed_joints, arm_joints, continuous_as_revolute
         revolute_from_continuous=revolute,
         continuous_joints=continuous,
     )
+
+
+def _rigid_links(tree: Any, held: set[str]) -> set[str]:
+    """The arm's links welded to its root link through fixed and held joints."""
+    rigid, stack = {tree.root_link}, [tree.root_link]
+    while stack:
+        for joint in tree.children.get(stack.pop(), []):
+            if joint.type == "fixed" or joint.name in held:
+                rigid.add(joint.child)
+                stack.append(joint.child)
+    return rigid
+
+
+def _repair_inertias(robot: ET.Element, repairs: dict[str, np.ndarray], tree: Any, arm_urdf: Path) -> None:
+    """Write the nearest physical inertia for each rigid-base link whose own is not a body's, and say so.
+
+    Such a link (TIAGo's 1 mg antenna links, PR2's head sensor mounts) moves with the bus, so
+    only the rigid base's total inertia matters; refusing the whole robot for it helps nobody.
+    """
+    for name, tensor in repairs.items():
+        link = next(elem for elem in robot.iter("link") if elem.get("name") == name)
+        inertia = link.find("inertial/inertia")
+        assert inertia is not None  # a link with a mass has its inertia (the parser checked)
+        before = tree.inertials[name].inertia
+        for key, (i, j) in {"ixx": (0, 0), "ixy": (0, 1), "ixz": (0, 2), "iyy": (1, 1), "iyz": (1, 2),
+                            "izz": (2, 2)}.items():
+            inertia.set(key, f"{tensor[i, j]:.9g}")
+        moments = np.linalg.eigvalsh(before)
+        warnings.warn(
+            f"{arm_urdf}: link {name!r} (mass {tree.inertials[name].mass_kg:g} kg): its inertia "
+            f"(principal moments {', '.join(f'{m:.3g}' for m in moments)} kg m^2) is not a rigid body's; "
+            f"it is welded to the servicer base here, so it is written with the nearest physical one "
+            f"(principal moments {', '.join(f'{m:.3g}' for m in np.linalg.eigvalsh(tensor))} kg m^2, a change "
+            f"of {np.abs(tensor - before).max():.2g} kg m^2); fix the URDF to silence this", stacklevel=3)
 
 
 def _servicer_tree(

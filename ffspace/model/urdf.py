@@ -451,15 +451,30 @@ def _check_limits(path: Path, where: str, jtype: str, elem: ET.Element) -> None:
             )
 
 
-def _check_physics(tree: _Tree) -> None:
+def _check_physics(tree: _Tree, rigid_links: frozenset[str] = frozenset(),
+                   held_joints: frozenset[str] = frozenset()) -> dict[str, np.ndarray]:
+    """Refuse unphysical links and massless movable subtrees; return repairs of rigid-base links.
+
+    ``rigid_links`` (mount: the links that end up welded to the servicer base, through fixed
+    or held joints) are not refused for an unphysical inertia: the nearest physical tensor
+    is returned for each instead (``{link: 3 x 3 tensor}``), to be written in its place.
+    ``held_joints`` are not movable, so they need move no mass.
+    """
     path = tree.path
+    repairs: dict[str, np.ndarray] = {}
     for link in tree.root.findall("link"):
         name = link.get("name", "")  # never empty: _parse_tree refused nameless links
         inertial = tree.inertials[name]
-        if inertial is not None:
+        if inertial is None:
+            continue
+        try:
             _check_inertial(path, _where("link", name, link.find("inertial")), inertial)
+        except UrdfError:
+            if name not in rigid_links or inertial.mass_kg <= 0.0:
+                raise
+            repairs[name] = nearest_physical_inertia(inertial.inertia)
     for joint in tree.joints:
-        if joint.type == "fixed":
+        if joint.type == "fixed" or joint.name in held_joints:
             continue
         if tree.subtree_mass_kg(joint.child) <= 0.0:
             where = f"joint {joint.name!r}" + (f" (line {joint.line})" if joint.line else "")
@@ -469,6 +484,31 @@ def _check_physics(tree: _Tree) -> None:
                 f"{joint.type} joint moves no mass: link {joint.child!r} and every link "
                 "below it are massless, so the mass matrix would be singular",
             )
+    return repairs
+
+
+def nearest_physical_inertia(inertia: np.ndarray) -> np.ndarray:
+    """The inertia tensor a rigid body can have nearest to ``inertia``, in the same principal axes.
+
+    Negative principal moments become zero; moments that break the triangle inequality
+    I1 + I2 >= I3 have the two smaller ones raised by half the deficit each.
+
+    Parameters
+    ----------
+    inertia
+        Symmetric 3 x 3 tensor, kg m^2.
+
+    Returns
+    -------
+    numpy.ndarray
+        3 x 3, positive semi-definite, obeying the triangle inequality.
+    """
+    moments, axes = np.linalg.eigh(0.5 * (inertia + inertia.T))  # ascending
+    moments = np.maximum(moments, 0.0)
+    deficit = moments[2] - moments[0] - moments[1]
+    if deficit > 0.0:
+        moments[:2] += 0.5 * deficit
+    return (axes * moments) @ axes.T
 
 
 def validate_urdf(path: str | Path, yourdfpy_check: bool = True) -> yourdfpy.URDF | None:

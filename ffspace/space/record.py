@@ -131,6 +131,35 @@ def _round_up(x: float) -> float:
     return float(10.0 ** (exponent + 1))
 
 
+def _stalled(history: list[Any], tolerance: float) -> tuple[str, str] | None:
+    """A refinement that is not converging: the reason and the advice, or None.
+
+    Stalled: four meshes or more, and the last three error estimates all above half the best
+    one before them and far above the tolerance.  Raising the mesh cap does not help such a
+    run (TALOS's arm with an end-effector pose target under a 0.5 deg bound: the estimate
+    stayed at 5e-2 to 2e-1 over nine meshes while the objective rose from 0.30 to 1.78, each
+    mesh's optimum a wrist flick as fast as that mesh could not resolve).
+    """
+    if len(history) < 4:
+        return None
+    errors = [float(h.error) for h in history]
+    before, recent = errors[:-3], errors[-3:]
+    if not (min(recent) > 0.5 * min(before) and min(recent) > 100.0 * tolerance):
+        return None
+    objectives = [float(h.objective) for h in history]
+    rising = all(b > a for a, b in zip(objectives[-4:], objectives[-3:])) and objectives[-1] > 1.1 * objectives[-4]
+    reason = (f"the error estimate stalled at {min(recent):.2g}-{max(recent):.2g} over the last 3 meshes "
+              f"(best before them {min(before):.2g})")
+    if rising:
+        reason += (f" while the objective rose on each refined mesh ({objectives[-4]:.4g} -> {objectives[-1]:.4g}): "
+                   "each mesh's optimum exploits motion faster than it resolves, and the true optimum "
+                   "costs more than any of them")
+    advice = ("more meshes are unlikely to help: loosen the attitude bound or the end-effector "
+              "target, lengthen [time] tf, or bound the joint rates ([bounds] rate) so the motion "
+              "cannot hide in fast flicks of light joints")
+    return reason, advice
+
+
 def diagnose(solution: Any, checks: dict[str, Any], tolerance: float, max_mesh_iterations: int
              ) -> tuple[str | None, list[str]]:
     """Why a solve is not optimal, and what to change: the ``reason`` and ``advice`` of solution.json.
@@ -173,16 +202,23 @@ def diagnose(solution: Any, checks: dict[str, Any], tolerance: float, max_mesh_i
             advice.append("start from another guess (ffspace solve --guess DIR with a related solution) "
                           "or add a small effort term to the objective (e.g. '+ 0.01*effort')")
         return "; ".join(reasons), advice
+    stall = _stalled(history, tolerance)
     if "time limit" in str(solution.status):
         error = f" (error estimate {last.error:.2g} > [solver] tolerance {tolerance:.2g})" if last is not None and \
             last.error > tolerance else ""
         reasons.append(f"the [solver] time_limit stopped the mesh refinement after {len(history)} meshes{error}")
-        advice.append(time_advice)
+        advice.append(time_advice if not stall else stall[1])
+        if stall:
+            reasons.append(stall[0])
     elif last is not None and last.error > tolerance:
         reasons.append(f"mesh refinement stopped at its cap of {max_mesh_iterations} iterations with error "
                        f"estimate {last.error:.2g} > [solver] tolerance {tolerance:.2g}")
-        advice.append(f"raise [solver] max_mesh_iterations (now {max_mesh_iterations}) or loosen "
-                      f"[solver] tolerance (now {tolerance:g})")
+        if stall:
+            reasons.append(stall[0])
+            advice.append(stall[1])
+        else:
+            advice.append(f"raise [solver] max_mesh_iterations (now {max_mesh_iterations}) or loosen "
+                          f"[solver] tolerance (now {tolerance:g})")
     ver = solution.verification
     if ver is not None and not ver.verified:
         tol = ver.tolerances
