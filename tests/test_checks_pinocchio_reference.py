@@ -90,3 +90,19 @@ def test_relative_error_is_against_max_one_and_reference():
     assert not nan.passed
     assert isinstance(nan, CheckResult)
     assert "FAIL" in str(nan) and "ok" in str(small)
+
+
+def test_forward_dynamics_is_held_to_the_round_off_of_solving_with_the_mass_matrix(erd_arm_urdfs):
+    # a wrist a million times lighter: cond(M) ~ 1e10, and two correct implementations of ABA
+    # agree only to about cond(M) eps; every other quantity keeps the plain bound
+    model = _on_heavy_free_flyer(erd_arm_urdfs["ur5"])
+    last = model.njoints - 1
+    model.inertias[last] = pin.Inertia(model.inertias[last].mass * 1e-6, model.inertias[last].lever,
+                                       model.inertias[last].inertia * 1e-6)
+    results = {r.name: r for r in compare_with_pinocchio(model, samples=4, seed=3)}
+    data = model.createData()
+    upper = np.triu(pin.crba(model, data, pin.neutral(model)))
+    assert np.linalg.cond(upper + np.triu(upper, 1).T) > 1e8
+    for name in ("aba", "aba_derivatives"):
+        assert results[name].tolerance > 1e-10 and results[name].passed, results[name]
+    assert results["crba"].tolerance == results["rnea"].tolerance == 1e-10

@@ -75,3 +75,22 @@ def test_a_slow_but_converging_refinement_is_not_called_stalled():
     assert _stalled(_history([0.98, 0.47, 14.7, 20.0, 2e-4], [0.2] * 5), 1e-5) is None
     # stalled, but close to the tolerance: the cap, not the problem
     assert _stalled(_history([1e-3, 5e-4, 4e-4, 4e-4, 4e-4], [1.0] * 5), 1e-5) is None
+
+
+def test_an_end_effector_far_from_its_target_is_reported_and_no_tolerance_is_offered():
+    from types import SimpleNamespace as NS
+
+    from ffspace.space.record import diagnose
+
+    # the Z1 with a target 0.27 m beyond its reach (inside the reach radius): errors of 8 and 42
+    sol = NS(success=True, status="Solve_Succeeded", mesh_history=[], verification=None)
+    checks = {"ok": False, "pinocchio_max_q_error": 8.1, "pinocchio_max_v_error": 42.0, "pinocchio_tol": 1e-4,
+              "pinocchio_final_ee_error_m": 1.2}
+    reason, advice = diagnose(sol, checks, tolerance=1e-5, max_mesh_iterations=12)
+    assert "the end effector ends 1.2 m from the [target]" in reason
+    assert not any("verify_tolerance" in line for line in advice)
+    assert any("out of the arm's reach" in line for line in advice)
+    # a near miss keeps its tolerance advice, and a target met is not mentioned
+    checks.update(pinocchio_max_q_error=2e-5, pinocchio_max_v_error=1.1e-4, pinocchio_final_ee_error_m=1e-6)
+    reason, advice = diagnose(sol, checks, tolerance=1e-5, max_mesh_iterations=12)
+    assert "target" not in reason and "verify_tolerance = 0.0002" in advice[0]

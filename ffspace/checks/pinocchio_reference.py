@@ -133,7 +133,9 @@ def compare_with_pinocchio(
         Random seed.
     rtol
         Bound on the relative error ``|a - b| / max(1, |b|)`` (infinity norms, per
-        function and sample).
+        function and sample); for ``aba`` and ``aba_derivatives``, which solve with the
+        mass matrix, at least ``cond(M) eps`` (the largest condition number of the
+        samples), the round-off two correct implementations differ by.
     frames
         Frames whose placement, velocity and Jacobian are checked; default the base
         body's frame, the last body frame and the last frame (a model knows no end
@@ -184,8 +186,10 @@ def compare_with_pinocchio(
         for name in frame_names
     }
     rng = np.random.default_rng(seed + 1)
+    cond_M = 1.0
     for q, v, a, tau in states:
         M_ref = _symmetrised_crba(model, data, q)
+        cond_M = max(cond_M, float(np.linalg.cond(M_ref)))
         M = _arr(dynamics.mass_matrix(q))
         add("crba", M, M_ref)
         add("rnea", _vec(dynamics.inverse_dynamics(q, v, a)), pin.rnea(model, data, q, v, a))
@@ -244,4 +248,14 @@ def compare_with_pinocchio(
             add("reaction_wrench_shoulder", _vec(w_shoulder), ref_shoulder)
             add("reaction_wrench_base_com", _vec(w_base_com), ref_com)
 
-    return [compare(name, values, rtol) for name, values in pairs.items()]
+    # forward dynamics and its derivatives solve with M: two correct implementations agree only
+    # to about cond(M) * eps (TIAGo's arm, cond(M) ~ 1e8: numeric Pinocchio against Pinocchio on
+    # casadi::SX differ by 2.2e-10 in aba_derivatives, cond(M) eps = 2e-8), so their bound is at least that
+    solve_tol = max(rtol, _SOLVE_ROUNDOFF * cond_M * float(np.finfo(float).eps))
+    return [compare(name, values, solve_tol if name in _SOLVES_WITH_M else rtol) for name, values in pairs.items()]
+
+
+#: Checks of quantities computed by solving with the mass matrix (see compare_with_pinocchio).
+_SOLVES_WITH_M = ("aba", "aba_derivatives")
+#: Their bound in units of cond(M) * machine epsilon.
+_SOLVE_ROUNDOFF = 1.0

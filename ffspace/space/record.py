@@ -131,6 +131,12 @@ def _round_up(x: float) -> float:
     return float(10.0 ** (exponent + 1))
 
 
+#: Errors above this (relative) are no near miss: no tolerance advice for them.
+_NEAR_MISS = 1e-2
+#: An end effector this far from its target at tf (m) in the re-simulation is reported.
+_EE_MISS_M = 1e-2
+
+
 def _stalled(history: list[Any], tolerance: float) -> tuple[str, str] | None:
     """A refinement that is not converging: the reason and the advice, or None.
 
@@ -243,9 +249,20 @@ def diagnose(solution: Any, checks: dict[str, Any], tolerance: float, max_mesh_i
                        f"{checks.get('pinocchio_max_v_error', float('nan')):.2g} > "
                        f"{checks.get('pinocchio_tol', float('nan')):.2g}")
         worst = max(checks.get("pinocchio_max_q_error", 0.0), checks.get("pinocchio_max_v_error", 0.0))
-        advice.append(f"a finer mesh (lower [solver] tolerance, now {tolerance:g}) makes the interpolated torques "
-                      f"reproduce the states more closely; [solver] verify_tolerance = {_round_up(worst):g} "
-                      f"would accept this one (its error is {worst:.2g})")
+        if worst <= _NEAR_MISS:
+            advice.append(f"a finer mesh (lower [solver] tolerance, now {tolerance:g}) makes the interpolated "
+                          f"torques reproduce the states more closely; [solver] verify_tolerance = "
+                          f"{_round_up(worst):g} would accept this one (its error is {worst:.2g})")
+        else:
+            advice.append(f"an error of {worst:.2g} is no tolerance question: the torques do not produce this "
+                          "motion; see the other reasons")
+    ee_miss = checks.get("pinocchio_final_ee_error_m") if checks else None
+    if ee_miss is not None and ee_miss > _EE_MISS_M:
+        reasons.append(f"in the numeric-Pinocchio re-simulation the end effector ends {ee_miss:.3g} m from "
+                       "the [target]")
+        advice.append("the target may be out of the arm's reach from this start (the reach check before "
+                      "solving is only a necessary condition): try a nearer target, or find a configuration "
+                      "that reaches it and read its pose with ffspace eval")
     if not reasons:
         return None, []
     return "; ".join(reasons), advice
