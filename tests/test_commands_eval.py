@@ -141,3 +141,14 @@ def test_eval_prints_the_end_effector_pose_as_target_keys(capsys, tmp_path):
     assert "ee_rpy" not in data["end_effector"]
     main(["eval", ROBOT, "--q", *map(str, q_min)])
     assert "[target]): ee_position = [" in capsys.readouterr().out
+
+
+def test_eval_prints_the_pose_of_the_frame_asked_for(capsys):
+    # the problem file's [model] ee_frame may not be the default one: eval reads the same frame
+    q_min = [0.3, -0.2, 0.4, 0.53, 0.778]
+    status, default = _json(capsys, ["eval", ROBOT, "--q", *map(str, q_min), "--json"])
+    status, other = _json(capsys, ["eval", ROBOT, "--q", *map(str, q_min), "--ee-frame", "link1", "--json"])
+    assert status == 0 and other["end_effector"]["frame"] == "link1" != default["end_effector"]["frame"]
+    assert not np.allclose(other["end_effector"]["ee_position"], default["end_effector"]["ee_position"])
+    assert main(["eval", ROBOT, "--q", *map(str, q_min), "--ee-frame", "no_such_link"]) == 2
+    assert "no_such_link" in capsys.readouterr().err

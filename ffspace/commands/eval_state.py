@@ -41,6 +41,9 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
                         help="velocity (default zero)")
     parser.add_argument("--tau", type=float, nargs="+", default=None, metavar="T",
                         help="arm joint torques; adds ddq and the reaction of that motion")
+    parser.add_argument("--ee-frame", default=None, metavar="FRAME",
+                        help="end-effector frame whose pose is printed (default: the one mount and solve "
+                             "use; give the problem file's [model] ee_frame to paste its [target])")
     parser.add_argument("--json", action="store_true", help="one JSON object on stdout")
     parser.set_defaults(func=run)
 
@@ -66,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
     from ..dynamics.evaluate import evaluate_state
     from ..model import load_servicer
 
-    servicer = load_servicer(args.urdf, base=args.base)
+    servicer = load_servicer(args.urdf, base=args.base, ee_frame=args.ee_frame)
     result = evaluate_state(servicer, args.q, args.v, args.tau)
     if args.json:
         print_json(result)

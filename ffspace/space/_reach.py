@@ -135,11 +135,13 @@ def check_target_reach(servicer: ServicerModel, bound: BoundProblem, com_t0_worl
     distance = _distance_to_segment(p_target, offsets[0], offsets[1])
     if distance > reach * (1.0 + 1e-9) + 1e-12:
         com_tf = offsets[1]
+        # enough digits that the two distances print differently (1.484 m against 1.484 m said nothing)
+        digits = next((d for d in range(4, 13) if f"{distance:.{d}g}" != f"{reach:.{d}g}"), 12)
         raise ProblemFileError(
             problem.path, "target.ee_position",
-            f"{np.round(p_target, 4).tolist()} m is out of reach: it is {distance:.4g} m from the servicer's "
+            f"{np.round(p_target, 4).tolist()} m is out of reach: it is {distance:.{digits}g} m from the servicer's "
             f"centre of mass at tf ({np.round(com_tf, 4).tolist()} m; free floating moves it uniformly), but "
-            f"no configuration puts {servicer.ee_frame!r} farther than {reach:.4g} m from it (the "
+            f"no configuration puts {servicer.ee_frame!r} farther than {reach:.{digits}g} m from it (the "
             f"mass-weighted chain lengths to the end effector). Bring the target within {reach:.4g} m of "
             f"the centre of mass.")
 

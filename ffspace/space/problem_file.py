@@ -131,7 +131,8 @@ def _check_keys(table: dict, allowed: set[str] | tuple[str, ...], path: Path | N
 
 def _numbers(table: dict, path: Path | None, where: str) -> dict[str, float]:
     if not isinstance(table, dict):
-        raise ProblemFileError(path, where, "expected a table of numbers")
+        raise ProblemFileError(path, where, f"expected a table of numbers, one per joint, e.g. "
+                               f"{where.rsplit('.', 1)[-1]} = {{ joint1 = 2.0, joint2 = 2.0 }}; got {table!r}")
     return {name: parse_angle(v, path, f"{where}.{name}") for name, v in table.items()}
 
 
