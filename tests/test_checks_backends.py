@@ -46,7 +46,11 @@ def _assert_complete(results, model):
                       "aba_derivatives", "momentum", "com", "reaction_wrench_shoulder"):
             assert f"{backend}~numeric:{check}" in names, (backend, check)
     assert any(n.startswith("own~pinocchio:frame_jacobian[") for n in names)
-    assert all(r.tolerance == 1e-10 for r in results)
+    # what solves with M is held to cond(M) eps at least (test_checks_pinocchio_reference.py)
+    solves = {f"{pair}:{check}" for pair in ("own~numeric", "pinocchio~numeric", "own~pinocchio")
+              for check in ("aba", "aba_derivatives")}
+    assert all(r.tolerance == 1e-10 for r in results if r.name not in solves)
+    assert all(r.tolerance >= 1e-10 for r in results if r.name in solves)
 
 
 def test_paper_robot(paper_urdf, pinocchio_exporter):
