@@ -105,3 +105,30 @@ def test_the_largest_state_error_is_located():
     v = verify_solution(bad)
     assert not v.verified
     assert v.worst_state in ("th", "om") and 1.5 < v.worst_time <= sol.tf
+
+
+def test_a_cvodes_miss_is_confirmed_by_dop853_whose_verdict_stands(monkeypatch):
+    import numpy as np
+
+    from ffspace.ocp import verify as verify_module
+
+    sol = solve(_pendulum(), Mesh.uniform(2, 12))
+    real = verify_module._simulate
+
+    def cvodes_off_by_1e3(sol_, opt, integrator):
+        ok, t, x_sim = real(sol_, opt, integrator)
+        # an integrator that misses its tolerance (TIAGo's arm: CVODES 2.3e-4 against 1.1e-6)
+        return (ok, t, x_sim + 1e-3 * np.linspace(0.0, 1.0, t.size)[:, None]) if integrator == "cvodes" \
+            else (ok, t, x_sim)
+
+    monkeypatch.setattr(verify_module, "_simulate", cvodes_off_by_1e3)
+    v = verify_solution(sol)
+    assert v.verified and v.max_state_error < 1e-6
+    assert "not confirmed" in v.integrator and "CVODES's re-simulation missed by 0.001" in v.notes[0]
+    # a real miss (tampered torques) is confirmed, and reported as DOP853 measured it
+    monkeypatch.setattr(verify_module, "_simulate", real)
+    bad = copy.copy(sol)
+    bad.nodes = copy.deepcopy(sol.nodes)
+    bad.nodes.U = bad.nodes.U + 0.05
+    v = verify_solution(bad)
+    assert not v.verified and v.max_state_error > 1e-3 and "confirming CVODES" in v.integrator

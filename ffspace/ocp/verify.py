@@ -6,7 +6,10 @@ never steps across a control discontinuity, while the state carries over.
 The integrator is SUNDIALS CVODES through CasADi (variable-order BDF with
 error control, the control polynomial compiled into the right-hand side) by
 default, or SciPy's ``DOP853`` (an explicit Runge–Kutta method of order 8 with
-error control; about ten times slower, a Python call per evaluation).  The
+error control; about ten times slower, a Python call per evaluation).  A
+CVODES miss of the state tolerance is re-run with DOP853, whose verdict stands:
+on a badly conditioned arm CVODES missed its own tolerances by orders of
+magnitude (TIAGo's arm: 2.3e-4 against 1.1e-6).  The
 simulated states are compared with the solution's state polynomial on a dense
 sampling; path constraints and box bounds are evaluated on the same sampling,
 boundary conditions at the end points.  Nothing here reuses the collocation
@@ -15,6 +18,7 @@ equations, so a transcription error shows up as a mismatch.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -151,6 +155,62 @@ def _interval_rhs(f: ca.Function, tau_lg: np.ndarray, U_k: np.ndarray, p: np.nda
     return rhs
 
 
+def _simulate(sol: Solution, opt: VerifyOptions, integrator: str) -> tuple[bool, np.ndarray, np.ndarray | None]:
+    """Integrate the dynamics under the solution's interpolated controls, interval by interval.
+
+    Returns ``(ok, t, x_sim)``: ``ok`` False when the integrator gave up or left the finite
+    numbers (then ``t`` is a uniform grid and ``x_sim`` None).
+    """
+    pr = sol.problem
+    f = pr.f_dynamics
+    p = sol.p
+    T = sol.tf - sol.t0
+    breaks = sol.t0 + T * sol.mesh.breaks
+    x = np.asarray(sol.x(sol.t0), dtype=float)
+    t_all, xs_all = [], []
+    u_off = 0
+    n_eval = max(opt.samples_per_interval, 2 * max(sol.mesh.degrees))
+    cvodes = _CvodesIntervals(pr, n_eval, opt.rtol, opt.atol) if integrator == "cvodes" else None
+    for k in range(sol.mesh.intervals):
+        a, b = breaks[k], breaks[k + 1]
+        g = gauss_matrices(sol.mesh.degrees[k])
+        U_k = sol.nodes.U[:, u_off:u_off + g.n]
+        u_off += g.n
+        t_eval = np.linspace(a, b, n_eval)
+        if cvodes is not None:
+            try:
+                xs = cvodes.run(x, a, b, U_k, p)
+            except RuntimeError:  # CVODES gave up (e.g. a finite-time blow-up)
+                return False, np.linspace(sol.t0, sol.tf, 200), None
+            if not np.all(np.isfinite(xs)):
+                return False, np.linspace(sol.t0, sol.tf, 200), None
+        else:
+            from scipy.integrate import solve_ivp  # slow to import; CVODES is the default
+
+            rhs = _interval_rhs(f, g.tau, U_k, p, a, b, pr.u_lb, pr.u_ub)
+            res = solve_ivp(rhs, (a, b), x, method="DOP853", t_eval=t_eval, rtol=opt.rtol, atol=opt.atol)
+            if not res.success or res.y.shape[1] != t_eval.size:
+                return False, np.linspace(sol.t0, sol.tf, 200), None
+            xs = res.y.T
+        t_all.append(t_eval)
+        xs_all.append(xs)
+        x = xs[-1]
+    return True, np.concatenate(t_all), np.vstack(xs_all)
+
+
+def _state_errors(sol: Solution, run: tuple[bool, np.ndarray, np.ndarray | None]
+                  ) -> tuple[float, float, tuple[float | None, str | None]]:
+    """Largest and final relative state error of a re-simulation, and where the largest is."""
+    ok, t, x_sim = run
+    if not ok or x_sim is None:
+        return math.inf, math.inf, (None, None)
+    x_int = sol.x(t)
+    scale = np.maximum(1.0, np.max(np.abs(x_int), axis=0))
+    err = np.abs(x_sim - x_int) / scale
+    i_worst, j_worst = np.unravel_index(int(err.argmax()), err.shape)
+    return float(err.max()), float(err[-1].max()), (float(t[i_worst]), sol.problem.state_names[j_worst])
+
+
 def verify_solution(sol: Solution, options: VerifyOptions | None = None) -> Verification:
     """Re-simulate a solution and measure its mismatch and violations.
 
@@ -167,58 +227,26 @@ def verify_solution(sol: Solution, options: VerifyOptions | None = None) -> Veri
     """
     opt = options or VerifyOptions()
     pr = sol.problem
-    f = pr.f_dynamics
+    integrator = "CVODES (CasADi)" if opt.integrator == "cvodes" else "scipy DOP853"
+    notes: list[str] = []
+    run = _simulate(sol, opt, opt.integrator)
+    errors = _state_errors(sol, run)
+    if opt.integrator == "cvodes" and math.isfinite(errors[0]) and errors[0] > opt.state_tol:
+        # CVODES can miss its own tolerances by orders of magnitude on a badly conditioned arm
+        # (TIAGo, cond(M) ~ 1e8: 2.3e-4 at rtol 1e-10, 2.7e-5 at 1e-12, against 1.1e-6 from
+        # DOP853 and 1.5e-6 from numeric Pinocchio): a miss is confirmed by the explicit
+        # integrator, whose verdict stands
+        confirm = _simulate(sol, opt, "dop853")
+        confirmed = _state_errors(sol, confirm)
+        if math.isfinite(confirmed[0]):
+            notes.append(f"CVODES's re-simulation missed by {errors[0]:.2g}; scipy DOP853 by {confirmed[0]:.2g}, "
+                         "which stands")
+            integrator = "scipy DOP853 (CVODES's miss not confirmed)" if confirmed[0] <= opt.state_tol \
+                else "scipy DOP853 (confirming CVODES)"
+            run, errors = confirm, confirmed
+    ok, t, _ = run
+    max_state, final_state, worst = errors
     p = sol.p
-    T = sol.tf - sol.t0
-    breaks = sol.t0 + T * sol.mesh.breaks
-    x = np.asarray(sol.x(sol.t0), dtype=float)
-    t_all, xs_all = [], []
-
-    ok = True
-    u_off = 0
-    n_eval = max(opt.samples_per_interval, 2 * max(sol.mesh.degrees))
-    cvodes = _CvodesIntervals(pr, n_eval, opt.rtol, opt.atol) if opt.integrator == "cvodes" else None
-    for k in range(sol.mesh.intervals):
-        a, b = breaks[k], breaks[k + 1]
-        g = gauss_matrices(sol.mesh.degrees[k])
-        U_k = sol.nodes.U[:, u_off:u_off + g.n]
-        u_off += g.n
-        t_eval = np.linspace(a, b, n_eval)
-        if cvodes is not None:
-            try:
-                xs = cvodes.run(x, a, b, U_k, p)
-            except RuntimeError:  # CVODES gave up (e.g. a finite-time blow-up)
-                ok = False
-                break
-            if not np.all(np.isfinite(xs)):
-                ok = False
-                break
-        else:
-            from scipy.integrate import solve_ivp  # slow to import; CVODES is the default
-
-            rhs = _interval_rhs(f, g.tau, U_k, p, a, b, pr.u_lb, pr.u_ub)
-            res = solve_ivp(rhs, (a, b), x, method="DOP853", t_eval=t_eval, rtol=opt.rtol, atol=opt.atol)
-            if not res.success or res.y.shape[1] != t_eval.size:
-                ok = False
-                break
-            xs = res.y.T
-        t_all.append(t_eval)
-        xs_all.append(xs)
-        x = xs[-1]
-    if ok:
-        t = np.concatenate(t_all)
-        x_sim = np.vstack(xs_all)
-        x_int = sol.x(t)
-        scale = np.maximum(1.0, np.max(np.abs(x_int), axis=0))
-        err = np.abs(x_sim - x_int) / scale
-        max_state = float(err.max())
-        final_state = float(err[-1].max())
-        i_worst, j_worst = np.unravel_index(int(err.argmax()), err.shape)
-        worst: tuple[float | None, str | None] = (float(t[i_worst]), pr.state_names[j_worst])
-    else:
-        t = np.linspace(sol.t0, sol.tf, 200)
-        max_state = final_state = float("inf")
-        worst = (None, None)
     xs = sol.x(t)
     us = sol.u(t)
     path_v = [relative_violation(xs, pr.x_lb, pr.x_ub).max(initial=0.0)]
@@ -244,7 +272,6 @@ def verify_solution(sol: Solution, options: VerifyOptions | None = None) -> Veri
     tolerances = {"state": opt.state_tol, "path": opt.path_tol, "boundary": opt.boundary_tol,
                   "rtol": opt.rtol, "atol": opt.atol}
     verified = bool(max_state <= opt.state_tol and max_path <= opt.path_tol and max_bnd <= opt.boundary_tol)
-    notes: list[str] = []
     if not ok:
         notes.append("re-simulation failed (the integrator gave up or left the finite numbers)")
     mesh_error = float(sol.mesh_history[-1].error) if sol.mesh_history else None
@@ -256,6 +283,6 @@ def verify_solution(sol: Solution, options: VerifyOptions | None = None) -> Veri
             shortfall = tolerance_shortfall(sol.mesh_history[-1], sol.mesh_tol, opt.path_tol)
         notes.append(shortfall or "tolerance not reached")
     return Verification(max_state, final_state, max_path, max_bnd, tolerances, verified,
-                        integrator="CVODES (CasADi)" if cvodes is not None else "scipy DOP853",
+                        integrator=integrator,
                         n_samples=int(t.size), tolerance_reached=sol.tolerance_reached, mesh_error=mesh_error,
                         notes=tuple(notes), worst_time=worst[0], worst_state=worst[1])
