@@ -431,3 +431,23 @@ def test_a_fixed_joint_with_a_mimic_element_is_not_warned_about(erd_arm_urdfs, t
         warnings.simplefilter("always")
         load_servicer(urdf, base="spatial")
     assert not [w for w in record if "mimic" in str(w.message)]
+
+
+def test_a_tool_frame_is_the_default_end_effector_over_a_deeper_finger_tip(write_urdf):
+    # PR2's gripper: the finger tip hangs one fixed joint deeper than l_gripper_tool_frame
+    inertial = ('<inertial><origin xyz="0 0 0"/><mass value="1"/>'
+                '<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>')
+    limit = '<limit lower="-2" upper="2" effort="5" velocity="1"/>'
+
+    def joint(name, parent, child, jtype):
+        extra = f'<axis xyz="0 0 1"/>{limit}' if jtype == "revolute" else ""
+        return (f'<joint name="{name}" type="{jtype}"><parent link="{parent}"/><child link="{child}"/>'
+                f'<origin xyz="0.1 0 0"/>{extra}</joint>')
+
+    text = ('<?xml version="1.0"?><robot name="gripper"><link name="world"/>'
+            f'<link name="bus">{inertial}</link><link name="palm">{inertial}</link>'
+            '<link name="l_gripper_tool_frame"/><link name="finger"/><link name="l_gripper_l_finger_tip_frame"/>'
+            + joint("float", "world", "bus", "floating") + joint("wrist", "bus", "palm", "revolute")
+            + joint("tool", "palm", "l_gripper_tool_frame", "fixed") + joint("finger_joint", "palm", "finger", "fixed")
+            + joint("tip", "finger", "l_gripper_l_finger_tip_frame", "fixed") + "</robot>")
+    assert load_servicer(write_urdf(text), base="spatial").ee_frame == "l_gripper_tool_frame"

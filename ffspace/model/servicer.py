@@ -32,6 +32,7 @@ _EE_NAME_HINTS: tuple[str, ...] = (
     "end_effector",
     "endeffector",
     "tool0",
+    "tool_frame",  # PR2's l_gripper_tool_frame (else a finger tip, one fixed joint deeper)
     "ee_link",
     "tcp",
     "eef",
