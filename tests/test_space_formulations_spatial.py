@@ -377,24 +377,9 @@ def test_ur5_smoke(erd_arm_urdfs, tmp_path):
 
 def test_problem_file_dispatch_and_solve_file(model_side, tmp_path, paper_urdf):
     servicer, _ = model_side
-    text = f"""
-[model]
-urdf = "{servicer.urdf_path}"
-[time]
-tf = 3.0
-[objective]
-name = "effort"
-[initial]
-joints = {{ j1 = 0.0, j2 = 0.3, j3 = -0.6 }}
-[final]
-joints = {{ j1 = 1.0, j2 = -0.4, j3 = 0.5 }}
-joint_rates = {{ j1 = 0.0, j2 = 0.0, j3 = 0.0 }}
-[bounds]
-torque = {{ j1 = 4.0, j2 = 4.0, j3 = 4.0 }}
-[solver]
-intervals = 3
-degree = 8
-"""
+    # the same move on a finer mesh, refined as the defaults say
+    text = arm3_problem_toml(str(servicer.urdf_path)).replace("degree = 6\nmax_mesh_iterations = 1\n", "degree = 8\n")
+    assert "degree = 8\n" in text and "max_mesh_iterations" not in text
     path = tmp_path / "spatial.toml"
     path.write_text(text)
     # the URDF's floating root joint makes it spatial (the model decides, not the file's keys);

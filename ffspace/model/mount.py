@@ -21,7 +21,6 @@ import xml.etree.ElementTree as ET
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -30,7 +29,7 @@ from .._io import atomic_write_text
 from ..errors import ChoiceError, FFSpaceError, ModelError, UrdfError
 from .meshes import MeshPolicy, MeshRefused
 from .servicer import BASE_KINDS, load_servicer
-from .urdf import _check_physics, _load_yourdfpy, _parse_tree, _warn_unknown_elements
+from .urdf import _check_physics, _load_yourdfpy, _parse_tree, _Tree, _warn_unknown_elements
 
 __all__ = [
     "ROOT_LINK",
@@ -543,7 +542,7 @@ mesh_dirs, fixed_joints, arm_joints, continuous_as_revolute
     )
 
 
-def _rigid_links(tree: Any, held: set[str]) -> set[str]:
+def _rigid_links(tree: _Tree, held: set[str]) -> set[str]:
     """The arm's links welded to its root link through fixed and held joints."""
     rigid, stack = {tree.root_link}, [tree.root_link]
     while stack:
@@ -554,7 +553,7 @@ def _rigid_links(tree: Any, held: set[str]) -> set[str]:
     return rigid
 
 
-def _repair_inertias(robot: ET.Element, repairs: dict[str, np.ndarray], tree: Any, arm_urdf: Path) -> None:
+def _repair_inertias(robot: ET.Element, repairs: dict[str, np.ndarray], tree: _Tree, arm_urdf: Path) -> None:
     """Write the nearest physical inertia for each rigid-base link whose own is not a body's, and say so.
 
     Such a link (TIAGo's 1 mg antenna links, PR2's head sensor mounts) moves with the bus, so
@@ -563,14 +562,16 @@ def _repair_inertias(robot: ET.Element, repairs: dict[str, np.ndarray], tree: An
     for name, tensor in repairs.items():
         link = next(elem for elem in robot.iter("link") if elem.get("name") == name)
         inertia = link.find("inertial/inertia")
-        assert inertia is not None  # a link with a mass has its inertia (the parser checked)
-        before = tree.inertials[name].inertia
+        inertial = tree.inertials[name]
+        # only a link with a mass is repaired, and it has its <inertia> (the parser checked)
+        assert inertia is not None and inertial is not None
+        before = inertial.inertia
         for key, (i, j) in {"ixx": (0, 0), "ixy": (0, 1), "ixz": (0, 2), "iyy": (1, 1), "iyz": (1, 2),
                             "izz": (2, 2)}.items():
             inertia.set(key, f"{tensor[i, j]:.9g}")
         moments = np.linalg.eigvalsh(before)
         warnings.warn(
-            f"{arm_urdf}: link {name!r} (mass {tree.inertials[name].mass_kg:g} kg): its inertia "
+            f"{arm_urdf}: link {name!r} (mass {inertial.mass_kg:g} kg): its inertia "
             f"(principal moments {', '.join(f'{m:.3g}' for m in moments)} kg m^2) is not a rigid body's; "
             f"it is welded to the servicer base here, so it is written with the nearest physical one "
             f"(principal moments {', '.join(f'{m:.3g}' for m in np.linalg.eigvalsh(tensor))} kg m^2, a change "
