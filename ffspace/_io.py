@@ -16,6 +16,7 @@ import json
 import math
 import os
 import re
+import secrets
 import shutil
 import sys
 import tempfile
@@ -220,6 +221,24 @@ def _exchange(a: Path, b: Path) -> bool:
     return rc == 0
 
 
+def _discard(tmp: Path, out_dir: Path) -> None:
+    """Remove an abandoned temporary results directory, even while helpers still write into it.
+
+    Figure helpers can still be writing when an interrupt unwinds the caller
+    (they are stopped after it); a file one of them creates between
+    ``rmtree``'s listing and its final ``rmdir`` would leave the directory
+    behind.  Renamed first, the directory takes no new files (helpers open by
+    path), and under a ``.old`` name the next run removes it if this one is
+    killed half way.
+    """
+    gone = tmp.with_name(f".{out_dir.name}.p{os.getpid()}-{secrets.token_hex(4)}.old")
+    try:
+        os.rename(tmp, gone)
+    except OSError:
+        gone = tmp
+    shutil.rmtree(gone, ignore_errors=True)
+
+
 @contextlib.contextmanager
 def atomic_output_dir(out_dir: str | os.PathLike[str]) -> Iterator[Path]:
     """Write a results directory atomically.
@@ -251,7 +270,7 @@ def atomic_output_dir(out_dir: str | os.PathLike[str]) -> Iterator[Path]:
     try:
         yield tmp
     except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
+        _discard(tmp, out_dir)
         raise
     os.chmod(tmp, 0o755)
     if not out_dir.exists():

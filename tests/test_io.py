@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import threading
 import time
 
 import numpy as np
@@ -43,6 +44,42 @@ def test_failure_leaves_the_old_dir_and_no_temporary(tmp_path):
             raise KeyboardInterrupt
     assert [p.name for p in out.iterdir()] == ["old.txt"]
     assert [p.name for p in tmp_path.iterdir()] == ["out"]
+
+
+def test_a_writer_still_going_after_a_failure_leaves_no_temporary(tmp_path):
+    # the figure helpers of `ffspace solve` are stopped only after Ctrl-C has
+    # unwound the results directory; a file one of them writes while the
+    # temporary is being removed must not leave it behind (seen in CI)
+    out = tmp_path / "run"
+    stop = threading.Event()
+    written: list[int] = []
+
+    def keep_writing(directory) -> None:
+        n = 0
+        while not stop.is_set():
+            try:
+                (directory / f"fig{n % 50}.png").write_bytes(b"x" * 4096)
+                written.append(n)
+            except OSError:
+                pass
+            n += 1
+
+    for _ in range(20):
+        writer = None
+        with pytest.raises(KeyboardInterrupt):
+            with atomic_output_dir(out) as tmp:
+                for n in range(200):
+                    (tmp / f"fig{n}.png").write_bytes(b"x")
+                writer = threading.Thread(target=keep_writing, args=(tmp,))
+                writer.start()
+                time.sleep(0.005)
+                raise KeyboardInterrupt
+        time.sleep(0.01)
+        stop.set()
+        writer.join()
+        stop.clear()
+        assert written
+        assert list(tmp_path.iterdir()) == []
 
 
 def test_a_file_in_the_way(tmp_path):
