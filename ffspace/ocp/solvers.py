@@ -66,7 +66,13 @@ def _ipopt(nlp: Options, options: Options | None, verbose: bool) -> ca.Function:
     base: dict[str, Any] = {
         "print_time": bool(verbose),
         "ipopt": {"print_level": 5 if verbose else 0, "sb": "yes", "tol": 1e-10, "mu_strategy": "adaptive",
-                  "max_iter": 1000, "acceptable_tol": 1e-8},
+                  "max_iter": 1000, "acceptable_tol": 1e-8,
+                  # MUMPS's QAMD ordering instead of its automatic choice: the same iterates, 10-25 %
+                  # less IPOPT time on every arm measured (paper problem 0.268 -> 0.258 s; UR3, G1,
+                  # Kinova, Baxter under a tight bound: 1.87 -> 1.53, 1.64 -> 1.25, 10.1 -> 8.4,
+                  # 28.6 -> 25.2 s).  Collocation's KKT is block-banded in time with a few dense
+                  # rows (t0, tf, static parameters), which QAMD is made for.
+                  "mumps_pivot_order": 6},
     }
     opts = dict(options or {})
     # accept both {"ipopt": {...}} and flat "ipopt.max_iter" style keys
