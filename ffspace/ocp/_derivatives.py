@@ -249,11 +249,11 @@ class _Scatter:
         rows, cols, src, weight = (np.concatenate([p[k] for p in self.parts]) if self.parts
                                    else np.zeros(0, dtype=int if k < 3 else float) for k in range(4))
         # CasADi stores nonzeros column by column
-        key = cols * n_rows + rows
-        uniq, nz_index = np.unique(key, return_inverse=True)
-        u_cols, u_rows = np.divmod(uniq, n_rows)
-        sp = ca.Sparsity.triplet(n_rows, n_cols, u_rows.tolist(), u_cols.tolist())
-        return sp, _sparse_dm(nz_index, src, weight, (uniq.size, n_src), drop_zeros=True)
+        order, key, first = _sorted_keys(cols * n_rows + rows)
+        nz_index = np.empty(order.size, dtype=np.int64)
+        nz_index[order] = np.cumsum(_starts(key)) - 1
+        sp = _ccs(key[first], n_rows, n_cols)
+        return sp, _sparse_dm(nz_index, src, weight, (first.size, n_src), drop_zeros=True)
 
 
 def _linear_map(rows: Sequence[ArrayLike], srcs: Sequence[ArrayLike], wts: Sequence[ArrayLike],
@@ -270,17 +270,40 @@ def _sparse_dm(row_idx: ArrayLike, col_idx: ArrayLike, values: ArrayLike, shape:
     rows = np.asarray(row_idx, dtype=np.int64).ravel()
     cols = np.asarray(col_idx, dtype=np.int64).ravel()
     vals = np.asarray(values, dtype=float).ravel()
-    key = cols * shape[0] + rows
-    order = np.argsort(key, kind="stable")
-    uniq, first = np.unique(key[order], return_index=True)
+    order, key, first = _sorted_keys(cols * shape[0] + rows)
+    uniq = key[first]
     summed = np.add.reduceat(vals[order], first) if uniq.size else np.zeros(0)
     if drop_zeros:
         keep = summed != 0.0
         uniq, summed = uniq[keep], summed[keep]
-    c, r = np.divmod(uniq, shape[0])
-    colptr = np.searchsorted(c, np.arange(shape[1] + 1), side="left")
-    sp = ca.Sparsity(int(shape[0]), int(shape[1]), colptr.tolist(), r.tolist())
-    return ca.DM(sp, summed)
+    # (a list converts to DM in half the time of an array)
+    return ca.DM(_ccs(uniq, shape[0], shape[1]), summed.tolist())
+
+
+def _starts(sorted_key: np.ndarray) -> np.ndarray:
+    """True where a sorted key array starts a new value."""
+    flag = np.empty(sorted_key.size, dtype=bool)
+    flag[:1] = True
+    np.not_equal(sorted_key[1:], sorted_key[:-1], out=flag[1:])
+    return flag
+
+
+def _sorted_keys(key: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(order, key[order], first)``: a stable sort and where each distinct key starts in it.
+
+    ``np.unique`` would sort the sorted keys once more; a transcription builds
+    five such maps per mesh.
+    """
+    order = np.argsort(key, kind="stable")
+    ks = key[order]
+    return order, ks, np.flatnonzero(_starts(ks))
+
+
+def _ccs(keys: np.ndarray, n_rows: int, n_cols: int) -> ca.Sparsity:
+    """The sparsity of the distinct, sorted column-major keys ``col * n_rows + row``."""
+    c, r = np.divmod(keys, n_rows)
+    colptr = np.searchsorted(c, np.arange(n_cols + 1), side="left")
+    return ca.Sparsity(int(n_rows), int(n_cols), colptr.tolist(), r.tolist())
 
 
 class StructuredDerivatives:
