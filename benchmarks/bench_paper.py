@@ -9,11 +9,13 @@ Prints a table of medians over ``--repeat`` runs, CPU time next to wall time
   the process (first imports, plugin loading) on its own row, then the
   median of the further calls; meshes, IPOPT iterations, the objective and
   its relative distance to J* = 19.492072070414487 (the converged optimum of
-  the paper file's settings); three ways: node functions interpreted
+  the paper file's settings); four ways: node functions interpreted
   (``FFSPACE_COMPILE=0``), compiled from a cold cache (an empty
   ``FFSPACE_CACHE_DIR`` of this run: the first solve starts the compilers,
-  then their wall time until the libraries are in place), and from the warm
-  cache; the IPOPT function-evaluation CPU time (``t_proc_nlp_*``) of each;
+  then their wall time until the libraries are in place), from the warm
+  cache (the ``-O0`` libraries, ``FFSPACE_COMPILE=O0``), and from the
+  optimised (``-O1``) libraries that a process solving the problem again
+  builds (their compile waited for here); the IPOPT function-evaluation CPU time (``t_proc_nlp_*``) of each;
 * optionally (``--configs``) with switch times off and on one coarse mesh;
 * the whole ``ffspace solve ... --no-plots`` process: CPU time (user + sys) of
   the main process and of the process tree (the forked helper that checks the
@@ -144,7 +146,17 @@ def main(argv=None) -> int:
             start = time.perf_counter()
             written = _compiled.finish()
             print(f"  (then {time.perf_counter() - start:.2f} s wall until {written} libraries were compiled)")
+            # (the -O0 libraries alone: a process that solves a problem again builds the optimised
+            # ones in the background, which would share the machine with these runs)
+            os.environ["FFSPACE_COMPILE"] = "O0"
             row("compiled, warm cache", _median([_solve(obj) for _ in range(args.repeat)]))
+            os.environ["FFSPACE_COMPILE"] = "1"
+            for _ in range(2):
+                _solve(obj)  # solved again: the optimised libraries start
+            start = time.perf_counter()
+            written = _compiled.finish(optimised=True)
+            print(f"  (then {time.perf_counter() - start:.2f} s wall until {written} optimised libraries were compiled)")
+            row("compiled, optimised library (solved again)", _median([_solve(obj) for _ in range(args.repeat)]))
         finally:
             for key, value in saved.items():
                 if value is None:

@@ -35,6 +35,7 @@ def cache(tmp_path, monkeypatch):
     yield tmp_path / "gpm-node"
     _compiled.terminate()
     _compiled._STARTED.clear()
+    _compiled._LOADS.clear()
 
 
 @needs_cc
@@ -271,3 +272,86 @@ def test_a_big_problem_is_compiled_from_its_second_solve(cache, monkeypatch):
     for _ in range(2):
         assert not NodeFunctions(_problem(2.0)).compiled
     assert _compiled.pending() == 0
+
+
+def _evaluations(nf: NodeFunctions) -> list[np.ndarray]:
+    rng = np.random.default_rng(3)
+    out = []
+    for name in ("hess", "jac", "grad"):
+        f = getattr(nf, name)
+        out.append(np.array(f(*[rng.normal(size=f.size_in(i)) for i in range(f.n_in())])))
+    return out
+
+
+@needs_cc
+def test_a_problem_solved_again_gets_the_optimised_library_bit_identical(cache, monkeypatch):
+    interpreted = NodeFunctions(_problem(8.0))
+    assert _compiled.finish() == 1
+    once = NodeFunctions(_problem(8.0))  # the first load in this process: a one-off run stops here
+    assert once.compiled and not once.optimised and _compiled.pending(optimised=True) == 0
+    again = NodeFunctions(_problem(8.0))  # solved again: the optimised library is started ...
+    assert again.compiled and not again.optimised
+    assert _compiled.pending() == 0 and _compiled.pending(optimised=True) == 1  # ... not waited for at exit
+    assert _compiled.finish(optimised=True) == 1
+    assert {p.suffix for p in cache.iterdir()} == {".so", ".json"} and len(list(cache.glob("*-O1.so"))) == 1
+    fast = NodeFunctions(_problem(8.0))
+    assert fast.compiled and fast.optimised
+    assert NodeFunctions(_problem(8.5)).hess.is_a("SXFunction") and _compiled.finish() == 1
+    monkeypatch.setenv("FFSPACE_COMPILE", "O0")  # first libraries only
+    for _ in range(3):
+        assert not NodeFunctions(_problem(8.5)).optimised
+    assert _compiled.pending(optimised=True) == 0
+    assert NodeFunctions(_problem(8.0)).optimised and _compiled.pending(optimised=True) == 0  # built once
+    for a, b in zip(_evaluations(interpreted), _evaluations(fast)):
+        assert np.array_equal(a, b)
+
+
+@needs_cc
+def test_an_unfinished_optimised_compile_is_stopped_at_exit_and_leaves_nothing(cache, tmp_path, monkeypatch):
+    # a compiler that is slow only at -O1: the first library is built, the optimised one is not
+    cc = tmp_path / "cc_slow_at_O1"
+    real = shutil.which("cc") or shutil.which("gcc")
+    cc.write_text(f'#!/bin/sh\ncase " $* " in *" -O1 "*) sleep 30;; esac\nexec {real} "$@"\n')
+    cc.chmod(0o755)
+    monkeypatch.setenv("CC", str(cc))
+    NodeFunctions(_problem(9.0))
+    assert _compiled.finish() == 1
+    NodeFunctions(_problem(9.0))
+    NodeFunctions(_problem(9.0))
+    proc = _compiled._STARTED[-1][0]
+    assert _compiled.pending(optimised=True) == 1
+    start = time.monotonic()
+    assert _compiled.finish() == 0  # not waited for: stopped at once
+    assert time.monotonic() - start < 10
+    deadline = time.monotonic() + 10  # (its cc and sleep take their SIGTERM a moment later)
+    while time.monotonic() < deadline and _group_alive(proc.pid):
+        time.sleep(0.05)
+    assert not _group_alive(proc.pid)
+    assert sorted(p.suffix for p in cache.iterdir()) == [".json", ".so"]  # no -O1 library, no temporaries
+
+
+@needs_cc
+def test_pruning_a_library_takes_its_optimised_sibling(cache, monkeypatch):
+    for gain in (10.0, 11.0):
+        NodeFunctions(_problem(gain))
+        assert _compiled.finish() == 1
+    for _ in range(2):
+        NodeFunctions(_problem(10.0))
+    assert _compiled.finish(optimised=True) == 1
+    old = next(p for p in cache.glob("*.so") if not p.name.endswith("-O1.so") and
+               p.with_name(p.name[:-3] + "-O1.so").exists())
+    for lib in cache.glob("*.so"):
+        os.utime(lib, (time.time() - 3600, time.time() - 3600))
+    os.utime(next(p for p in cache.glob("*.so") if p.stem != old.stem and not p.name.endswith("-O1.so")))
+    assert _compiled.prune(keep=1) == 1
+    assert not old.exists() and not list(cache.glob("*-O1.so")) and len(list(cache.glob("*.so"))) == 1
+
+
+@needs_cc
+def test_a_broken_optimised_library_leaves_the_first_one_in_use(cache):
+    NodeFunctions(_problem(12.0))
+    assert _compiled.finish() == 1
+    library = next(cache.glob("*.so"))
+    library.with_name(library.name[:-3] + "-O1.so").write_bytes(b"not a shared object")
+    loaded = NodeFunctions(_problem(12.0))
+    assert loaded.compiled and not loaded.optimised

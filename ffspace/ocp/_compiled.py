@@ -20,16 +20,21 @@ seconds, longer than the whole solve, so:
   run by ``atexit``) and stops them on Ctrl-C or SIGTERM: no compiler
   outlives the process that started it;
 * later solves (in this process or any later one) load the library and the
-  nonzero patterns stored beside it, and skip the symbolic differentiation.
+  nonzero patterns stored beside it, and skip the symbolic differentiation;
+* a process that loads a library a second time (it solves the problem again:
+  a sweep, a benchmark) has an optimised one built beside it
+  (:data:`CFLAGS_OPTIMISED`, see :func:`upgrade_wanted`), which later loads
+  prefer; it does not wait for that compiler at exit, it stops it.
 
 The key hashes everything the library's content depends on: the CasADi
 version, the compiler (resolved path, size, modification time) and its flags,
 the source of this module and of ``_derivatives.py`` (the generator), and the
 problem's serialised functions with its dimensions; a changed problem,
-compiler or code never meets a stale library.  ``-O0`` compiles four times
-faster than ``-O1`` (0.7 s against 3 s for the paper's Hessian) for a library
-about as fast; no ``-march`` flag, so no fused multiply-adds: the outputs are
-the virtual machine's bit for bit.
+compiler or code never meets a stale library.  ``-O0`` compiles 3-5 times
+faster than ``-O1`` (paper 0.36 s against 1.3 s, UR5 4 s against 13 s), which
+is why the first library is ``-O0`` and the ``-O1`` one comes only to a problem
+solved again (its evaluations are 1.4-2.7 times faster); no ``-march`` flag and
+no FMA contraction, so the outputs are the virtual machine's bit for bit.
 
 The folder is ``<cache>/gpm-node`` (:func:`ffspace._cache.cache_root`).
 ``FFSPACE_COMPILE=0``, not Linux, no C compiler, an MX problem, a function above
@@ -53,15 +58,17 @@ import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
 
-__all__ = ["COMPILE_ENV", "EAGER_INSTRUCTIONS", "MAX_CACHE_BYTES", "MAX_INSTRUCTIONS", "MAX_LIBRARIES",
-           "CachedNodeFunctions", "cache_dir", "finish", "load", "pending", "problem_key", "prune", "start",
-           "terminate"]
+__all__ = ["CFLAGS_OPTIMISED", "COMPILE_ENV", "EAGER_INSTRUCTIONS", "MAX_CACHE_BYTES", "MAX_INSTRUCTIONS",
+           "MAX_LIBRARIES", "CachedNodeFunctions", "cache_dir", "finish", "load", "pending", "problem_key", "prune",
+           "start", "terminate", "upgrade_wanted"]
 
-#: ``FFSPACE_COMPILE=0`` switches compiling and loading off.
+#: ``FFSPACE_COMPILE=0`` switches compiling and loading off; ``FFSPACE_COMPILE=O0`` keeps the
+#: first (``-O0``) libraries but builds no optimised ones.
 COMPILE_ENV = "FFSPACE_COMPILE"
 
 #: Largest SX function compiled at the first solve of a problem (instructions; the paper's node
@@ -77,6 +84,13 @@ MAX_INSTRUCTIONS = 400_000
 
 #: Compiler flags (part of the key).
 CFLAGS = ("-O0", "-fPIC", "-shared")
+
+#: Flags of the optimised library that a process solving a problem again builds beside the
+#: first one (see :func:`upgrade_wanted`): 3-5x the compile time of ``-O0`` for evaluations
+#: 1.4-2.7x faster (paper node functions 41 -> 30 ms of function time per solve, UR5
+#: 110 -> 41 ms).  No contraction into fused multiply-adds, where the machine has them:
+#: the outputs stay the virtual machine's bit for bit.
+CFLAGS_OPTIMISED = ("-O1", "-ffp-contract=off", "-fPIC", "-shared")
 
 #: How long :func:`finish` waits for the compilers at exit before stopping them (s).
 EXIT_WAIT_S = 120.0
@@ -95,8 +109,19 @@ Pattern = tuple[np.ndarray, np.ndarray]
 #: The node functions, by their CasADi names (also their symbols in the library).
 NODE_NAMES = ("gpm_node_hess", "gpm_node_jac", "gpm_node_grad")
 
-#: Supervisors started by this process, and the libraries they build.
-_STARTED: list[tuple[subprocess.Popen[bytes], Path]] = []
+class _Job(NamedTuple):
+    """A supervisor started by this process."""
+
+    proc: subprocess.Popen[bytes]
+    library: Path
+    waited: bool  # at exit (an optimised library is not waited for)
+    work: Path  # its folder, removed by the supervisor (or after it, if stopped while starting)
+
+
+_STARTED: list[_Job] = []
+
+#: How often this process loaded each library (a problem solved again is worth an optimised one).
+_LOADS: dict[Path, int] = {}
 _ATEXIT = {"registered": False}
 
 
@@ -182,6 +207,15 @@ def _paths(key: str) -> tuple[Path, Path]:
     return directory / f"gpm_node-{key}.so", directory / f"gpm_node-{key}.json"
 
 
+#: Name ending of the optimised library (``gpm_node-<key>-O1.so``, beside the ``-O0`` one whose
+#: patterns it shares).
+_OPTIMISED_SUFFIX = "-O1.so"
+
+
+def _optimised(library: Path) -> Path:
+    return library.with_name(library.name[:-3] + _OPTIMISED_SUFFIX)
+
+
 @dataclass(frozen=True)
 class CachedNodeFunctions:
     """Node functions of a problem loaded from the cache.
@@ -194,11 +228,14 @@ class CachedNodeFunctions:
         Their (row, column) nonzero patterns, in the same order.
     curved_controls
         See :class:`~ffspace.ocp._derivatives.NodeFunctions`.
+    optimised
+        Whether they come from the optimised library (:data:`CFLAGS_OPTIMISED`).
     """
 
     functions: tuple[ca.Function, ca.Function, ca.Function | None]
     patterns: tuple[Pattern, Pattern, Pattern | None]
     curved_controls: np.ndarray
+    optimised: bool = False
 
 
 def load(key: str | None, has_grad: bool) -> CachedNodeFunctions | None:
@@ -227,22 +264,63 @@ def load(key: str | None, has_grad: bool) -> CachedNodeFunctions | None:
         patterns: list[Pattern | None] = [
             (np.asarray(data[f"{n}_rows"], dtype=int), np.asarray(data[f"{n}_cols"], dtype=int)) for n in names]
         curved = np.asarray(data["curved_controls"], dtype=bool)
-        functions: list[ca.Function | None] = [ca.external(name, str(library)) for name in names]
     except (OSError, RuntimeError, ValueError, KeyError, TypeError):  # a broken or foreign file: build anew
         return None
+    functions: list[ca.Function | None] | None = None
+    optimised = _optimised(library)
+    if optimised.is_file():
+        try:
+            functions = [ca.external(name, str(optimised)) for name in names]
+        except RuntimeError:  # a broken optimised library: the first one serves
+            functions = None
+    is_optimised = functions is not None
+    if functions is None:
+        try:
+            functions = [ca.external(name, str(library)) for name in names]
+        except RuntimeError:
+            return None
     with contextlib.suppress(OSError):  # used: the last to be pruned (see prune)
         os.utime(library)
+    _LOADS[library] = _LOADS.get(library, 0) + 1
     if not has_grad:
         functions.append(None)
         patterns.append(None)
-    return CachedNodeFunctions(tuple(functions), tuple(patterns), curved)  # type: ignore[arg-type]
+    return CachedNodeFunctions(tuple(functions), tuple(patterns), curved, is_optimised)  # type: ignore[arg-type]
+
+
+def upgrade_wanted(key: str | None) -> bool:
+    """Whether this process should build the optimised library of a problem it loaded compiled.
+
+    True from the second load of the ``-O0`` library in this process (a sweep, a benchmark, a
+    session that solves the problem again: the ``-O1`` compile, 3-5x longer, pays off there),
+    when no optimised library exists and none is being built by this process.  A one-off run
+    never starts one, so it never waits for or abandons such a compile.
+
+    Parameters
+    ----------
+    key
+        :func:`problem_key` of the problem.
+
+    Returns
+    -------
+    bool
+    """
+    if key is None or cache_dir() is None or _compiler() is None:
+        return False
+    if os.environ.get(COMPILE_ENV, "").strip().upper() == "O0":
+        return False
+    library, _ = _paths(key)
+    optimised = _optimised(library)
+    if _LOADS.get(library, 0) < 2 or optimised.exists():
+        return False
+    return not any(job.library == optimised for job in _STARTED)
 
 
 #: The supervisor: ``python -S -c _SUPERVISOR PARENT_PID WORKDIR LIBRARY META CC FLAG...``.  It
 #: leads its own process group (so that one signal reaches cc and its cc1/as), dies with its
 #: parent through PR_SET_PDEATHSIG = SIGTERM, and on SIGTERM stops the whole group, removes its
 #: work folder and exits.  It renames the patterns, then the library into place: a library
-#: present means both are whole.
+#: present means both are whole (META "-": an optimised library, which uses its sibling's).
 _SUPERVISOR = r"""
 import ctypes, os, shutil, signal, subprocess, sys
 parent, (work, library, meta, cc), flags = int(sys.argv[1]), sys.argv[2:6], sys.argv[6:]
@@ -262,12 +340,15 @@ if sys.platform.startswith("linux"):
         pass
 if os.getppid() != parent:
     stop(signal.SIGTERM, None)
+if meta == "-":
+    os.nice(10)  # an optimised library: after the solves it is meant to speed up
 try:
     source, partial = os.path.join(work, "gpm_node.c"), os.path.join(work, "gpm_node.so")
     done = subprocess.call([cc, *flags, source, "-o", partial], stdin=subprocess.DEVNULL,
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) == 0
     if done:
-        os.replace(os.path.join(work, "gpm_node.json"), meta)
+        if meta != "-":
+            os.replace(os.path.join(work, "gpm_node.json"), meta)
         os.replace(partial, library)
 finally:
     shutil.rmtree(work, ignore_errors=True)
@@ -275,7 +356,7 @@ finally:
 
 
 def start(key: str | None, functions: Sequence[ca.Function | None], patterns: Sequence[Pattern | None],
-          curved_controls: np.ndarray) -> bool:
+          curved_controls: np.ndarray, optimise: bool = False) -> bool:
     """Start compiling a problem's node functions into the cache; return whether a compiler started.
 
     Nothing happens when compiling is off, without a compiler, when a function
@@ -291,6 +372,9 @@ def start(key: str | None, functions: Sequence[ca.Function | None], patterns: Se
         ``(hess, jac, grad)`` and their nonzero patterns (``grad`` may be None).
     curved_controls
         See :class:`~ffspace.ocp._derivatives.NodeFunctions`.
+    optimise
+        Build the optimised library (:data:`CFLAGS_OPTIMISED`) beside an existing one
+        (see :func:`upgrade_wanted`); this process does not wait for it at exit.
 
     Returns
     -------
@@ -303,16 +387,22 @@ def start(key: str | None, functions: Sequence[ca.Function | None], patterns: Se
     if any(not f.is_a("SXFunction") or f.n_instructions() > MAX_INSTRUCTIONS for f, _ in present):
         return False
     library, meta = _paths(key)
-    if library.exists() or any(lib == library and proc.poll() is None for proc, lib in _STARTED):
+    if optimise:
+        if not (library.is_file() and meta.is_file()):
+            return False  # it shares the patterns of the first library
+        library = _optimised(library)
+    if library.exists() or any(job.library == library and job.proc.poll() is None for job in _STARTED):
         return False
-    if any(f.n_instructions() > EAGER_INSTRUCTIONS for f, _ in present) and not _seen_before(library):
+    if (not optimise and any(f.n_instructions() > EAGER_INSTRUCTIONS for f, _ in present)
+            and not _seen_before(library)):
         return False
     try:
         library.parent.mkdir(parents=True, exist_ok=True)
         from .._io import clean_stale_temporaries
 
         clean_stale_temporaries(library, quiet=True)
-        prune(MAX_LIBRARIES - 1)
+        if not optimise:  # (an optimised library joins its sibling's entry)
+            prune(MAX_LIBRARIES - 1)
         work = Path(tempfile.mkdtemp(prefix=f".{library.name}.p{os.getpid()}-", suffix=".tmp", dir=library.parent))
     except OSError:  # a read-only or full disk: stay interpreted
         return False
@@ -327,13 +417,13 @@ def start(key: str | None, functions: Sequence[ca.Function | None], patterns: Se
             gen.add(f)
         gen.generate(str(work) + os.sep)
         proc = subprocess.Popen(
-            [sys.executable, "-S", "-c", _SUPERVISOR, str(os.getpid()), str(work), str(library), str(meta), cc[0],
-             *CFLAGS],
+            [sys.executable, "-S", "-c", _SUPERVISOR, str(os.getpid()), str(work), str(library),
+             "-" if optimise else str(meta), cc[0], *(CFLAGS_OPTIMISED if optimise else CFLAGS)],
             stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, process_group=0)
     except (OSError, RuntimeError):
         shutil.rmtree(work, ignore_errors=True)
         return False
-    _STARTED.append((proc, library))
+    _STARTED.append(_Job(proc, library, not optimise, work))
     if not _ATEXIT["registered"]:
         _ATEXIT["registered"] = True
         atexit.register(finish)
@@ -380,9 +470,16 @@ def prune(keep: int = MAX_LIBRARIES) -> int:
         return 0
     found = []
     for library in directory.glob("gpm_node-*.so"):
+        if library.name.endswith(_OPTIMISED_SUFFIX):
+            if not library.with_name(library.name[:-len(_OPTIMISED_SUFFIX)] + ".so").exists():
+                library.unlink(missing_ok=True)  # its sibling (and patterns) went
+            continue
         with contextlib.suppress(OSError):
             info = library.stat()
-            found.append((info.st_mtime, info.st_size, library))
+            size = info.st_size
+            with contextlib.suppress(OSError):
+                size += _optimised(library).stat().st_size
+            found.append((info.st_mtime, size, library))
     found.sort(reverse=True)
     removed, total = 0, 0
     for rank, (_, size, library) in enumerate(found):
@@ -390,6 +487,7 @@ def prune(keep: int = MAX_LIBRARIES) -> int:
         if rank < keep and total <= MAX_CACHE_BYTES:
             continue
         with contextlib.suppress(OSError):
+            _optimised(library).unlink(missing_ok=True)
             library.unlink()  # the library first: a library present means its patterns are too
             library.with_suffix(".json").unlink(missing_ok=True)
             library.with_suffix(".seen").unlink(missing_ok=True)
@@ -406,64 +504,76 @@ def prune(keep: int = MAX_LIBRARIES) -> int:
     return removed
 
 
-def pending() -> int:
+def pending(optimised: bool = False) -> int:
     """Return how many compilers started by this process are still running.
+
+    Parameters
+    ----------
+    optimised
+        Also count those of optimised libraries (which the process does not wait for).
 
     Returns
     -------
     int
     """
-    return sum(proc.poll() is None for proc, _ in _STARTED)
+    return sum(job.proc.poll() is None for job in _STARTED if job.waited or optimised)
 
 
-def finish(timeout_s: float = EXIT_WAIT_S) -> int:
+def finish(timeout_s: float = EXIT_WAIT_S, optimised: bool = False) -> int:
     """Wait for the compilers started by this process; stop those still running after ``timeout_s``.
 
     Run at exit (``atexit``); benchmarks and tests call it to have the cache
-    filled.  Ctrl-C while waiting stops them too.
+    filled.  Ctrl-C while waiting stops them too.  The compilers of optimised
+    libraries (:func:`upgrade_wanted`) are stopped without waiting, unless asked.
 
     Parameters
     ----------
     timeout_s
         Longest wait for all of them together (s).
+    optimised
+        Also wait for the optimised libraries.
 
     Returns
     -------
     int
-        How many libraries were written.
+        How many libraries were written (optimised ones counted only when waited for).
     """
     import time
 
     deadline = time.monotonic() + timeout_s
     try:
-        for proc, _ in _STARTED:
+        for job in _STARTED:
+            if not (job.waited or optimised):
+                continue
             try:
-                proc.wait(timeout=max(deadline - time.monotonic(), 0.0))
+                job.proc.wait(timeout=max(deadline - time.monotonic(), 0.0))
             except subprocess.TimeoutExpired:
                 pass
     except BaseException:
         terminate()
         raise
     terminate()
-    written = sum(lib.exists() for _, lib in _STARTED)
+    written = sum(job.library.exists() for job in _STARTED if job.waited or optimised)
     _STARTED.clear()
     return written
 
 
 def terminate() -> None:
     """Stop every compiler started by this process that is still running (their work is discarded)."""
-    for proc, _ in _STARTED:
-        if proc.poll() is None:
+    for job in _STARTED:
+        if job.proc.poll() is None:
             try:
-                proc.send_signal(signal.SIGTERM)  # the supervisor stops its process group
+                job.proc.send_signal(signal.SIGTERM)  # the supervisor stops its process group
             except OSError:
                 pass
-    for proc, _ in _STARTED:
+    for job in _STARTED:
         try:
-            proc.wait(timeout=5.0)
+            job.proc.wait(timeout=5.0)
         except subprocess.TimeoutExpired:
             try:
-                os.killpg(proc.pid, signal.SIGKILL)
+                os.killpg(job.proc.pid, signal.SIGKILL)
             except OSError:
                 pass
-            proc.wait()
+            job.proc.wait()
+        # a supervisor stopped before its handler was in place left its folder
+        shutil.rmtree(job.work, ignore_errors=True)

@@ -97,6 +97,9 @@ class NodeFunctions:
     compiled : bool
         Whether ``hess``, ``jac`` and ``grad`` are compiled libraries from the
         cache (:mod:`ffspace.ocp._compiled`) rather than SX functions.
+    optimised : bool
+        Whether that library is the optimised one (built once this process
+        solves the problem again, see :func:`ffspace.ocp._compiled.upgrade_wanted`).
     """
 
     def __init__(self, problem: OptimalControlProblem) -> None:
@@ -112,12 +115,22 @@ class NodeFunctions:
         key = _compiled.problem_key([pr.f_dynamics, pr.f_lagrange, pr.f_path], nx, nu, npar, nc)
         cached = _compiled.load(key, pr.f_lagrange is not None)
         self.compiled = cached is not None
+        self.optimised = cached is not None and cached.optimised
         self.grad: ca.Function | None = None
         self.grad_rc: Pattern | None = None
         if cached is not None:
             self.hess, self.jac, self.grad = cached.functions
             self.hess_rc, self.jac_rc, self.grad_rc = cached.patterns
             self.curved_controls = cached.curved_controls
+            if not cached.optimised and _compiled.upgrade_wanted(key):
+                # solved again in this process (a sweep, a benchmark, a session): worth the
+                # optimised library, whose C needs the symbolic functions once more
+                source = NodeFunctions.__new__(NodeFunctions)
+                source.nv, source.n_mult, source.grad, source.grad_rc = self.nv, self.n_mult, None, None
+                source._differentiate_node_share(pr)
+                _compiled.start(key, (source.hess, source.jac, source.grad),
+                                (source.hess_rc, source.jac_rc, source.grad_rc), source.curved_controls,
+                                optimise=True)
         else:
             self._differentiate_node_share(pr)
             # they run at every LG point in every solver iteration: compile them for the
