@@ -125,7 +125,7 @@ class NodeFunctions:
             if not cached.optimised and _compiled.upgrade_wanted(key):
                 # solved again in this process (a sweep, a benchmark, a session): worth the
                 # optimised library, whose C needs the symbolic functions once more
-                source = NodeFunctions.__new__(NodeFunctions)
+                source = object.__new__(type(self))
                 source.nv, source.n_mult, source.grad, source.grad_rc = self.nv, self.n_mult, None, None
                 source._differentiate_node_share(pr)
                 _compiled.start(key, (source.hess, source.jac, source.grad),

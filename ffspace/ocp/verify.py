@@ -18,6 +18,7 @@ equations, so a transcription error shows up as a mismatch.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -73,6 +74,27 @@ class VerifyOptions:
 INTEGRATORS = ("cvodes", "dop853")
 
 
+@functools.lru_cache(maxsize=32)
+def _lagrange_basis(n: int) -> ca.Function:
+    """``s -> ell[n]``: the Lagrange polynomials through the ``n`` LG points at ``tau = 2 s - 1``.
+
+    In product form (no division by ``tau - tau_j``: finite at the LG points themselves).
+    Built once per degree: written out term by term it is most of the cost of setting up
+    an integrator (about 6 ms for 10 points).
+    """
+    s = ca.SX.sym("s")
+    tau_lg = gauss_matrices(n).tau
+    tau = 2 * s - 1
+    ells = []
+    for i in range(n):
+        ell: Any = 1
+        for j in range(n):
+            if j != i:
+                ell = ell * (tau - tau_lg[j]) / (tau_lg[i] - tau_lg[j])
+        ells.append(ell)
+    return ca.Function(f"lagrange_lg{n}", [s], [ca.vertcat(*ells)])
+
+
 class _CvodesIntervals:
     """One CVODES integrator per LG degree, the control interpolant inside its right-hand side.
 
@@ -102,15 +124,7 @@ class _CvodesIntervals:
             a, b = sym.sym("a"), sym.sym("b")
             U = sym.sym("U", pr.nu, n)
             p = sym.sym("p", pr.np)
-            tau_lg = gauss_matrices(n).tau
-            tau = 2 * s - 1
-            u: Any = 0
-            for i in range(n):
-                ell: Any = 1
-                for j in range(n):
-                    if j != i:
-                        ell = ell * (tau - tau_lg[j]) / (tau_lg[i] - tau_lg[j])
-                u = u + U[:, i] * ell
+            u: Any = ca.mtimes(U, _lagrange_basis(n)(s))
             u = ca.fmin(ca.fmax(u, ca.DM(pr.u_lb)), ca.DM(pr.u_ub)) if pr.nu else u
             t = a + (b - a) * s
             ode = (b - a) * pr.f_dynamics(x, u, p, t)
