@@ -134,20 +134,31 @@ def interval_errors(problem: OptimalControlProblem, layout: MeshLayout, nodes: N
     T = nodes.tf - nodes.t0
     x_mag = 1.0 + np.max(np.abs(nodes.X), axis=1)
     out = []
+    # the dynamics at the fine points of every interval, in one call
+    fine_args = []
     off = 0
-    fun = pr.f_dynamics
+    for k, g in enumerate(lay.gm):
+        fine = gauss_matrices(g.n + 1)
+        support = nodes.X[:, lay.start[k]:lay.start[k] + g.n + 1]
+        _, Ix_f, Iu_f, _, _ = _check_points(g.n, bound_samples)
+        Uf = nodes.U[:, off:off + g.n] @ Iu_f.T if pr.nu else np.zeros((0, fine.n))
+        tf_k = nodes.t0 + T * (lay.breaks[k] + lay.mesh.fractions[k] * (fine.tau + 1) / 2)
+        fine_args.append((support @ Ix_f.T, np.clip(Uf, pr.u_lb[:, None], pr.u_ub[:, None]), tf_k))
+        off += g.n
+    n_fine = sum(a[2].size for a in fine_args)
+    F_all = np.array(pr.f_dynamics.map(n_fine)(
+        np.hstack([a[0] for a in fine_args]), np.hstack([a[1] for a in fine_args]),
+        np.repeat(nodes.p.reshape(-1, 1), n_fine, axis=1), np.concatenate([a[2] for a in fine_args])[None, :]))
+    F_at = np.cumsum([0] + [a[2].size for a in fine_args])
+    off = 0
     for k, g in enumerate(lay.gm):
         fine = gauss_matrices(g.n + 1)
         support = nodes.X[:, lay.start[k]:lay.start[k] + g.n + 1]
         U_k = nodes.U[:, off:off + g.n]
-        tau_b, Ix_f, Iu_f, Ix_b, Iu_b = _check_points(g.n, bound_samples)
-        Xf = support @ Ix_f.T
-        Uf = U_k @ Iu_f.T if pr.nu else np.zeros((0, fine.n))
-        Uf = np.clip(Uf, pr.u_lb[:, None], pr.u_ub[:, None])
+        tau_b, _, _, Ix_b, Iu_b = _check_points(g.n, bound_samples)
+        Xf, Uf, _ = fine_args[k]
         a, frac = lay.breaks[k], lay.mesh.fractions[k]
-        tf_k = nodes.t0 + T * (a + frac * (fine.tau + 1) / 2)
-        P = np.repeat(nodes.p.reshape(-1, 1), fine.n, axis=1)
-        F = np.array(fun.map(fine.n)(Xf, Uf, P, tf_k.reshape(1, -1)))
+        F = F_all[:, F_at[k]:F_at[k + 1]]
         h2 = T * frac / 2
         x_int = support[:, [0]] + h2 * F @ fine.integration.T
         x_end = support[:, 0] + h2 * F @ fine.w
