@@ -259,3 +259,17 @@ def test_mount_warns_about_a_typo_once_with_the_arm_files_line(write_urdf, tmp_p
     assert main(_spatial_argv(arm, tmp_path / "s.urdf", "--continuous-as-revolute")) == 0
     about = [str(w.message) for w in recwarn if issubclass(w.category, UnknownElementWarning)]
     assert len(about) == 1 and about[0].startswith(f"{arm}: ") and "<axs> in joint 'j1'" in about[0]
+
+
+def test_a_held_jaw_as_end_effector_is_named_with_the_link_that_carries_it(erd_robots_dir, tmp_path, capsys):
+    # trial 3, findings 9 and 10: the Z1's default end effector is the jaw that --fixed-joint holds,
+    # and the jaw is no part of the base body
+    out = tmp_path / "z1.urdf"
+    assert main(["mount", str(erd_robots_dir / "z1_description/urdf/z1.urdf"), "--base-mass", "300",
+                 "--base-inertia", "50", "50", "50", "--mount-xyz", "0", "0", "0.5", "--spatial",
+                 "--fixed-joint", "jointGripper", "-o", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "end effector 'gripperMover' hangs from held joint 'jointGripper'" in printed
+    assert "set ee_frame = 'gripperStator'" in printed
+    assert "held joint(s)" not in printed  # the jaw rides on the arm, not on the bus
+    assert load_servicer(out, ee_frame="gripperStator").ee_frame == "gripperStator"

@@ -9,8 +9,13 @@ it before it is written.
 from __future__ import annotations
 
 import argparse
+from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 from ._common import angle_rad
+
+if TYPE_CHECKING:
+    from ..model import ServicerModel
 
 __all__ = ["add_parser", "run"]
 
@@ -125,11 +130,17 @@ def run(args: argparse.Namespace) -> int:
         f"({', '.join(servicer.arm_joint_names)}), nq={servicer.nq}, nv={servicer.nv}, "
         f"end effector {servicer.ee_frame!r}"
     )
+    carrier = _held_carrier(servicer, report.held_joints)
+    if carrier is not None:
+        joint, link = carrier
+        print(f"the end effector {servicer.ee_frame!r} hangs from held joint {joint!r} (a jaw or finger that no "
+              f"longer moves); for the link that carries it, set ee_frame = {link!r} in the problem file's [model]")
     for name, (lower, upper, from_file) in report.revolute_from_continuous.items():
         source = "its URDF <limit>" if from_file else "no lower/upper in the URDF: the default"
         print(f"continuous joint {name!r} written as revolute in [{lower:.6g}, {upper:.6g}] rad ({source})")
     mass_kg, com_m, inertia = servicer.rigid_base_inertia()
-    held = len(report.held_joints)
+    # (only held joints between the bus and the first arm joint add to it; a held jaw moves with the arm)
+    held = len(_held_on_base(servicer, report.held_joints))
     print(
         f"rigid base body: {mass_kg:.6g} kg (the {args.base_mass:g} kg bus with every link fixed to it"
         + (f", among them the links of {held} held joint(s)" if held else "")
@@ -137,3 +148,36 @@ def run(args: argparse.Namespace) -> int:
         f"diag ({', '.join(f'{v:.4g}' for v in inertia.diagonal())}) kg m^2"
     )
     return 0
+
+
+def _held_carrier(servicer: "ServicerModel", held: Mapping[str, float]) -> tuple[str, str] | None:
+    """The held joint nearest the base between the end effector and the arm, and the link it hangs from.
+
+    The default end effector is the leaf with the most movable joints above it; with a
+    gripper held, that can be a jaw (Unitree Z1: ``gripperMover`` on ``jointGripper``).
+    """
+    import pinocchio as pin
+
+    from .._frames import find_frame_id
+
+    model = servicer.model
+    fid = find_frame_id(model, servicer.ee_frame)
+    found = None
+    while fid is not None and fid > 0:
+        frame = model.frames[fid]
+        if frame.type == pin.FrameType.JOINT:
+            break  # a movable joint: what hangs below it moves with the arm
+        parent = int(frame.parentFrame)
+        if frame.type == pin.FrameType.FIXED_JOINT and frame.name in held:
+            found = (frame.name, model.frames[parent].name)
+        fid = parent
+    return found
+
+
+def _held_on_base(servicer: "ServicerModel", held: Mapping[str, float]) -> list[str]:
+    """The held joints whose links are welded to the base body (not carried by an arm joint)."""
+    from .._frames import find_frame_id
+
+    model = servicer.model
+    ids = {name: find_frame_id(model, name) for name in held}
+    return [name for name, fid in ids.items() if fid is not None and int(model.frames[fid].parentJoint) == 1]
