@@ -325,3 +325,20 @@ def test_an_unphysical_link_that_moves_with_the_arm_is_still_refused(write_urdf,
     with pytest.raises(UrdfError, match=r"link 'antenna'.*negative principal moment"):
         mount_arm(arm, BASE_MASS_KG, BASE_INERTIA, (0, 0, 0), out_path=tmp_path / "s.urdf")
     assert not (tmp_path / "s.urdf").exists()
+
+
+def test_a_joint_whose_limits_leave_one_position_is_held_there(write_urdf, tmp_path):
+    # Centauro's wheels: revolute, no lower/upper, so [0, 0] by the URDF specification
+    wheel = ('<joint name="wheel" type="revolute"><parent link="fore"/><child link="rim"/>'
+             '<origin xyz="0.4 0 0"/><axis xyz="0 0 1"/><limit effort="5" velocity="1"/></joint>')
+    arm = write_urdf(_planar_arm(extra=f'<link name="rim">{_inertial(0.5, 0.01)}</link>' + wheel))
+    with pytest.raises(UrdfError, match="joint 'wheel'.*lower = upper = 0.*cannot move"):
+        load_servicer(arm)  # as a servicer file: refused, with the fix named
+    with pytest.warns(UserWarning, match="limits leave one position.*'wheel' at 0"):
+        out = mount_arm(arm, 100.0, (10, 10, 10), (0, 0, 0), out_path=tmp_path / "s.urdf")
+    servicer = load_servicer(out)
+    assert servicer.arm_joint_names == ("j1", "j2")
+    assert _total_mass(servicer.model) == pytest.approx(100.0 + 3.0 + 2.0 + 2.0 + 0.5)
+    with pytest.raises(UrdfError, match="joint 'wheel'.*cannot move, so it cannot be an arm joint"):
+        mount_arm(arm, 100.0, (10, 10, 10), (0, 0, 0), out_path=tmp_path / "t.urdf", arm_joints=["j1", "wheel"])
+    assert not (tmp_path / "t.urdf").exists()

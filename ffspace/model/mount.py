@@ -441,7 +441,8 @@ mesh_dirs, fixed_joints, arm_joints, continuous_as_revolute
             raise ModelError(f"servicer base size {size.tolist()} m: every side must be positive")
 
     # structure now; physics once it is known which links the held joints weld to the base
-    tree = _parse_tree(arm_urdf)
+    stuck: dict[str, float] = {}  # joints whose limits leave one position (Centauro's wheels)
+    tree = _parse_tree(arm_urdf, stuck=stuck)
     for joint in tree.joints:
         if joint.type in ("planar", "floating"):
             raise UrdfError(
@@ -465,6 +466,16 @@ mesh_dirs, fixed_joints, arm_joints, continuous_as_revolute
                                 f"no movable joint of that name to keep; movable joints: {', '.join(movable)}")
             if name in held:
                 raise UrdfError(arm_urdf, f"joint {name!r}", "both kept (arm joint) and held fixed")
+            if name in stuck:
+                raise UrdfError(arm_urdf, f"joint {name!r}",
+                                f"limit lower = upper = {stuck[name]:g}: the joint cannot move, so it cannot "
+                                "be an arm joint")
+    auto = {name: value for name, value in stuck.items() if name not in held}
+    if auto:
+        warnings.warn(f"{arm_urdf}: joint(s) whose limits leave one position (lower = upper), held fixed there: "
+                      + ", ".join(f"{name!r} at {value:g}" for name, value in auto.items()), stacklevel=3)
+        held.update(auto)
+    if arm_joints is not None:
         held.update({name: 0.0 for name in movable if name not in arm_joints and name not in held})
     if not set(movable) - set(held):
         raise UrdfError(arm_urdf, "<robot>", "no movable joint: there is no arm to mount")

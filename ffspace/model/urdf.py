@@ -306,8 +306,12 @@ def _check_no_xacro(path: Path, root: ET.Element) -> None:
                 )
 
 
-def _parse_tree(path: str | Path) -> _Tree:
-    """Read and check the structure of a URDF file; raise :class:`UrdfError`."""
+def _parse_tree(path: str | Path, stuck: dict[str, float] | None = None) -> _Tree:
+    """Read and check the structure of a URDF file; raise :class:`UrdfError`.
+
+    ``stuck``: a revolute or prismatic joint with ``lower == upper`` is refused, unless this
+    dict is given; it is then recorded there (name -> its one position) for the caller to hold.
+    """
     path = Path(path)
     if not path.exists():
         raise UrdfError(path, None, "file not found")
@@ -374,7 +378,7 @@ def _parse_tree(path: str | Path) -> _Tree:
         if jtype in ("revolute", "continuous", "prismatic", "planar"):
             if np.linalg.norm(axis) < 1e-9:
                 raise UrdfError(path, where, "joint axis is the zero vector")
-        _check_limits(path, where, jtype, elem)
+        _check_limits(path, where, jtype, elem, stuck)
         joints.append(
             _Joint(name, jtype, ends["parent"], ends["child"], xyz, rpy, axis, _element_line(elem))
         )
@@ -417,7 +421,8 @@ def _parse_tree(path: str | Path) -> _Tree:
     return tree
 
 
-def _check_limits(path: Path, where: str, jtype: str, elem: ET.Element) -> None:
+def _check_limits(path: Path, where: str, jtype: str, elem: ET.Element,
+                  stuck: dict[str, float] | None = None) -> None:
     # The URDF specification (and urdfdom, which Pinocchio uses) requires a
     # <limit> with effort and velocity on revolute and prismatic joints;
     # urdfdom rejects the file with only a console message otherwise.
@@ -442,7 +447,9 @@ def _check_limits(path: Path, where: str, jtype: str, elem: ET.Element) -> None:
         lower, upper = values.get("lower", 0.0), values.get("upper", 0.0)
         if lower > upper:
             raise UrdfError(path, where, f"limit lower={lower:g} is above upper={upper:g}")
-        if lower == upper:
+        if lower == upper and stuck is not None:
+            stuck[elem.get("name", "")] = lower  # the caller holds it there (ffspace mount)
+        elif lower == upper:
             raise UrdfError(
                 path,
                 where,
