@@ -41,29 +41,81 @@ def ik_joint_guess(servicer: ServicerModel, q_start: np.ndarray, position: np.nd
     -------
     numpy.ndarray
         One position per arm joint (the start values where the joint cannot move).
+
+    Notes
+    -----
+    From the initial joints first; when that does not reach the target (another
+    branch, a joint limit in the way), from random joints inside the limits, keeping
+    the solution nearest the initial joints; if none reaches it, the closest.
     """
     model = servicer.model
     data = model.createData()
-    fid = servicer.ee_frame_id
-    dims = len(position)
     joints = [model.joints[j] for j in servicer.arm_joint_ids]
     movable = [i for i, jm in enumerate(joints) if jm.nq == jm.nv == 1]
     idx_q = np.array([joints[i].idx_q for i in movable], dtype=int)
-    idx_v = np.array([joints[i].idx_v for i in movable], dtype=int)
-    q = np.array(q_start, dtype=float)
-    for _ in range(iterations):
+    lo_m, hi_m = np.asarray(lo, dtype=float)[movable], np.asarray(hi, dtype=float)[movable]
+
+    def solve_from(q: np.ndarray) -> tuple[np.ndarray, float]:
+        return _damped_newton(servicer, data, q, position, idx_q, lo_m, hi_m, rotation, iterations)
+
+    q0 = np.array(q_start, dtype=float)
+    best_q, best_err = solve_from(q0.copy())
+    if best_err > _CONVERGED:
+        # the initial joints lead to a local minimum (another branch, a joint limit): random
+        # starts inside the limits, the converged solution nearest the initial joints kept
+        # (TIAGo Pro: from its start 5 cm and 3 deg off, reachable to 1e-12 from others)
+        rng = np.random.default_rng(0)
+        span_lo, span_hi = np.maximum(lo_m, -np.pi), np.minimum(hi_m, np.pi)
+        span_lo, span_hi = np.minimum(span_lo, span_hi), np.maximum(span_lo, span_hi)
+        found: list[np.ndarray] = []
+        for _ in range(_RANDOM_STARTS):
+            q = q0.copy()
+            q[idx_q] = rng.uniform(span_lo, span_hi)
+            q, err = solve_from(q)
+            if err < best_err and not found:
+                best_q, best_err = q, err
+            if err <= _CONVERGED:
+                found.append(q)
+                if len(found) >= _KEEP_CONVERGED:
+                    break
+        if found:
+            best_q = min(found, key=lambda q: float(np.linalg.norm(q[idx_q] - q0[idx_q])))
+    q = best_q
+    return np.array([q[jm.idx_q] if jm.nq == 1 else np.arctan2(q[jm.idx_q + 1], q[jm.idx_q]) for jm in joints])
+
+
+#: Pose error (m and rad, 2-norm) below which an IK solution counts as reaching the target.
+_CONVERGED = 1e-6
+
+#: Random starts tried when the initial joints do not reach the target, and converged
+#: solutions collected among them before the one nearest the initial joints is taken.
+_RANDOM_STARTS = 30
+_KEEP_CONVERGED = 4
+
+
+def _damped_newton(servicer: ServicerModel, data: pin.Data, q: np.ndarray, position: np.ndarray,
+                   idx_q: np.ndarray, lo: np.ndarray, hi: np.ndarray, rotation: np.ndarray | None,
+                   iterations: int) -> tuple[np.ndarray, float]:
+    """Damped least-squares steps from ``q`` (modified in place); the result and its pose error."""
+    model = servicer.model
+    fid = servicer.ee_frame_id
+    dims = len(position)
+    idx_v = np.array([model.joints[j].idx_v for j in servicer.arm_joint_ids
+                      if model.joints[j].nq == model.joints[j].nv == 1], dtype=int)
+    err_norm = np.inf
+    for _ in range(iterations + 1):
         pin.forwardKinematics(model, data, q)
         placement = pin.updateFramePlacement(model, data, fid)
         errors = [np.asarray(position, dtype=float) - placement.translation[:dims]]
         if rotation is not None:
             errors.append(placement.rotation @ pin.log3(placement.rotation.T @ rotation))
         err = np.concatenate(errors)
-        if np.linalg.norm(err) < 1e-9:
+        err_norm = float(np.linalg.norm(err))
+        if err_norm < 1e-9:
             break
         jac = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:, idx_v]
         jac = np.vstack([jac[:dims]] + ([jac[3:]] if rotation is not None else []))
         dq = jac.T @ np.linalg.solve(jac @ jac.T + 1e-4 * np.eye(jac.shape[0]), err)
         step = min(1.0, 0.5 / max(np.abs(dq).max(), 1e-12))
-        q[idx_q] = np.clip(q[idx_q] + step * dq, np.asarray(lo)[movable], np.asarray(hi)[movable])
-    out = np.array([q[jm.idx_q] if jm.nq == 1 else np.arctan2(q[jm.idx_q + 1], q[jm.idx_q]) for jm in joints])
-    return out
+        q[idx_q] = np.clip(q[idx_q] + step * dq, lo, hi)
+    return q, err_norm
