@@ -94,3 +94,23 @@ def test_an_end_effector_far_from_its_target_is_reported_and_no_tolerance_is_off
     checks.update(pinocchio_max_q_error=2e-5, pinocchio_max_v_error=1.1e-4, pinocchio_final_ee_error_m=1e-6)
     reason, advice = diagnose(sol, checks, tolerance=1e-5, max_mesh_iterations=12)
     assert "target" not in reason and "verify_tolerance = 0.0002" in advice[0]
+
+
+def test_stall_advice_names_only_what_the_problem_asks_and_no_finer_mesh():
+    from types import SimpleNamespace as NS
+
+    from ffspace.space.record import diagnose
+
+    # trial 4: a pose target (no attitude bound) that stalled; the re-simulation missed by 20.
+    # The advice named an attitude bound that was not there, then asked for a finer mesh
+    history = _history([2.3, 1.2, 7.5, 3.1, 1.2], [0.04, 0.5, 0.9, 1.3, 1.6])
+    ver = NS(verified=False, tolerances={"state": 1e-4, "path": 1e-5, "boundary": 1e-6}, max_state_error=20.0,
+             max_path_violation=0.0, max_boundary_violation=0.0, worst_time=2.65, worst_state="v:j7")
+    sol = NS(success=True, status="Solve_Succeeded; time limit reached", mesh_history=history, verification=ver)
+    reason, advice = diagnose(sol, {}, tolerance=1e-5, max_mesh_iterations=8,
+                              demands=["the end-effector target ([target])"])
+    assert "state error 20 > verify tolerance 0.0001 at t = 2.65 s in v:j7" in reason
+    assert "loosen the end-effector target ([target]), lengthen [time] tf" in advice[0]
+    assert not any("attitude bound" in line or "finer mesh" in line for line in advice)
+    _, advice = diagnose(sol, {}, tolerance=1e-5, max_mesh_iterations=8)
+    assert "more meshes are unlikely to help: lengthen [time] tf, start from a related solution" in advice[0]

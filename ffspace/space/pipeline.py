@@ -269,7 +269,12 @@ class SpaceSolution:
         if self.optimal:
             return None, []
         opts = self.bound.solver
-        return diagnose(self.solution, self.checks, opts.tolerance, opts.max_mesh_iterations)
+        constraints = self.bound.constraints
+        demands = [f"the attitude bound ([constraints] {key})" for key in ("attitude_final_max", "attitude_max")
+                   if getattr(constraints, key) is not None]
+        if self.bound.ee_target is not None:
+            demands.append("the end-effector target ([target])")
+        return diagnose(self.solution, self.checks, opts.tolerance, opts.max_mesh_iterations, demands)
 
     def trajectory(self) -> Trajectory:
         """The :class:`ffspace.trajectory.Trajectory` of the sampled motion."""

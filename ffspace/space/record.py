@@ -7,6 +7,7 @@ layer's job (:mod:`ffspace.results`).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -137,7 +138,7 @@ _NEAR_MISS = 1e-2
 _EE_MISS_M = 1e-2
 
 
-def _stalled(history: list[Any], tolerance: float) -> tuple[str, str] | None:
+def _stalled(history: list[Any], tolerance: float, demands: Sequence[str] = ()) -> tuple[str, str] | None:
     """A refinement that is not converging: the reason and the advice, or None.
 
     Stalled: four meshes or more, and the last three error estimates all above half the best
@@ -160,14 +161,15 @@ def _stalled(history: list[Any], tolerance: float) -> tuple[str, str] | None:
         reason += (f" while the objective rose on each refined mesh ({objectives[-4]:.4g} -> {objectives[-1]:.4g}): "
                    "each mesh's optimum exploits motion faster than it resolves, and the true optimum "
                    "costs more than any of them")
-    advice = ("more meshes are unlikely to help: loosen the attitude bound or the end-effector "
-              "target, lengthen [time] tf, or bound the joint rates ([bounds] rate) so the motion "
-              "cannot hide in fast flicks of light joints")
+    loosen = ", ".join([*demands, "lengthen [time] tf"])
+    advice = (f"more meshes are unlikely to help: {'loosen ' if demands else ''}{loosen}, start from a "
+              "related solution (ffspace solve --guess DIR), or bound the joint rates ([bounds] rate) so "
+              "the motion cannot hide in fast flicks of light joints")
     return reason, advice
 
 
-def diagnose(solution: Any, checks: dict[str, Any], tolerance: float, max_mesh_iterations: int
-             ) -> tuple[str | None, list[str]]:
+def diagnose(solution: Any, checks: dict[str, Any], tolerance: float, max_mesh_iterations: int,
+             demands: Sequence[str] = ()) -> tuple[str | None, list[str]]:
     """Why a solve is not optimal, and what to change: the ``reason`` and ``advice`` of solution.json.
 
     Parameters
@@ -180,6 +182,9 @@ def diagnose(solution: Any, checks: dict[str, Any], tolerance: float, max_mesh_i
         The mesh-refinement tolerance (``[solver] tolerance``).
     max_mesh_iterations
         The mesh-refinement cap (``[solver] max_mesh_iterations``).
+    demands
+        What the problem asks that could be loosened, as the user wrote it (e.g.
+        ``"the attitude bound ([constraints] attitude_final_max)"``); named in the advice.
 
     Returns
     -------
@@ -208,7 +213,7 @@ def diagnose(solution: Any, checks: dict[str, Any], tolerance: float, max_mesh_i
             advice.append("start from another guess (ffspace solve --guess DIR with a related solution) "
                           "or add a small effort term to the objective (e.g. '+ 0.01*effort')")
         return "; ".join(reasons), advice
-    stall = _stalled(history, tolerance)
+    stall = _stalled(history, tolerance, demands)
     if "time limit" in str(solution.status):
         error = f" (error estimate {last.error:.2g} > [solver] tolerance {tolerance:.2g})" if last is not None and \
             last.error > tolerance else ""
@@ -239,6 +244,8 @@ def diagnose(solution: Any, checks: dict[str, Any], tolerance: float, max_mesh_i
             parts.append(f"boundary violation {ver.max_boundary_violation:.2g} > {tol['boundary']:.2g}")
         if parts:
             reasons.append("the re-simulation under the solution's torques misses it: " + ", ".join(parts))
+        # (a stalled refinement or an error far beyond any tolerance: no finer mesh will close it)
+        if parts and not stall and ver.max_state_error <= _NEAR_MISS:
             advice.append("a finer mesh (lower [solver] tolerance, more max_mesh_iterations) usually closes "
                           "it; where torques saturate or chatter, add a small effort term or a torque-rate "
                           "penalty (objective '... + 1e-2*torque_rate'); [solver] verify_tolerance sets the "
@@ -261,8 +268,9 @@ def diagnose(solution: Any, checks: dict[str, Any], tolerance: float, max_mesh_i
         reasons.append(f"in the numeric-Pinocchio re-simulation the end effector ends {ee_miss:.3g} m from "
                        "the [target]")
         advice.append("the target may be out of the arm's reach from this start (the reach check before "
-                      "solving is only a necessary condition): try a nearer target, or find a configuration "
-                      "that reaches it and read its pose with ffspace eval")
+                      "solving is only a necessary condition), or the solve settled on a motion toward "
+                      "another arm configuration: solve a [final] joints target that reaches it (its pose: "
+                      "ffspace eval) and start from that (ffspace solve --guess DIR), or try a nearer target")
     if not reasons:
         return None, []
     return "; ".join(reasons), advice
