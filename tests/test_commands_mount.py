@@ -273,3 +273,16 @@ def test_a_held_jaw_as_end_effector_is_named_with_the_link_that_carries_it(erd_r
     assert "set ee_frame = 'gripperStator'" in printed
     assert "held joint(s)" not in printed  # the jaw rides on the arm, not on the bus
     assert load_servicer(out, ee_frame="gripperStator").ee_frame == "gripperStator"
+
+
+def test_a_tool_link_above_a_held_gripper_is_the_suggested_end_effector(erd_robots_dir, tmp_path, capsys):
+    # trial 4: TIAGo Pro's left arm, the rest of the robot held: the default end effector is a fingertip
+    arm_joints = [a for i in range(1, 8) for a in ("--arm-joint", f"arm_left_{i}_joint")]
+    out = tmp_path / "tiago_pro.urdf"
+    with pytest.warns(UserWarning):
+        assert main(["mount", str(erd_robots_dir / "tiago_pro_description/robots/tiago_pro.urdf"),
+                     "--base-mass", "300", "--base-inertia", "50", "50", "50", "--mount-xyz", "0", "0", "0.5",
+                     "--spatial", *arm_joints, "-o", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "end effector 'gripper_left_fingertip_left_link' hangs from held joint" in printed
+    assert "set ee_frame = 'arm_left_tool_link'" in printed

@@ -118,8 +118,15 @@ def test_boundary_outside_position_bounds(servicer):
         p.bind(servicer)
     # without a bound in the file the URDF limit is used (the paper's URDF: +-pi/2)
     p2 = parse_problem(_raw(initial={"joints": {"shoulder": 0.0, "elbow": -1.7}}))
-    with pytest.raises(ProblemFileError, match="initial.joints.elbow"):
+    with pytest.raises(ProblemFileError, match="initial.joints.elbow") as info:
         p2.bind(servicer)
+    assert "degrees" not in str(info.value)  # -1.7 deg would fit, but -1.7 rad is no slip of units
+    # trial 4: degrees written where radians go get the same hint as an attitude bound
+    p3 = parse_problem(_raw(final={"joints": {"shoulder": 30.0, "elbow": 0.0}}))
+    with pytest.raises(ProblemFileError, match=r"final.joints.shoulder: 30 rad is outside the joint's position "
+                                               r"bounds \[-1.5708, 1.5708\] rad; angles in a problem file are "
+                                               r"radians: if degrees were meant, 30 deg is 0.523599 rad"):
+        p3.bind(servicer)
 
 
 @pytest.mark.parametrize("changes, match", [

@@ -134,7 +134,7 @@ def run(args: argparse.Namespace) -> int:
     if carrier is not None:
         joint, link = carrier
         print(f"the end effector {servicer.ee_frame!r} hangs from held joint {joint!r} (a jaw or finger that no "
-              f"longer moves); for the link that carries it, set ee_frame = {link!r} in the problem file's [model]")
+              f"longer moves); for a link of the arm itself, set ee_frame = {link!r} in the problem file's [model]")
     for name, (lower, upper, from_file) in report.revolute_from_continuous.items():
         source = "its URDF <limit>" if from_file else "no lower/upper in the URDF: the default"
         print(f"continuous joint {name!r} written as revolute in [{lower:.6g}, {upper:.6g}] rad ({source})")
@@ -159,18 +159,29 @@ def _held_carrier(servicer: "ServicerModel", held: Mapping[str, float]) -> tuple
     import pinocchio as pin
 
     from .._frames import find_frame_id
+    from ..model.servicer import _EE_NAME_HINTS
 
     model = servicer.model
     fid = find_frame_id(model, servicer.ee_frame)
     found = None
+    above: list[str] = []  # the links between the held joint and the last movable one
     while fid is not None and fid > 0:
         frame = model.frames[fid]
         if frame.type == pin.FrameType.JOINT:
             break  # a movable joint: what hangs below it moves with the arm
         parent = int(frame.parentFrame)
         if frame.type == pin.FrameType.FIXED_JOINT and frame.name in held:
-            found = (frame.name, model.frames[parent].name)
+            found, above = (frame.name, model.frames[parent].name), []
+        elif frame.type == pin.FrameType.BODY and found is not None:
+            above.append(frame.name)
         fid = parent
+    if found is None:
+        return None
+    # a tool link on the way (TIAGo Pro's arm_left_tool_link, above the gripper) says more than the carrier
+    for hint in (*_EE_NAME_HINTS, "tool"):
+        named = [link for link in [found[1], *above] if hint in link.lower()]
+        if named:
+            return found[0], named[0]
     return found
 
 

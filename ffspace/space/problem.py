@@ -452,9 +452,20 @@ class SpaceProblem:
         for side, values in (("initial", initial_joints), ("final", final_joints)):
             for i, name in enumerate(joints):
                 if name in values and not lo[i] <= values[name] <= hi[i]:
+                    shortname = servicer.model.joints[servicer.arm_joint_ids[i]].shortname()
+                    prismatic = shortname in ("JointModelPX", "JointModelPY", "JointModelPZ") or \
+                        "Prismatic" in shortname
+                    unit = "m" if prismatic else "rad"
+                    # (degrees written as radians, the likeliest slip: said when the value is over
+                    # half a turn and would fit as degrees)
+                    hint = ("; angles in a problem file are radians: if degrees were meant, "
+                            f"{values[name]:g} deg is {math.radians(values[name]):.6g} rad"
+                            if not prismatic and abs(values[name]) > math.pi
+                            and lo[i] <= math.radians(values[name]) <= hi[i] else "")
                     raise ProblemFileError(
                         self.path, f"{side}.joints.{name}",
-                        f"{values[name]:g} rad is outside the joint's position bounds [{lo[i]:g}, {hi[i]:g}] rad")
+                        f"{values[name]:g} {unit} is outside the joint's position bounds "
+                        f"[{lo[i]:g}, {hi[i]:g}] {unit}{hint}")
         rate = np.array([self.rate_bounds.get(j, math.inf) for j in joints])
         q_arm0 = np.array([initial_joints[j] for j in joints])
         v_arm0 = np.array([self.initial.get("joint_rates", {}).get(j, 0.0) for j in joints])
