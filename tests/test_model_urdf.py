@@ -214,6 +214,8 @@ def test_inertial_element_line_is_reported(write_urdf):
 
 
 def test_inertia_with_a_negative_moment(write_urdf):
+    # (a micrometre's radius of gyration is the floor: -1e-10 kg m^2 on 1 kg is no round-off)
+    _raises(write_urdf(_chain(_inertial(ixx="-1e-10", iyy="0", izz="0"))), "link 'l2'", "negative principal moment")
     err = _raises(
         write_urdf(_chain(_inertial(ixx="-0.1"))), "link 'l2'", "negative principal moment"
     )
@@ -227,6 +229,10 @@ def test_inertia_with_a_negative_moment(write_urdf):
     _inertial(ixx="1", iyy="1", izz="2", ixy="1"),  # rank 2 (0, 2, 2): a thin rod
     _inertial(ixx="0", iyy="0", izz="0"),  # a point mass
     _inertial(ixx="0", iyy="0.1", izz="0.1"),  # a rod along x
+    # a point mass with round-off (trial 4: iCub's links, moments -2.4e-35, 0, 2.4e-35 and
+    # -1.4e-20, 0, 1.4e-20 kg m^2 were "repaired" with a warning each)
+    _inertial(ixx="0", iyy="0", izz="0", ixy="2.41e-35"),
+    _inertial(mass="0.2675", ixx="1e-20", iyy="0", izz="0", ixy="1.0e-20"),
 ])
 def test_semidefinite_inertias_are_physical(write_urdf, inertial):
     validate_urdf(write_urdf(_chain(inertial)))

@@ -58,6 +58,10 @@ MOVABLE_JOINT_TYPES: tuple[str, ...] = tuple(t for t in JOINT_TYPES if t != "fix
 #: (rods, plates) sit on the boundary, so an exact test would reject them.
 TRIANGLE_RTOL: float = 1e-2
 
+#: A radius of gyration below this (m) is a point mass's: moments under mass times its
+#: square are taken as zero by the physics checks.
+_NEGLIGIBLE_GYRATION_M: float = 1e-6
+
 #: Child elements the URDF specification (wiki.ros.org/urdf/XML) defines for
 #: each element ffspace reads; any other child is warned about (a typo such as
 #: ``<axs>`` would otherwise be ignored: the joint turns about x, the default).
@@ -257,12 +261,15 @@ def _check_inertial(path: Path, where: str, inertial: _Inertial) -> None:
             "(a massless frame has no <inertial>, or all-zero mass and inertia)",
         )
     moments = np.linalg.eigvalsh(inertial.inertia)  # ascending
-    largest = max(abs(moments[-1]), np.finfo(float).tiny)
+    # (moments below the mass times a micrometre squared are a point mass's zeros: iCub's
+    # point-mass links give -2.4e-35 and 2.4e-35, round-off of nothing)
+    negligible = inertial.mass_kg * _NEGLIGIBLE_GYRATION_M**2
+    largest = max(abs(moments[-1]), negligible, np.finfo(float).tiny)
     body = f"mass {inertial.mass_kg:g} kg, principal moments {_fmt(moments)} kg m^2"
     # Positive semi-definite is physical: a point mass (all zero), a thin rod
     # (one zero moment).  Round-off of a file's digits may leave a zero moment
     # a hair below zero; anything clearly negative is not a body's.
-    if moments[0] < -_PD_RTOL * largest:
+    if moments[0] < -max(_PD_RTOL * largest, negligible):
         raise UrdfError(
             path,
             where,
@@ -271,7 +278,7 @@ def _check_inertial(path: Path, where: str, inertial: _Inertial) -> None:
             "a point mass: all six entries 0)",
         )
     i1, i2, i3 = np.maximum(moments, 0.0)
-    if i1 + i2 < i3 * (1.0 - TRIANGLE_RTOL):
+    if i3 > negligible and i1 + i2 < i3 * (1.0 - TRIANGLE_RTOL):
         raise UrdfError(
             path,
             where,
