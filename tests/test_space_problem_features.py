@@ -106,6 +106,9 @@ def test_planar_end_effector_target_is_reached(paper_context):
         result = solve(problem.with_solver(formulation=formulation), context=paper_context)
         assert result.optimal, result.record()["reason"]
         np.testing.assert_allclose(result.motion.ee_xy[-1], target_xy, atol=1e-6)
+        # solution.json says how far it ended from the target (trial 4: only spatial bases did)
+        error = result.record()["checks"]["final_ee_error_m"]
+        assert error == pytest.approx(np.linalg.norm(result.motion.ee_xy[-1] - target_xy)) and error < 1e-6
 
 
 def test_keep_out_sphere_is_avoided(paper_context):

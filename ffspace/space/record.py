@@ -264,9 +264,11 @@ def diagnose(solution: Any, checks: dict[str, Any], tolerance: float, max_mesh_i
             advice.append(f"an error of {worst:.2g} is no tolerance question: the torques do not produce this "
                           "motion; see the other reasons")
     ee_miss = checks.get("pinocchio_final_ee_error_m") if checks else None
+    where = "in the numeric-Pinocchio re-simulation"
+    if ee_miss is None and checks:
+        ee_miss, where = checks.get("final_ee_error_m"), "in the solution"  # a planar base
     if ee_miss is not None and ee_miss > _EE_MISS_M:
-        reasons.append(f"in the numeric-Pinocchio re-simulation the end effector ends {ee_miss:.3g} m from "
-                       "the [target]")
+        reasons.append(f"{where} the end effector ends {ee_miss:.3g} m from the [target]")
         advice.append("the target may be out of the arm's reach from this start (the reach check before "
                       "solving is only a necessary condition), or the solve settled on a motion toward "
                       "another arm configuration: solve a [final] joints target that reaches it (its pose: "

@@ -44,6 +44,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from ...dynamics import SymbolicDynamics
     from ...dynamics.coordinates import PlanarCoordinates
     from ...model import ServicerModel
+    from ...ocp import Solution
+    from ..motion import Motion
     from ..problem import BoundProblem
 
 __all__ = ["PlanarFormulation", "rest_to_rest_blend", "initial_full_state"]
@@ -196,6 +198,22 @@ class PlanarFormulation(Formulation):
         """The sampled motion in minimal coordinates, with reaction moments and end-effector path."""
         q, v = space_ocp.data["to_full"](t, xs)
         return evaluate_motion(self.coords, self.servicer.ee_frame, t, q, v, us, label=label)
+
+    def check(self, space_ocp: SpaceOCP, solution: Solution, motion: Motion) -> dict[str, Any]:
+        """With an end-effector target: how far the sampled motion's end effector ends from it.
+
+        Returns
+        -------
+        dict
+            ``final_ee_error_m`` (inertial x-y distance at tf, m) when the problem has a
+            ``[target]``; empty otherwise.  The re-simulation is the optimiser's own.
+        """
+        target = space_ocp.bound.ee_target
+        if target is None:
+            return {}
+        assert isinstance(motion, PlanarMotion)  # this formulation's own motion()
+        error = float(np.linalg.norm(motion.ee_xy[-1] - np.asarray(target.position, dtype=float)[:2]))
+        return {"final_ee_error_m": error}
 
     def record(self, space_ocp: SpaceOCP) -> dict[str, Any]:
         """``base_kind`` and ``formulation``."""
