@@ -187,7 +187,8 @@ def _no_leftovers(folder: Path, expected: set[str]):
 
 def test_out_of_plane_arm_on_planar_base(erd_arm_urdfs, tmp_path):
     out = tmp_path / "ur5_planar.urdf"
-    with pytest.raises(ModelError, match="would not load.*shoulder_lift_joint.*rotates about"):
+    with pytest.raises(ModelError, match=r"ur5_planar.urdf not written: the mounted servicer would not load.*"
+                                         r"shoulder_lift_joint.*rotates about.*--mount-rpy"):
         mount_arm(erd_arm_urdfs["ur5"], BASE_MASS_KG, BASE_INERTIA, (0.5, 0, 0),
                   base_kind="planar", out_path=out)
     _no_leftovers(tmp_path, set())

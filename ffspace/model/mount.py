@@ -638,7 +638,7 @@ def _write_checked(out_path: Path, out_dir: Path, text: str) -> None:
                 load_servicer(tmp_path)
         except FFSpaceError as exc:
             message = str(exc).replace(str(tmp_path), str(out_path))
-            raise ModelError(f"the mounted servicer would not load: {message}") from None
+            raise ModelError(f"{out_path} not written: the mounted servicer would not load: {message}") from None
 
     try:
         atomic_write_text(out_dir / out_path.name, lambda stream: stream.write(text), check=check,

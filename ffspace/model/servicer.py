@@ -302,7 +302,8 @@ def _check_planar(model: pin.Model, path: Path) -> None:
             if not ok:
                 raise ModelError(
                     f"{path}: joint {model.names[j]!r} {what} at the neutral "
-                    f"configuration; {need} (load this arm on a spatial base instead)"
+                    f"configuration; {need} (load this arm on a spatial base instead, or mount it turned so that "
+                    "its axes are along z: ffspace mount --mount-rpy)"
                 )
 
 
