@@ -110,6 +110,16 @@ def test_spatial_base_keys_are_refused_for_a_planar_base_with_the_planar_keys(se
     assert parse_problem(_raw(target={"ee_position": [1.0, 0.5]})).bind(servicer).ee_target is not None
 
 
+def test_a_joint_rate_bound_for_every_joint_is_one_number(servicer):
+    # trial 4 (and 3): rate = 1.0 was refused though torque_rate = 1.0 is the documented form
+    bound = parse_problem(_raw(bounds={"torque": {"shoulder": 3, "elbow": 3}, "rate": 1.5})).bind(servicer)
+    assert list(bound.rate_max) == [1.5, 1.5]
+    mixed = parse_problem(_raw(bounds={"torque": {"shoulder": 3, "elbow": 3}, "rate": {"elbow": 0.5}})).bind(servicer)
+    assert list(mixed.rate_max) == [math.inf, 0.5]
+    with pytest.raises(ProblemFileError, match=r"bounds.rate: needs a positive bound \(rad/s\), got -1"):
+        parse_problem(_raw(bounds={"rate": -1.0}))
+
+
 def test_boundary_outside_position_bounds(servicer):
     raw = _raw(initial={"joints": {"shoulder": 2.0, "elbow": 0.0}},
                bounds={"torque": {"shoulder": 3, "elbow": 3}, "position": {"shoulder": ["-pi/2", "pi/2"]}})

@@ -30,6 +30,7 @@ __all__ = [
     "BaselineOptions",
     "BoundProblem",
     "ConstraintOptions",
+    "EVERY_JOINT",
     "KeepOutSphere",
     "NLP_SOLVERS",
     "EETarget",
@@ -39,6 +40,9 @@ __all__ = [
     "PLANAR_BASE_TWIST_KEYS",
     "SPATIAL_BASE_POSE_KEYS",
 ]
+
+#: The key of a bound table that stands for every joint not named (``rate = 2.0`` in a file).
+EVERY_JOINT = "*"
 
 #: Keys of the planar base pose (CM position and attitude, inertial frame): m, m, rad.
 PLANAR_BASE_POSE_KEYS = ("x", "y", "theta")
@@ -287,7 +291,8 @@ class SpaceProblem:
     position_bounds
         ``{joint: (lo, hi)}``, rad.
     rate_bounds
-        ``{joint: max_abs}``, rad/s.
+        ``{joint: max_abs}``, rad/s; the key :data:`EVERY_JOINT` (``"*"``) bounds every
+        joint not named (``[bounds] rate = 2.0``).
     torque_rate_bounds
         Joint torque rate limits, N m / s (``[bounds] torque_rate``): one value
         for every joint ``(r,)``, one per arm joint in the URDF's (Pinocchio)
@@ -466,7 +471,8 @@ class SpaceProblem:
                         self.path, f"{side}.joints.{name}",
                         f"{values[name]:g} {unit} is outside the joint's position bounds "
                         f"[{lo[i]:g}, {hi[i]:g}] {unit}{hint}")
-        rate = np.array([self.rate_bounds.get(j, math.inf) for j in joints])
+        every = self.rate_bounds.get(EVERY_JOINT, math.inf)
+        rate = np.array([self.rate_bounds.get(j, every) for j in joints])
         q_arm0 = np.array([initial_joints[j] for j in joints])
         v_arm0 = np.array([self.initial.get("joint_rates", {}).get(j, 0.0) for j in joints])
         q_armf = np.array([final_joints.get(j, math.nan) for j in joints])
@@ -486,7 +492,7 @@ class SpaceProblem:
         tables = [(f"{side}.{key}", getattr(self, side).get(key, {}))
                   for side in ("initial", "final") for key in ("joints", "joint_rates")]
         tables += [("bounds.torque", self.torque_bounds), ("bounds.position", self.position_bounds),
-                   ("bounds.rate", self.rate_bounds)]
+                   ("bounds.rate", {k: v for k, v in self.rate_bounds.items() if k != EVERY_JOINT})]
         if isinstance(self.torque_rate_bounds, Mapping):
             tables.append(("bounds.torque_rate", self.torque_rate_bounds))
         for where, table in tables:

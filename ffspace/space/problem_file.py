@@ -25,7 +25,7 @@ The schema (all tables but ``[model]``, ``[time]``, ``[initial]`` and
                  base: the end-effector pose at tf, world frame; [final] joints
                  may then be partial or absent)
     [bounds]     torque = {joint = max_abs}; position = {joint = [lo, hi]};
-                 rate = {joint = max_abs}; torque_rate = r (N m / s, every joint),
+                 rate = r (rad/s, every joint) or {joint = max_abs}; torque_rate = r (N m / s, every joint),
                  [r1, r2, ...] (one per arm joint, URDF joint order) or {joint = r}
     [solver]     formulation = "reduced" | "full"; nlp_solver; tolerance;
                  intervals; degree; max_mesh_iterations; verify_tolerance;
@@ -51,6 +51,7 @@ from ..errors import ChoiceError, ModelError, ProblemFileError
 from .objectives import ObjectiveSpec, parse_objective
 from .problem import (
     BACKENDS,
+    EVERY_JOINT,
     NLP_SOLVERS,
     PLANAR_BASE_POSE_KEYS,
     PLANAR_BASE_TWIST_KEYS,
@@ -261,10 +262,14 @@ def parse_problem(raw: dict, path: Path | None = None, base_dir: Path | None = N
     for name, value in torque.items():
         if value <= 0:
             raise ProblemFileError(path, f"bounds.torque.{name}", f"needs a positive bound (N m), got {value:g}")
-    rate = _numbers(bounds.get("rate", {}), path, "bounds.rate")
+    if isinstance(bounds.get("rate"), (int, float)) and not isinstance(bounds.get("rate"), bool):
+        rate = {EVERY_JOINT: float(bounds["rate"])}  # one bound for every joint, as torque_rate takes
+    else:
+        rate = _numbers(bounds.get("rate", {}), path, "bounds.rate")
     for name, value in rate.items():
         if value <= 0:
-            raise ProblemFileError(path, f"bounds.rate.{name}", f"needs a positive bound (rad/s), got {value:g}")
+            where = "bounds.rate" if name == EVERY_JOINT else f"bounds.rate.{name}"
+            raise ProblemFileError(path, where, f"needs a positive bound (rad/s), got {value:g}")
     position: dict[str, tuple[float, float]] = {}
     if not isinstance(bounds.get("position", {}), dict):
         raise ProblemFileError(path, "bounds.position", "expected a table {joint = [lower, upper]}")
