@@ -114,3 +114,8 @@ def test_stall_advice_names_only_what_the_problem_asks_and_no_finer_mesh():
     assert not any("attitude bound" in line or "finer mesh" in line for line in advice)
     _, advice = diagnose(sol, {}, tolerance=1e-5, max_mesh_iterations=8)
     assert "more meshes are unlikely to help: lengthen [time] tf, start from a related solution" in advice[0]
+    # the end effector's miss after a stall is named, but the reach is not blamed
+    reason, advice = diagnose(sol, {"pinocchio_final_ee_error_m": 0.377}, tolerance=1e-5, max_mesh_iterations=8,
+                              demands=["the end-effector target ([target])"])
+    assert "the end effector ends 0.377 m from the [target]" in reason
+    assert not any("reach" in line for line in advice)

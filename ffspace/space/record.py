@@ -269,6 +269,8 @@ def diagnose(solution: Any, checks: dict[str, Any], tolerance: float, max_mesh_i
         ee_miss, where = checks.get("final_ee_error_m"), "in the solution"  # a planar base
     if ee_miss is not None and ee_miss > _EE_MISS_M:
         reasons.append(f"{where} the end effector ends {ee_miss:.3g} m from the [target]")
+    # (after a stalled refinement the miss is the unresolved motion's, not the target's fault)
+    if ee_miss is not None and ee_miss > _EE_MISS_M and not stall:
         advice.append("the target may be out of the arm's reach from this start (the reach check before "
                       "solving is only a necessary condition), or the solve settled on a motion toward "
                       "another arm configuration: solve a [final] joints target that reaches it (its pose: "
