@@ -286,3 +286,50 @@ def test_a_tool_link_above_a_held_gripper_is_the_suggested_end_effector(erd_robo
     printed = capsys.readouterr().out
     assert "end effector 'gripper_left_fingertip_left_link' hangs from held joint" in printed
     assert "set ee_frame = 'arm_left_tool_link'" in printed
+
+
+def test_drop_rest_leaves_out_the_other_limbs(write_urdf, tmp_path, capsys):
+    # trials 2-4: "one arm" of a humanoid kept the rest of the robot welded to the bus
+    inertial = ('<inertial><origin xyz="{x} 0 0"/><mass value="{m}"/>'
+                '<inertia ixx="{i}" ixy="0" ixz="0" iyy="{i}" iyz="0" izz="{i}"/></inertial>')
+    limit = '<limit lower="-2" upper="2" effort="5" velocity="1"/>'
+    arm = write_urdf(
+        '<robot name="torso">'
+        f'<link name="root">{inertial.format(x=0, m=1, i=0.1)}</link>'
+        f'<link name="chest">{inertial.format(x=0, m=3, i=0.1)}</link>'
+        f'<link name="leg">{inertial.format(x=0.5, m=2, i=0.05)}</link>'
+        f'<link name="foot">{inertial.format(x=0.1, m=0.5, i=0.01)}</link>'
+        f'<link name="arm">{inertial.format(x=0.2, m=1, i=0.02)}</link>'
+        f'<link name="hand">{inertial.format(x=0.1, m=0.3, i=0.01)}</link>'
+        f'<joint name="waist" type="revolute"><parent link="root"/><child link="chest"/><axis xyz="0 0 1"/>{limit}'
+        '</joint>'
+        f'<joint name="hip" type="revolute"><parent link="root"/><child link="leg"/><axis xyz="0 0 1"/>{limit}'
+        '</joint><joint name="ankle" type="fixed"><parent link="leg"/><child link="foot"/></joint>'
+        f'<joint name="shoulder" type="revolute"><parent link="chest"/><child link="arm"/><axis xyz="0 1 0"/>'
+        f'{limit}</joint>'
+        f'<joint name="wrist" type="revolute"><parent link="arm"/><child link="hand"/><axis xyz="1 0 0"/>'
+        f'{limit}</joint></robot>', name="torso.urdf")
+    args = ["mount", str(arm), "--base-mass", "10", "--base-inertia", "1", "2", "2.5", "--mount-xyz", "0", "0", "0",
+            "--spatial", "--arm-joint", "shoulder", "--fixed-joint", "wrist"]
+    assert main([*args, "-o", str(tmp_path / "all.urdf")]) == 0
+    assert main([*args, "--drop-rest", "-o", str(tmp_path / "arm.urdf")]) == 0
+    printed = capsys.readouterr().out
+    assert "left out 2 link(s) of the rest of the robot (2.5 kg), --drop-rest" in printed
+    full, lean = load_servicer(tmp_path / "all.urdf"), load_servicer(tmp_path / "arm.urdf")
+    # the way to the arm (root, chest) and what it carries (arm, the held hand) stay; the leg and foot go
+    names = {f.name for f in lean.model.frames}
+    assert {"root", "chest", "arm", "hand"} <= names and not {"leg", "foot", "hip", "ankle"} & names
+    assert full.rigid_base_inertia()[0] == pytest.approx(10 + 1 + 3 + 2 + 0.5)
+    assert lean.rigid_base_inertia()[0] == pytest.approx(10 + 1 + 3)
+    assert lean.arm_joint_names == full.arm_joint_names == ("shoulder",)
+    # the arm sits where it did: the same end-effector placement at the same joint angle
+    import pinocchio as pin
+
+    placements = []
+    for servicer in (full, lean):
+        q = servicer.q_neutral()
+        q[-1] = 0.7
+        data = servicer.model.createData()
+        pin.framesForwardKinematics(servicer.model, data, q)
+        placements.append(data.oMf[servicer.ee_frame_id].homogeneous.copy())
+    assert np.allclose(*placements) and full.ee_frame == lean.ee_frame == "hand"

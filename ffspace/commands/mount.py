@@ -67,6 +67,9 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     parser.add_argument("--arm-joint", action="append", default=None, metavar="JOINT",
                         help="keep only these movable joints (repeatable), e.g. one arm of a humanoid; "
                              "every other movable joint is held at zero or at its --fixed-joint value")
+    parser.add_argument("--drop-rest", action="store_true",
+                        help="leave out the links that are neither on the way from the root to an arm joint nor "
+                             "carried by one (other limbs, head, wheels): without it they are welded to the base")
     parser.add_argument("--continuous-as-revolute", action="store_true",
                         help="write each continuous arm joint as revolute, with the URDF's <limit lower/upper> "
                              "or [-2 pi, 2 pi] (a spatial base needs revolute or prismatic arm joints)")
@@ -119,6 +122,7 @@ def run(args: argparse.Namespace) -> int:
         fixed_joints=dict(args.fixed_joint),
         arm_joints=args.arm_joint,
         continuous_as_revolute=args.continuous_as_revolute,
+        drop_rest=args.drop_rest,
     )
     with warnings.catch_warnings():
         # the copied elements were warned about with the arm file's lines, which the user edits
@@ -130,6 +134,9 @@ def run(args: argparse.Namespace) -> int:
         f"({', '.join(servicer.arm_joint_names)}), nq={servicer.nq}, nv={servicer.nv}, "
         f"end effector {servicer.ee_frame!r}"
     )
+    if report.dropped_links:
+        print(f"left out {len(report.dropped_links)} link(s) of the rest of the robot "
+              f"({report.dropped_mass_kg:.6g} kg), --drop-rest")
     carrier = _held_carrier(servicer, report.held_joints)
     if carrier is not None:
         joint, link = carrier

@@ -81,12 +81,16 @@ class MountReport:
     continuous_joints
         Continuous arm joints left continuous (``continuous_as_revolute``
         False), in file order.
+    dropped_links, dropped_mass_kg
+        The links left out by ``drop_rest`` (file order) and their total mass, kg.
     """
 
     path: Path
     held_joints: dict[str, float] = field(default_factory=dict)
     revolute_from_continuous: dict[str, tuple[float, float, bool]] = field(default_factory=dict)
     continuous_joints: tuple[str, ...] = ()
+    dropped_links: tuple[str, ...] = ()
+    dropped_mass_kg: float = 0.0
 
 
 def _vector(name: str, values: Sequence[float], n: int) -> np.ndarray:
@@ -300,6 +304,7 @@ def mount_arm(
     fixed_joints: Sequence[str] | Mapping[str, float] = (),
     arm_joints: Sequence[str] | None = None,
     continuous_as_revolute: bool = False,
+    drop_rest: bool = False,
 ) -> Path:
     """Write a servicer URDF: the arm mounted on a free-floating spacecraft base.
 
@@ -348,6 +353,10 @@ def mount_arm(
         lower/upper>`` of the URDF where it gives both, else
         :data:`CONTINUOUS_DEFAULT_RANGE_RAD` ([-2 pi, 2 pi]); the spatial
         formulation handles revolute and prismatic arm joints only.
+    drop_rest
+        Leave out every link that is neither on the way from the arm file's root to an
+        arm joint nor carried by one (a humanoid's other limbs and head, a mobile
+        robot's wheels): without it they are welded to the base and add to its mass.
 
     Returns
     -------
@@ -382,7 +391,7 @@ def mount_arm(
     return mount_arm_report(
         arm_urdf, base_mass_kg, base_inertia_diag, mount_xyz, out_path=out_path, mount_rpy=mount_rpy,
         base_kind=base_kind, base_size=base_size, mesh_dirs=mesh_dirs, fixed_joints=fixed_joints,
-        arm_joints=arm_joints, continuous_as_revolute=continuous_as_revolute,
+        arm_joints=arm_joints, continuous_as_revolute=continuous_as_revolute, drop_rest=drop_rest,
     ).path
 
 
@@ -400,13 +409,14 @@ def mount_arm_report(
     fixed_joints: Sequence[str] | Mapping[str, float] = (),
     arm_joints: Sequence[str] | None = None,
     continuous_as_revolute: bool = False,
+    drop_rest: bool = False,
 ) -> MountReport:
     """Write a servicer URDF as :func:`mount_arm` does, and say what was changed on the way.
 
     Parameters
     ----------
     arm_urdf, base_mass_kg, base_inertia_diag, mount_xyz, out_path, mount_rpy, base_kind, base_size, \
-mesh_dirs, fixed_joints, arm_joints, continuous_as_revolute
+mesh_dirs, fixed_joints, arm_joints, continuous_as_revolute, drop_rest
         As :func:`mount_arm`.
 
     Returns
@@ -481,6 +491,8 @@ mesh_dirs, fixed_joints, arm_joints, continuous_as_revolute
         raise UrdfError(arm_urdf, "<robot>", "no movable joint: there is no arm to mount")
     rigid = _rigid_links(tree, set(held))
     repairs = _check_physics(tree, frozenset(rigid), frozenset(held))
+    dropped = _rest_of_robot(tree, set(movable) - set(held)) if drop_rest else set()
+    repairs = {name: tensor for name, tensor in repairs.items() if name not in dropped}
     _warn_unknown_elements(tree)
     _load_yourdfpy(tree.path)
 
@@ -520,6 +532,7 @@ mesh_dirs, fixed_joints, arm_joints, continuous_as_revolute
     robot = _servicer_tree(
         tree, drop_root, xyz, rpy, base_kind, float(base_mass_kg), inertia_diag, size
     )
+    _drop_links(robot, dropped)
     _hold_fixed(robot, held)
     _repair_inertias(robot, repairs, tree, arm_urdf)
     revolute = _continuous_to_revolute(robot) if continuous_as_revolute else {}
@@ -550,7 +563,39 @@ mesh_dirs, fixed_joints, arm_joints, continuous_as_revolute
         held_joints={name: float(held[name]) for name in order if name in held},
         revolute_from_continuous=revolute,
         continuous_joints=continuous,
+        dropped_links=tuple(name for name in tree.link_names if name in dropped),
+        dropped_mass_kg=float(sum(inertial.mass_kg for inertial in (tree.inertials[name] for name in dropped)
+                                  if inertial is not None)),
     )
+
+
+def _rest_of_robot(tree: _Tree, arm: set[str]) -> set[str]:
+    """The links neither on the way from the root to an arm joint nor below one (``drop_rest``)."""
+    keep: set[str] = set()
+    for joint in tree.joints:
+        if joint.name not in arm:
+            continue
+        link = joint.parent  # the way up to the root
+        while link not in keep:
+            keep.add(link)
+            if link not in tree.joint_of_child:
+                break
+            link = tree.joint_of_child[link].parent
+        stack = [joint.child]  # what the arm joint carries
+        while stack:
+            link = stack.pop()
+            keep.add(link)
+            stack.extend(j.child for j in tree.children.get(link, []))
+    return set(tree.link_names) - keep
+
+
+def _drop_links(robot: ET.Element, dropped: set[str]) -> None:
+    """Remove the links ``dropped`` and the joints that carry them from the written tree."""
+    for elem in list(robot):
+        child = elem.find("child")
+        if (elem.tag == "link" and elem.get("name") in dropped) or \
+                (elem.tag == "joint" and child is not None and child.get("link") in dropped):
+            robot.remove(elem)
 
 
 def _rigid_links(tree: _Tree, held: set[str]) -> set[str]:
