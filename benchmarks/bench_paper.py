@@ -155,7 +155,8 @@ def main(argv=None) -> int:
                 _solve(obj)  # solved again: the optimised libraries start
             start = time.perf_counter()
             written = _compiled.finish(optimised=True)
-            print(f"  (then {time.perf_counter() - start:.2f} s wall until {written} optimised libraries were compiled)")
+            print(f"  (then {time.perf_counter() - start:.2f} s wall until {written} optimised libraries "
+                  "were compiled)")
             row("compiled, optimised library (solved again)", _median([_solve(obj) for _ in range(args.repeat)]))
         finally:
             for key, value in saved.items():
@@ -164,11 +165,16 @@ def main(argv=None) -> int:
                 else:
                     os.environ[key] = value
     if args.configs:
+        os.environ["FFSPACE_COMPILE"] = "O0"  # (as the warm row: no optimised build under the timed runs)
         row("warm cache, switch times off (hp only)",
             _median([_solve(obj, switch_times=False) for _ in range(args.repeat)]))
         row("warm cache, 4x10, no refinement",
             _median([_solve(obj, max_mesh_iterations=0) for _ in range(args.repeat)]))
         _compiled.finish()
+        if saved["FFSPACE_COMPILE"] is None:
+            os.environ.pop("FFSPACE_COMPILE", None)
+        else:
+            os.environ["FFSPACE_COMPILE"] = saved["FFSPACE_COMPILE"]
     print("  (CPU/wall: all of ffspace.space.solve from the URDF: model, dynamics, every mesh's NLP build and")
     print("   solve, error estimates, verification and the 2001 output samples; eval: IPOPT's function")
     print("   evaluations, CPU s; warm cache: ~/.cache/ffspace or $FFSPACE_CACHE_DIR)")

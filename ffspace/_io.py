@@ -27,8 +27,8 @@ from typing import Any, TextIO
 
 from .errors import FFSpaceError
 
-__all__ = ["atomic_output_dir", "atomic_write_text", "clean_stale_temporaries", "json_safe", "temporary_sibling_dir",
-           "write_json"]
+__all__ = ["atomic_output_dir", "atomic_write_text", "clean_stale_temporaries", "json_safe", "pid_alive",
+           "temporary_sibling_dir", "write_json"]
 
 
 def _process_start_time() -> float:
@@ -44,7 +44,8 @@ def _process_start_time() -> float:
         return time.time() - time.process_time()  # no /proc: an estimate, earlier than now
 
 
-def _pid_alive(pid: int) -> bool:
+def pid_alive(pid: int) -> bool:
+    """Whether a process with this PID exists (one of another user's counts)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -104,7 +105,7 @@ def clean_stale_temporaries(target: str | os.PathLike[str], quiet: bool = False)
             # the writer's PID decides: its own temporaries are this run's, a live writer's are in use.
             # (No age test here: /proc's boot time has whole seconds, so an entry a killed run wrote
             # in the second before this process started could look younger than it.)
-            if int(pid) == os.getpid() or _pid_alive(int(pid)):
+            if int(pid) == os.getpid() or pid_alive(int(pid)):
                 continue
         elif info.st_mtime >= started:
             continue

@@ -343,3 +343,24 @@ def test_a_joint_whose_limits_leave_one_position_is_held_there(write_urdf, tmp_p
     with pytest.raises(UrdfError, match="joint 'wheel'.*cannot move, so it cannot be an arm joint"):
         mount_arm(arm, 100.0, (10, 10, 10), (0, 0, 0), out_path=tmp_path / "t.urdf", arm_joints=["j1", "wheel"])
     assert not (tmp_path / "t.urdf").exists()
+
+
+def test_drop_rest_takes_what_refers_to_the_dropped_joints(write_urdf, tmp_path, recwarn):
+    # review: a <mimic> of a dropped joint, its <transmission> and a <gazebo reference> stayed behind;
+    # a dropped wheel that cannot move was still warned about
+    wheel = ('<joint name="wheel" type="revolute"><parent link="arm_root"/><child link="rim"/>'
+             '<origin xyz="0 0.3 0"/><axis xyz="0 0 1"/><limit effort="5" velocity="1"/></joint>')
+    copy = ('<joint name="copy" type="revolute"><parent link="arm_root"/><child link="twin"/>'
+            '<origin xyz="0 -0.3 0"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="5" velocity="1"/>'
+            '<mimic joint="j2"/></joint>')
+    extra = (f'<link name="rim">{_inertial(0.5, 0.01)}</link>{wheel}<link name="twin">{_inertial(0.5, 0.01)}</link>'
+             f'{copy}<transmission name="t"><joint name="copy"/></transmission><gazebo reference="rim"/>')
+    arm = write_urdf(_planar_arm(extra=extra))
+    out = mount_arm(arm, 100.0, (10, 10, 10), (0, 0, 0), out_path=tmp_path / "s.urdf",
+                    arm_joints=["j1", "j2"], drop_rest=True)
+    text = out.read_text()
+    assert "rim" not in text and "twin" not in text and "<transmission" not in text and "<gazebo" not in text
+    assert not [w for w in recwarn if "one position" in str(w.message)]
+    servicer = load_servicer(out)
+    assert servicer.arm_joint_names == ("j1", "j2")
+    assert _total_mass(servicer.model) == pytest.approx(100.0 + 3.0 + 2.0 + 2.0)

@@ -36,6 +36,7 @@ def cache(tmp_path, monkeypatch):
     _compiled.terminate()
     _compiled._STARTED.clear()
     _compiled._LOADS.clear()
+    _compiled._UPGRADES_TRIED.clear()
 
 
 @needs_cc
@@ -296,14 +297,15 @@ def test_a_problem_solved_again_gets_the_optimised_library_bit_identical(cache, 
     assert {p.suffix for p in cache.iterdir()} == {".so", ".json"} and len(list(cache.glob("*-O1.so"))) == 1
     fast = NodeFunctions(_problem(8.0))
     assert fast.compiled and fast.optimised
-    assert NodeFunctions(_problem(8.5)).hess.is_a("SXFunction") and _compiled.finish() == 1
-    monkeypatch.setenv("FFSPACE_COMPILE", "O0")  # first libraries only
-    for _ in range(3):
-        assert not NodeFunctions(_problem(8.5)).optimised
-    assert _compiled.pending(optimised=True) == 0
     assert NodeFunctions(_problem(8.0)).optimised and _compiled.pending(optimised=True) == 0  # built once
     for a, b in zip(_evaluations(interpreted), _evaluations(fast)):
         assert np.array_equal(a, b)
+    assert NodeFunctions(_problem(8.5)).hess.is_a("SXFunction") and _compiled.finish() == 1
+    monkeypatch.setenv("FFSPACE_COMPILE", "O0")  # first libraries only: none built, none loaded
+    for _ in range(3):
+        assert not NodeFunctions(_problem(8.5)).optimised
+    assert NodeFunctions(_problem(8.0)).compiled and not NodeFunctions(_problem(8.0)).optimised
+    assert _compiled.pending(optimised=True) == 0
 
 
 @needs_cc
@@ -355,3 +357,27 @@ def test_a_broken_optimised_library_leaves_the_first_one_in_use(cache):
     library.with_name(library.name[:-3] + "-O1.so").write_bytes(b"not a shared object")
     loaded = NodeFunctions(_problem(12.0))
     assert loaded.compiled and not loaded.optimised
+
+
+@needs_cc
+def test_an_optimised_build_is_tried_once_per_process_and_not_by_forked_children(cache, monkeypatch):
+    # review: a build that cannot start was retried (with its differentiation) on every load;
+    # a sweep's task, forked from a worker that had loaded the library, started one and exited
+    NodeFunctions(_problem(13.0))
+    assert _compiled.finish() == 1
+    NodeFunctions(_problem(13.0))
+    calls = []
+    real = NodeFunctions._differentiate_node_share
+    monkeypatch.setattr(NodeFunctions, "_differentiate_node_share",
+                        lambda self, pr: (calls.append(1), real(self, pr))[1])
+    monkeypatch.setattr(_compiled.tempfile, "mkdtemp", lambda **kw: (_ for _ in ()).throw(PermissionError()))
+    for _ in range(4):
+        assert NodeFunctions(_problem(13.0)).compiled
+    assert len(calls) == 1 and _compiled.pending(optimised=True) == 0
+    monkeypatch.undo()
+    pid = os.fork()
+    if pid == 0:  # the child starts from nothing: its first load is a first load
+        ok = not _compiled._LOADS and not _compiled._STARTED and _compiled.upgrade_wanted(None) is False
+        os._exit(0 if ok else 1)
+    _, status = os.waitpid(pid, 0)
+    assert os.WEXITSTATUS(status) == 0

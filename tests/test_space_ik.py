@@ -61,3 +61,13 @@ def test_an_unreachable_target_gives_the_closest_configuration(paper):
         q_try = q_start.copy()
         q_try[idx] = np.random.default_rng(_).uniform(lo, hi)
         assert np.linalg.norm(_ee_xy(paper, q_try) - far) >= reach - 1e-6
+
+
+def test_an_arm_of_continuous_joints_only_keeps_its_start(write_urdf, paper_urdf):
+    # review: no joint the steps could move raised "zero-size array" (a planar arm of continuous joints)
+    text = paper_urdf.read_text().replace('type="revolute"', 'type="continuous"')
+    servicer = load_servicer(write_urdf(text))
+    assert all(servicer.model.joints[j].nq == 2 for j in servicer.arm_joint_ids)
+    q_start = servicer.q_neutral()
+    joints = ik_joint_guess(servicer, q_start, np.array([1.0, 0.5]), np.full(2, -np.inf), np.full(2, np.inf))
+    assert joints == pytest.approx([0.0, 0.0])

@@ -116,8 +116,10 @@ def test_a_joint_rate_bound_for_every_joint_is_one_number(servicer):
     assert list(bound.rate_max) == [1.5, 1.5]
     mixed = parse_problem(_raw(bounds={"torque": {"shoulder": 3, "elbow": 3}, "rate": {"elbow": 0.5}})).bind(servicer)
     assert list(mixed.rate_max) == [math.inf, 0.5]
-    with pytest.raises(ProblemFileError, match=r"bounds.rate: needs a positive bound \(rad/s\), got -1"):
-        parse_problem(_raw(bounds={"rate": -1.0}))
+    for bad in (-1.0, math.nan, math.inf, "pi", [1.0]):
+        with pytest.raises(ProblemFileError, match=r"bounds.rate: expected a positive (finite )?number \(rad/s, "
+                                                   r"for every joint; or a table \{joint = max_abs\}\)"):
+            parse_problem(_raw(bounds={"rate": bad}))
 
 
 def test_boundary_outside_position_bounds(servicer):

@@ -119,3 +119,17 @@ def test_stall_advice_names_only_what_the_problem_asks_and_no_finer_mesh():
                               demands=["the end-effector target ([target])"])
     assert "the end effector ends 0.377 m from the [target]" in reason
     assert not any("reach" in line for line in advice)
+
+
+def test_a_far_re_simulation_miss_without_a_stall_still_gets_advice():
+    from types import SimpleNamespace as NS
+
+    from ffspace.space.record import diagnose
+
+    # review: a converged mesh whose re-simulation missed by 0.05 got a reason and no advice
+    ver = NS(verified=False, tolerances={"state": 1e-4, "path": 1e-5, "boundary": 1e-6}, max_state_error=0.05,
+             max_path_violation=0.0, max_boundary_violation=0.0, worst_time=1.0, worst_state="v:j2")
+    sol = NS(success=True, status="Solve_Succeeded", mesh_history=_history([1e-6], [1.0]), verification=ver)
+    reason, advice = diagnose(sol, {}, tolerance=1e-5, max_mesh_iterations=8)
+    assert "state error 0.05 > verify tolerance 0.0001" in reason
+    assert len(advice) == 1 and "no tolerance question" in advice[0] and "torque_rate" in advice[0]

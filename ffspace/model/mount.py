@@ -235,7 +235,7 @@ def _hold_fixed(robot: ET.Element, held: dict[str, float]) -> None:
     origin turns by the angle about its axis, a prismatic one's moves along it,
     so the child link sits exactly where the movable joint would put it.
     """
-    for joint in robot.iter("joint"):
+    for joint in robot.findall("joint"):  # (not a <transmission>'s <joint>)
         name = joint.get("name")
         if name not in held:
             continue
@@ -481,17 +481,20 @@ mesh_dirs, fixed_joints, arm_joints, continuous_as_revolute, drop_rest
                                 f"limit lower = upper = {stuck[name]:g}: the joint cannot move, so it cannot "
                                 "be an arm joint")
     auto = {name: value for name, value in stuck.items() if name not in held}
-    if auto:
-        warnings.warn(f"{arm_urdf}: joint(s) whose limits leave one position (lower = upper), held fixed there: "
-                      + ", ".join(f"{name!r} at {value:g}" for name, value in auto.items()), stacklevel=3)
-        held.update(auto)
+    held.update(auto)
     if arm_joints is not None:
         held.update({name: 0.0 for name in movable if name not in arm_joints and name not in held})
     if not set(movable) - set(held):
-        raise UrdfError(arm_urdf, "<robot>", "no movable joint: there is no arm to mount")
+        why = f" (joints whose limits leave one position: {', '.join(map(repr, auto))})" if auto else ""
+        raise UrdfError(arm_urdf, "<robot>", f"no movable joint: there is no arm to mount{why}")
+    dropped = _rest_of_robot(tree, set(movable) - set(held)) if drop_rest else set()
+    child_of = {joint.name: joint.child for joint in tree.joints}
+    kept_auto = {name: value for name, value in auto.items() if child_of[name] not in dropped}
+    if kept_auto:
+        warnings.warn(f"{arm_urdf}: joint(s) whose limits leave one position (lower = upper), held fixed there: "
+                      + ", ".join(f"{name!r} at {value:g}" for name, value in kept_auto.items()), stacklevel=3)
     rigid = _rigid_links(tree, set(held))
     repairs = _check_physics(tree, frozenset(rigid), frozenset(held))
-    dropped = _rest_of_robot(tree, set(movable) - set(held)) if drop_rest else set()
     repairs = {name: tensor for name, tensor in repairs.items() if name not in dropped}
     _warn_unknown_elements(tree)
     _load_yourdfpy(tree.path)
@@ -590,11 +593,27 @@ def _rest_of_robot(tree: _Tree, arm: set[str]) -> set[str]:
 
 
 def _drop_links(robot: ET.Element, dropped: set[str]) -> None:
-    """Remove the links ``dropped`` and the joints that carry them from the written tree."""
+    """Remove the links ``dropped``, the joints that carry them, and what refers to those from the written tree.
+
+    A kept joint that mimics a dropped one loses its ``<mimic>``; a ``<transmission>`` of a
+    dropped joint and a ``<gazebo reference>`` to a dropped link or joint go.
+    """
+    gone = set(dropped)
     for elem in list(robot):
         child = elem.find("child")
         if (elem.tag == "link" and elem.get("name") in dropped) or \
                 (elem.tag == "joint" and child is not None and child.get("link") in dropped):
+            if elem.tag == "joint":
+                gone.add(elem.get("name", ""))
+            robot.remove(elem)
+    for elem in list(robot):
+        if elem.tag == "joint":
+            mimic = elem.find("mimic")
+            if mimic is not None and mimic.get("joint") in gone:
+                elem.remove(mimic)
+        elif elem.tag == "transmission" and any(j.get("name") in gone for j in elem.findall("joint")):
+            robot.remove(elem)
+        elif elem.tag == "gazebo" and elem.get("reference") in gone:
             robot.remove(elem)
 
 

@@ -22,7 +22,7 @@ seconds, longer than the whole solve, so:
 * later solves (in this process or any later one) load the library and the
   nonzero patterns stored beside it, and skip the symbolic differentiation;
 * a process that loads a library a second time (it solves the problem again:
-  a sweep, a benchmark) has an optimised one built beside it
+  a benchmark, a session, a loop) has an optimised one built beside it
   (:data:`CFLAGS_OPTIMISED`, see :func:`upgrade_wanted`), which later loads
   prefer; it does not wait for that compiler at exit, it stops it.
 
@@ -68,7 +68,7 @@ __all__ = ["CFLAGS_OPTIMISED", "COMPILE_ENV", "EAGER_INSTRUCTIONS", "MAX_CACHE_B
            "start", "terminate", "upgrade_wanted"]
 
 #: ``FFSPACE_COMPILE=0`` switches compiling and loading off; ``FFSPACE_COMPILE=O0`` keeps the
-#: first (``-O0``) libraries but builds no optimised ones.
+#: first (``-O0``) libraries but neither builds nor loads optimised ones.
 COMPILE_ENV = "FFSPACE_COMPILE"
 
 #: Largest SX function compiled at the first solve of a problem (instructions; the paper's node
@@ -120,8 +120,23 @@ class _Job(NamedTuple):
 
 _STARTED: list[_Job] = []
 
-#: How often this process loaded each library (a problem solved again is worth an optimised one).
+#: How often this process loaded each library (a problem solved again is worth an optimised one),
+#: and the optimised libraries it has tried to build (once per process, whatever came of it).
 _LOADS: dict[Path, int] = {}
+_UPGRADES_TRIED: set[Path] = set()
+
+
+def _forget_in_child() -> None:
+    # A forked child (a sweep's task, a figure helper) is not the process that loaded the
+    # libraries or started the compilers: it neither counts its parent's loads (every task would
+    # start an optimised build and exit before it ends) nor waits for its parent's compilers.
+    _LOADS.clear()
+    _UPGRADES_TRIED.clear()
+    _STARTED.clear()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_in_child)
 _ATEXIT = {"registered": False}
 
 
@@ -268,11 +283,13 @@ def load(key: str | None, has_grad: bool) -> CachedNodeFunctions | None:
         return None
     functions: list[ca.Function | None] | None = None
     optimised = _optimised(library)
-    if optimised.is_file():
+    if optimised.is_file() and not _first_libraries_only():
         try:
             functions = [ca.external(name, str(optimised)) for name in names]
-        except RuntimeError:  # a broken optimised library: the first one serves
+        except RuntimeError:  # a broken optimised library: the first one serves, and it is built again
             functions = None
+            with contextlib.suppress(OSError):
+                optimised.unlink()
     is_optimised = functions is not None
     if functions is None:
         try:
@@ -291,10 +308,12 @@ def load(key: str | None, has_grad: bool) -> CachedNodeFunctions | None:
 def upgrade_wanted(key: str | None) -> bool:
     """Whether this process should build the optimised library of a problem it loaded compiled.
 
-    True from the second load of the ``-O0`` library in this process (a sweep, a benchmark, a
+    True from the second load of the ``-O0`` library in this process (a benchmark, a loop, a
     session that solves the problem again: the ``-O1`` compile, 3-5x longer, pays off there),
-    when no optimised library exists and none is being built by this process.  A one-off run
-    never starts one, so it never waits for or abandons such a compile.
+    when no optimised library exists, none is being built by a live process, and this process
+    has not tried already (once per process, whatever came of it; a forked child starts with
+    no loads counted).  A one-off run never starts one, so it never waits for or abandons
+    such a compile.
 
     Parameters
     ----------
@@ -305,15 +324,29 @@ def upgrade_wanted(key: str | None) -> bool:
     -------
     bool
     """
-    if key is None or cache_dir() is None or _compiler() is None:
-        return False
-    if os.environ.get(COMPILE_ENV, "").strip().upper() == "O0":
+    if key is None or cache_dir() is None or _compiler() is None or _first_libraries_only():
         return False
     library, _ = _paths(key)
     optimised = _optimised(library)
-    if _LOADS.get(library, 0) < 2 or optimised.exists():
+    if _LOADS.get(library, 0) < 2 or optimised.exists() or optimised in _UPGRADES_TRIED:
         return False
-    return not any(job.library == optimised for job in _STARTED)
+    _UPGRADES_TRIED.add(optimised)  # one try per process: a failed or stopped build is not redone
+    if not os.access(library.parent, os.W_OK):
+        return False
+    from .._io import pid_alive
+
+    # another live process building it already (several processes solving the same problem)
+    for work in library.parent.glob(f".{optimised.name}.p*-*.tmp"):
+        pid = work.name[len(optimised.name) + 3:].split("-", 1)[0]
+        if pid.isdigit() and int(pid) != os.getpid() and pid_alive(int(pid)):
+            return False
+    return True
+
+
+def _first_libraries_only() -> bool:
+    """``FFSPACE_COMPILE=O0``: neither build nor load optimised libraries."""
+    return os.environ.get(COMPILE_ENV, "").strip().upper() == "O0"
+
 
 
 #: The supervisor: ``python -S -c _SUPERVISOR PARENT_PID WORKDIR LIBRARY META CC FLAG...``.  It

@@ -123,14 +123,17 @@ class NodeFunctions:
             self.hess_rc, self.jac_rc, self.grad_rc = cached.patterns
             self.curved_controls = cached.curved_controls
             if not cached.optimised and _compiled.upgrade_wanted(key):
-                # solved again in this process (a sweep, a benchmark, a session): worth the
+                # solved again in this process (a benchmark, a session, a loop): worth the
                 # optimised library, whose C needs the symbolic functions once more
-                source = object.__new__(type(self))
-                source.nv, source.n_mult, source.grad, source.grad_rc = self.nv, self.n_mult, None, None
-                source._differentiate_node_share(pr)
-                _compiled.start(key, (source.hess, source.jac, source.grad),
-                                (source.hess_rc, source.jac_rc, source.grad_rc), source.curved_controls,
-                                optimise=True)
+                try:
+                    source = object.__new__(type(self))
+                    source.nv, source.n_mult, source.grad, source.grad_rc = self.nv, self.n_mult, None, None
+                    source._differentiate_node_share(pr)
+                    _compiled.start(key, (source.hess, source.jac, source.grad),
+                                    (source.hess_rc, source.jac_rc, source.grad_rc), source.curved_controls,
+                                    optimise=True)
+                except Exception:  # noqa: BLE001 - optional: the loaded library serves as it is
+                    pass
         else:
             self._differentiate_node_share(pr)
             # they run at every LG point in every solver iteration: compile them for the

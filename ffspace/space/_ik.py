@@ -59,20 +59,25 @@ def ik_joint_guess(servicer: ServicerModel, q_start: np.ndarray, position: np.nd
         return _damped_newton(servicer, data, q, position, idx_q, lo_m, hi_m, rotation, iterations)
 
     q0 = np.array(q_start, dtype=float)
+    if idx_q.size == 0:  # nothing the steps can move (continuous joints only): the start it is
+        return _arm_positions(q0, joints)
     best_q, best_err = solve_from(q0.copy())
     if best_err > _CONVERGED:
         # the initial joints lead to a local minimum (another branch, a joint limit): random
         # starts inside the limits, the converged solution nearest the initial joints kept
         # (TIAGo Pro: from its start 5 cm and 3 deg off, reachable to 1e-12 from others)
         rng = np.random.default_rng(0)
-        span_lo, span_hi = np.maximum(lo_m, -np.pi), np.minimum(hi_m, np.pi)
-        span_lo, span_hi = np.minimum(span_lo, span_hi), np.maximum(span_lo, span_hi)
+        # starts inside the limits; an unbounded (or wider than a turn) range: a turn around the start
+        wide = ~(np.isfinite(lo_m) & np.isfinite(hi_m)) | (hi_m - lo_m > 2 * np.pi)
+        span_lo = np.where(wide, np.clip(q0[idx_q] - np.pi, lo_m, hi_m), lo_m)
+        span_hi = np.where(wide, np.clip(q0[idx_q] + np.pi, lo_m, hi_m), hi_m)
         found: list[np.ndarray] = []
         for _ in range(_RANDOM_STARTS):
             q = q0.copy()
             q[idx_q] = rng.uniform(span_lo, span_hi)
             q, err = solve_from(q)
-            if err < best_err and not found:
+            # (none converging: a far branch only when clearly closer, not for round-off)
+            if err < min(0.1 * best_err, best_err - 1e-3) and not found:
                 best_q, best_err = q, err
             if err <= _CONVERGED:
                 found.append(q)
@@ -80,7 +85,11 @@ def ik_joint_guess(servicer: ServicerModel, q_start: np.ndarray, position: np.nd
                     break
         if found:
             best_q = min(found, key=lambda q: float(np.linalg.norm(q[idx_q] - q0[idx_q])))
-    q = best_q
+    return _arm_positions(best_q, joints)
+
+
+def _arm_positions(q: np.ndarray, joints: list) -> np.ndarray:
+    """One position per arm joint from a Pinocchio configuration (a cos/sin pair as its angle)."""
     return np.array([q[jm.idx_q] if jm.nq == 1 else np.arctan2(q[jm.idx_q + 1], q[jm.idx_q]) for jm in joints])
 
 
@@ -103,7 +112,7 @@ def _damped_newton(servicer: ServicerModel, data: pin.Data, q: np.ndarray, posit
     idx_v = np.array([model.joints[j].idx_v for j in servicer.arm_joint_ids
                       if model.joints[j].nq == model.joints[j].nv == 1], dtype=int)
     err_norm = np.inf
-    for _ in range(iterations + 1):
+    for step_no in range(iterations + 1):
         pin.forwardKinematics(model, data, q)
         placement = pin.updateFramePlacement(model, data, fid)
         errors = [np.asarray(position, dtype=float) - placement.translation[:dims]]
@@ -111,8 +120,8 @@ def _damped_newton(servicer: ServicerModel, data: pin.Data, q: np.ndarray, posit
             errors.append(placement.rotation @ pin.log3(placement.rotation.T @ rotation))
         err = np.concatenate(errors)
         err_norm = float(np.linalg.norm(err))
-        if err_norm < 1e-9:
-            break
+        if err_norm < 1e-9 or step_no == iterations:
+            break  # (the last pass measures the result, it does not move it)
         jac = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:, idx_v]
         jac = np.vstack([jac[:dims]] + ([jac[3:]] if rotation is not None else []))
         dq = jac.T @ np.linalg.solve(jac @ jac.T + 1e-4 * np.eye(jac.shape[0]), err)

@@ -262,8 +262,10 @@ def parse_problem(raw: dict, path: Path | None = None, base_dir: Path | None = N
     for name, value in torque.items():
         if value <= 0:
             raise ProblemFileError(path, f"bounds.torque.{name}", f"needs a positive bound (N m), got {value:g}")
-    if isinstance(bounds.get("rate"), (int, float)) and not isinstance(bounds.get("rate"), bool):
-        rate = {EVERY_JOINT: float(bounds["rate"])}  # one bound for every joint, as torque_rate takes
+    if "rate" in bounds and not isinstance(bounds["rate"], dict):
+        # one bound for every joint, as torque_rate takes (positive and finite: checked there)
+        rate = {EVERY_JOINT: _positive(bounds["rate"], path, "bounds.rate",
+                                       "rad/s, for every joint; or a table {joint = max_abs}")}
     else:
         rate = _numbers(bounds.get("rate", {}), path, "bounds.rate")
     for name, value in rate.items():

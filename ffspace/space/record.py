@@ -245,6 +245,11 @@ def diagnose(solution: Any, checks: dict[str, Any], tolerance: float, max_mesh_i
         if parts:
             reasons.append("the re-simulation under the solution's torques misses it: " + ", ".join(parts))
         # (a stalled refinement or an error far beyond any tolerance: no finer mesh will close it)
+        if parts and not stall and ver.max_state_error > _NEAR_MISS:
+            advice.append(f"a state error of {ver.max_state_error:.2g} is no tolerance question: the torques do "
+                          "not produce this motion; where they saturate or chatter, add a small effort term or "
+                          "a torque-rate penalty (objective '... + 1e-2*torque_rate'), or start from a related "
+                          "solution (ffspace solve --guess DIR)")
         if parts and not stall and ver.max_state_error <= _NEAR_MISS:
             advice.append("a finer mesh (lower [solver] tolerance, more max_mesh_iterations) usually closes "
                           "it; where torques saturate or chatter, add a small effort term or a torque-rate "

@@ -268,6 +268,7 @@ class SpatialFormulation(Formulation):
             # zero total momentum: the centre of mass stays where it starts
             com0 = pin.centerOfMass(model, model.createData(), q0)
             check_target_reach(servicer, bound, np.array(com0), np.zeros(3))
+        if ee_target is not None and np.isnan(qaf).any():  # (final joints given: nothing to find)
             q_ik = ik_joint_guess(servicer, q0, ee_target.position, lo, hi, rotation=ee_target.rotation)
             qaf = np.where(np.isnan(qaf), q_ik, qaf)
         qaf = np.where(np.isnan(qaf), qa0, qaf)
