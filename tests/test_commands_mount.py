@@ -217,11 +217,15 @@ def test_continuous_joint_on_a_planar_base_is_not_warned(write_urdf, tmp_path, c
     assert not [w for w in recwarn if "continuous" in str(w.message)]
 
 
+#: A link's <inertial> (formatted with x, m, i) and a revolute joint's <limit>, for hand-written robots.
+_INERTIAL_AT = ('<inertial><origin xyz="{x} 0 0"/><mass value="{m}"/>'
+             '<inertia ixx="{i}" ixy="0" ixz="0" iyy="{i}" iyz="0" izz="{i}"/></inertial>')
+_LIMIT = '<limit lower="-2" upper="2" effort="5" velocity="1"/>'
+
+
 def test_mount_prints_the_rigid_base_with_its_held_joints(write_urdf, tmp_path, capsys):
     # trial 2, finding 11: --arm-joint holds the rest of a robot on the base, which grows
-    inertial = ('<inertial><origin xyz="{x} 0 0"/><mass value="{m}"/>'
-                '<inertia ixx="{i}" ixy="0" ixz="0" iyy="{i}" iyz="0" izz="{i}"/></inertial>')
-    limit = '<limit lower="-2" upper="2" effort="5" velocity="1"/>'
+    inertial, limit = _INERTIAL_AT, _LIMIT
     arm = write_urdf(
         '<robot name="torso">'
         f'<link name="root">{inertial.format(x=0, m=1, i=0.1)}</link>'
@@ -290,9 +294,7 @@ def test_a_tool_link_above_a_held_gripper_is_the_suggested_end_effector(erd_robo
 
 def test_drop_rest_leaves_out_the_other_limbs(write_urdf, tmp_path, capsys):
     # trials 2-4: "one arm" of a humanoid kept the rest of the robot welded to the bus
-    inertial = ('<inertial><origin xyz="{x} 0 0"/><mass value="{m}"/>'
-                '<inertia ixx="{i}" ixy="0" ixz="0" iyy="{i}" iyz="0" izz="{i}"/></inertial>')
-    limit = '<limit lower="-2" upper="2" effort="5" velocity="1"/>'
+    inertial, limit = _INERTIAL_AT, _LIMIT
     arm = write_urdf(
         '<robot name="torso">'
         f'<link name="root">{inertial.format(x=0, m=1, i=0.1)}</link>'

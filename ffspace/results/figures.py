@@ -100,8 +100,6 @@ def wait_for(futures: dict[str, Future[Any]]) -> dict[str, Any]:
     Every job finishes before anything is raised, so none is left writing
     into a directory the caller is about to discard.
     """
-    errors = [f.exception() for f in futures.values()]
-    for exc in errors:
-        if exc is not None:
-            raise exc
-    return {key: f.result() for key, f in futures.items()}
+    from .._background import collect
+
+    return collect(futures)

@@ -37,12 +37,17 @@ _ROTATIONAL = ("RX", "RY", "RZ", "RevoluteUnaligned", "RUBX", "RUBY", "RUBZ", "R
 _PRISMATIC = ("PX", "PY", "PZ", "PrismaticUnaligned")
 
 
+def is_prismatic(joint_model: pin.JointModel) -> bool:
+    """Whether a Pinocchio joint slides (its position in m, not rad)."""
+    return joint_model.shortname().removeprefix("JointModel") in _PRISMATIC
+
+
 def _travel_m(model: pin.Model, joint: int, lo: dict[int, float], hi: dict[int, float]) -> float:
     # How far the joint can move its child's frame origin from the joint origin.
     short = model.joints[joint].shortname().replace("JointModel", "")
     if short in _ROTATIONAL:
         return 0.0
-    if short in _PRISMATIC and joint in lo:
+    if is_prismatic(model.joints[joint]) and joint in lo:
         return float(max(abs(lo[joint]), abs(hi[joint])))
     return np.inf
 

@@ -457,9 +457,9 @@ class SpaceProblem:
         for side, values in (("initial", initial_joints), ("final", final_joints)):
             for i, name in enumerate(joints):
                 if name in values and not lo[i] <= values[name] <= hi[i]:
-                    shortname = servicer.model.joints[servicer.arm_joint_ids[i]].shortname()
-                    prismatic = shortname in ("JointModelPX", "JointModelPY", "JointModelPZ") or \
-                        "Prismatic" in shortname
+                    from ._reach import is_prismatic
+
+                    prismatic = is_prismatic(servicer.model.joints[servicer.arm_joint_ids[i]])
                     unit = "m" if prismatic else "rad"
                     # (degrees written as radians, the likeliest slip: said when the value is over
                     # half a turn and would fit as degrees)
