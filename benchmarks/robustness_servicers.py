@@ -66,7 +66,11 @@ whatever earlier runs left in the environment's cache.
 Run from the repository root::
 
     python benchmarks/robustness_servicers.py [--seed 0] [--cases 'p3-*,s6-*-pose'] [--timeout 120]
-        [--json rows.json] [--subset] [--list] [--keep DIR] [--check]
+        [--json rows.json] [--subset] [--list] [--keep DIR] [--check] [--follow-advice]
+
+``--follow-advice`` tests the advice (issue 19, item 4): each case that is not optimal and whose
+printed advice names an objective to write instead is solved again with that objective
+(:func:`advised_problem`), and its row printed as ``CASE-advised``.
 
 ``--subset`` runs :data:`SUBSET` (six quick cases, for CI); ``--list`` prints the cases without
 writing or running anything; ``--keep DIR`` is where the servicers, problem files and results
@@ -82,16 +86,20 @@ import fnmatch
 import json
 import math
 import os
+import re
 import signal
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from ffspace.sweep._toml import dumps as toml_dumps
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "benchmarks" / "out"
@@ -796,6 +804,32 @@ def measure_paper(results_dir: Path, timeout_s: float, cache_root: Path, repeat:
             "cached_process_s": _median_optimal(cached, "process_s"), "first_runs": first, "cached_runs": cached}
 
 
+#: The objective the printed advice proposes for a disturbance objective that stalled
+#: (ffspace.space.record: 'weigh effort more (name = "...", normalise = true)').
+_ADVISED_OBJECTIVE = re.compile(r'weigh effort more \(name = "([^"]+)"(, normalise = true)?\)')
+
+
+def advised_problem(case: Case, row: dict) -> Path | None:
+    """The case's problem file rewritten as its printed advice says, beside it; None without such advice.
+
+    Item 4 of issue 19: the advice is tested by following it.  The advice that names an objective
+    (``weigh effort more (name = "...")``) is followed literally: ``[objective] name`` replaced,
+    ``normalise = true`` added when the advice says so.
+    """
+    for line in row.get("advice") or []:
+        match = _ADVISED_OBJECTIVE.search(line)
+        if match is None:
+            continue
+        raw = tomllib.loads(case.problem.read_text(encoding="utf-8"))
+        raw["objective"]["name"] = match.group(1)
+        if match.group(2):
+            raw["objective"]["normalise"] = True
+        out = case.problem.with_name(case.problem.stem + "-advised.toml")
+        out.write_text(f"# {case.name} as its advice says: {line}\n" + toml_dumps(raw), encoding="utf-8")
+        return out
+    return None
+
+
 def select(cases: list[Case], patterns: str | None, subset: bool) -> list[Case]:
     """The cases named by :data:`SUBSET` or by comma-separated glob patterns (all when neither)."""
     if subset:
@@ -870,6 +904,11 @@ def summary(rows: list[dict], paper: dict) -> list[str]:
                      + (f", max build + solve {max(bs):.1f} s" if bs else ""))
     over = [r["case"] for r in rows if r["process_s"] > 60.0]
     lines.append(f"over 60 s (process): {', '.join(over) if over else 'none'}")
+    advised = [r["advised"] for r in rows if r.get("advised")]
+    if advised:
+        fixed = [a for a in advised if a["status"] == "optimal" and a.get("verified")]
+        lines.append(f"following the printed advice: {len(fixed)}/{len(advised)} of the cases it names an "
+                     f"objective for become optimal ({', '.join(a['case'] for a in fixed) or 'none'})")
     failed = [r for r in rows if r not in ok]
     if failed:
         lines.append("failures by objective class:")
@@ -891,6 +930,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--keep", type=Path, default=None,
                         help="folder for servicers/, problems/ and results/ (default: new under benchmarks/out/)")
     parser.add_argument("--check", action="store_true", help="run ffspace check on every servicer URDF first")
+    parser.add_argument("--follow-advice", action="store_true",
+                        help="solve each failed case again as its printed advice says (an objective it names)")
     args = parser.parse_args(argv)
     if args.list:
         for case in select(generate_cases(args.seed), args.cases, args.subset):
@@ -923,6 +964,15 @@ def main(argv: list[str] | None = None) -> int:
             row["ratio"] = None if bs is None else bs / paper["build_solve_s"]
             rows.append(row)
             print(format_row(row), flush=True)
+            advised = advised_problem(case, row) if args.follow_advice and row["status"] != "optimal" else None
+            if advised is not None:
+                again = solve_row(advised, results / f"{case.name}-advised", args.timeout,
+                                  {"FFSPACE_CACHE_DIR": str(cache_root / "cases")})
+                again.update(case=f"{case.name}-advised", kind=case.kind, label=case.objective)
+                bs = again.get("build_solve_s")
+                again["ratio"] = None if bs is None else bs / paper["build_solve_s"]
+                row["advised"] = again
+                print(format_row(again), flush=True)
             if args.json:
                 args.json.write_text(json.dumps({"seed": args.seed, "paper": paper, "rows": rows}, indent=1))
     print()

@@ -133,3 +133,26 @@ def test_a_far_re_simulation_miss_without_a_stall_still_gets_advice():
     reason, advice = diagnose(sol, {}, tolerance=1e-5, max_mesh_iterations=8)
     assert "state error 0.05 > verify tolerance 0.0001" in reason
     assert len(advice) == 1 and "no tolerance question" in advice[0] and "torque_rate" in advice[0]
+
+
+def test_a_stalled_disturbance_objective_is_told_to_weigh_effort_more_or_bound_the_rotation():
+    from types import SimpleNamespace as NS
+
+    from ffspace.space.objectives import parse_objective
+    from ffspace.space.record import diagnose
+
+    # p4-s2 under attitude_final + 0.05*effort (normalised): 7 meshes, estimate 0.33 .. 0.77
+    history = _history([0.50, 0.43, 0.33, 0.85, 0.36, 0.49, 0.77], [1.17, 0.90, 0.55, 0.61, 1.11, 0.71, 0.71])
+    sol = NS(success=True, status="Solve_Succeeded; tolerance not reached (refinement stalled)",
+             mesh_history=history, verification=None)
+    _, advice = diagnose(sol, {}, tolerance=1e-5, max_mesh_iterations=20,
+                         objective=parse_objective("attitude_final + 0.05*effort"))
+    assert 'weigh effort more (name = "attitude_final + 0.5*effort")' in advice[0]
+    assert 'name = "effort" with [constraints] attitude_final_max' in advice[0]
+    # no effort term written: the default regularisation's tenfold, normalised
+    _, advice = diagnose(sol, {}, tolerance=1e-5, max_mesh_iterations=20, objective=parse_objective("base_com"))
+    assert '(name = "base_com + 0.5*effort", normalise = true)' in advice[0]
+    assert "attitude_final_max" not in advice[0]
+    # least effort that stalls (an uneven arm) gets no such advice
+    _, advice = diagnose(sol, {}, tolerance=1e-5, max_mesh_iterations=20, objective=parse_objective("effort"))
+    assert "weigh effort" not in advice[0] and "more meshes are unlikely to help" in advice[0]

@@ -275,7 +275,8 @@ class SpaceSolution:
                    if getattr(constraints, key) is not None]
         if self.bound.ee_target is not None:
             demands.append("the end-effector target ([target])")
-        return diagnose(self.solution, self.checks, opts.tolerance, opts.max_mesh_iterations, demands)
+        return diagnose(self.solution, self.checks, opts.tolerance, opts.max_mesh_iterations, demands,
+                        self.bound.objective)
 
     def trajectory(self) -> Trajectory:
         """The :class:`ffspace.trajectory.Trajectory` of the sampled motion."""

@@ -138,7 +138,40 @@ _NEAR_MISS = 1e-2
 _EE_MISS_M = 1e-2
 
 
-def _stalled(history: list[Any], tolerance: float, demands: Sequence[str] = ()) -> tuple[str, str] | None:
+#: Objective terms of the base disturbance: singular in the torques (see :data:`.reference.SINGULAR_TERMS`).
+_DISTURBANCE_TERMS = ("shoulder", "base_com", "attitude", "attitude_final")
+
+
+def _disturbance_advice(objective: Any) -> str | None:
+    """What to change in a disturbance objective whose meshes keep finding unresolved motion, or None.
+
+    Such an objective is singular in the torques: the less the effort term weighs, the faster
+    its optimal motion cycles the joints to hold the base (docs/robustness.md, class 1).  A
+    tenfold effort weight (p4-s2 under ``attitude_final + 0.05*effort``: unverified after 7
+    meshes; ``+ 0.5*effort``: optimal, 9 meshes) or the constrained form (least effort under
+    the rotation accepted) gives a motion the mesh resolves.
+    """
+    weights = dict(getattr(objective, "weights", {}) or {})
+    disturbance = [n for n in _DISTURBANCE_TERMS if n in weights]
+    if not disturbance:
+        return None
+    heavier = dict(weights)
+    # without an effort term the default regularisation (5 % at the least-effort motion) applied
+    heavier["effort"] = 10.0 * weights.get("effort", 0.05 * weights[disturbance[0]])
+    written = " + ".join(n if w == 1.0 else f"{w:g}*{n}" for n, w in heavier.items())
+    if "effort" not in weights:
+        written += '", normalise = true'
+    else:
+        written += '"'
+    bound = "attitude_final_max" if "attitude_final" in disturbance or "attitude" in disturbance else None
+    constrained = (f' or state the rotation you accept instead (name = "effort" with [constraints] {bound}: '
+                   "least effort under that bound)") if bound else ""
+    return (f"the objective rewards motion faster than the mesh resolves: weigh effort more "
+            f"(name = \"{written}){constrained}")
+
+
+def _stalled(history: list[Any], tolerance: float, demands: Sequence[str] = (),
+             objective: Any = None) -> tuple[str, str] | None:
     """A refinement that is not converging: the reason and the advice, or None.
 
     Stalled: four meshes or more, and the last three error estimates all above half the best
@@ -162,14 +195,16 @@ def _stalled(history: list[Any], tolerance: float, demands: Sequence[str] = ()) 
                    "each mesh's optimum exploits motion faster than it resolves, and the true optimum "
                    "costs more than any of them")
     loosen = ", ".join([*demands, "lengthen [time] tf"])
-    advice = (f"more meshes are unlikely to help: {'loosen ' if demands else ''}{loosen}, start from a "
+    disturbance = _disturbance_advice(objective)
+    advice = (f"more meshes are unlikely to help: {disturbance + '; or ' if disturbance else ''}"
+              f"{'loosen ' if demands else ''}{loosen}, start from a "
               "related solution (ffspace solve --guess DIR), or bound the joint rates ([bounds] rate) so "
               "the motion cannot hide in fast flicks of light joints")
     return reason, advice
 
 
 def diagnose(solution: Any, checks: dict[str, Any], tolerance: float, max_mesh_iterations: int,
-             demands: Sequence[str] = ()) -> tuple[str | None, list[str]]:
+             demands: Sequence[str] = (), objective: Any = None) -> tuple[str | None, list[str]]:
     """Why a solve is not optimal, and what to change: the ``reason`` and ``advice`` of solution.json.
 
     Parameters
@@ -185,6 +220,9 @@ def diagnose(solution: Any, checks: dict[str, Any], tolerance: float, max_mesh_i
     demands
         What the problem asks that could be loosened, as the user wrote it (e.g.
         ``"the attitude bound ([constraints] attitude_final_max)"``); named in the advice.
+    objective
+        The :class:`~ffspace.space.objectives.ObjectiveSpec` minimised as written: a
+        disturbance objective whose refinement stalls is told how to weigh effort more.
 
     Returns
     -------
@@ -213,7 +251,7 @@ def diagnose(solution: Any, checks: dict[str, Any], tolerance: float, max_mesh_i
             advice.append("start from another guess (ffspace solve --guess DIR with a related solution) "
                           "or add a small effort term to the objective (e.g. '+ 0.01*effort')")
         return "; ".join(reasons), advice
-    stall = _stalled(history, tolerance, demands)
+    stall = _stalled(history, tolerance, demands, objective)
     if "time limit" in str(solution.status):
         error = f" (error estimate {last.error:.2g} > [solver] tolerance {tolerance:.2g})" if last is not None and \
             last.error > tolerance else ""
