@@ -35,7 +35,7 @@ Three tables of medians over ``--repeat`` runs:
    used (same sparsity, same values to 1e-9 relative), and the optimum must be the same.
 
 The planar formulation does not call forward dynamics (it eliminates the base
-translation and solves the reduced ``M`` itself, see ``docs/space.md``), so table 3 has no
+translation and solves the reduced ``M`` itself, see ``docs/explanation/formulations.md``), so table 3 has no
 planar row.
 """
 

@@ -3,7 +3,7 @@
 The recommended least-disturbance form (``[objective] name = "effort"`` with
 ``[constraints] attitude_final_max = 0.0087``, 0.5 deg, and for one case the path bound
 ``attitude_max = 0.02``) on the example-robot-data arms of the new user's trial
-(docs/own_arm.md, "Arms nobody here tuned for"), with default settings.  Each case is one
+(docs/explanation/measured-limits.md, "Arms nobody here tuned for"), with default settings.  Each case is one
 ``ffspace solve FILE --out DIR --no-plots`` process, measured as in
 ``benchmarks/bench_own_arm.py`` (whose row reader and table this script shares):
 

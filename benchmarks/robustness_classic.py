@@ -1,7 +1,7 @@
 """Benchmark: classic hard optimal-control problems through ``ffspace.ocp`` with default settings (issue 19, item 2).
 
 Each problem below is posed once, in its standard published form, with a box on every
-state and control (docs/ocp.md, "Bounds on every variable") and nothing tuned for it, and
+state and control (docs/explanation/gpm.md, "Bounds on every variable") and nothing tuned for it, and
 is solved twice, as a user would call the solver:
 
 * ``default``: ``solve(problem)`` (since issue 19 it refines with the default :class:`MeshRefinement`;

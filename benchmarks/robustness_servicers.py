@@ -38,7 +38,7 @@ label               problem file                             what is minimised
                     ``normalise = true``                     much effort (each term divided by
                                                              its value at the least-effort motion)
 ``constrained``     ``name = "effort"``, ``[constraints]``   least effort under the rotation
-                    ``attitude_final_max``, ``attitude_max`` accepted (docs/space.md, "State the
+                    ``attitude_final_max``, ``attitude_max`` accepted (docs/how-to/least-disturbance.md, "State the
                                                              rotation you accept"): at tf 0.8 of
                                                              the straight path's (at least 0.1
                                                              deg), on the way 1.25 times that or

@@ -101,7 +101,7 @@ def test_state_constrained_bryson_ho_with_refinement():
 def test_free_final_time_bang_bang():
     # from the default guess (tf mid-box) the first SQP step runs to tf = 0.1,
     # where the linearised boundary conditions cannot be met; a guess of the
-    # right order is needed (docs/ocp.md, SQP limitations)
+    # right order is needed (docs/explanation/gpm.md, SQP limitations)
     mesh = Mesh.uniform(4, 8)
     a = solve(_min_time(), mesh, solver="ipopt", verify=False)
     b = solve(_min_time(), mesh, solver="sqp-proxqp", verify=False, guess={"tf": 3.0})

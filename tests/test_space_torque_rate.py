@@ -140,7 +140,7 @@ def test_a_solution_with_torque_controls_warm_starts_a_torque_rate_problem(one_j
 @pytest.mark.slow
 def test_torque_rate_penalty_and_limit_end_the_chattering_of_the_planar_3link_arm():
     # issue 10: base_com alone (no regularisation) leaves the torques chattering between their bounds
-    # (already on the first mesh; refined, 12 meshes and still unverified, see docs/space.md); the
+    # (already on the first mesh; refined, 12 meshes and still unverified, see docs/how-to/smooth-torques.md); the
     # rate-penalised and rate-limited torques move far less, and verify
     chatter_problem = replace(load_problem(PLANAR_3LINK, objective="base_com"), regularisation=0.0)
     context = load_context(chatter_problem)

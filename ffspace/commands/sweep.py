@@ -3,7 +3,7 @@
 A sweep file names a base problem file, overrides applied to every point
 (``[set]``), keys to vary (``[axes]``: grids, lists, random samples) and
 ``starts = K`` initial guesses per point (the straight line plus K-1 random
-joint-space paths); see docs/sweep.md.  Every (point, start) is one task; the
+joint-space paths); see docs/how-to/sweeps.md.  Every (point, start) is one task; the
 rows go to DIR/rows.jsonl as tasks finish and to DIR/results.parquet and
 DIR/results.csv, with each point's best verified start flagged.  One swept
 key draws DIR/tradeoff.png, two draw DIR/map.png.  Rerunning into the same

@@ -39,7 +39,7 @@ class SymbolicDynamics:
         the joint kinds of :data:`~ffspace.dynamics.SUPPORTED_JOINTS`).  ``"pinocchio"``:
         Pinocchio's C++ algorithms instantiated on ``casadi::SX``, from a small exporter
         compiled on first use against the installed ``pin`` and ``casadi`` wheels (needs a
-        C++17 compiler; a few minutes once, then cached, see ``docs/pinocchio_backend.md``);
+        C++17 compiler; a few minutes once, then cached, see ``docs/how-to/pinocchio-backend.md``);
         every joint kind Pinocchio has.  Both give the same functions, names, shapes and
         conventions.
 

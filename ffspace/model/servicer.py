@@ -21,7 +21,7 @@ from .urdf import _check_with_yourdfpy, _Tree, validated_tree
 
 __all__ = ["BASE_KINDS", "MAX_ARM_JOINTS", "ServicerModel", "load_servicer"]
 
-#: Most movable arm joints a servicer may have (docs/files.md, "Limits"): the symbolic dynamics'
+#: Most movable arm joints a servicer may have (docs/reference/files.md, "Limits"): the symbolic dynamics'
 #: memory grows about as the cube of the joint count (benchmarks/bench_scaling.py).
 MAX_ARM_JOINTS = 64
 

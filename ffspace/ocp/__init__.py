@@ -2,7 +2,7 @@
 
 Define an :class:`OptimalControlProblem`, call :func:`solve`, get a
 :class:`Solution` with interpolants of states, controls and costates, the mesh
-history and an independent re-simulation check.  See ``docs/ocp.md``.
+history and an independent re-simulation check.  See ``docs/explanation/gpm.md``.
 """
 
 from .mesh import Mesh, MeshRefinement

@@ -197,7 +197,7 @@ def require_solver(name: str) -> None:
         # a known solver whose library is missing: say what to install, not "unknown"
         raise SolverError("solver 'snopt' needs SNOPT 7 as a shared library, libsnopt7.so, which is not "
                           "distributed with CasADi: put it next to CasADi's libcasadi_nlpsol_snopt.so or on "
-                          "LD_LIBRARY_PATH (docs/ocp.md, 'SNOPT'); available here: "
+                          "LD_LIBRARY_PATH (docs/explanation/gpm.md, 'SNOPT'); available here: "
                           + ", ".join(available_solvers()))
     if name not in available_solvers():
         raise ChoiceError("solver", name, available_solvers())

@@ -1,7 +1,7 @@
 """ffspace's own SQP method on ProxQP (proxsuite's sparse backend).
 
 Why an own loop rather than CasADi's ``sqpmethod`` with its ``proxqp``
-plugin (measured in ``benchmarks/bench_sqp.py``, docs/ocp.md): CasADi's
+plugin (measured in ``benchmarks/bench_sqp.py``, docs/explanation/gpm.md): CasADi's
 interface sets the QP up from scratch at every iteration, and with the exact
 Hessian its convexification either crawled or aborted.  Here
 

@@ -9,7 +9,7 @@ returns a :class:`SpaceSolution` with its sampled :class:`Motion`
 (:mod:`.motion`).  Objectives (:mod:`.objectives`) are weighted sums of named
 terms over the formulations' named quantities.  The transpose-Jacobian
 baseline is :mod:`.baseline`.  Writing results and figures is done above this
-layer, in :mod:`ffspace.results`.  See ``docs/space.md``.
+layer, in :mod:`ffspace.results`.  See ``docs/how-to/problem-file.md``.
 """
 
 from .formulations import FORMULATIONS, Formulation, SpaceOCP, formulation_for

@@ -118,7 +118,7 @@ class SolverOptions:
         under a tight bound meets the bound through aliasing (node torques alternating in
         sign, the state polynomial off between the nodes, error estimates of 0.5-20 on the
         first meshes), which 5-point intervals leave no room for.  Measured on six arms
-        (docs/own_arm.md, "Tight bounds"): Kinova 140 s -> 14 s, SO-ARM100 112 s -> 7 s,
+        (docs/explanation/measured-limits.md, "Tight bounds"): Kinova 140 s -> 14 s, SO-ARM100 112 s -> 7 s,
         UR3 22 s -> 7.5 s, TALOS and Baxter unchanged, the same optima.
         """
         intervals, degree = (8, 5) if attitude_bound else (4, 10)

@@ -213,7 +213,7 @@ def _load_visual(
             limit = (f"over the {MAX_MESH_BYTES / 1e6:.0f} MB a mesh may have" if size > MAX_MESH_BYTES else
                      f"over what is left of the {MAX_SCENE_MESH_BYTES / 1e6:.0f} MB all meshes of a scene may have")
             return _stand_in(link, name, origin, f"{urdf_path}: link {link!r}: mesh {str(path)!r} is "
-                             f"{size / 1e6:.1f} MB, {limit} (docs/files.md, Limits); use a simplified copy")
+                             f"{size / 1e6:.1f} MB, {limit} (docs/reference/files.md, Limits); use a simplified copy")
         if budget is not None:
             budget[0] -= size
         loader = _MESH_LOADERS[path.suffix.lower()]

@@ -5,7 +5,7 @@ States are Pinocchio's own configuration and velocity, ``x = [q; v]``:
 ``v = [v_base (3), omega_base (3), joint rates]``, the base twist in base-body
 axes.  The controls are the joint torques; the base is unactuated.
 
-How the attitude is handled (see ``docs/spatial.md`` for the argument)
+How the attitude is handled (see ``docs/explanation/formulations.md`` for the argument)
     The base quaternion is integrated by its exact kinematics
     ``quat' = 1/2 quat (x) (omega, 0)``, which is linear in ``quat`` and keeps
     ``|quat|`` constant for *any* ``omega(t)``: ``|quat|^2`` is a quadratic
