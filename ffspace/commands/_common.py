@@ -8,7 +8,7 @@ import sys
 import warnings
 from typing import Any
 
-__all__ = ["add_base_argument", "add_package_dir_argument", "angle_rad", "print_json"]
+__all__ = ["add_base_argument", "add_package_dir_argument", "add_xacro_arg_argument", "angle_rad", "print_json"]
 
 
 def angle_rad(text: str) -> float:
@@ -69,6 +69,23 @@ def add_package_dir_argument(parser) -> None:
                         help="the folder of ROS package NAME, for package://NAME/ meshes (repeatable; PATH "
                              "alone: a package folder, or a folder of packages); package:// is never "
                              "looked up by a search up the folder tree")
+
+
+def add_xacro_arg_argument(parser) -> None:
+    """``--xacro-arg NAME:=VALUE`` (repeatable): the arguments of a xacro robot description."""
+    import argparse
+
+    from ..model.xacro import XacroError, parse_xacro_arg
+
+    def checked(text: str) -> tuple[str, str]:
+        try:
+            return parse_xacro_arg(text)
+        except XacroError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    parser.add_argument("--xacro-arg", action="append", default=[], metavar="NAME:=VALUE", type=checked,
+                        help="for a .xacro file: the value of its <xacro:arg> NAME (repeatable); $(find NAME) "
+                             "is looked up where package:// is (--package-dir)")
 
 
 def add_base_argument(parser) -> None:

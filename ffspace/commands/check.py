@@ -8,6 +8,8 @@ algorithms on casadi::SX (compiled on first use, needs a C++ compiler), or both,
 which adds the three-way comparison own vs Pinocchio-SX vs numeric Pinocchio.
 With ``--paper``: the Appendix A matrices of Crain & Ulrich entry by entry, then
 the errata, against the chosen backend's M and C (``both``: each in turn).
+A xacro file (``arm.urdf.xacro``) is expanded first, without ROS (``--xacro-arg
+NAME:=VALUE``, ``$(find NAME)`` and ``package://`` through ``--package-dir``).
 Exit status 1 when a check fails (for ``--paper``: a disagreement no erratum
 explains, or an independent reference that does not match the model).
 """
@@ -16,8 +18,9 @@ from __future__ import annotations
 
 import argparse
 from dataclasses import replace
+from pathlib import Path
 
-from ._common import add_base_argument, print_json
+from ._common import add_base_argument, add_package_dir_argument, add_xacro_arg_argument, print_json
 
 __all__ = ["add_parser", "run"]
 
@@ -39,8 +42,11 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("urdf", help="servicer URDF (or an arm URDF with --base)")
+    parser.add_argument("urdf", help="servicer URDF (or an arm URDF with --base); a xacro file (.xacro) is "
+                                     "expanded first")
     add_base_argument(parser)
+    add_xacro_arg_argument(parser)
+    add_package_dir_argument(parser)
     parser.add_argument("--paper", action="store_true",
                         help="compare with the paper's Appendix A (planar 2-link servicer)")
     parser.add_argument("--samples", type=int, default=None,
@@ -84,19 +90,22 @@ def run(args: argparse.Namespace) -> int:
         from ..errors import FFSpaceError
 
         raise FFSpaceError(f"--seed must be a whole number from 0 to 2**63 - 1, got {args.seed}")
-    if args.paper:
-        return _run_paper(args)
-    return _run_numeric(args)
+    from ..model.xacro import urdf_input
+
+    with urdf_input(args.urdf, dict(args.xacro_arg), args.package_dir) as given:
+        if args.paper:
+            return _run_paper(args, given.path)
+        return _run_numeric(args, given.path)
 
 
 def _backends(args: argparse.Namespace) -> tuple[str, ...]:
     return ("own", "pinocchio") if args.backend == "both" else (args.backend,)
 
 
-def _run_paper(args: argparse.Namespace) -> int:
+def _run_paper(args: argparse.Namespace, urdf: Path) -> int:
     from ..checks.paper_appendix import run_appendix_check
 
-    reports = [run_appendix_check(args.urdf, samples=200 if args.samples is None else args.samples, seed=args.seed,
+    reports = [run_appendix_check(urdf, samples=200 if args.samples is None else args.samples, seed=args.seed,
                                   backend=backend) for backend in _backends(args)]
     if args.json:
         dicts = [report.to_dict() for report in reports]
@@ -106,14 +115,14 @@ def _run_paper(args: argparse.Namespace) -> int:
     return 0 if all(not r.unexplained and r.references_agree for r in reports) else 1
 
 
-def _run_numeric(args: argparse.Namespace) -> int:
+def _run_numeric(args: argparse.Namespace, urdf: Path) -> int:
     from ..checks.backends import compare_backends
     from ..checks.invariants import check_invariants
     from ..checks.pinocchio_reference import compare_with_pinocchio, servicer_check_frames
     from ..dynamics import SymbolicDynamics
     from ..model import load_servicer
 
-    servicer = load_servicer(args.urdf, base=args.base, ee_frame=args.ee_frame)
+    servicer = load_servicer(urdf, base=args.base, ee_frame=args.ee_frame)
     samples = 20 if args.samples is None else args.samples
     model = servicer.model
     # the frames mount prints and solve plans with: the base body and the end effector

@@ -3,7 +3,9 @@
 Writes a servicer URDF: a massless root link ``world``, a planar or floating
 joint to a new ``servicer_base`` link with the given mass and inertia, and the
 arm fixed to that base at the mount pose.  The result is checked by loading
-it before it is written.
+it before it is written.  A xacro arm (``ARM.urdf.xacro``) is expanded first,
+without ROS: ``--xacro-arg NAME:=VALUE`` sets its arguments, and ``$(find NAME)``
+is looked up where ``package://NAME/`` meshes are (``--package-dir NAME=PATH``).
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ import argparse
 from collections.abc import Mapping
 from typing import TYPE_CHECKING
 
-from ._common import add_package_dir_argument, angle_rad
+from ._common import add_package_dir_argument, add_xacro_arg_argument, angle_rad
 
 if TYPE_CHECKING:
     from ..model import ServicerModel
@@ -34,7 +36,8 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("arm_urdf", metavar="ARM.urdf", help="the arm, fixed to its root link")
+    parser.add_argument("arm_urdf", metavar="ARM.urdf", help="the arm, fixed to its root link (a URDF, or a xacro "
+                                                              "file: ARM.urdf.xacro)")
     parser.add_argument("--base-mass", type=float, required=True, metavar="KG",
                         help="mass of the spacecraft base, kg")
     parser.add_argument("--base-inertia", type=float, nargs=3, required=True,
@@ -57,6 +60,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     kind.add_argument("--spatial", dest="base_kind", action="store_const", const="spatial",
                       help="spatial (free-flying) base")
     add_package_dir_argument(parser)
+    add_xacro_arg_argument(parser)
     parser.add_argument("--mesh-dir", action="append", default=[], metavar="DIR",
                         help="a further folder the arm's meshes may come from (repeatable); for package://NAME/... "
                              "meshes: the folder NAME, the folder holding it, or a folder inside it")
@@ -125,6 +129,7 @@ def run(args: argparse.Namespace) -> int:
         continuous_as_revolute=args.continuous_as_revolute,
         drop_rest=args.drop_rest,
         package_dirs=args.package_dir,
+        xacro_args=dict(args.xacro_arg),
     )
     with warnings.catch_warnings():
         # the copied elements were warned about with the arm file's lines, which the user edits

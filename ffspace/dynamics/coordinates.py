@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING, Any
 import casadi as ca
 import numpy as np
 
+from .._frames import function_name
 from ..errors import ModelError
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -323,4 +324,4 @@ class PlanarCoordinates:
         q = ca.SX.sym("q", self.n)
         placement = self.dynamics.frame_placement(frame_name)
         position = placement(self._q_to_pinocchio_sx(q))[0]
-        return ca.Function(f"p_{frame_name}", [q], [position], ["q"], ["p"])
+        return ca.Function(function_name("p", frame_name), [q], [position], ["q"], ["p"])

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 import casadi as ca
 import pinocchio as pin
 
-from .._frames import find_frame_id
+from .._frames import find_frame_id, function_name
 from ..errors import ChoiceError, ModelError
 from . import _spatial as sp
 from ._transcription import Transcription
@@ -263,7 +263,7 @@ class SymbolicDynamics:
         if key not in self._frame_cache:
             p, R = self._tr.frame_placement(self._q, self._frame_id(name))
             self._frame_cache[key] = ca.Function(
-                f"placement_{name}", [self._q], [p, R], ["q"], ["p", "R"]
+                function_name("placement", name), [self._q], [p, R], ["q"], ["p", "R"]
             )
         return self._frame_cache[key]
 
@@ -279,7 +279,7 @@ class SymbolicDynamics:
         if key not in self._frame_cache:
             vel = self._tr.frame_velocity(self._q, self._v, self._frame_id(name))
             self._frame_cache[key] = ca.Function(
-                f"velocity_{name}", [self._q, self._v], [vel], ["q", "v"], ["v_frame"]
+                function_name("velocity", name), [self._q, self._v], [vel], ["q", "v"], ["v_frame"]
             )
         return self._frame_cache[key]
 
@@ -294,5 +294,5 @@ class SymbolicDynamics:
         key = ("jacobian", name)
         if key not in self._frame_cache:
             J = self._tr.frame_jacobian(self._q, self._frame_id(name))
-            self._frame_cache[key] = ca.Function(f"jacobian_{name}", [self._q], [J], ["q"], ["J"])
+            self._frame_cache[key] = ca.Function(function_name("jacobian", name), [self._q], [J], ["q"], ["J"])
         return self._frame_cache[key]

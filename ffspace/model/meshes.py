@@ -166,6 +166,42 @@ class MeshPolicy:
         ]
         return found, "; ".join(places)
 
+    def package_folder(self, package: str) -> Path:
+        """The folder of ROS package ``package``, found where ``package://`` looks (xacro's ``$(find NAME)``).
+
+        The same places, in the same order, as :meth:`resolve` looks for a ``package://NAME/``
+        mesh; never a search up a folder tree.  A folder reached through a symbolic link must
+        still lie inside the folder it was found in.
+
+        Parameters
+        ----------
+        package
+            The package name.
+
+        Returns
+        -------
+        pathlib.Path
+            The package folder, symbolic links resolved.
+
+        Raises
+        ------
+        MeshRefused
+            If no such folder is found (the message says where it was looked for), the
+            name is not a package name, or the folder found leads outside its root.
+        """
+        if not package or package in (".", "..") or "/" in package or "\\" in package:
+            raise MeshRefused(f"{self.urdf_path}: $(find {package}): not a package name")
+        folders, places = self._package_folders(package)
+        if not folders:
+            raise MeshRefused(f"{self.urdf_path}: $(find {package}): package {package!r} not found (looked at or in: "
+                              f"{places}); name its folder with --package-dir {package}=PATH")
+        folder, root = folders[0]
+        real, limit = folder.resolve(), root.resolve()
+        if not _inside(real, limit):
+            raise MeshRefused(f"{self.urdf_path}: $(find {package}): {folder} resolves to {real}, outside {limit}, "
+                              "the folder it was found in (through a link); refused")
+        return real
+
     def resolve(self, filename: str) -> Path:
         """The file a ``<mesh filename=...>`` names, if the policy allows it.
 

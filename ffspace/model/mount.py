@@ -39,6 +39,7 @@ from .urdf import (
     _Tree,
     _warn_unknown_elements,
 )
+from .xacro import UrdfInput, urdf_input
 
 __all__ = [
     "ROOT_LINK",
@@ -327,6 +328,7 @@ def mount_arm(
     continuous_as_revolute: bool = False,
     drop_rest: bool = False,
     package_dirs: Sequence[str | os.PathLike[str]] = (),
+    xacro_args: Mapping[str, str] | Sequence[str] = (),
 ) -> Path:
     """Write a servicer URDF: the arm mounted on a free-floating spacecraft base.
 
@@ -339,7 +341,8 @@ def mount_arm(
     Parameters
     ----------
     arm_urdf
-        The arm URDF, fixed to its root link (no floating or planar joint).
+        The arm URDF, fixed to its root link (no floating or planar joint), or a
+        xacro file of it (its name ends in ``.xacro``).
     base_mass_kg
         Mass of the spacecraft base, kg.
     base_inertia_diag
@@ -364,8 +367,11 @@ def mount_arm(
         Further folders the arm's meshes may come from (see
         :class:`ffspace.model.meshes.MeshPolicy`).
     package_dirs
-        Package folders that resolve the arm's ``package://NAME/`` meshes:
-        ``"NAME=PATH"`` or a package folder (``--package-dir``).
+        Package folders that resolve the arm's ``package://NAME/`` meshes (and a xacro
+        arm's ``$(find NAME)``): ``"NAME=PATH"`` or a package folder (``--package-dir``).
+    xacro_args
+        For a xacro arm (``arm.urdf.xacro``, expanded by :mod:`ffspace.model.xacro`):
+        the values of its ``<xacro:arg>`` arguments, a mapping or ``"NAME:=VALUE"`` strings.
     fixed_joints
         Movable joints of the arm to hold (made ``fixed``), e.g. a gripper's
         jaws: their links' mass stays on the arm.  Names hold them at zero; a
@@ -417,7 +423,7 @@ def mount_arm(
         arm_urdf, base_mass_kg, base_inertia_diag, mount_xyz, out_path=out_path, mount_rpy=mount_rpy,
         base_kind=base_kind, base_size=base_size, mesh_dirs=mesh_dirs, fixed_joints=fixed_joints,
         arm_joints=arm_joints, continuous_as_revolute=continuous_as_revolute, drop_rest=drop_rest,
-        package_dirs=package_dirs,
+        package_dirs=package_dirs, xacro_args=xacro_args,
     ).path
 
 
@@ -437,13 +443,14 @@ def mount_arm_report(
     continuous_as_revolute: bool = False,
     drop_rest: bool = False,
     package_dirs: Sequence[str | os.PathLike[str]] = (),
+    xacro_args: Mapping[str, str] | Sequence[str] = (),
 ) -> MountReport:
     """Write a servicer URDF as :func:`mount_arm` does, and say what was changed on the way.
 
     Parameters
     ----------
     arm_urdf, base_mass_kg, base_inertia_diag, mount_xyz, out_path, mount_rpy, base_kind, base_size, \
-mesh_dirs, fixed_joints, arm_joints, continuous_as_revolute, drop_rest, package_dirs
+mesh_dirs, fixed_joints, arm_joints, continuous_as_revolute, drop_rest, package_dirs, xacro_args
         As :func:`mount_arm`.
 
     Returns
@@ -468,6 +475,32 @@ mesh_dirs, fixed_joints, arm_joints, continuous_as_revolute, drop_rest, package_
         raise ChoiceError("base kind", base_kind, BASE_KINDS)
     # before any work: never over the arm file itself, nor over a file ffspace did not write
     check_replaceable_file(out_path, MOUNT_MARK, inputs=(arm_urdf,), option="-o")
+    with urdf_input(arm_urdf, xacro_args, package_dirs, mesh_dirs) as given:
+        # nor over a file a xacro arm includes
+        check_replaceable_file(out_path, MOUNT_MARK, inputs=given.files, option="-o")
+        return _mount(given, base_mass_kg, base_inertia_diag, mount_xyz, out_path, mount_rpy, base_kind,
+                      base_size, mesh_dirs, fixed_joints, arm_joints, continuous_as_revolute, drop_rest,
+                      package_dirs)
+
+
+def _mount(
+    given: UrdfInput,
+    base_mass_kg: float,
+    base_inertia_diag: Sequence[float],
+    mount_xyz: Sequence[float],
+    out_path: Path,
+    mount_rpy: Sequence[float],
+    base_kind: str,
+    base_size: Sequence[float] | None,
+    mesh_dirs: Sequence[str | os.PathLike[str]],
+    fixed_joints: Sequence[str] | Mapping[str, float],
+    arm_joints: Sequence[str] | None,
+    continuous_as_revolute: bool,
+    drop_rest: bool,
+    package_dirs: Sequence[str | os.PathLike[str]],
+) -> MountReport:
+    """:func:`mount_arm_report` on the URDF to read (``given.path``: the arm file, or its xacro expansion)."""
+    arm_urdf = given.source
     inertia_diag = _vector("base inertia", base_inertia_diag, 3)
     _check_base_body(float(base_mass_kg), inertia_diag)
     xyz = _vector("mount xyz", mount_xyz, 3)
@@ -481,7 +514,7 @@ mesh_dirs, fixed_joints, arm_joints, continuous_as_revolute, drop_rest, package_
 
     # structure now; physics once it is known which links the held joints weld to the base
     stuck: dict[str, float] = {}  # joints whose limits leave one position (Centauro's wheels)
-    tree = _parse_tree(arm_urdf, stuck=stuck)
+    tree = _parse_tree(given.path, stuck=stuck)
     for joint in tree.joints:
         if joint.type in ("planar", "floating"):
             raise UrdfError(
