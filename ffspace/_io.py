@@ -1,6 +1,6 @@
 """Atomic writes of files and whole directories: a reader sees the old or the complete new one.
 
-:func:`atomic_write_text` for one file, :func:`atomic_output_dir` for a
+:func:`atomic_write_text` (and :func:`atomic_write_bytes`) for one file, :func:`atomic_output_dir` for a
 results directory (written into a temporary sibling that takes the
 directory's place only once everything is in it), :func:`write_json` for the
 JSON files inside; :func:`clean_stale_temporaries` removes what killed runs
@@ -19,12 +19,12 @@ import shutil
 import sys
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, BinaryIO, TextIO
 
 from ._ownership import check_replaceable_dir, is_own_temporary, temporary_name, write_manifest
 from .errors import FFSpaceError
 
-__all__ = ["atomic_output_dir", "atomic_write_text", "clean_stale_temporaries", "json_safe", "pid_alive",
+__all__ = ["atomic_output_dir", "atomic_write_bytes", "atomic_write_text", "clean_stale_temporaries", "json_safe", "pid_alive",
            "temporary_sibling_dir", "write_json"]
 
 
@@ -163,12 +163,43 @@ def atomic_write_text(
     Temporaries of the same target left by killed runs are removed first
     (see :func:`clean_stale_temporaries`).
     """
+    return _atomic_write(path, write, {"mode": "w", "newline": newline, "encoding": "utf-8"}, check, suffix)
+
+
+def atomic_write_bytes(path: str | os.PathLike[str], write: Callable[[BinaryIO], object],
+                       suffix: str = ".tmp") -> Path:
+    """Write a binary file through a temporary file in its folder, then rename (as :func:`atomic_write_text`).
+
+    Parameters
+    ----------
+    path
+        The target file.
+    write
+        Called with the open temporary file (binary).
+    suffix
+        Suffix of the temporary file.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+
+    Raises
+    ------
+    OSError
+        If the folder cannot be written; whatever ``write`` raises.
+    """
+    return _atomic_write(path, write, {"mode": "wb"}, None, suffix)
+
+
+def _atomic_write(path: str | os.PathLike[str], write: Callable[[Any], object], how: dict[str, Any],
+                  check: Callable[[Path], None] | None, suffix: str) -> Path:
     path = Path(path)
     clean_stale_temporaries(path)
     tmp_path = path.parent / temporary_name(path.name, suffix)
     fd = os.open(tmp_path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
     try:
-        with os.fdopen(fd, "w", newline=newline, encoding="utf-8") as stream:
+        with os.fdopen(fd, **how) as stream:
             write(stream)
         # mkstemp creates the file 0600; give it the usual umask-derived mode.
         umask = os.umask(0)
