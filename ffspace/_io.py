@@ -24,8 +24,8 @@ from typing import Any, BinaryIO, TextIO
 from ._ownership import check_replaceable_dir, is_own_temporary, temporary_name, write_manifest
 from .errors import FFSpaceError
 
-__all__ = ["atomic_output_dir", "atomic_write_bytes", "atomic_write_text", "clean_stale_temporaries", "json_safe", "pid_alive",
-           "temporary_sibling_dir", "write_json"]
+__all__ = ["atomic_output_dir", "atomic_write_bytes", "atomic_write_text", "clean_stale_temporaries", "json_safe",
+           "pid_alive", "temporary_sibling_dir", "write_json"]
 
 
 def pid_alive(pid: int) -> bool:

@@ -105,6 +105,28 @@ def paper_with_mesh(folder: Path, filename: str, link: str = "link2") -> Path:
     return urdf
 
 
+def quick_paper_problem(folder: Path, intervals: int = 8, degree: int = 8, mesh_iterations: int = 2,
+                        **replace: str) -> Path:
+    """``folder/problem.toml``: the paper's problem file with the smooth ``effort`` objective and quick settings.
+
+    ``replace`` maps a text of the file to what replaces it (each must be there).
+    """
+    import re
+
+    text = (REPO_DIR / "problems" / "crain_ulrich.toml").read_text(encoding="utf-8")
+    text = text.replace('urdf = "../robots/crain_ulrich_2dof.urdf"', f'urdf = "{PAPER_URDF}"')
+    text = text.replace('name = "shoulder"', 'name = "effort"')
+    text = re.sub(r"(?m)^intervals = \d+", f"intervals = {intervals}", text)
+    text = re.sub(r"(?m)^degree = \d+", f"degree = {degree}", text)
+    text = re.sub(r"(?m)^max_mesh_iterations = \d+", f"max_mesh_iterations = {mesh_iterations}", text)
+    for old, new in replace.items():
+        assert old in text, old
+        text = text.replace(old, new)
+    path = folder / "problem.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
 def previous_results(out: Path, **files: str) -> Path:
     """A results folder an earlier ffspace run wrote at ``out`` (default: ``old.txt``), manifest and all."""
     from ffspace._io import atomic_output_dir

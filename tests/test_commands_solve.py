@@ -13,26 +13,13 @@ import pytest
 
 from ffspace.cli import main
 from ffspace._ownership import MANIFEST
-from conftest import REPO_DIR, previous_results
+from conftest import previous_results, quick_paper_problem
 
-PAPER = REPO_DIR / "problems" / "crain_ulrich.toml"
 
 
 def _quick_problem_file(tmp_path, **replace):
     """The paper's file with quick solver settings (and any line replaced)."""
-    text = PAPER.read_text(encoding="utf-8")
-    text = text.replace('urdf = "../robots/crain_ulrich_2dof.urdf"',
-                        f'urdf = "{REPO_DIR / "robots" / "crain_ulrich_2dof.urdf"}"')
-    text = text.replace('name = "shoulder"', 'name = "effort"')
-    text = re.sub(r"(?m)^intervals = \d+", "intervals = 8", text)
-    text = re.sub(r"(?m)^degree = \d+", "degree = 8", text)
-    text = re.sub(r"(?m)^max_mesh_iterations = \d+", "max_mesh_iterations = 2", text)
-    for old, new in replace.items():
-        assert old in text, old
-        text = text.replace(old, new)
-    path = tmp_path / "problem.toml"
-    path.write_text(text, encoding="utf-8")
-    return path
+    return quick_paper_problem(tmp_path, **replace)
 
 
 def test_cli_solve_writes_dir_and_exits_zero(tmp_path, capsys):
