@@ -16,7 +16,6 @@ from ffspace._ownership import MANIFEST
 from conftest import previous_results, quick_paper_problem
 
 
-
 def _quick_problem_file(tmp_path, **replace):
     """The paper's file with quick solver settings (and any line replaced)."""
     return quick_paper_problem(tmp_path, **replace)

@@ -5,6 +5,7 @@
 * :func:`load_servicer` — the Pinocchio model with its floating base
   (planar or spatial), as a :class:`ServicerModel`.
 * :func:`mount_arm` — write a servicer URDF from a fixed-base arm URDF.
+* :mod:`ffspace.model.xacro` — a xacro description expanded to URDF, without ROS.
 """
 
 from .mount import mount_arm

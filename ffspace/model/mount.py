@@ -194,7 +194,7 @@ def _rewrite_mesh_paths(
                 shared.setdefault(exc.shared_reason, []).append(filename)
             else:
                 warnings.warn(f"{exc}; the servicer gets a sphere of radius {STAND_IN_RADIUS_M:g} m "
-                              "in its place", stacklevel=3)
+                              "in its place", stacklevel=4)
             geometry.remove(mesh)
             ET.SubElement(geometry, "sphere", radius=repr(STAND_IN_RADIUS_M))
             continue
@@ -205,13 +205,13 @@ def _rewrite_mesh_paths(
         unique = list(dict.fromkeys(names))
         more = f" and {len(unique) - 1} more ({len(names)} references)" if len(names) > 1 else ""
         warnings.warn(f"{arm_urdf}: mesh {unique[0]!r}{more}: {reason}; the servicer gets a sphere of "
-                      f"radius {STAND_IN_RADIUS_M:g} m in place of each", stacklevel=3)
+                      f"radius {STAND_IN_RADIUS_M:g} m in place of each", stacklevel=4)
     if outside:
         dirs = " ".join(f"--mesh-dir {d}" for d in sorted(outside)[:3])
         warnings.warn(
             f"{len(outside)} mesh folder(s) of the arm lie outside the servicer's folder "
             f"{out_real} and outside the ROS packages installed with ffspace; ffspace play reads them "
-            f"only when told to, e.g. {dirs}", stacklevel=3)
+            f"only when told to, e.g. {dirs}", stacklevel=4)
 
 
 def _base_link_element(
@@ -554,7 +554,7 @@ def _mount(
     kept_auto = {name: value for name, value in auto.items() if child_of[name] not in dropped}
     if kept_auto:
         warnings.warn(f"{arm_urdf}: joint(s) whose limits leave one position (lower = upper), held fixed there: "
-                      + ", ".join(f"{name!r} at {value:g}" for name, value in kept_auto.items()), stacklevel=3)
+                      + ", ".join(f"{name!r} at {value:g}" for name, value in kept_auto.items()), stacklevel=4)
     _warn_no_effort(tree, [name for name in movable if name not in held and child_of[name] not in dropped])
     rigid = _rigid_links(tree, set(held))
     repairs = _check_physics(tree, frozenset(rigid), frozenset(held))
@@ -604,7 +604,7 @@ def _mount(
             f"{arm_urdf}: continuous arm joint(s) {', '.join(map(repr, continuous))}: ffspace solve refuses "
             "continuous joints on a spatial base; mount again with --continuous-as-revolute "
             "(mount_arm(..., continuous_as_revolute=True)) to write them as revolute, with the URDF's "
-            "<limit lower/upper> or [-2 pi, 2 pi]", stacklevel=3)
+            "<limit lower/upper> or [-2 pi, 2 pi]", stacklevel=4)
     _rewrite_mesh_paths(robot, arm_urdf, out_dir, mesh_dirs, package_dirs)
     ET.indent(robot, space="  ")
     text = ET.tostring(robot, encoding="unicode")
@@ -652,7 +652,7 @@ def _warn_no_effort(tree: _Tree, arm: list[str]) -> None:
              else f"{len(unbounded)} of the {len(arm)} arm joints ({', '.join(map(repr, unbounded))})")
     warnings.warn(f"{tree.path}: the effort limit of {which} is zero or absent: a problem file for this servicer "
                   "needs [bounds] torque (torque = N for every joint, N m, or torque = {joint = N, ...})",
-                  stacklevel=4)
+                  stacklevel=5)
 
 
 def _rest_of_robot(tree: _Tree, arm: set[str]) -> set[str]:
@@ -733,7 +733,7 @@ def _repair_inertias(robot: ET.Element, repairs: dict[str, np.ndarray], tree: _T
             f"(principal moments {', '.join(f'{m:.3g}' for m in moments)} kg m^2) is not a rigid body's; "
             f"it is welded to the servicer base here, so it is written with the nearest physical one "
             f"(principal moments {', '.join(f'{m:.3g}' for m in np.linalg.eigvalsh(tensor))} kg m^2, a change "
-            f"of {np.abs(tensor - before).max():.2g} kg m^2); fix the URDF to silence this", stacklevel=3)
+            f"of {np.abs(tensor - before).max():.2g} kg m^2); fix the URDF to silence this", stacklevel=4)
 
 
 def _servicer_tree(

@@ -3,6 +3,7 @@
 ``ffspace.viz.plots``     the paper's figures (matplotlib)
 ``ffspace.viz.scene``     a servicer's URDF visual geometry as meshcat objects
 ``ffspace.viz.playback``  the meshcat animation, a live viewer and offline HTML
+``ffspace.viz.mcap``      the motion as an MCAP file with Foxglove schemas (``ffspace export``)
 
 The playback names are importable from here; they are loaded on first use so
 that ``import ffspace.viz.plots`` does not pay for importing meshcat.
