@@ -1,7 +1,7 @@
 """What ffspace may write over: its own output folders and files, and its own temporaries, nothing else.
 
 One rule for every command that writes (``solve``, ``reproduce``, ``sweep``,
-``map``, ``mount -o``, ``play --html``, and the Python functions behind them):
+``map``, ``mount -o``, ``play --html``, ``export --mcap``, and the Python functions behind them):
 
 * A **results folder** is replaced only when it does not exist, is empty, or
   is one ffspace wrote: it holds the manifest :data:`MANIFEST` and nothing

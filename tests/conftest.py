@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import base64
 import importlib.metadata
+import json
 import os
 import re
 from pathlib import Path
@@ -142,6 +143,83 @@ def html_commands(html: str) -> list[dict]:
     import umsgpack
 
     return [umsgpack.unpackb(base64.b64decode(m)) for m in _HTML_COMMAND.findall(html)]
+
+
+# -- MCAP helpers, shared by test_viz_mcap.py and test_commands_export.py -------------------------
+
+def _mcap_messages(path):
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as stream:
+        reader = make_reader(stream)
+        header = reader.get_header()
+        summary = reader.get_summary()
+        schemas = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
+        messages = [(channel.topic, message.log_time, json.loads(message.data))
+                    for _, channel, message in reader.iter_messages(log_time_order=True)]
+    return header, schemas, messages
+
+
+def mcap_matrix(transform: dict, position: str = "translation", orientation: str = "rotation") -> np.ndarray:
+    """The 4x4 placement of a JSON transform or pose of an exported MCAP file."""
+    import pinocchio as pin
+
+    p, r = transform[position], transform[orientation]
+    out = np.eye(4)
+    out[:3, :3] = pin.Quaternion(r["w"], r["x"], r["y"], r["z"]).matrix()
+    out[:3, 3] = [p["x"], p["y"], p["z"]]
+    return out
+
+
+def mcap_matches_trajectory(path, servicer, trajectory):
+    """Check every message of an exported MCAP file against the trajectory, to 1e-9; return the messages by topic."""
+    header, schemas, messages = _mcap_messages(path)
+    assert header.library == "ffspace MCAP export"
+    assert schemas["/tf"] == "foxglove.FrameTransforms" and schemas["/ee_pose"] == "foxglove.PoseInFrame"
+    assert schemas["/ee_path"] == "foxglove.PosesInFrame" and schemas["/joint_states"] == "ffspace.JointStates"
+    by_topic: dict[str, list] = {}
+    for topic, log_time, data in messages:
+        by_topic.setdefault(topic, []).append((log_time, data))
+    import pinocchio as pin
+
+    t = trajectory.t
+    model = servicer.model
+    data_pin = model.createData()
+    q_pin = trajectory.to_pinocchio(servicer)
+    links = [f.name for f in model.frames if f.type == pin.FrameType.BODY and f.name != "world"]
+    for topic in ("/tf", "/joint_states", "/ee_pose"):
+        assert len(by_topic[topic]) == len(t), topic
+    for k, ((log_tf, tf), (log_js, js), (log_ee, ee)) in enumerate(zip(by_topic["/tf"], by_topic["/joint_states"],
+                                                                     by_topic["/ee_pose"])):
+        for log_time, stamp in ((log_tf, tf["transforms"][0]["timestamp"]), (log_js, js["timestamp"]),
+                                (log_ee, ee["timestamp"])):
+            assert abs(log_time * 1e-9 - t[k]) <= 1e-9
+            assert stamp["sec"] * 1_000_000_000 + stamp["nsec"] == log_time
+        # the transform tree composed back to world placements: Pinocchio's forward kinematics at the sample
+        world = {"world": np.eye(4)}
+        pending = list(tf["transforms"])
+        while pending:
+            item = pending.pop(0)
+            if item["parent_frame_id"] not in world:
+                pending.append(item)
+                continue
+            world[item["child_frame_id"]] = world[item["parent_frame_id"]] @ mcap_matrix(item)
+        assert sorted(world) == sorted(["world", *links])
+        pin.framesForwardKinematics(model, data_pin, q_pin[k])
+        for link in links:
+            expected = data_pin.oMf[model.getFrameId(link, pin.FrameType.BODY)].homogeneous
+            assert np.abs(world[link] - expected).max() <= 1e-9, (k, link)
+        assert np.abs(mcap_matrix(ee["pose"], "position", "orientation")
+                      - data_pin.oMf[servicer.ee_frame_id].homogeneous).max() <= 1e-9
+        assert js["name"] == list(servicer.arm_joint_names)
+        for name, position, velocity, effort in zip(js["name"], js["position"], js["velocity"], js["effort"]):
+            assert position == trajectory.column(f"q:{name}")[k]
+            assert velocity == trajectory.column(f"v:{name}")[k]
+            assert effort == trajectory.column(f"tau:{name}")[k]
+    (log_path, ee_path), = by_topic["/ee_path"]
+    assert log_path == by_topic["/tf"][0][0] and len(ee_path["poses"]) == len(t)
+    assert ee_path["poses"][-1] == by_topic["/ee_pose"][-1][1]["pose"]
+    return by_topic
 
 
 # -- the Pinocchio backend's exporter ------------------------------------------------------------
