@@ -17,19 +17,23 @@ inside what the mesh policy allows (the xacro's folder tree, the package
 folders named or found); anything else is refused, so nothing from outside
 what the user pointed at gets into a servicer file.
 
-Library: PyPI ``xacro`` (the ROS xacro itself, released on PyPI; one dependency,
-PyYAML, which ffspace's environment has anyway) rather than ``xacrodoc``.
-Both expand the same language -- ``xacrodoc`` runs this very ``xacro`` inside --
-and both handled the macros, arguments, includes, ``$(find)`` and
-``package://`` of the test files and of rtb-data's Trossen arms alike.
-``xacrodoc`` adds rospkg, catkin-pkg and docutils, finds packages by walking up
-the folder tree from the file and through rospkg's global search path (the
-search :class:`~ffspace.model.meshes.MeshPolicy` refuses), patches xacro's
-``$(find)`` for the whole process, and rewrites ``package://`` into absolute
-``file://`` paths (which the mesh policy would then judge as plain files); what
-it adds over ``xacro`` (MJCF export, mesh copying) ffspace does not need.
-With ``xacro`` alone, ``$(find)`` is ffspace's one rule, set for the duration
-of one expansion.
+Library: PyPI ``xacro`` (2.2, the ROS xacro itself, released on PyPI; one
+dependency, PyYAML, which ffspace's environment has anyway) rather than
+``xacrodoc`` (2.0.2).  Both expand the same language -- ``xacrodoc`` runs this
+very ``xacro`` inside -- and both expanded the macros, arguments, includes,
+``$(find)`` and ``package://`` of tests/test_model_xacro.py's arm and of rtb-data's
+Interbotix PincherX-100 to the same links and joints, with two differences
+that decided it: ``XacroDoc.from_file`` compiles the file's text with no file
+of origin, so a relative ``<xacro:include filename="parts/links.xacro"/>``
+resolved against the working folder and failed from anywhere else
+(``No such file or directory: ././parts/links.xacro``); and it rewrites every
+``package://`` mesh into an absolute ``file://`` path, which the mesh policy
+would then judge as a plain file, not as a package's.  It also finds packages
+by walking up the folder tree and through rospkg's global search (the search
+:class:`~ffspace.model.meshes.MeshPolicy` refuses), patches xacro's ``$(find)``
+for the whole process, and brings rospkg, catkin-pkg and docutils along; what
+it adds over ``xacro`` (MJCF export, mesh copying) ffspace does not need.  With
+``xacro`` alone, ``$(find)`` is ffspace's one rule, set for one expansion at a time.
 
 Expanding a xacro evaluates its ``${...}`` expressions (with xacro's own
 restricted evaluator, as ROS does): expand files you would give ROS.
