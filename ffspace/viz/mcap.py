@@ -19,11 +19,12 @@ One message per trajectory sample and topic, stamped with the sample's time
 Encoding: JSON messages with JSON-Schema schemas (``mcap`` alone), rather than
 ``foxglove-schemas-protobuf`` + ``mcap-protobuf-support``.  Foxglove reads both
 alike: it recognises its schemas by name (``foxglove.FrameTransforms``), whatever
-the encoding.  Protobuf would add protobuf's runtime and two packages (about
-3 MB installed, against ``mcap``'s 0.3 MB with lz4 and zstandard) for files that
-are small anyway; JSON keeps every number as Python writes it (``repr``: it
-reads back bit for bit) and lets ``ffspace.JointStates``, which no Foxglove
-schema covers, be declared in a few lines.
+the encoding.  Protobuf would add, on top of ``mcap`` (and its lz4 and zstandard,
+needed either way), protobuf's runtime and the two packages: 3.4 MB installed
+(protobuf 2.7 MB, the compiled schemas 0.6 MB), for files that are small anyway
+(the paper's solved motion, 2085 samples: 0.7 MB, zstd-compressed).  JSON keeps
+every number as Python writes it (``repr``: it reads back bit for bit) and lets
+``ffspace.JointStates``, which no Foxglove schema covers, be declared in a few lines.
 
 The placements are the playback's: :meth:`ffspace.trajectory.Trajectory.to_pinocchio`
 for the configurations and :meth:`ffspace.viz.scene.RobotScene.link_placements`
