@@ -154,7 +154,7 @@ def _mcap_messages(path):
         reader = make_reader(stream)
         header = reader.get_header()
         summary = reader.get_summary()
-        schemas = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
+        schemas = {c.topic: summary.schemas[c.schema_id] for c in summary.channels.values()}
         messages = [(channel.topic, message.log_time, json.loads(message.data))
                     for _, channel, message in reader.iter_messages(log_time_order=True)]
     return header, schemas, messages
@@ -173,8 +173,16 @@ def mcap_matrix(transform: dict, position: str = "translation", orientation: str
 
 def mcap_matches_trajectory(path, servicer, trajectory):
     """Check every message of an exported MCAP file against the trajectory, to 1e-9; return the messages by topic."""
-    header, schemas, messages = _mcap_messages(path)
+    header, schema_records, messages = _mcap_messages(path)
     assert header.library == "ffspace MCAP export"
+    schemas = {topic: record.name for topic, record in schema_records.items()}
+    for topic, _, data in messages:  # each message has the fields its JSON Schema declares, the required ones all
+        schema = json.loads(schema_records[topic].data)
+        assert schema_records[topic].encoding == "jsonschema" and schema["title"] == schemas[topic]
+        assert set(schema["required"]) <= set(data) <= set(schema["properties"]), topic
+        if topic == "/tf":
+            item = schema["properties"]["transforms"]["items"]
+            assert all(set(item["required"]) <= set(x) <= set(item["properties"]) for x in data["transforms"])
     assert schemas["/tf"] == "foxglove.FrameTransforms" and schemas["/ee_pose"] == "foxglove.PoseInFrame"
     assert schemas["/ee_path"] == "foxglove.PosesInFrame" and schemas["/joint_states"] == "ffspace.JointStates"
     by_topic: dict[str, list] = {}
