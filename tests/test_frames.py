@@ -47,3 +47,15 @@ def test_dynamics_place_the_shared_name_at_the_link(servicer):
     np.testing.assert_allclose(np.array(p).reshape(-1), expected, atol=1e-12)
     with pytest.raises(ModelError, match="unknown frame"):
         dynamics.frame_placement("no_such_frame")
+
+
+def test_function_name_takes_any_frame_name():
+    import casadi as ca
+
+    from ffspace._frames import function_name
+
+    for frame in ("px100/left_finger_link", "link-1.b", "__x__", "tool0"):
+        name = function_name("placement", frame)
+        x = ca.SX.sym("x")
+        assert ca.Function(name, [x], [x]).name() == name
+    assert function_name("placement", "px100/left_finger_link") == "placement_px100_left_finger_link"
