@@ -107,6 +107,8 @@ def _run_paper(args: argparse.Namespace, urdf: Path) -> int:
 
     reports = [run_appendix_check(urdf, samples=200 if args.samples is None else args.samples, seed=args.seed,
                                   backend=backend) for backend in _backends(args)]
+    for report in reports:
+        report.urdf = str(args.urdf)  # the file the user named, not a xacro's temporary expansion
     if args.json:
         dicts = [report.to_dict() for report in reports]
         print_json(dicts[0] if len(dicts) == 1 else {"backends": dicts})
