@@ -234,3 +234,11 @@ def test_a_third_party_xacro_arm_mounts_and_checks(tmp_path, capsys):
     assert "sphere" not in text  # every mesh found through --package-dir
     assert main(["check", str(servicer), "--samples", "3"]) == 0
     assert "all checks passed" in capsys.readouterr().out
+
+
+def test_check_paper_of_a_xacro_names_the_xacro(paper_urdf, tmp_path, capsys):
+    xacro = tmp_path / "paper.urdf.xacro"
+    xacro.write_text(paper_urdf.read_text())
+    assert main(["check", str(xacro), "--paper", "--samples", "5"]) == 0
+    out = capsys.readouterr().out
+    assert f"Appendix A cross-check: {xacro} (model: own backend)" in out and "ffspace-xacro-" not in out
