@@ -242,3 +242,11 @@ def test_check_paper_of_a_xacro_names_the_xacro(paper_urdf, tmp_path, capsys):
     assert main(["check", str(xacro), "--paper", "--samples", "5"]) == 0
     out = capsys.readouterr().out
     assert f"Appendix A cross-check: {xacro} (model: own backend)" in out and "ffspace-xacro-" not in out
+
+
+def test_an_argument_the_file_does_not_have_is_warned_about(arm):
+    xacro, package = arm
+    with pytest.warns(UserWarning, match=r"--xacro-arg prefx: the file declares and reads no such argument, so it is "
+                                         r"ignored \(its arguments: prefix, upper_length\)"):
+        expansion = expand_xacro(xacro, ["prefx:=l_"], package_dirs=[f"my_meshes={package}"])
+    assert '<link name="arm_root">' in expansion.text

@@ -182,6 +182,22 @@ def _describe(exc: BaseException, xacro: Any) -> str:
     return text
 
 
+class _Arguments(dict):
+    """xacro's argument table, noting every name the file declares (``<xacro:arg>``) or reads (``$(arg)``)."""
+
+    def __init__(self, given: Mapping[str, str]) -> None:
+        super().__init__(given)
+        self.seen: set[str] = set()
+
+    def __contains__(self, name: object) -> bool:
+        self.seen.add(str(name))
+        return super().__contains__(name)
+
+    def __getitem__(self, name: str) -> str:
+        self.seen.add(str(name))
+        return super().__getitem__(name)
+
+
 class _FindFailed(Exception):
     """Raised inside xacro by ``$(find NAME)``: carries ffspace's own message."""
 
@@ -205,6 +221,12 @@ def expand_xacro(path: str | os.PathLike[str], args: Mapping[str, str] | Iterabl
     -------
     XacroExpansion
 
+    Warns
+    -----
+    UserWarning
+        For an argument given that the file neither declares nor reads (a misspelt name, most
+        likely: xacro ignores it), naming the file's arguments; for xacro's own warnings.
+
     Raises
     ------
     XacroError
@@ -219,7 +241,7 @@ def expand_xacro(path: str | os.PathLike[str], args: Mapping[str, str] | Iterabl
     source = Path(path)
     if not source.is_file():
         raise XacroError(f"{source}: {'not a file' if source.exists() else 'file not found'}")
-    mappings = _args_dict(args)
+    mappings = _Arguments(_args_dict(args))
     policy = MeshPolicy(source, tuple(package_dirs), tuple(mesh_dirs), check_content=False)
     found: dict[str, Path] = {}
 
@@ -255,6 +277,11 @@ def expand_xacro(path: str | os.PathLike[str], args: Mapping[str, str] | Iterabl
             (substitution_args._eval_find, substitution_args._eval_dict["find"], xacro.warning,
              xacro.print_location, xacro.verbosity) = saved
         read = [Path(f) for f in dict.fromkeys(xacro.all_includes)]
+    unused = [name for name in _args_dict(args) if name not in mappings.seen]
+    if unused:
+        declared = ", ".join(sorted(mappings.seen)) or "none"
+        warnings.warn(f"{source}: --xacro-arg {', '.join(unused)}: the file declares and reads no such argument, so "
+                      f"it is ignored (its arguments: {declared})", stacklevel=2)
     files = [source.resolve()]
     for item in read:
         real = (source.parent / item).resolve() if not item.is_absolute() else item.resolve()
