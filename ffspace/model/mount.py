@@ -39,6 +39,7 @@ from .urdf import (
     _Tree,
     _warn_unknown_elements,
 )
+from .xacro import UrdfInput, urdf_input
 
 __all__ = [
     "ROOT_LINK",
@@ -193,7 +194,7 @@ def _rewrite_mesh_paths(
                 shared.setdefault(exc.shared_reason, []).append(filename)
             else:
                 warnings.warn(f"{exc}; the servicer gets a sphere of radius {STAND_IN_RADIUS_M:g} m "
-                              "in its place", stacklevel=3)
+                              "in its place", stacklevel=4)
             geometry.remove(mesh)
             ET.SubElement(geometry, "sphere", radius=repr(STAND_IN_RADIUS_M))
             continue
@@ -204,13 +205,13 @@ def _rewrite_mesh_paths(
         unique = list(dict.fromkeys(names))
         more = f" and {len(unique) - 1} more ({len(names)} references)" if len(names) > 1 else ""
         warnings.warn(f"{arm_urdf}: mesh {unique[0]!r}{more}: {reason}; the servicer gets a sphere of "
-                      f"radius {STAND_IN_RADIUS_M:g} m in place of each", stacklevel=3)
+                      f"radius {STAND_IN_RADIUS_M:g} m in place of each", stacklevel=4)
     if outside:
         dirs = " ".join(f"--mesh-dir {d}" for d in sorted(outside)[:3])
         warnings.warn(
             f"{len(outside)} mesh folder(s) of the arm lie outside the servicer's folder "
             f"{out_real} and outside the ROS packages installed with ffspace; ffspace play reads them "
-            f"only when told to, e.g. {dirs}", stacklevel=3)
+            f"only when told to, e.g. {dirs}", stacklevel=4)
 
 
 def _base_link_element(
@@ -327,6 +328,7 @@ def mount_arm(
     continuous_as_revolute: bool = False,
     drop_rest: bool = False,
     package_dirs: Sequence[str | os.PathLike[str]] = (),
+    xacro_args: Mapping[str, str] | Sequence[str] = (),
 ) -> Path:
     """Write a servicer URDF: the arm mounted on a free-floating spacecraft base.
 
@@ -339,7 +341,8 @@ def mount_arm(
     Parameters
     ----------
     arm_urdf
-        The arm URDF, fixed to its root link (no floating or planar joint).
+        The arm URDF, fixed to its root link (no floating or planar joint), or a
+        xacro file of it (its name ends in ``.xacro``).
     base_mass_kg
         Mass of the spacecraft base, kg.
     base_inertia_diag
@@ -364,8 +367,11 @@ def mount_arm(
         Further folders the arm's meshes may come from (see
         :class:`ffspace.model.meshes.MeshPolicy`).
     package_dirs
-        Package folders that resolve the arm's ``package://NAME/`` meshes:
-        ``"NAME=PATH"`` or a package folder (``--package-dir``).
+        Package folders that resolve the arm's ``package://NAME/`` meshes (and a xacro
+        arm's ``$(find NAME)``): ``"NAME=PATH"`` or a package folder (``--package-dir``).
+    xacro_args
+        For a xacro arm (``arm.urdf.xacro``, expanded by :mod:`ffspace.model.xacro`):
+        the values of its ``<xacro:arg>`` arguments, a mapping or ``"NAME:=VALUE"`` strings.
     fixed_joints
         Movable joints of the arm to hold (made ``fixed``), e.g. a gripper's
         jaws: their links' mass stays on the arm.  Names hold them at zero; a
@@ -417,7 +423,7 @@ def mount_arm(
         arm_urdf, base_mass_kg, base_inertia_diag, mount_xyz, out_path=out_path, mount_rpy=mount_rpy,
         base_kind=base_kind, base_size=base_size, mesh_dirs=mesh_dirs, fixed_joints=fixed_joints,
         arm_joints=arm_joints, continuous_as_revolute=continuous_as_revolute, drop_rest=drop_rest,
-        package_dirs=package_dirs,
+        package_dirs=package_dirs, xacro_args=xacro_args,
     ).path
 
 
@@ -437,13 +443,14 @@ def mount_arm_report(
     continuous_as_revolute: bool = False,
     drop_rest: bool = False,
     package_dirs: Sequence[str | os.PathLike[str]] = (),
+    xacro_args: Mapping[str, str] | Sequence[str] = (),
 ) -> MountReport:
     """Write a servicer URDF as :func:`mount_arm` does, and say what was changed on the way.
 
     Parameters
     ----------
     arm_urdf, base_mass_kg, base_inertia_diag, mount_xyz, out_path, mount_rpy, base_kind, base_size, \
-mesh_dirs, fixed_joints, arm_joints, continuous_as_revolute, drop_rest, package_dirs
+mesh_dirs, fixed_joints, arm_joints, continuous_as_revolute, drop_rest, package_dirs, xacro_args
         As :func:`mount_arm`.
 
     Returns
@@ -468,6 +475,32 @@ mesh_dirs, fixed_joints, arm_joints, continuous_as_revolute, drop_rest, package_
         raise ChoiceError("base kind", base_kind, BASE_KINDS)
     # before any work: never over the arm file itself, nor over a file ffspace did not write
     check_replaceable_file(out_path, MOUNT_MARK, inputs=(arm_urdf,), option="-o")
+    with urdf_input(arm_urdf, xacro_args, package_dirs, mesh_dirs) as given:
+        # nor over a file a xacro arm includes
+        check_replaceable_file(out_path, MOUNT_MARK, inputs=given.files, option="-o")
+        return _mount(given, base_mass_kg, base_inertia_diag, mount_xyz, out_path, mount_rpy, base_kind,
+                      base_size, mesh_dirs, fixed_joints, arm_joints, continuous_as_revolute, drop_rest,
+                      package_dirs)
+
+
+def _mount(
+    given: UrdfInput,
+    base_mass_kg: float,
+    base_inertia_diag: Sequence[float],
+    mount_xyz: Sequence[float],
+    out_path: Path,
+    mount_rpy: Sequence[float],
+    base_kind: str,
+    base_size: Sequence[float] | None,
+    mesh_dirs: Sequence[str | os.PathLike[str]],
+    fixed_joints: Sequence[str] | Mapping[str, float],
+    arm_joints: Sequence[str] | None,
+    continuous_as_revolute: bool,
+    drop_rest: bool,
+    package_dirs: Sequence[str | os.PathLike[str]],
+) -> MountReport:
+    """:func:`mount_arm_report` on the URDF to read (``given.path``: the arm file, or its xacro expansion)."""
+    arm_urdf = given.source
     inertia_diag = _vector("base inertia", base_inertia_diag, 3)
     _check_base_body(float(base_mass_kg), inertia_diag)
     xyz = _vector("mount xyz", mount_xyz, 3)
@@ -481,7 +514,7 @@ mesh_dirs, fixed_joints, arm_joints, continuous_as_revolute, drop_rest, package_
 
     # structure now; physics once it is known which links the held joints weld to the base
     stuck: dict[str, float] = {}  # joints whose limits leave one position (Centauro's wheels)
-    tree = _parse_tree(arm_urdf, stuck=stuck)
+    tree = _parse_tree(given.path, stuck=stuck)
     for joint in tree.joints:
         if joint.type in ("planar", "floating"):
             raise UrdfError(
@@ -521,7 +554,7 @@ mesh_dirs, fixed_joints, arm_joints, continuous_as_revolute, drop_rest, package_
     kept_auto = {name: value for name, value in auto.items() if child_of[name] not in dropped}
     if kept_auto:
         warnings.warn(f"{arm_urdf}: joint(s) whose limits leave one position (lower = upper), held fixed there: "
-                      + ", ".join(f"{name!r} at {value:g}" for name, value in kept_auto.items()), stacklevel=3)
+                      + ", ".join(f"{name!r} at {value:g}" for name, value in kept_auto.items()), stacklevel=4)
     _warn_no_effort(tree, [name for name in movable if name not in held and child_of[name] not in dropped])
     rigid = _rigid_links(tree, set(held))
     repairs = _check_physics(tree, frozenset(rigid), frozenset(held))
@@ -571,7 +604,7 @@ mesh_dirs, fixed_joints, arm_joints, continuous_as_revolute, drop_rest, package_
             f"{arm_urdf}: continuous arm joint(s) {', '.join(map(repr, continuous))}: ffspace solve refuses "
             "continuous joints on a spatial base; mount again with --continuous-as-revolute "
             "(mount_arm(..., continuous_as_revolute=True)) to write them as revolute, with the URDF's "
-            "<limit lower/upper> or [-2 pi, 2 pi]", stacklevel=3)
+            "<limit lower/upper> or [-2 pi, 2 pi]", stacklevel=4)
     _rewrite_mesh_paths(robot, arm_urdf, out_dir, mesh_dirs, package_dirs)
     ET.indent(robot, space="  ")
     text = ET.tostring(robot, encoding="unicode")
@@ -619,7 +652,7 @@ def _warn_no_effort(tree: _Tree, arm: list[str]) -> None:
              else f"{len(unbounded)} of the {len(arm)} arm joints ({', '.join(map(repr, unbounded))})")
     warnings.warn(f"{tree.path}: the effort limit of {which} is zero or absent: a problem file for this servicer "
                   "needs [bounds] torque (torque = N for every joint, N m, or torque = {joint = N, ...})",
-                  stacklevel=4)
+                  stacklevel=5)
 
 
 def _rest_of_robot(tree: _Tree, arm: set[str]) -> set[str]:
@@ -700,7 +733,7 @@ def _repair_inertias(robot: ET.Element, repairs: dict[str, np.ndarray], tree: _T
             f"(principal moments {', '.join(f'{m:.3g}' for m in moments)} kg m^2) is not a rigid body's; "
             f"it is welded to the servicer base here, so it is written with the nearest physical one "
             f"(principal moments {', '.join(f'{m:.3g}' for m in np.linalg.eigvalsh(tensor))} kg m^2, a change "
-            f"of {np.abs(tensor - before).max():.2g} kg m^2); fix the URDF to silence this", stacklevel=3)
+            f"of {np.abs(tensor - before).max():.2g} kg m^2); fix the URDF to silence this", stacklevel=4)
 
 
 def _servicer_tree(
