@@ -98,11 +98,14 @@ def test_cli_page_lists_every_subcommand_and_option(site):
 
 
 def test_problem_file_page_lists_every_table_and_solver_key(site):
-    from ffspace.space import problem, problem_file
+    from ffspace.space import problem
+    from ffspace.space.problem_schema import PROBLEM_SCHEMA
 
     text = _text(site / "reference" / "problem-file" / "index.html")
-    for table in problem_file._TOP_KEYS:
-        assert f"[{table}]" in text, table
+    for table in PROBLEM_SCHEMA.keys:
+        assert f"[{table.name}]" in text, table.name
+        for key in table.type.keys:  # type: ignore[attr-defined]
+            assert key.name in text, f"{table.name}.{key.name}"
     for cls in (problem.SolverOptions, problem.ConstraintOptions, problem.BaselineOptions):
         for name in cls.__dataclass_fields__:
             assert name in text, f"{cls.__name__}.{name}"

@@ -12,6 +12,7 @@ import jsonschema
 import pytest
 
 from ffspace.errors import ChoiceError, ProblemFileError, ProblemFileErrors
+from ffspace.space.objectives import OBJECTIVE_TERMS
 from ffspace.space.problem import BaselineOptions, SolverOptions
 from ffspace.space.problem_file import parse_problem
 from ffspace.space.problem_schema import (
@@ -143,16 +144,17 @@ def _key_paths(table: Table, prefix: str = "") -> list[str]:
 
 def test_the_markdown_reference_has_a_row_for_every_key():
     text = problem_file_reference()
-    assert text.startswith("# Problem file reference\n")
+    assert text.startswith("# Problem-file keys\n")
     sections = re.findall(r"(?m)^## `\[(\w+)\]`", text)
     assert sections == [k.name for k in PROBLEM_SCHEMA.keys]
-    rows = re.findall(r"(?m)^\| `([\w.\[\]]+)`", text)
+    # the key tables' rows: five columns (a "|" inside a cell is escaped); the objective's terms have two
+    cells = [re.split(r"(?<!\\)\|", line) for line in text.splitlines() if line.startswith("| `")]
+    assert {len(c) for c in cells} == {7, 4}
+    rows = [re.match(r" `([\w.\[\]]+)`", c[1]).group(1) for c in cells if len(c) == 7]
     expected = [path for key in PROBLEM_SCHEMA.keys for path in _key_paths(key.type)]  # type: ignore[arg-type]
     assert rows == expected and "keep_out[].center" in rows and "base_pose.qw" in rows
-    # a well-formed table: every row has the five columns (a "|" inside a cell is escaped)
-    for line in text.splitlines():
-        if line.startswith("| `"):
-            assert len(re.split(r"(?<!\\)\|", line)) == 7, line
+    terms = [re.match(r" `(\w+)`", c[1]).group(1) for c in cells if len(c) == 4]
+    assert terms == list(OBJECTIVE_TERMS)
     assert "| `tolerance` | number > 0 | relative error | `1e-05` |" in text
 
 

@@ -5,22 +5,18 @@ Two pages of the site are not written by hand, so that they cannot drift from th
 * ``reference/cli.md``, from ffspace's own argument parser (:func:`ffspace.cli.build_parser`):
   every subcommand, its description, usage, and every argument with its value, choices,
   default and help;
-* ``reference/problem-file.md``, every problem-file key, from the current single source
-  (:func:`problem_file_reference`; today the schema block of the module docstring of
-  :mod:`ffspace.space.problem_file`, the defaults and descriptions of the option dataclasses
-  of :mod:`ffspace.space.problem` and the valid names of the choice keys).  When the typed
-  schema lands, only that function changes.
+* ``reference/problem-file.md``, every problem-file key, from the problem file's schema
+  (:func:`ffspace.space.problem_schema.problem_file_reference`: each key's type, unit,
+  default and meaning, from the declarations the reader validates against).
 
 Both are added as generated files in ``on_files`` (nothing is written into ``docs/``), so
 ``mkdocs build --strict`` checks their links like any other page.  An inconsistency the
-generator can see (a table of the schema block that the loader does not know, or the
-reverse) raises, and the build fails.
+generator can see raises, and the build fails.
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import inspect
 import re
 import sys
@@ -149,159 +145,24 @@ def cli_reference(parser: argparse.ArgumentParser) -> str:
 
 # ---------------------------------------------------------------------------- problem file
 
-def _toml(value: Any) -> str:
-    """A default as it would be written in TOML (``None``: the key unset)."""
-    if value is None:
-        return "unset"
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, str):
-        return f'"{value}"'
-    if isinstance(value, (tuple, list)):
-        return "[" + ", ".join(_toml(v) for v in value) + "]"
-    return repr(value)
-
-
-def _split_top_level(text: str, sep: str = ";") -> list[str]:
-    """``text`` split at ``sep`` outside brackets, braces, parentheses and quotes."""
-    parts, depth, quote, current = [], 0, "", []
-    for ch in text:
-        if quote:
-            quote = "" if ch == quote else quote
-        elif ch in "\"'":
-            quote = ch
-        elif ch in "([{":
-            depth += 1
-        elif ch in ")]}":
-            depth -= 1
-        elif ch == sep and depth == 0:
-            parts.append("".join(current).strip())
-            current = []
-            continue
-        current.append(ch)
-    if "".join(current).strip():
-        parts.append("".join(current).strip())
-    return parts
-
-
-def _attributes(cls: type) -> dict[str, str]:
-    """The numpy-style ``Attributes`` section of a class docstring, name -> text."""
-    doc = inspect.getdoc(cls) or ""
-    match = re.search(r"^Attributes\n-+\n(.*?)(?:\n\S[^\n]*\n-+\n|\Z)", doc, re.S | re.M)
-    if not match:
-        return {}
-    out: dict[str, str] = {}
-    name = None
-    for line in match.group(1).splitlines():
-        if line and not line.startswith(" "):
-            name = line.strip()
-            out[name] = ""
-        elif name is not None:
-            out[name] += " " + line.strip()
-    return {k: v.strip() for k, v in out.items()}
-
-
-def _schema_block(doc: str) -> tuple[str, dict[str, str], str]:
-    """The docstring's prose before the schema, the schema's tables (name -> text), the prose after."""
-    lines = doc.splitlines()
-    start = next(i for i, line in enumerate(lines) if line.startswith("    ["))
-    end = start
-    while end < len(lines) and (lines[end].startswith("    ") or not lines[end].strip()):
-        end += 1
-    tables: dict[str, str] = {}
-    name = None
-    for line in lines[start:end]:
-        match = re.match(r"^    \[(\w+)\]\s*(.*)$", line)
-        if match:
-            name = match.group(1)
-            tables[name] = match.group(2)
-        elif name is not None and line.strip():
-            tables[name] += " " + line.strip()
-    return "\n".join(lines[:start]), tables, "\n".join(lines[end:])
-
-
 def problem_file_reference() -> str:
-    """The problem-file reference page: every table and key, generated from the code.
+    """The problem-file reference page: every table and key, from the schema in code.
 
-    The one place that knows where the problem file's keys are described.  Today that is the
-    schema block of :mod:`ffspace.space.problem_file`'s module docstring, the fields (defaults)
-    and ``Attributes`` docstrings of :class:`ffspace.space.problem.SolverOptions`,
-    ``ConstraintOptions`` and ``BaselineOptions``, and the valid names of the choice keys
-    (``BACKENDS``, ``NLP_SOLVERS``, ``OBJECTIVE_TERMS``); when the typed schema of the problem
-    file exists, this function reads it instead.
+    :func:`ffspace.space.problem_schema.problem_file_reference` renders it from
+    ``PROBLEM_SCHEMA``, the one place the keys are declared (the reader validates against the
+    same schema, and ``ffspace schema problem`` prints it as a JSON Schema); here only the
+    site's link to the how-to guide is added below the title.
 
     Returns
     -------
     str
         Markdown.
-
-    Raises
-    ------
-    RuntimeError
-        The schema block and the loader disagree on the tables (the build then fails).
     """
-    from ffspace.space import problem, problem_file
-    from ffspace.space.objectives import OBJECTIVE_TERMS
+    from ffspace.space.problem_schema import problem_file_reference as reference
 
-    intro, tables, outro = _schema_block(inspect.getdoc(problem_file) or "")
-    known = set(problem_file._TOP_KEYS)
-    if set(tables) != known:
-        raise RuntimeError(f"ffspace.space.problem_file: the docstring's schema lists tables {sorted(tables)}, "
-                           f"the loader accepts {sorted(known)}")
-    options = {"solver": problem.SolverOptions, "constraints": problem.ConstraintOptions,
-               "baseline": problem.BaselineOptions}
-    choices = {("model", "backend"): problem.BACKENDS, ("solver", "nlp_solver"): problem.NLP_SOLVERS,
-               ("model", "base"): ("planar", "spatial")}
-    lines = [
-        "# Problem-file keys",
-        "",
-        "This page is generated from ffspace's code each time the site is built (the schema of "
-        "`ffspace.space.problem_file`, the defaults of the option classes in `ffspace.space.problem` "
-        "and the valid names of each choice). How to write a problem file, with examples: "
-        "[Write a problem file](../how-to/problem-file.md).",
-        "",
-        _rst_to_md(intro.split("\n\n", 1)[1] if "\n\n" in intro else intro).replace("::", ":"),
-        "",
-    ]
-    for table, text in tables.items():
-        lines += [f"## `[{table}]`", "", "| key | value | meaning, default |", "|---|---|---|"]
-        cls = options.get(table)
-        fields = {f.name: f for f in dataclasses.fields(cls)} if cls else {}
-        described = _attributes(cls) if cls else {}
-        notes = []
-        seen = set()
-        for entry in _split_top_level(text):
-            entry = re.sub(r"^or\s+", "", entry)
-            match = re.match(r"^(\w+)\s*(\([^)]*\))?\s*(?:=\s*(.*))?$", entry, re.S)
-            if not match:
-                notes.append(entry)
-                continue
-            key = match.group(1)
-            value = " ".join(filter(None, (match.group(3), match.group(2)))).strip()
-            seen.add(key)
-            meaning = []
-            if key in described:
-                meaning.append(_cell(described[key]))
-            if (table, key) in choices:
-                meaning.append("one of " + ", ".join(_code(c) for c in choices[(table, key)]))
-            if key in fields and fields[key].default is not dataclasses.MISSING:
-                meaning.append(f"default {_code(_toml(fields[key].default))}")
-            lines.append(f"| `{key}` | {_cell(value)} | {'<br>'.join(meaning)} |")
-        for key in fields:
-            if key not in seen:
-                default = fields[key].default
-                shown = f"default {_code(_toml(default))}" if default is not dataclasses.MISSING else ""
-                lines.append(f"| `{key}` | | {_cell(described.get(key, ''))}{'<br>' if shown else ''}{shown} |")
-        lines.append("")
-        lines += [f"{_cell(note)}" for note in notes] + ([""] if notes else [])
-        if table == "objective":
-            lines += ["Terms of `name` (a single term or a weighted sum such as "
-                      "`\"attitude_final + 0.05*effort\"`):", "", "| term | what it minimises |", "|---|---|"]
-            lines += [f"| `{term}` | {_cell(meaning)} |" for term, meaning in OBJECTIVE_TERMS.items()]
-            lines.append("")
-    if outro.strip():
-        lines += ["## Notes", "", _rst_to_md(inspect.cleandoc(outro)), ""]
-    return "\n".join(lines)
+    title, body = reference().split("\n", 1)
+    return (f"{title}\n\nHow to write a problem file, with examples: "
+            f"[Write a problem file](../how-to/problem-file.md).\n{body}")
 
 
 # ---------------------------------------------------------------------------- the hook

@@ -118,6 +118,10 @@ def _gather(problems: list[FFSpaceError], read: Callable[..., Any], *args: Any) 
     return None
 
 
+def _cell(text: str) -> str:
+    return text.replace("|", "\\|").replace("\n", " ")
+
+
 class _Type:
     """A kind of value: how it is read (checked and converted), described in JSON Schema and in words."""
 
@@ -452,11 +456,14 @@ class Table(_Type):
         What the table is for (Markdown).
     expected
         The message for a value that is not a table.
+    notes
+        Markdown the reference shows after the table's keys.
     """
 
     keys: tuple[Key, ...]
     doc: str = ""
     expected: str = "expected a table"
+    notes: str = ""
     _by_name: dict[str, Key] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -588,7 +595,10 @@ _OBJECTIVE = Table((
     Key("normalise", _Flag(), "Divide each term by its value at the least-effort motion.", default=False),
     Key("regularisation", _Number("relative size", "auto_or_nonnegative"),
         "Effort term added to an objective singular in the torques (relative size; 0: none).", default="auto"),
-), doc="What the motion minimises: give `name` or `weights`, not both.")
+), doc="What the motion minimises: give `name` or `weights`, not both.",
+    notes="The terms, alone or in a weighted sum such as `\"attitude_final + 0.05*effort\"`:\n\n"
+          "| term | what it minimises |\n|---|---|\n"
+          + "\n".join(f"| `{term}` | {_cell(meaning)} |" for term, meaning in OBJECTIVE_TERMS.items()))
 
 _TARGET = Table((
     Key("ee_position", _List(_Number("m", "real"), (2, 3), "expected [x, y, z] in m, world frame ([x, y] for a planar "
@@ -726,21 +736,17 @@ def problem_json_schema() -> dict[str, Any]:
             **PROBLEM_SCHEMA._json()}
 
 
-def _cell(text: str) -> str:
-    return text.replace("|", "\\|").replace("\n", " ")
-
-
 def problem_file_reference() -> str:
     """The problem-file key reference as Markdown: one section per table, one row per key.
 
     Returns
     -------
     str
-        A whole page, from its ``# Problem file reference`` title: for every table its purpose, then
+        A whole page, from its ``# Problem-file keys`` title: for every table its purpose, then
         each key's type, unit, default and meaning (nested tables as dotted keys, a list of
         tables as ``key[].name``).
     """
-    lines = ["# Problem file reference", "",
+    lines = ["# Problem-file keys", "",
              "A problem file is TOML.  This page is generated from the schema in code "
              "(`ffspace.space.problem_schema`), which the validation also reads: an unknown key, a value "
              "of the wrong type or a choice outside its options is refused with one line naming the "
@@ -759,6 +765,8 @@ def problem_file_reference() -> str:
                   "| key | type | unit | default | meaning |", "|---|---|---|---|---|"]
         lines += _rows(table, "")
         lines.append("")
+        if table.notes:
+            lines += [table.notes, ""]
     return "\n".join(lines)
 
 
