@@ -163,3 +163,11 @@ def test_the_committed_schema_is_the_generated_one_and_the_paper_file_names_it()
     assert json.loads(COMMITTED_SCHEMA.read_text(encoding="utf-8")) == problem_json_schema()
     first = (REPO_DIR / "problems" / "crain_ulrich.toml").read_text(encoding="utf-8").splitlines()[0]
     assert first == "#:schema ./problem.schema.json"  # Taplo's directive, a comment to every TOML reader
+
+
+def test_a_default_is_read_by_its_dotted_key():
+    assert PROBLEM_SCHEMA.default("objective.name") == "shoulder"
+    assert PROBLEM_SCHEMA.default("time.t0") == 0.0 and PROBLEM_SCHEMA.default("model.backend") == "own"
+    for dotted in ("solver.intervals", "model.urdf", "nope", "time.t0.x"):  # in words only, none, unknown
+        with pytest.raises(KeyError):
+            PROBLEM_SCHEMA.default(dotted)

@@ -8,7 +8,7 @@ uses most keys.
 
 The keys, their types, units, defaults and meaning are written once, in
 :mod:`.problem_schema` (``ffspace schema problem --markdown`` prints them; the
-documentation's Reference, "Problem file", is generated from it), which also
+documentation's Reference page "Problem-file keys" is generated from it), which also
 checks them: :func:`parse_problem` first validates the document against that
 schema, then checks here what needs more than one key or the file system (the
 URDF exists, ``t0 < tf`` within the longest horizon, lower below upper bounds,
@@ -41,7 +41,7 @@ from .problem import (
     SolverOptions,
     SpaceProblem,
 )
-from .problem_schema import parse_angle, validate_problem
+from .problem_schema import PROBLEM_SCHEMA, parse_angle, validate_problem
 
 __all__ = ["load_problem", "parse_angle", "parse_problem", "read_problem_toml"]
 
@@ -148,11 +148,12 @@ def _objective(obj: dict[str, Any], path: Path | None) -> tuple[ObjectiveSpec, b
     key = "objective.weights" if "weights" in obj else "objective.name"
     try:
         objective = (ObjectiveSpec.from_weights(obj["weights"]) if "weights" in obj
-                     else parse_objective(obj.get("name", "shoulder")))
+                     else parse_objective(obj.get("name", PROBLEM_SCHEMA.default("objective.name"))))
     except ChoiceError as exc:
         raise ChoiceError(f"{key}: {exc.what}", exc.value, exc.choices, path=path) from None
-    regularisation = obj.get("regularisation", "auto")
-    return objective, obj.get("normalise", False), None if regularisation == "auto" else regularisation
+    regularisation = obj.get("regularisation", PROBLEM_SCHEMA.default("objective.regularisation"))
+    normalise = obj.get("normalise", PROBLEM_SCHEMA.default("objective.normalise"))
+    return objective, normalise, None if regularisation == "auto" else regularisation
 
 
 def _position_bounds(bounds: dict, path: Path | None) -> dict[str, tuple[float, float]]:
@@ -178,7 +179,7 @@ def _target(doc: dict, path: Path | None) -> EETarget | None:
 
 
 def _time(time: dict, path: Path | None) -> tuple[float, float, tuple[float, float] | None]:
-    t0 = time.get("t0", 0.0)
+    t0 = time.get("t0", PROBLEM_SCHEMA.default("time.t0"))
     if abs(t0) > MAX_TIME_S:
         raise ProblemFileError(path, "time.t0", f"{t0:g} s is beyond {MAX_TIME_S:g} s (11.6 days) from 0: "
                                                 "a typing or unit error?")

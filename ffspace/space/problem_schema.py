@@ -472,6 +472,24 @@ class Table(_Type):
     def __getitem__(self, name: str) -> Key:
         return self._by_name[name]
 
+    def default(self, dotted: str) -> Any:
+        """The default of a key given by its dotted path (``"objective.name"``), as the file would write it.
+
+        Raises
+        ------
+        KeyError
+            No such key, or a key without a one-value default.
+        """
+        head, _, rest = dotted.partition(".")
+        key = self._by_name[head]
+        if rest:
+            if not isinstance(key.type, Table):
+                raise KeyError(dotted)
+            return key.type.default(rest)
+        if key.default is _NO_DEFAULT:
+            raise KeyError(dotted)
+        return key.default
+
     def _read(self, value: Any, path: Path | None, key: str) -> dict[str, Any]:
         if not isinstance(value, dict):
             raise ProblemFileError(path, key or None, self.expected)
