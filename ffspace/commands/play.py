@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ..viz.lean_mesh import DEFAULT_MESH_BUDGET
 from ._common import add_base_argument, add_package_dir_argument
 
 __all__ = ["add_parser", "run"]
@@ -45,11 +46,28 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
                              "the URDF's folder tree, its own ROS package and the ROS packages "
                              "installed in this Python environment are read")
     add_package_dir_argument(parser)
+    meshes = parser.add_mutually_exclusive_group()
+    meshes.add_argument("--mesh-budget", type=_triangles, default=DEFAULT_MESH_BUDGET, metavar="N",
+                        help="simplify each link's meshes to at most N triangles (default "
+                             f"{DEFAULT_MESH_BUDGET}); a page with the UR5's meshes is then 1.4 MB, not 9.9 MB")
+    meshes.add_argument("--full-meshes", action="store_true",
+                        help="draw and embed the mesh files as they are (a larger page, slower to load)")
     parser.add_argument("--host", default="127.0.0.1", metavar="ADDR",
                         help="live mode: address the viewer listens on (default 127.0.0.1, "
                              "loopback only; another address is reachable from the network "
                              "and warned about)")
     parser.set_defaults(func=run)
+
+
+def _triangles(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number of triangles >= 1 "
+                                         "(--full-meshes keeps the meshes as they are)")
+    return value
 
 
 def run(args: argparse.Namespace) -> int:
@@ -78,12 +96,12 @@ def run(args: argparse.Namespace) -> int:
     trajectory_path, urdf_path, base = resolve_results(args.source, args.urdf, args.base)
     servicer = load_servicer(urdf_path, base=base)
     trajectory = Trajectory.read_csv(trajectory_path)
-    trajectory.check_matches(servicer, parts=("q",))
+    budget = None if args.full_meshes else args.mesh_budget
     if args.html is not None:
         path = export_html(servicer, trajectory, args.html, fps=args.fps, mesh_dirs=args.mesh_dir,
-                           inputs=(trajectory_path,), package_dirs=args.package_dir)
+                           inputs=(trajectory_path,), package_dirs=args.package_dir, mesh_budget=budget)
         print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB); open it in a browser to play")
         return 0
     play_live(servicer, trajectory, fps=args.fps, open_browser=not args.no_browser, out=sys.stdout,
-              host=args.host, mesh_dirs=args.mesh_dir, package_dirs=args.package_dir)
+              host=args.host, mesh_dirs=args.mesh_dir, package_dirs=args.package_dir, mesh_budget=budget)
     return 0

@@ -40,6 +40,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from ..errors import ModelError
 
 __all__ = ["MESH_FORMATS", "MeshRefused", "MeshPolicy", "parse_package_dir"]
@@ -103,6 +105,7 @@ class MeshPolicy:
     mesh_dirs: Sequence[str | os.PathLike[str]] = ()
     check_content: bool = True
     _checked: dict[Path, str | None] = field(default_factory=dict, repr=False)
+    _loaded: dict[Path, object] = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
         self.urdf_path = Path(self.urdf_path)
@@ -241,8 +244,44 @@ class MeshPolicy:
 
     def _content_problem(self, real: Path) -> str | None:
         if real not in self._checked:
-            self._checked[real] = _mesh_content_problem(real)
+            self._checked[real], loaded = _mesh_content_problem(real)
+            if loaded is not None:
+                self._loaded[real] = loaded
         return self._checked[real]
+
+    def triangles(self, real: Path) -> tuple[np.ndarray, np.ndarray]:
+        """The triangles of a mesh file :meth:`resolve` returned, node placements applied.
+
+        The file is parsed once per policy: the content check's parse is reused.
+
+        Parameters
+        ----------
+        real
+            A path :meth:`resolve` returned.
+
+        Returns
+        -------
+        vertices : numpy.ndarray
+            Shape ``(n, 3)``, in the file's units.
+        faces : numpy.ndarray
+            Shape ``(m, 3)``, vertex indices.
+
+        Raises
+        ------
+        MeshRefused
+            If the file does not parse or holds no triangles.
+        """
+        if real not in self._loaded:
+            problem, loaded = _mesh_content_problem(real)
+            if problem is not None:
+                raise MeshRefused(f"{self.urdf_path}: mesh {str(real)!r} {problem}")
+            self._loaded[real] = loaded
+        mesh = self._loaded[real].to_mesh()  # type: ignore[attr-defined]
+        vertices = np.asarray(mesh.vertices, dtype=float)
+        faces = np.asarray(mesh.faces, dtype=np.int64).reshape(-1, 3)
+        if len(faces) == 0:
+            raise MeshRefused(f"{self.urdf_path}: mesh {str(real)!r} holds no triangles")
+        return vertices, faces
 
 
 def _real_folder(path: str | os.PathLike[str], option: str) -> Path:
@@ -344,8 +383,8 @@ def _installed_package_roots() -> list[Path]:
     return roots
 
 
-def _mesh_content_problem(path: Path) -> str | None:
-    """Why ``path`` is not a mesh of the format its suffix names, or None."""
+def _mesh_content_problem(path: Path) -> tuple[str | None, object]:
+    """Why ``path`` is not a mesh of the format its suffix names (or None), and the parsed scene."""
     import logging
 
     import trimesh
@@ -359,12 +398,12 @@ def _mesh_content_problem(path: Path) -> str | None:
         with open(path, "rb") as stream:
             loaded = trimesh.load(stream, file_type=file_type, force="scene", process=False)
     except Exception as exc:  # noqa: BLE001 - trimesh's loaders raise anything
-        return f"does not parse as {file_type.upper()} ({type(exc).__name__})"
+        return f"does not parse as {file_type.upper()} ({type(exc).__name__})", None
     finally:
         logger.setLevel(level)
     geometry = getattr(loaded, "geometry", {}) or {}
     vertices = sum(len(getattr(g, "vertices", ())) for g in geometry.values())
     if vertices == 0:
-        return f"holds no {file_type.upper()} geometry"
-    return None
+        return f"holds no {file_type.upper()} geometry", None
+    return None, loaded
 

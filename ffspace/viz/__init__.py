@@ -2,7 +2,9 @@
 
 ``ffspace.viz.plots``     the paper's figures (matplotlib)
 ``ffspace.viz.scene``     a servicer's URDF visual geometry as meshcat objects
+``ffspace.viz.lean_mesh`` a mesh file simplified and quantised for a light page
 ``ffspace.viz.playback``  the meshcat animation, a live viewer and offline HTML
+``ffspace.viz.page``      the offline page, recorded without a meshcat server
 
 The playback names are importable from here; they are loaded on first use so
 that ``import ffspace.viz.plots`` does not pay for importing meshcat.

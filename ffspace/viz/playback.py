@@ -16,6 +16,7 @@ import os
 import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -29,10 +30,12 @@ from .._ownership import check_replaceable_file
 from ..errors import FFSpaceError, TrajectoryError
 from ..trajectory import Trajectory
 from ._meshcat_server import LOOPBACK_HOST, is_loopback, start_server
+from .lean_mesh import DEFAULT_MESH_BUDGET
 from .scene import ROOT_PATH, RobotScene, build_robot_scene, ee_trace_object, triad_object
 
 __all__ = [
     "DEFAULT_FPS",
+    "DEFAULT_MESH_BUDGET",
     "MAX_FRAMES",
     "MAX_COORDINATE",
     "capped_fps",
@@ -102,9 +105,31 @@ _CAMERA_FOV_DEG = 40.0
 
 
 class _PathOnly:
-    """What ``Animation.at_frame`` needs of a visualizer: its root path."""
+    """The root path of a meshcat visualizer, for the animation's clip paths."""
 
     path = MeshcatPath(("meshcat",))
+
+
+def _check_motion(servicer: Any, trajectory: Trajectory) -> None:
+    """The one check of a motion against the servicer before it is drawn."""
+    trajectory.check_matches(servicer, parts=("q",))
+    _check_drawable(trajectory)
+
+
+def _resample(servicer: Any, trajectory: Trajectory, fps: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`sample_configurations` of a motion already checked, at an already capped ``fps``."""
+    duration = trajectory.duration
+    n_frames = int(np.floor(duration * fps + 1e-9)) + 1
+    times_s = np.arange(n_frames) / fps
+    if duration - times_s[-1] > 1e-9:
+        # Show the final pose, even if it falls between two frames.
+        times_s = np.append(times_s, duration)
+    t_rel = trajectory.t - trajectory.t[0]
+    q = np.column_stack(
+        [np.interp(times_s, t_rel, trajectory.q[:, i]) for i in range(trajectory.q.shape[1])]
+    )
+    resampled = Trajectory(t=times_s, q=q, q_names=trajectory.q_names, source=trajectory.source)
+    return times_s, resampled.to_pinocchio(servicer)
 
 
 def sample_configurations(
@@ -141,21 +166,8 @@ def sample_configurations(
         If ``fps`` is not positive, the trajectory does not match the servicer
         or it reaches coordinates beyond :data:`MAX_COORDINATE`.
     """
-    trajectory.check_matches(servicer, parts=("q",))
-    _check_drawable(trajectory)
-    duration = trajectory.duration
-    fps = capped_fps(duration, fps)
-    n_frames = int(np.floor(duration * fps + 1e-9)) + 1
-    times_s = np.arange(n_frames) / fps
-    if duration - times_s[-1] > 1e-9:
-        # Show the final pose, even if it falls between two frames.
-        times_s = np.append(times_s, duration)
-    t_rel = trajectory.t - trajectory.t[0]
-    q = np.column_stack(
-        [np.interp(times_s, t_rel, trajectory.q[:, i]) for i in range(trajectory.q.shape[1])]
-    )
-    resampled = Trajectory(t=times_s, q=q, q_names=trajectory.q_names, source=trajectory.source)
-    return times_s, resampled.to_pinocchio(servicer)
+    _check_motion(servicer, trajectory)
+    return _resample(servicer, trajectory, capped_fps(trajectory.duration, fps))
 
 
 def _check_drawable(trajectory: Trajectory) -> None:
@@ -187,9 +199,149 @@ def ee_positions(servicer: Any, q_pin: np.ndarray) -> np.ndarray:
     fid = servicer.ee_frame_id
     out = np.empty((len(q_pin), 3))
     for k, q in enumerate(q_pin):
-        pin.framesForwardKinematics(model, data, q)
-        out[k] = data.oMf[fid].translation
+        pin.forwardKinematics(model, data, q)
+        out[k] = pin.updateFramePlacement(model, data, fid).translation
     return out
+
+
+@dataclass
+class _Motion:
+    """What one pass over a checked trajectory gives the scene: every frame's placements, computed once.
+
+    Attributes
+    ----------
+    fps
+        Frame rate drawn (:func:`capped_fps`).
+    times_s
+        Frame times, s from the first sample, ``(K,)``.
+    links
+        The scene's links, in the order of ``placements``.
+    placements
+        World placement of each link at each frame, ``(K, L, 4, 4)``.
+    ee_frames
+        End-effector position at each frame, ``(K, 3)``.
+    ee_samples
+        End-effector position at each of the trajectory's samples, ``(N, 3)`` (the drawn path).
+    """
+
+    fps: float
+    times_s: np.ndarray
+    links: list[str]
+    placements: np.ndarray
+    ee_frames: np.ndarray
+    ee_samples: np.ndarray
+
+    @property
+    def frame_keys(self) -> list[float]:
+        """The viewer's key of each frame: its number, fractional for a last frame between two."""
+        keys = self.times_s * self.fps
+        whole = np.rint(keys)
+        return [int(w) if abs(k - w) < 1e-9 else float(k) for k, w in zip(keys, whole)]
+
+    def length(self, scene: RobotScene) -> float:
+        """Distance from the base link to the farthest drawn link origin or the end effector."""
+        base = self.placements[:, self.links.index(scene.base_link), :3, 3]
+        origins = np.concatenate([self.placements[:, :, :3, 3], self.ee_frames[:, None, :]], axis=1)
+        length = float(np.linalg.norm(origins - base[:, None, :], axis=2).max())
+        return length if length > 1e-6 else 1.0
+
+
+def _one_pass(servicer: Any, scene: RobotScene, trajectory: Trajectory, fps: float) -> _Motion:
+    """Resample a checked motion and compute each frame's link placements and end effector once."""
+    fps = capped_fps(trajectory.duration, fps)
+    times_s, q_frames = _resample(servicer, trajectory, fps)
+    model = servicer.model
+    data = model.createData()
+    links = list(scene.link_frames)
+    fids = [scene.link_frames[link] for link in links]
+    ee = servicer.ee_frame_id
+    placements = np.empty((len(times_s), len(links), 4, 4))
+    ee_frames = np.empty((len(times_s), 3))
+    for k, q in enumerate(q_frames):
+        pin.framesForwardKinematics(model, data, q)
+        for j, fid in enumerate(fids):
+            placements[k, j] = data.oMf[fid].homogeneous
+        ee_frames[k] = data.oMf[ee].translation
+    ee_samples = ee_positions(servicer, trajectory.to_pinocchio(servicer))
+    return _Motion(fps, times_s, links, placements, ee_frames, ee_samples)
+
+
+def _quaternions(rotations: np.ndarray) -> np.ndarray:
+    """Unit quaternions ``[x, y, z, w]`` (meshcat's order) of ``(K, 3, 3)`` rotations, without sign jumps.
+
+    The sign is kept continuous from frame to frame, so a still link has equal keys (which
+    :func:`_compact_track` drops) and the viewer's interpolation never goes the long way round.
+    """
+    from scipy.spatial.transform import Rotation
+
+    quat = Rotation.from_matrix(rotations).as_quat()
+    if len(quat) > 1:
+        flips = np.einsum("ij,ij->i", quat[1:], quat[:-1]) < 0
+        sign = np.cumprod(np.where(flips, -1.0, 1.0))
+        quat[1:] *= sign[:, None]
+    return quat
+
+
+def _compact_track(keys: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The keys worth storing: float32 (what the viewer's tracks hold), inner keys of a still stretch dropped.
+
+    A key equal to both of its neighbours is reproduced exactly by the viewer's
+    linear interpolation between them.
+    """
+    values = values.astype(np.float32)
+    keep = np.ones(len(values), dtype=bool)
+    if len(values) > 2:
+        same = np.all(values[1:] == values[:-1], axis=1)
+        keep[1:-1] = ~(same[:-1] & same[1:])
+    return keys.astype(np.float32)[keep], values[keep]
+
+
+class _SetCompactAnimation:
+    """meshcat's ``set_animation`` command with each track as two typed arrays (``times``, ``values``).
+
+    three.js reads a track given as ``times``/``values`` as well as one given
+    as a list of ``{time, value}`` keys (``KeyframeTrack`` parsing), at a
+    fraction of the size: 4 bytes per number instead of a msgpack map per key.
+    """
+
+    def __init__(self, motion: _Motion, scene: RobotScene, play: bool, repetitions: int) -> None:
+        self.motion, self.scene, self.play, self.repetitions = motion, scene, play, repetitions
+
+    def lower(self) -> dict:
+        from meshcat.geometry import pack_numpy_array
+
+        motion = self.motion
+        keys = np.asarray(motion.frame_keys, dtype=float)
+        animations = []
+        for j, link in enumerate(motion.links):
+            tracks = []
+            position = motion.placements[:, j, :3, 3]
+            quaternion = _quaternions(motion.placements[:, j, :3, :3])
+            for name, jstype, values in (("position", "vector3", position), ("quaternion", "quaternion", quaternion)):
+                times, kept = _compact_track(keys, values)
+                tracks.append({"name": f".{name}", "type": jstype,
+                               "times": pack_numpy_array(times)["array"],
+                               "values": pack_numpy_array(kept.ravel())["array"]})
+            path = _PathOnly.path.append(self.scene.link_path(link)).lower()
+            animations.append({"path": path, "clip": {"fps": motion.fps, "name": "default", "tracks": tracks}})
+        return {"type": "set_animation", "path": "", "animations": animations,
+                "options": {"play": self.play, "repetitions": self.repetitions}}
+
+
+def _meshcat_animation(motion: _Motion, scene: RobotScene) -> Animation:
+    """The motion as a ``meshcat.animation.Animation`` (one clip per link, every frame a key)."""
+    from meshcat.animation import AnimationClip, AnimationTrack
+
+    animation = Animation(default_framerate=motion.fps)
+    keys = motion.frame_keys
+    for j, link in enumerate(motion.links):
+        position = motion.placements[:, j, :3, 3]
+        quaternion = _quaternions(motion.placements[:, j, :3, :3])
+        clip = AnimationClip(fps=motion.fps)
+        clip.tracks["position"] = AnimationTrack("position", "vector3", list(keys), position.tolist())
+        clip.tracks["quaternion"] = AnimationTrack("quaternion", "quaternion", list(keys), quaternion.tolist())
+        animation.clips[_PathOnly.path.append(scene.link_path(link))] = clip
+    return animation
 
 
 def animate(
@@ -222,36 +374,9 @@ def animate(
         If the trajectory does not match the servicer, or reaches coordinates
         beyond :data:`MAX_COORDINATE`.
     """
+    _check_motion(servicer, trajectory)
     scene = build_robot_scene(servicer) if scene is None else scene
-    trajectory.check_matches(servicer, parts=("q",))
-    fps = capped_fps(trajectory.duration, fps)
-    times_s, q_pin = sample_configurations(servicer, trajectory, fps)
-    animation = Animation(default_framerate=fps)
-    model = servicer.model
-    data = model.createData()
-    for k, (time_s, q) in enumerate(zip(times_s, q_pin)):
-        # meshcat keys are frame numbers; the last one may be fractional.
-        frame = k if abs(time_s * fps - k) < 1e-9 else float(time_s * fps)
-        with animation.at_frame(_PathOnly(), frame) as frame_vis:
-            for link, world_T_link in scene.link_placements(q, data).items():
-                frame_vis[scene.link_path(link)].set_transform(world_T_link)
-    return animation
-
-
-def _characteristic_length(servicer: Any, scene: RobotScene, q_pin: np.ndarray) -> float:
-    """Distance from the base link to the farthest drawn link origin or the EE."""
-    model = servicer.model
-    data = model.createData()
-    base_fid = scene.link_frames[scene.base_link]
-    ee_fid = servicer.ee_frame_id
-    length = 0.0
-    for q in q_pin[:: max(1, len(q_pin) // 20)]:
-        pin.framesForwardKinematics(model, data, q)
-        base = data.oMf[base_fid].translation
-        points = [data.oMf[f].translation for f in scene.link_frames.values()]
-        points.append(data.oMf[ee_fid].translation)
-        length = max(length, max(float(np.linalg.norm(p - base)) for p in points))
-    return length if length > 1e-6 else 1.0
+    return _meshcat_animation(_one_pass(servicer, scene, trajectory, fps), scene)
 
 
 def _frame_view(vis: Any, servicer: Any, points_world: np.ndarray, length_m: float) -> np.ndarray:
@@ -326,7 +451,7 @@ def populate(
     Returns
     -------
     meshcat.animation.Animation
-        The animation that was set.
+        The animation that was set (the viewer gets the same keys, stored compactly).
 
     Raises
     ------
@@ -334,27 +459,27 @@ def populate(
         If the trajectory does not match the servicer, or reaches coordinates
         beyond :data:`MAX_COORDINATE`.
     """
+    _check_motion(servicer, trajectory)
     scene = build_robot_scene(servicer) if scene is None else scene
-    trajectory.check_matches(servicer, parts=("q",))
-    _check_drawable(trajectory)
-    q_samples = trajectory.to_pinocchio(servicer)
-    ee_world = ee_positions(servicer, q_samples)
-    length = _characteristic_length(servicer, scene, q_samples)
+    motion = _draw(vis, servicer, trajectory, scene, fps, play, repetitions)
+    return _meshcat_animation(motion, scene)
+
+
+def _draw(vis: Any, servicer: Any, trajectory: Trajectory, scene: RobotScene, fps: float, play: bool,
+          repetitions: int) -> _Motion:
+    """:func:`populate` for a checked motion and a built scene: one pass over the frames."""
+    motion = _one_pass(servicer, scene, trajectory, fps)
+    length = motion.length(scene)
     vis[ROOT_PATH].delete()
-    scene.draw(vis)
-    scene.set_configuration(vis, q_samples[0])
+    scene.draw(vis, placements=dict(zip(motion.links, motion.placements[0])))
     vis[f"{scene.link_path(scene.base_link)}/base_triad"].set_object(triad_object(0.6 * length))
     vis[f"{ROOT_PATH}/inertial_triad"].set_object(triad_object(0.4 * length, brightness=0.45))
-    if len(ee_world) >= 2:
-        vis[f"{ROOT_PATH}/ee_trace"].set_object(ee_trace_object(ee_world))
-    link_origins = np.array(
-        [T[:3, 3] for q in q_samples[:: max(1, len(q_samples) // 20)]
-         for T in scene.link_placements(q).values()]
-    )
-    _frame_view(vis, servicer, np.vstack([ee_world, link_origins]), length)
-    animation = animate(servicer, trajectory, fps=fps, scene=scene)
-    vis.set_animation(animation, play=play, repetitions=repetitions)
-    return animation
+    if len(motion.ee_samples) >= 2:
+        vis[f"{ROOT_PATH}/ee_trace"].set_object(ee_trace_object(motion.ee_samples))
+    link_origins = motion.placements[:, :, :3, 3].reshape(-1, 3)
+    _frame_view(vis, servicer, np.vstack([motion.ee_samples, link_origins]), length)
+    vis.window.send(_SetCompactAnimation(motion, scene, play, repetitions))
+    return motion
 
 
 def start_visualizer(host: str = LOOPBACK_HOST) -> Any:
@@ -458,11 +583,14 @@ def export_html(
     mesh_dirs: Sequence[str | os.PathLike[str]] = (),
     inputs: Sequence[str | os.PathLike[str]] = (),
     package_dirs: Sequence[str | os.PathLike[str]] = (),
+    mesh_budget: int | None = DEFAULT_MESH_BUDGET,
 ) -> Path:
     """Write the playback as one self-contained HTML file, atomically.
 
     The page embeds the meshcat viewer's JavaScript and the whole scene, so it
-    plays offline without a server.
+    plays offline without a server.  It is written in one pass: the scene is
+    built once, the trajectory checked once and each frame's link placements
+    computed once; no meshcat server is started (:class:`ffspace.viz.page.PageRecorder`).
 
     Parameters
     ----------
@@ -485,6 +613,10 @@ def export_html(
     package_dirs
         Package folders (``"NAME=PATH"`` or a package folder) for
         ``package://`` meshes (``--package-dir``).
+    mesh_budget
+        Triangles per link the meshes are simplified to (``--mesh-budget``;
+        see :mod:`ffspace.viz.lean_mesh`); None embeds the mesh files as
+        they are (``--full-meshes``), several times larger.
 
     Returns
     -------
@@ -499,16 +631,20 @@ def export_html(
     TrajectoryError
         If the trajectory does not match the servicer.
     FFSpaceError
-        If the meshcat server cannot be started or the file cannot be written.
+        If the file cannot be written.
     """
+    import meshcat
+
+    from .page import PageRecorder
+
     path = Path(path)
     # before any work: never over the URDF or the motion shown, nor over a file ffspace did not write
     check_replaceable_file(path, HTML_MARK.encode(), inputs=(servicer.urdf_path, *inputs), option="--html")
-    scene = build_robot_scene(servicer, package_dirs=package_dirs, mesh_dirs=mesh_dirs)
-    trajectory.check_matches(servicer, parts=("q",))
-    with _running_visualizer() as vis:
-        populate(vis, servicer, trajectory, fps=fps, play=play, scene=scene)
-        html = _marked(vis.static_html())
+    _check_motion(servicer, trajectory)
+    scene = build_robot_scene(servicer, package_dirs=package_dirs, mesh_dirs=mesh_dirs, mesh_budget=mesh_budget)
+    recorder = PageRecorder()
+    _draw(meshcat.Visualizer(window=recorder), servicer, trajectory, scene, fps, play, 1)
+    html = _marked(recorder.html())
     try:
         atomic_write_text(path, lambda stream: stream.write(html))
     except OSError as exc:
@@ -561,6 +697,7 @@ def play_live(
     host: str = LOOPBACK_HOST,
     mesh_dirs: Sequence[str | os.PathLike[str]] = (),
     package_dirs: Sequence[str | os.PathLike[str]] = (),
+    mesh_budget: int | None = DEFAULT_MESH_BUDGET,
 ) -> str:
     """Serve the playback on a local meshcat server until Ctrl-C.
 
@@ -586,6 +723,8 @@ def play_live(
         Further folders meshes may come from (see :func:`export_html`).
     package_dirs
         Package folders for ``package://`` meshes (see :func:`export_html`).
+    mesh_budget
+        Triangles per link (see :func:`export_html`); None: the mesh files as they are.
 
     Returns
     -------
@@ -600,11 +739,11 @@ def play_live(
         If the meshcat server cannot be started.
     """
     out = sys.stdout if out is None else out
-    scene = build_robot_scene(servicer, package_dirs=package_dirs, mesh_dirs=mesh_dirs)
-    trajectory.check_matches(servicer, parts=("q",))
+    _check_motion(servicer, trajectory)
+    scene = build_robot_scene(servicer, package_dirs=package_dirs, mesh_dirs=mesh_dirs, mesh_budget=mesh_budget)
     with _running_visualizer(host) as vis:
         url = vis.url()
-        populate(vis, servicer, trajectory, fps=fps, scene=scene)
+        _draw(vis, servicer, trajectory, scene, fps, True, 1)
         print(f"meshcat viewer: {url}", file=out)
         print("press Ctrl-C to stop", file=out, flush=True)
         if open_browser:

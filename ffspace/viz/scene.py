@@ -24,7 +24,7 @@ from __future__ import annotations
 import os
 import warnings
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +36,7 @@ from .._frames import find_frame_id
 from ..errors import ModelError
 from ..model.meshes import MeshPolicy, MeshRefused
 from ..model.urdf import quiet_yourdfpy
+from .lean_mesh import DEFAULT_MESH_BUDGET, LeanMesh, lean_mesh
 
 __all__ = [
     "VisualGeometry",
@@ -46,6 +47,7 @@ __all__ = [
     "triad_object",
     "ROOT_PATH",
     "STAND_IN_RADIUS",
+    "DEFAULT_MESH_BUDGET",
 ]
 
 #: Root of every object ffspace puts in a meshcat scene.
@@ -181,9 +183,61 @@ MAX_MESH_BYTES = 50_000_000
 MAX_SCENE_MESH_BYTES = 150_000_000
 
 
+@dataclass
+class _MeshLoader:
+    """Reads the mesh visuals of one scene: the byte limits, the policy, one :class:`LeanMesh` per file."""
+
+    urdf_path: Path
+    policy: MeshPolicy
+    #: bytes of mesh files the scene may still draw
+    remaining: int
+    #: (file, triangle budget) -> its simplified mesh: a file several visuals use is simplified once
+    _lean: dict[tuple[Path, int], LeanMesh] = field(default_factory=dict)
+
+    def load(self, link: str, name: str, filename: str, origin: np.ndarray, budget: int | None,
+             rgba: tuple[float, float, float, float], scale: np.ndarray) -> VisualGeometry:
+        try:
+            path = self.policy.resolve(filename)
+        except MeshRefused as exc:
+            return _stand_in(link, name, origin, f"{exc} (link {link!r})")
+        placed = origin @ np.diag([*scale, 1.0])
+        size = path.stat().st_size
+        if size > MAX_MESH_BYTES or size > self.remaining:
+            # a full-mesh page embeds every byte (a 200 MB STL made a 268 MB page and 1.3 GB peak), and
+            # simplifying one first parses it all
+            limit = (f"over the {MAX_MESH_BYTES / 1e6:.0f} MB a mesh may have" if size > MAX_MESH_BYTES else
+                     f"over what is left of the {MAX_SCENE_MESH_BYTES / 1e6:.0f} MB all meshes of a scene may have")
+            return _stand_in(link, name, origin, f"{self.urdf_path}: link {link!r}: mesh {str(path)!r} is "
+                             f"{size / 1e6:.1f} MB, {limit} (docs/files.md, Limits); use a simplified copy")
+        self.remaining -= size
+        if budget is not None:
+            return self._load_lean(link, name, path, origin, placed, budget, rgba)
+        loader = _MESH_LOADERS[path.suffix.lower()]
+        try:
+            mesh = loader.from_file(str(path))
+        except (OSError, UnicodeDecodeError, ValueError) as exc:
+            return _stand_in(
+                link, name, origin,
+                f"{self.urdf_path}: link {link!r}: cannot read mesh file {str(path)!r}: {exc}",
+            )
+        return VisualGeometry(link, name, mesh, rgba, placed)
+
+    def _load_lean(self, link: str, name: str, path: Path, origin: np.ndarray, placed: np.ndarray, budget: int,
+                   rgba: tuple[float, float, float, float]) -> VisualGeometry:
+        key = (path, budget)
+        if key not in self._lean:
+            try:
+                vertices, faces = self.policy.triangles(path)
+                self._lean[key] = lean_mesh(vertices, faces, budget)
+            except (MeshRefused, ValueError) as exc:
+                return _stand_in(link, name, origin,
+                                 f"{self.urdf_path}: link {link!r}: cannot draw mesh file {str(path)!r}: {exc}")
+        mesh = self._lean[key]
+        return VisualGeometry(link, name, mesh, rgba, placed @ mesh.mesh_T_stored)
+
+
 def _load_visual(
-    link: str, index: int, visual: Any, materials: dict[str, Any], urdf_path: Path, policy: MeshPolicy,
-    budget: list[int] | None = None,
+    link: str, index: int, visual: Any, materials: dict[str, Any], meshes: _MeshLoader, budget: int | None,
 ) -> VisualGeometry | None:
     name = f"visual_{index}"
     origin = np.eye(4) if visual.origin is None else np.array(visual.origin, dtype=float)
@@ -201,33 +255,10 @@ def _load_visual(
     if geometry.sphere is not None:
         return VisualGeometry(link, name, mg.Sphere(float(geometry.sphere.radius)), rgba, origin)
     if geometry.mesh is not None:
-        filename = geometry.mesh.filename
-        try:
-            path = policy.resolve(filename)
-        except MeshRefused as exc:
-            return _stand_in(link, name, origin, f"{exc} (link {link!r})")
-        size = path.stat().st_size
-        remaining = MAX_SCENE_MESH_BYTES if budget is None else budget[0]
-        if size > MAX_MESH_BYTES or size > remaining:
-            # a page embeds every mesh byte for byte: a 200 MB STL made a 268 MB page and 1.3 GB peak
-            limit = (f"over the {MAX_MESH_BYTES / 1e6:.0f} MB a mesh may have" if size > MAX_MESH_BYTES else
-                     f"over what is left of the {MAX_SCENE_MESH_BYTES / 1e6:.0f} MB all meshes of a scene may have")
-            return _stand_in(link, name, origin, f"{urdf_path}: link {link!r}: mesh {str(path)!r} is "
-                             f"{size / 1e6:.1f} MB, {limit} (docs/files.md, Limits); use a simplified copy")
-        if budget is not None:
-            budget[0] -= size
-        loader = _MESH_LOADERS[path.suffix.lower()]
-        try:
-            mesh = loader.from_file(str(path))
-        except (OSError, UnicodeDecodeError, ValueError) as exc:
-            return _stand_in(
-                link, name, origin,
-                f"{urdf_path}: link {link!r}: cannot read mesh file {str(path)!r}: {exc}",
-            )
         scale = np.ones(3) if geometry.mesh.scale is None else np.broadcast_to(
             np.asarray(geometry.mesh.scale, dtype=float), (3,)
         )
-        return VisualGeometry(link, name, mesh, rgba, origin @ np.diag([*scale, 1.0]))
+        return meshes.load(link, name, geometry.mesh.filename, origin, budget, rgba, scale)
     return None
 
 
@@ -259,19 +290,25 @@ class RobotScene:
         """The meshcat path of a link node."""
         return f"{ROOT_PATH}/robot/{_node_name(link)}"
 
-    def draw(self, vis: Any) -> None:
-        """Put the robot's objects into a meshcat visualizer (neutral pose).
+    def draw(self, vis: Any, placements: dict[str, np.ndarray] | None = None) -> None:
+        """Put the robot's objects into a meshcat visualizer.
 
         Parameters
         ----------
         vis
             A ``meshcat.Visualizer``.
+        placements
+            Link name -> 4x4 world placement to put the links at (as
+            :meth:`link_placements` gives); the neutral pose if not given.
         """
         for item in self.visuals:
             node = vis[self.link_path(item.link)][item.name]
             node.set_object(item.geometry, _material(item.rgba))
             node.set_transform(item.link_T_visual)
-        self.set_configuration(vis, self.servicer.q_neutral())
+        if placements is None:
+            placements = self.link_placements(self.servicer.q_neutral())
+        for link, world_T_link in placements.items():
+            vis[self.link_path(link)].set_transform(world_T_link)
 
     def link_placements(self, q_pin: np.ndarray, data: Any | None = None) -> dict[str, np.ndarray]:
         """World placement (4x4) of every drawn link at one configuration.
@@ -315,6 +352,7 @@ def build_robot_scene(
     servicer: Any,
     package_dirs: Sequence[str | os.PathLike[str]] | None = None,
     mesh_dirs: Sequence[str | os.PathLike[str]] = (),
+    mesh_budget: int | None = DEFAULT_MESH_BUDGET,
 ) -> RobotScene:
     """Read a servicer's URDF visuals into a :class:`RobotScene`.
 
@@ -328,6 +366,11 @@ def build_robot_scene(
     mesh_dirs
         Further folders meshes may come from (``--mesh-dir``); see
         :class:`ffspace.model.meshes.MeshPolicy` for what is allowed.
+    mesh_budget
+        Triangles each link's meshes are simplified to, shared among the
+        link's mesh visuals (see :mod:`ffspace.viz.lean_mesh`); each mesh file
+        is read and simplified once however many visuals use it.  None keeps
+        the mesh files as they are (meshcat parses them in the browser).
 
     Returns
     -------
@@ -360,12 +403,17 @@ def build_robot_scene(
     model = servicer.model
     visuals: list[VisualGeometry] = []
     link_frames: dict[str, int] = {}
-    budget = [MAX_SCENE_MESH_BYTES]  # bytes of mesh files the scene may still draw
+    if mesh_budget is not None and (isinstance(mesh_budget, bool) or int(mesh_budget) != mesh_budget
+                                    or mesh_budget < 1):
+        raise ValueError(f"mesh_budget must be a whole number of triangles >= 1 (or None), got {mesh_budget!r}")
+    meshes = _MeshLoader(urdf_path, policy, MAX_SCENE_MESH_BYTES)
     for link in urdf.robot.links:
+        n_meshes = sum(1 for v in link.visuals or [] if v.geometry is not None and v.geometry.mesh is not None)
+        budget = None if mesh_budget is None else max(1, int(mesh_budget) // max(n_meshes, 1))
         items = [
             v
             for i, visual in enumerate(link.visuals or [])
-            if (v := _load_visual(link.name, i, visual, materials, urdf_path, policy, budget)) is not None
+            if (v := _load_visual(link.name, i, visual, materials, meshes, budget)) is not None
         ]
         if not items:
             continue
