@@ -31,7 +31,7 @@ def test_cli_play_dir_writes_html(paper, paper_urdf, tmp_path, capsys):
     assert main(["play", str(folder), "--html", str(out), "--fps", "10"]) == 0
     assert f"wrote {out}" in capsys.readouterr().out
     (animation,) = [c for c in html_commands(out.read_text()) if c["type"] == "set_animation"]
-    assert len(animation["animations"][0]["clip"]["tracks"][0]["keys"]) == 41
+    assert len(animation["animations"][0]["clip"]["tracks"][0]["times"].data) == 41 * 4  # float32 frame keys
 
 
 def test_cli_play_needs_a_urdf(paper, paper_urdf, tmp_path, capsys):

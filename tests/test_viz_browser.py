@@ -43,7 +43,7 @@ _PROBE = """
   viewer.handle_command_bytearray = function (bytes) {
     try { inner(bytes); } catch (e) { errors.push(String(e)); } finally { handled++; }
   };
-  var times = %(times)s, mode = "%(mode)s";
+  var times = %(times)s, mode = "%(mode)s", zoom = %(zoom)s;
   function ffspace() {
     var node = viewer.scene_tree.children["meshcat"];
     return node && node.children["ffspace"];
@@ -67,15 +67,21 @@ _PROBE = """
       out.n_actions = anim.actions.length;
       out.links = tree ? Object.keys(tree.children) : [];
       out.objects = {};
+      out.vertices = {};
       for (var link of out.links) {
         var visuals = tree.children[link].children;
         out.objects[link] = Object.keys(visuals).filter(function (v) {
           var o = visuals[v].children["<object>"];
           return o !== undefined && o.object.type === "Mesh";
         });
+        out.vertices[link] = out.objects[link].map(function (v) {
+          return visuals[v].children["<object>"].object.geometry.attributes.position.count;
+        });
       }
       out.frames = [];
       out.aspect = null;
+      // the camera orbits the viewer's origin (the centre of the motion): closer by a factor zoom
+      viewer.camera.position.multiplyScalar(zoom);
       for (var t of times) {
         anim.seek(t);
         // Project as on an %(width)d x %(height)d screenshot: --dump-dom gives the page
@@ -137,7 +143,7 @@ _FETCH_COMMAND = re.compile(
 )
 
 
-def _probe_page(html_path: Path, out_path: Path, times: list[float], mode: str) -> Path:
+def _probe_page(html_path: Path, out_path: Path, times: list[float], mode: str, zoom: float = 1.0) -> Path:
     page = html_path.read_text(encoding="utf-8")
     n_commands = len(_FETCH_COMMAND.findall(page))
     assert n_commands > 0
@@ -154,7 +160,7 @@ def _probe_page(html_path: Path, out_path: Path, times: list[float], mode: str) 
         n_commands = 0
     script = _PROBE % {
         "n_commands": n_commands, "times": json.dumps(times), "mode": mode,
-        "width": _WINDOW[0], "height": _WINDOW[1],
+        "width": _WINDOW[0], "height": _WINDOW[1], "zoom": json.dumps(float(zoom)),
     }
     head, sep, tail = page.rpartition("</body>")
     assert sep, "exported HTML has no </body>"
@@ -297,6 +303,62 @@ def test_spatial_ur5_meshes_load_and_follow_pinocchio(erd_arm_urdfs, tmp_path):
         for link in ("forearm_link", "wrist_3_link"):
             expected = data.oMf[model.getFrameId(link)].translation
             np.testing.assert_allclose(frame["world"][link], expected, atol=1e-5)
+
+
+def _robot_pixels(shot: np.ndarray) -> np.ndarray:
+    """Where a screenshot is not the sky: meshcat's background is a vertical gradient, one colour a row."""
+    background = np.median(shot, axis=1, keepdims=True)
+    return np.abs(shot - background).max(axis=2) > 30
+
+
+def test_lean_page_looks_like_the_full_mesh_page(erd_arm_urdfs, tmp_path):
+    """The UR5 with meshes simplified to the default budget, against the mesh files as they are.
+
+    Both pages are frozen at t = 1 s with the same camera, 2.5 times closer than the page's own
+    (the arm then covers ~49 000 pixels, 10 % of the picture).  A pixel counts as changed when a
+    channel differs by more than 40 of 255, a difference one sees side by side (antialiasing
+    along an edge moves by less).  Measured, as a share of the arm's pixels: 0.08 % change at
+    the default 5000 triangles per link (no difference to the eye); 0.95 % at 2000, 5.8 % at
+    1000 and 19 % at 200 triangles (facets on the shoulder and elbow one sees); 11 % when the
+    full-mesh arm's shoulder pans 0.02 rad (about 1 cm at the wrist).  The bound, 0.5 %, passes
+    the first with a margin of six and fails all the others.
+    """
+    ur5 = load_servicer(erd_arm_urdfs["ur5"], base="spatial")
+    t = np.linspace(0.0, 2.0, 41)
+    q = np.tile(pin.neutral(ur5.model), (41, 1))
+    q[:, 7], q[:, 8], q[:, 9] = 1.0 * t, -0.5 * t, 0.8 * t
+    traj = Trajectory.from_arrays(ur5, t, q)
+    lean = export_html(ur5, traj, tmp_path / "lean.html")
+    full = export_html(ur5, traj, tmp_path / "full.html", mesh_budget=None)
+    assert lean.stat().st_size <= 2_000_000 < 5_000_000 < full.stat().st_size
+    shots = {page.stem: _screenshot(_probe_page(page, tmp_path / f"{page.stem}_at_1s.html", [1.0], "freeze",
+                                                zoom=0.4), tmp_path)
+             for page in (lean, full)}
+    robot = _robot_pixels(shots["full"]) | _robot_pixels(shots["lean"])
+    assert robot.sum() > 20_000, f"the arm covers only {robot.sum()} pixels (screenshots in {tmp_path})"
+    changed = (np.abs(shots["lean"] - shots["full"]).max(axis=2) > 40).sum()
+    assert changed <= 0.005 * robot.sum(), (
+        f"{changed} pixels differ between the lean and the full-mesh page, of {robot.sum()} on the arm "
+        f"(screenshots in {tmp_path})")
+
+
+def test_a_shared_mesh_is_drawn_on_both_links(tmp_path):
+    import trimesh
+
+    from conftest import paper_with_mesh
+
+    trimesh.creation.icosphere(subdivisions=3, radius=0.1).export(tmp_path / "ball.stl")
+    urdf = paper_with_mesh(tmp_path, "ball.stl", link="link2")
+    text = urdf.read_text()
+    start = text.index("<geometry>", text.index('<link name="link1">'))
+    end = text.index("</geometry>", start) + len("</geometry>")
+    urdf.write_text(text[:start] + '<geometry><mesh filename="ball.stl"/></geometry>' + text[end:])
+    servicer = load_servicer(urdf)
+    t = np.linspace(0.0, 1.0, 11)
+    html_path = export_html(servicer, Trajectory.from_arrays(servicer, t, np.zeros((11, 5))), tmp_path / "shared.html")
+    out = _dump_probe(_probe_page(html_path, tmp_path / "shared_probe.html", [0.5], "dom"), tmp_path)
+    assert out["handled"] == out["expected"] and out["errors"] == []
+    assert out["vertices"]["link1"] == out["vertices"]["link2"] and out["vertices"]["link1"][0] > 100
 
 
 def test_missing_chromium_fails_in_ci(monkeypatch):

@@ -21,7 +21,7 @@ from ffspace.viz.playback import (
     start_visualizer,
 )
 from ffspace.viz.scene import build_robot_scene
-from conftest import html_commands, paper_motion
+from conftest import html_commands, paper_motion, paper_with_mesh
 
 
 @pytest.fixture(scope="module")
@@ -105,6 +105,8 @@ def test_export_html_is_self_contained_and_holds_the_scene(paper, tmp_path):
     assert not re.search(r"""(fetch|import)\(\s*["']https?://""", html)
     assert not re.search(r"url\(\s*['\"]?https?://", html)
     assert "MeshCat.Viewer" in html and len(html) > 500_000
+    # the paper's page: meshcat's viewer (0.85 MB) and a light scene
+    assert path.stat().st_size <= 1_000_000
     commands = html_commands(html)
     objects = {c["path"]: c for c in commands if c["type"] == "set_object"}
     for link in ("base", "link1", "link2"):
@@ -122,10 +124,17 @@ def test_export_html_is_self_contained_and_holds_the_scene(paper, tmp_path):
     assert animation["options"] == {"play": True, "repetitions": 1}
     paths = {a["path"] for a in animation["animations"]}
     assert paths == {f"/meshcat/ffspace/robot/{link}" for link in ("base", "link1", "link2")}
+    reference = animate(paper, traj, fps=20.0)
+    clips = {path.lower(): clip for path, clip in reference.clips.items()}
     for entry in animation["animations"]:
         assert entry["clip"]["fps"] == 20.0
         for track in entry["clip"]["tracks"]:
-            assert len(track["keys"]) == 81  # 4 s at 20 fps, both ends
+            # each track as two float32 arrays; every frame moves here, so 4 s at 20 fps, both ends
+            times = np.frombuffer(track["times"].data, dtype=np.float32)
+            values = np.frombuffer(track["values"].data, dtype=np.float32).reshape(len(times), -1)
+            np.testing.assert_array_equal(times, np.arange(81))
+            keys = clips[entry["path"]].tracks[track["name"].lstrip(".")]
+            np.testing.assert_allclose(values, keys.values, atol=1e-6)
 
 
 def test_export_html_spatial_ur5_with_meshes(erd_arm_urdfs, tmp_path):
@@ -136,13 +145,40 @@ def test_export_html_spatial_ur5_with_meshes(erd_arm_urdfs, tmp_path):
     q[:, 7] = 1.0 * t
     q[:, 8] = -0.5 * t
     path = export_html(ur5, Trajectory.from_arrays(ur5, t, q), tmp_path / "ur5.html")
+    # 9.9 MB with the mesh files as they are; the issue's bound is 2 MB
+    assert path.stat().st_size <= 2_000_000
     commands = html_commands(path.read_text(encoding="utf-8"))
     meshes = [
         c for c in commands
         if c["type"] == "set_object" and c["path"].startswith("/meshcat/ffspace/robot/")
-        and c["object"]["geometries"][0].get("format") == "dae"
+        and c["path"].endswith("/visual_0") and c["object"]["geometries"][0].get("type") == "BufferGeometry"
     ]
     assert len(meshes) == len(build_robot_scene(ur5).visuals) == 7
+    for command in meshes:
+        position = command["object"]["geometries"][0]["data"]["attributes"]["position"]
+        assert position["type"] == "Int16Array" and position["normalized"] is True
+
+
+def test_a_mesh_used_by_two_links_is_stored_once(tmp_path):
+    import trimesh
+
+    from ffspace.viz.page import SHARED_GEOMETRY_TYPE
+
+    trimesh.creation.icosphere(subdivisions=3, radius=0.1).export(tmp_path / "ball.stl")
+    urdf = paper_with_mesh(tmp_path, "ball.stl", link="link2")
+    text = urdf.read_text()
+    start = text.index("<geometry>", text.index('<link name="link1">'))
+    end = text.index("</geometry>", start) + len("</geometry>")
+    urdf.write_text(text[:start] + '<geometry><mesh filename="ball.stl"/></geometry>' + text[end:])
+    servicer = load_servicer(urdf)
+    html = export_html(servicer, paper_motion(servicer, n=21), tmp_path / "play.html").read_text()
+    objects = {c["path"]: c["object"] for c in html_commands(html) if c["type"] == "set_object"}
+    first, second = (objects[f"/meshcat/ffspace/robot/{link}/visual_0"]["geometries"] for link in ("link1", "link2"))
+    assert first[0]["type"] == "BufferGeometry"
+    assert second == [{"uuid": first[0]["uuid"], "type": SHARED_GEOMETRY_TYPE}]
+    # both objects name the one geometry, and the page's script gives it to the second
+    assert objects["/meshcat/ffspace/robot/link2/visual_0"]["object"]["geometry"] == first[0]["uuid"]
+    assert f'"{SHARED_GEOMETRY_TYPE}"' in html
 
 
 def test_export_html_to_missing_folder_fails_cleanly(paper, tmp_path):
