@@ -2,7 +2,8 @@
 
 Prints a table of medians over ``--repeat`` exports in one process (after one
 warm-up export, whose time is its own column: first imports, trimesh's
-loaders), wall time next to CPU time (the machine is shared: CPU time is
+loaders), wall time next to CPU time (of the process and of the meshcat
+server an export starts, if it does; the machine is shared: CPU time is
 what compares between runs), and the page's size with its parts (meshcat's
 JavaScript, the meshes, the animation, the rest):
 
@@ -34,7 +35,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # Runs in a child process with the package to measure first on sys.path: prints one JSON line.
 _CHILD = r'''
-import base64, inspect, json, re, sys, time, tempfile, warnings
+import base64, inspect, json, re, resource, sys, time, tempfile, warnings
 from pathlib import Path
 import numpy as np, pinocchio as pin
 from ffspace.model import load_servicer
@@ -67,14 +68,18 @@ elif budget == "full":
 else:
     budget = inspect.signature(export_html).parameters["mesh_budget"].default
 out = Path(tempfile.mkdtemp()) / "page.html"
+def cpu():
+    # this process and its finished children (the meshcat server an export may start and stop)
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 walls, cpus = [], []
 for k in range(repeat + 1):
-    w0, c0 = time.perf_counter(), time.process_time()
+    w0, c0 = time.perf_counter(), cpu()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         export_html(servicer, trajectory, out, **kwargs)
     walls.append(time.perf_counter() - w0)
-    cpus.append(time.process_time() - c0)
+    cpus.append(cpu() - c0)
 html = out.read_text(encoding="utf-8")
 start, end = html.find("<script>"), html.find("</script>")
 parts = {"js": end - start, "meshes": 0, "animation": 0}
@@ -92,7 +97,8 @@ print(json.dumps({"bytes": len(html.encode()), "parts": parts, "budget": budget,
 def _run(tree: Path, case: str, budget: str, repeat: int) -> dict:
     args = [sys.executable, "-c", _CHILD, case, budget, str(repeat), str(ROOT / "robots" / "crain_ulrich_2dof.urdf")]
     env = {**__import__("os").environ, "PYTHONPATH": str(tree)}
-    done = subprocess.run(args, capture_output=True, text=True, env=env, check=False)
+    # run in the tree: "python -c" puts the working folder first on sys.path
+    done = subprocess.run(args, capture_output=True, text=True, env=env, check=False, cwd=tree)
     if done.returncode:
         sys.exit(f"{case} at {tree}: {done.stderr[-2000:]}")
     return json.loads(done.stdout.strip().splitlines()[-1])

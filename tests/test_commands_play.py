@@ -34,6 +34,34 @@ def test_cli_play_dir_writes_html(paper, paper_urdf, tmp_path, capsys):
     assert len(animation["animations"][0]["clip"]["tracks"][0]["times"].data) == 41 * 4  # float32 frame keys
 
 
+def test_cli_play_mesh_budget_and_full_meshes(tmp_path, capsys):
+    import trimesh
+
+    from conftest import paper_with_mesh
+
+    urdf = paper_with_mesh(tmp_path / "robot", "ball.stl")
+    trimesh.creation.icosphere(subdivisions=3, radius=0.1).export(tmp_path / "robot" / "ball.stl")
+    servicer = load_servicer(urdf)
+    folder = _results_dir(tmp_path, servicer, urdf)
+
+    def ball(*options):
+        out = tmp_path / "ball.html"
+        assert main(["play", str(folder), "--html", str(out), *options]) == 0
+        (geometry,) = [c["object"]["geometries"][0] for c in html_commands(out.read_text())
+                       if c["type"] == "set_object" and c["path"].endswith("link2/visual_0")]
+        return geometry
+
+    assert len(ball("--mesh-budget", "300")["data"]["index"]["array"].data) <= 300 * 3 * 2  # uint16 indices
+    assert len(ball()["data"]["index"]["array"].data) == 1280 * 3 * 2  # under the default budget: all kept
+    assert ball("--full-meshes")["format"] == "stl"
+    capsys.readouterr()
+    for bad in (["--mesh-budget", "0"], ["--mesh-budget", "many"], ["--mesh-budget", "10", "--full-meshes"]):
+        with pytest.raises(SystemExit):
+            main(["play", str(folder), "--html", str(tmp_path / "x.html"), *bad])
+        err = capsys.readouterr().err
+        assert "--mesh-budget" in err and ("whole number" in err or "not allowed with" in err), err
+
+
 def test_cli_play_needs_a_urdf(paper, paper_urdf, tmp_path, capsys):
     folder = _results_dir(tmp_path, paper, None)
     assert main(["play", str(folder), "--html", str(tmp_path / "x.html")]) == 2

@@ -39,7 +39,11 @@ def _robot_with_mesh(folder: Path, filename: str) -> Path:
 
 
 def _page(tmp_path: Path, urdf: Path, *extra: str) -> tuple[int, str, str]:
-    """``ffspace play --html`` of a short motion of ``urdf``: exit status, the page's decoded payload, stderr."""
+    """``ffspace play --html --full-meshes`` of a short motion of ``urdf``: exit status, the page's decoded payload, stderr.
+
+    With ``--full-meshes`` a mesh file's bytes (its STL solid name, the marker) go into the page as
+    they are; a lean page (the default) holds only the simplified triangles of the same files.
+    """
     results = tmp_path / "results"
     if not results.exists():
         results.mkdir()
@@ -48,7 +52,7 @@ def _page(tmp_path: Path, urdf: Path, *extra: str) -> tuple[int, str, str]:
     out.unlink(missing_ok=True)
     with pytest.warns(UserWarning) if "--expect-warning" in extra else _nothing():
         rc = main(["play", str(results / "trajectory.csv"), "--urdf", str(urdf), "--html", str(out),
-                   *[e for e in extra if e != "--expect-warning"]])
+                   "--full-meshes", *[e for e in extra if e != "--expect-warning"]])
     page = out.read_text() if out.exists() else ""
     decoded = [base64.b64decode(b + "=" * (-len(b) % 4)) for b in re.findall(r"base64,([A-Za-z0-9+/=]+)", page)]
     return rc, page + b"".join(decoded).decode("latin-1"), ""
