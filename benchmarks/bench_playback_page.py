@@ -1,8 +1,8 @@
 """Benchmark: the offline playback page (``ffspace play DIR --html``), size and export time (issue 21, item 4).
 
 Prints a table of medians over ``--repeat`` exports in one process (after one
-warm-up export, whose time is its own column: first imports, trimesh's
-loaders), wall time next to CPU time (of the process and of the meshcat
+first export, whose wall and CPU time are their own columns: it pays the
+first imports, yourdfpy, trimesh and its loaders, as ``ffspace play --html`` does), wall time next to CPU time (of the process and of the meshcat
 server an export starts, if it does; the machine is shared: CPU time is
 what compares between runs), and the page's size with its parts (meshcat's
 JavaScript, the meshes, the animation, the rest):
@@ -90,7 +90,7 @@ for m in re.finditer(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+
     if kind:
         parts[kind] += len(m.group(0))
 print(json.dumps({"bytes": len(html.encode()), "parts": parts, "budget": budget,
-                  "first_s": walls[0], "wall_s": walls[1:], "cpu_s": cpus[1:]}))
+                  "first_s": walls[0], "first_cpu_s": cpus[0], "wall_s": walls[1:], "cpu_s": cpus[1:]}))
 '''
 
 
@@ -121,7 +121,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.before:
             trees.insert(0, (f"at {args.before}", _extract(args.before, Path(tmp))))
         print(f"{'version':<14} {'robot':<6} {'meshes':<12} {'page MB':>8} {'JS':>6} {'meshes':>7} {'anim':>6} "
-              f"{'first s':>8} {'wall s':>7} {'CPU s':>6}")
+              f"{'first s':>8} {'CPU':>5} {'wall s':>7} {'CPU s':>6}")
         for label, tree in trees:
             for case, budget in (("ur5", "default"), ("ur5", "full"), ("paper", "default")):
                 if label != "now" and budget == "full":
@@ -130,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
                 mb = {k: v / 1e6 for k, v in r["parts"].items()}
                 shown = "files" if str(r["budget"]).startswith("full") else f"{r['budget']} tri"
                 print(f"{label:<14} {case:<6} {shown:<12} {r['bytes'] / 1e6:>8.2f} {mb['js']:>6.2f} "
-                      f"{mb['meshes']:>7.2f} {mb['animation']:>6.3f} {r['first_s']:>8.2f} "
+                      f"{mb['meshes']:>7.2f} {mb['animation']:>6.3f} {r['first_s']:>8.2f} {r['first_cpu_s']:>5.2f} "
                       f"{statistics.median(r['wall_s']):>7.2f} {statistics.median(r['cpu_s']):>6.2f}", flush=True)
     return 0
 

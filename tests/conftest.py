@@ -105,6 +105,22 @@ def paper_with_mesh(folder: Path, filename: str, link: str = "link2") -> Path:
     return urdf
 
 
+def paper_sharing_a_mesh(folder: Path, subdivisions: int = 3) -> Path:
+    """``folder/robot.urdf``: the paper's servicer whose link1 and link2 both draw ``ball.stl``, an icosphere.
+
+    The sphere (radius 0.1 m) has ``20 * 4**subdivisions`` triangles.
+    """
+    import trimesh
+
+    urdf = paper_with_mesh(folder, "ball.stl", link="link2")
+    trimesh.creation.icosphere(subdivisions=subdivisions, radius=0.1).export(folder / "ball.stl")
+    text = urdf.read_text()
+    start = text.index("<geometry>", text.index('<link name="link1">'))
+    end = text.index("</geometry>", start) + len("</geometry>")
+    urdf.write_text(text[:start] + '<geometry><mesh filename="ball.stl"/></geometry>' + text[end:])
+    return urdf
+
+
 def previous_results(out: Path, **files: str) -> Path:
     """A results folder an earlier ffspace run wrote at ``out`` (default: ``old.txt``), manifest and all."""
     from ffspace._io import atomic_output_dir

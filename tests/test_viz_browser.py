@@ -343,16 +343,9 @@ def test_lean_page_looks_like_the_full_mesh_page(erd_arm_urdfs, tmp_path):
 
 
 def test_a_shared_mesh_is_drawn_on_both_links(tmp_path):
-    import trimesh
+    from conftest import paper_sharing_a_mesh
 
-    from conftest import paper_with_mesh
-
-    trimesh.creation.icosphere(subdivisions=3, radius=0.1).export(tmp_path / "ball.stl")
-    urdf = paper_with_mesh(tmp_path, "ball.stl", link="link2")
-    text = urdf.read_text()
-    start = text.index("<geometry>", text.index('<link name="link1">'))
-    end = text.index("</geometry>", start) + len("</geometry>")
-    urdf.write_text(text[:start] + '<geometry><mesh filename="ball.stl"/></geometry>' + text[end:])
+    urdf = paper_sharing_a_mesh(tmp_path, subdivisions=3)
     servicer = load_servicer(urdf)
     t = np.linspace(0.0, 1.0, 11)
     html_path = export_html(servicer, Trajectory.from_arrays(servicer, t, np.zeros((11, 5))), tmp_path / "shared.html")

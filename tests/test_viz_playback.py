@@ -21,7 +21,7 @@ from ffspace.viz.playback import (
     start_visualizer,
 )
 from ffspace.viz.scene import build_robot_scene
-from conftest import html_commands, paper_motion, paper_with_mesh
+from conftest import html_commands, paper_motion, paper_sharing_a_mesh
 
 
 @pytest.fixture(scope="module")
@@ -160,16 +160,9 @@ def test_export_html_spatial_ur5_with_meshes(erd_arm_urdfs, tmp_path):
 
 
 def test_a_mesh_used_by_two_links_is_stored_once(tmp_path):
-    import trimesh
-
     from ffspace.viz.page import SHARED_GEOMETRY_TYPE
 
-    trimesh.creation.icosphere(subdivisions=3, radius=0.1).export(tmp_path / "ball.stl")
-    urdf = paper_with_mesh(tmp_path, "ball.stl", link="link2")
-    text = urdf.read_text()
-    start = text.index("<geometry>", text.index('<link name="link1">'))
-    end = text.index("</geometry>", start) + len("</geometry>")
-    urdf.write_text(text[:start] + '<geometry><mesh filename="ball.stl"/></geometry>' + text[end:])
+    urdf = paper_sharing_a_mesh(tmp_path, subdivisions=3)
     servicer = load_servicer(urdf)
     html = export_html(servicer, paper_motion(servicer, n=21), tmp_path / "play.html").read_text()
     objects = {c["path"]: c["object"] for c in html_commands(html) if c["type"] == "set_object"}

@@ -16,7 +16,7 @@ from ffspace.viz.scene import (
     build_robot_scene,
     resolve_mesh_path,
 )
-from conftest import paper_with_mesh
+from conftest import paper_sharing_a_mesh
 
 _TRIANGLE_STL = """solid tri
 facet normal 0 0 1
@@ -184,14 +184,7 @@ _UR5_MESHES = {"base_link": "base", "shoulder_link": "shoulder", "upper_arm_link
 
 
 def test_a_mesh_file_used_twice_is_simplified_once(tmp_path):
-    import trimesh
-
-    trimesh.creation.icosphere(subdivisions=4, radius=0.1).export(tmp_path / "ball.stl")
-    urdf = paper_with_mesh(tmp_path, "ball.stl", link="link2")
-    text = urdf.read_text()
-    start = text.index("<geometry>", text.index('<link name="link1">'))
-    end = text.index("</geometry>", start) + len("</geometry>")
-    urdf.write_text(text[:start] + '<geometry><mesh filename="ball.stl"/></geometry>' + text[end:])
+    urdf = paper_sharing_a_mesh(tmp_path, subdivisions=4)
     scene = build_robot_scene(load_servicer(urdf), mesh_budget=500)
     by_link = {v.link: v.geometry for v in scene.visuals}
     assert by_link["link1"] is by_link["link2"]
