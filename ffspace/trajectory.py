@@ -441,7 +441,7 @@ class Trajectory:
                 + "; ".join(problems)
             )
 
-    def to_pinocchio(self, servicer: Any) -> np.ndarray:
+    def to_pinocchio(self, servicer: Any, *, check: bool = True) -> np.ndarray:
         """Return the Pinocchio configuration at every sample.
 
         Planar base: ``base_x, base_y`` are the base centre of mass in the
@@ -457,6 +457,11 @@ class Trajectory:
         ----------
         servicer
             A :class:`ffspace.model.ServicerModel` matching this trajectory.
+        check
+            Check the ``q:`` columns against the servicer first
+            (:meth:`check_matches`); False when the caller has checked them
+            already (the playback checks a motion once, then maps it and its
+            resampled frames).
 
         Returns
         -------
@@ -469,7 +474,8 @@ class Trajectory:
             If the ``q:`` columns do not match the servicer, or a spatial base
             quaternion is zero.
         """
-        self.check_matches(servicer, parts=("q",))
+        if check:
+            self.check_matches(servicer, parts=("q",))
         model = servicer.model
         if servicer.base_kind == "spatial":
             q_pin = np.array(self.q, dtype=float, copy=True)

@@ -208,3 +208,23 @@ def test_frame_count_is_capped_and_said(paper, tf, fps):
         times_s, q_pin = sample_configurations(paper, motion, fps)
     assert len(times_s) <= MAX_FRAMES + 1 and len(q_pin) == len(times_s)
     assert times_s[-1] == pytest.approx(tf)
+
+
+def test_export_html_is_one_pass(paper, tmp_path, monkeypatch):
+    """The scene built once, the trajectory checked once, each frame's placements computed once."""
+    import ffspace.viz.playback as playback
+
+    calls = {"check": 0, "scene": 0, "frames_fk": 0}
+    check, build, fk = Trajectory.check_matches, playback.build_robot_scene, pin.framesForwardKinematics
+
+    def counted(key, function):
+        def wrapper(*args, **kwargs):
+            calls[key] += 1
+            return function(*args, **kwargs)
+        return wrapper
+
+    monkeypatch.setattr(Trajectory, "check_matches", counted("check", check))
+    monkeypatch.setattr(playback, "build_robot_scene", counted("scene", build))
+    monkeypatch.setattr(pin, "framesForwardKinematics", counted("frames_fk", fk))
+    export_html(paper, paper_motion(paper, tf=4.0), tmp_path / "play.html", fps=20.0)
+    assert calls == {"check": 1, "scene": 1, "frames_fk": 81}

@@ -129,7 +129,7 @@ def _resample(servicer: Any, trajectory: Trajectory, fps: float) -> tuple[np.nda
         [np.interp(times_s, t_rel, trajectory.q[:, i]) for i in range(trajectory.q.shape[1])]
     )
     resampled = Trajectory(t=times_s, q=q, q_names=trajectory.q_names, source=trajectory.source)
-    return times_s, resampled.to_pinocchio(servicer)
+    return times_s, resampled.to_pinocchio(servicer, check=False)  # the columns of the motion checked
 
 
 def sample_configurations(
@@ -262,7 +262,7 @@ def _one_pass(servicer: Any, scene: RobotScene, trajectory: Trajectory, fps: flo
         for j, fid in enumerate(fids):
             placements[k, j] = data.oMf[fid].homogeneous
         ee_frames[k] = data.oMf[ee].translation
-    ee_samples = ee_positions(servicer, trajectory.to_pinocchio(servicer))
+    ee_samples = ee_positions(servicer, trajectory.to_pinocchio(servicer, check=False))
     return _Motion(fps, times_s, links, placements, ee_frames, ee_samples)
 
 
