@@ -105,7 +105,7 @@ class MeshPolicy:
     mesh_dirs: Sequence[str | os.PathLike[str]] = ()
     check_content: bool = True
     _checked: dict[Path, str | None] = field(default_factory=dict, repr=False)
-    _loaded: dict[Path, object] = field(default_factory=dict, repr=False)
+    _loaded: dict[Path, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
         self.urdf_path = Path(self.urdf_path)
@@ -273,12 +273,10 @@ class MeshPolicy:
         """
         if real not in self._loaded:
             problem, loaded = _mesh_content_problem(real)
-            if problem is not None:
+            if problem is not None or loaded is None:
                 raise MeshRefused(f"{self.urdf_path}: mesh {str(real)!r} {problem}")
             self._loaded[real] = loaded
-        mesh = self._loaded[real].to_mesh()  # type: ignore[attr-defined]
-        vertices = np.asarray(mesh.vertices, dtype=float)
-        faces = np.asarray(mesh.faces, dtype=np.int64).reshape(-1, 3)
+        vertices, faces = self._loaded[real]
         if len(faces) == 0:
             raise MeshRefused(f"{self.urdf_path}: mesh {str(real)!r} holds no triangles")
         return vertices, faces
@@ -383,8 +381,38 @@ def _installed_package_roots() -> list[Path]:
     return roots
 
 
-def _mesh_content_problem(path: Path) -> tuple[str | None, object]:
-    """Why ``path`` is not a mesh of the format its suffix names (or None), and the parsed scene."""
+def _collada_triangles(stream: object) -> tuple[np.ndarray, np.ndarray]:
+    """A COLLADA file's triangles, node placements applied, as trimesh's COLLADA reader gives them.
+
+    trimesh's own loading of the same data builds a ``Trimesh`` per piece and merges its
+    vertices (it drops ``process=False`` on the way), a third of the time for nothing here.
+    """
+    from trimesh.exchange.dae import load_collada
+
+    loaded = load_collada(stream)
+    pieces = []
+    for entry in loaded.get("graph", []):
+        piece = loaded["geometry"].get(entry.get("geometry"))
+        if piece is None:
+            continue
+        matrix = np.asarray(entry.get("matrix", np.eye(4)), dtype=float)
+        vertices = np.asarray(piece["vertices"], dtype=float).reshape(-1, 3)
+        faces = np.asarray(piece["faces"], dtype=np.int64).reshape(-1, 3)
+        if np.linalg.det(matrix[:3, :3]) < 0:
+            faces = faces[:, ::-1]  # a mirroring placement: keep the faces' outward side, as trimesh does
+        pieces.append((vertices @ matrix[:3, :3].T + matrix[:3, 3], faces))
+    return _concatenated(pieces)
+
+
+def _concatenated(pieces: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    offsets = np.cumsum([0] + [len(v) for v, _ in pieces])
+    vertices = np.concatenate([v for v, _ in pieces]) if pieces else np.zeros((0, 3))
+    faces = np.concatenate([f + o for (_, f), o in zip(pieces, offsets)]) if pieces else np.zeros((0, 3), np.int64)
+    return vertices, faces
+
+
+def _mesh_content_problem(path: Path) -> tuple[str | None, tuple[np.ndarray, np.ndarray] | None]:
+    """Why ``path`` is not a mesh of the format its suffix names (or None), and its triangles."""
     import logging
 
     import trimesh
@@ -396,14 +424,21 @@ def _mesh_content_problem(path: Path) -> tuple[str | None, object]:
     logger.setLevel(logging.CRITICAL)
     try:
         with open(path, "rb") as stream:
-            loaded = trimesh.load(stream, file_type=file_type, force="scene", process=False)
+            if file_type == "dae":
+                triangles = _collada_triangles(stream)
+            else:
+                loaded = trimesh.load_scene(stream, file_type=file_type, process=False)
+                # each piece at its placement in the file (an OBJ or STL has one, unplaced)
+                # (a piece with points but no faces still counts as geometry, as it always has)
+                triangles = _concatenated([
+                    (np.asarray(getattr(g, "vertices"), dtype=float),
+                     np.asarray(getattr(g, "faces", np.zeros((0, 3))), dtype=np.int64).reshape(-1, 3))
+                    for g in (loaded.dump() if loaded.geometry else []) if len(getattr(g, "vertices", ())) > 0
+                ])
     except Exception as exc:  # noqa: BLE001 - trimesh's loaders raise anything
         return f"does not parse as {file_type.upper()} ({type(exc).__name__})", None
     finally:
         logger.setLevel(level)
-    geometry = getattr(loaded, "geometry", {}) or {}
-    vertices = sum(len(getattr(g, "vertices", ())) for g in geometry.values())
-    if vertices == 0:
+    if len(triangles[0]) == 0:
         return f"holds no {file_type.upper()} geometry", None
-    return None, loaded
-
+    return None, triangles

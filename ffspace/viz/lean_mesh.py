@@ -126,8 +126,9 @@ def _corner_normals(vertices: np.ndarray, faces: np.ndarray, crease_deg: float) 
     j = starts[group[i]] + (np.arange(len(i)) - np.repeat(np.cumsum(size) - size, size))
     fi, fj = corner_face[order][i], corner_face[order][j]
     smooth = np.einsum("ij,ij->i", unit[fi], unit[fj]) >= np.cos(np.radians(crease_deg))
-    summed = np.zeros((len(by_vertex), 3))
-    np.add.at(summed, i[smooth], cross[fj[smooth]])  # the cross product is the normal times twice the area
+    # the cross product is the normal times twice the area: summed, an area-weighted mean
+    summed = np.column_stack([np.bincount(i[smooth], weights=cross[fj[smooth], k], minlength=len(by_vertex))
+                              for k in range(3)])
     normals = np.empty_like(summed)
     normals[order] = summed
     length = np.linalg.norm(normals, axis=1, keepdims=True)
