@@ -49,7 +49,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     meshes = parser.add_mutually_exclusive_group()
     meshes.add_argument("--mesh-budget", type=_triangles, default=DEFAULT_MESH_BUDGET, metavar="N",
                         help="simplify each link's meshes to at most N triangles (default "
-                             f"{DEFAULT_MESH_BUDGET}); a page with the UR5's meshes is then 1.4 MB, not 9.9 MB")
+                             f"{DEFAULT_MESH_BUDGET}); a page with the UR5's meshes is then 1.5 MB, not 9.9 MB")
     meshes.add_argument("--full-meshes", action="store_true",
                         help="draw and embed the mesh files as they are (a larger page, slower to load)")
     parser.add_argument("--host", default="127.0.0.1", metavar="ADDR",
