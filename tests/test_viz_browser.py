@@ -289,8 +289,8 @@ def test_spatial_ur5_meshes_load_and_follow_pinocchio(erd_arm_urdfs, tmp_path):
     q[:, 7], q[:, 8], q[:, 9] = 1.0 * t, -0.5 * t, 0.8 * t
     traj = Trajectory.from_arrays(ur5, t, q)
     html_path = export_html(ur5, traj, tmp_path / "ur5.html")
-    # 10 MB of embedded meshes: a budget with room for a busy machine (5 s ran out once in CI
-    # while another test run shared the cores)
+    # the lean page (1.5 MB) loads far faster than the 10 MB of mesh files it replaced; the
+    # budget keeps room for a busy machine (5 s ran out once in CI while another run shared the cores)
     out = _dump_probe(_probe_page(html_path, tmp_path / "ur5_probe.html", [0.0, 2.0], "dom"), tmp_path,
                       budget_ms=30000)
     assert out["handled"] == out["expected"] and out["errors"] == []
