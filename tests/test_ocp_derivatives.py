@@ -49,10 +49,12 @@ def _reference(tr):
     (lambda: _generic("mx"), Mesh.uniform(2, 4)),
     (_mayer_only, Mesh.uniform(3, 4)),
 ])
-def test_assembled_derivatives_equal_casadi_ad(make, mesh):
+@pytest.mark.parametrize("mode_penalty", [0.0, 2.0])
+def test_assembled_derivatives_equal_casadi_ad(make, mesh, mode_penalty):
     pr = make()
     nodes, _ = guess_nodes(pr, mesh, None)
-    tr = Transcription(pr, mesh, nodes)
+    tr = Transcription(pr, mesh, nodes, mode_penalty=mode_penalty)
+    assert (tr.penalty_Q is None) == (mode_penalty == 0.0)
     d = tr.derivatives
     rng = np.random.default_rng(1)
     z = tr.z0 + 0.3 * rng.standard_normal(tr.nz)
@@ -117,3 +119,49 @@ def test_unknown_derivatives_choice():
     pr = _mayer_only()
     with pytest.raises(ChoiceError, match="derivatives"):
         solve(pr, Mesh.uniform(1, 4), derivatives="finite-differences")
+
+
+def test_mode_penalty_is_the_top_legendre_mode_of_each_state_and_is_left_out_of_the_objective():
+    pr = _free_time_rocket()
+    mesh = Mesh([0.4, 0.6], [4, 6])
+    nodes, _ = guess_nodes(pr, mesh, None)
+    rho = 3.0
+    tr = Transcription(pr, mesh, nodes, mode_penalty=rho)
+    plain = Transcription(pr, mesh, nodes)
+    rng = np.random.default_rng(4)
+    z = tr.z0 + 0.2 * rng.standard_normal(tr.nz)
+    X = tr.unpack(z).X
+    # independently: fit each interval's state polynomial in the Legendre basis, take the top coefficient
+    j_guess = float(ca.Function("f", [plain.nlp["x"]], [plain.nlp["f"]])(plain.z0)) * plain.obj_scale
+    expected = 0.0
+    for k, g in enumerate(tr.layout.gm):
+        values = X[:, tr.layout.start[k]:tr.layout.start[k] + g.n + 1]
+        for i in range(pr.nx):
+            coef = np.polynomial.legendre.legfit(g.support, values[i], g.n)
+            expected += (coef[-1] / tr.x_scale[i]) ** 2
+    expected *= rho * abs(j_guess)
+    assert expected > 1e-3  # a perturbed guess has high modes: the check can fail
+    assert tr.penalty_value(z) == pytest.approx(expected, rel=1e-9)
+    f_pen = float(ca.Function("f", [tr.nlp["x"]], [tr.nlp["f"]])(z)) * tr.obj_scale
+    f_plain = float(ca.Function("f", [plain.nlp["x"]], [plain.nlp["f"]])(z)) * plain.obj_scale
+    assert f_pen - tr.penalty_value(z) == pytest.approx(f_plain, rel=1e-12)
+
+
+def test_mode_penalty_vanishes_with_the_mesh():
+    """On a resolved optimum the penalty moves the objective by far less than the tolerance."""
+    from ffspace.ocp import MeshRefinement
+
+    pr = _free_time_rocket()
+    plain = solve(pr, Mesh.uniform(3, 5), refine=MeshRefinement(tol=1e-8))
+    penalised = solve(pr, Mesh.uniform(3, 5), refine=MeshRefinement(tol=1e-8, mode_penalty=1.0))
+    assert plain.success and penalised.success and penalised.verification.verified
+    assert penalised.objective == pytest.approx(plain.objective, rel=1e-8)
+    assert penalised.tf == pytest.approx(plain.tf, rel=1e-7)
+
+
+def test_mode_penalty_must_be_nonnegative():
+    from ffspace.errors import ProblemDefinitionError
+    from ffspace.ocp import MeshRefinement
+
+    with pytest.raises(ProblemDefinitionError, match="mode_penalty"):
+        MeshRefinement(mode_penalty=-1.0)

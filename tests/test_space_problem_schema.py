@@ -69,6 +69,7 @@ def test_the_json_schema_accepts_every_problem_file_of_the_repository_and_the_te
     (lambda d: d["solver"].update(intervals=2.5), "solver.intervals"),           # not a whole number
     (lambda d: d["solver"].update(switch_times="yes"), "solver.switch_times"),   # wrong type
     (lambda d: d["baseline"].update(kp=-1.0), "baseline.kp"),                    # not positive
+    (lambda d: d["solver"].update(mode_penalty=-0.5), "solver.mode_penalty"),    # negative
     (lambda d: d["initial"]["joints"].update(elbow="half"), "initial.joints.elbow"),  # not an angle
     (lambda d: d["bounds"]["position"].update(elbow=[0.0]), "bounds.position.elbow"),  # not a pair
     (lambda d: d["bounds"].update(torque="strong"), "bounds.torque"),

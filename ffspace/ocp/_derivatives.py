@@ -59,6 +59,8 @@ class ScaledNLP(Protocol):
     g_scale: np.ndarray
     obj_scale: float
     has_duration_row: bool
+    penalty_Q: ca.DM | None  # the mode penalty's constant Hessian and gradient at zero (or None)
+    penalty_b: ca.DM | None
 
 
 #: (row, column) indices of the nonzeros of a sparse CasADi expression.
@@ -419,6 +421,10 @@ class StructuredDerivatives:
         sp_g, A_g = Sg.build(nz, 1, max(n_src, 1))
         grad = ca.densify(ca.MX(sp_g, ca.mtimes(A_g, ca.vertcat(*src_parts))) if src_parts
                           else ca.MX(nz, 1))
+        # the mode penalty is quadratic in the scaled variables: its derivatives are exact constants
+        Q_pen = tr.penalty_Q
+        if Q_pen is not None and tr.penalty_b is not None:
+            grad = grad + (ca.mtimes(ca.MX(Q_pen), zs) + ca.MX(tr.penalty_b)) / os_
         f = tr.nlp["f"]
         self.grad_f = ca.Function("gpm_grad_f", [zs, par], [f, grad], ["x", "p"], ["f", "grad_f_x"])
 
@@ -485,6 +491,8 @@ class StructuredDerivatives:
         src = ca.vertcat(*src_parts)
         # the two Hessian layouts are assembled on first use (a solver needs one)
         self._hess_args = (zs, par, lam_f, lam_g, src, hess_entries, zsc, nz, n_src)
+        self._penalty_Q = Q_pen
+        self._obj_scale = os_
         self._hess: dict[bool, ca.Function] = {}
 
     def _hessian(self, full: bool) -> ca.Function:
@@ -500,6 +508,9 @@ class StructuredDerivatives:
                     Sh.add(hi[off], lo[off], s_idx[off], wts[off])
             sp_h, A_h = Sh.build(nz, nz, n_src)
             H = ca.MX(sp_h, ca.densify(ca.mtimes(A_h, src)))
+            if self._penalty_Q is not None:
+                Qp = self._penalty_Q if full else ca.triu(self._penalty_Q)
+                H = H + lam_f * ca.MX(Qp) / self._obj_scale
             self._hess[full] = ca.Function("gpm_hess_lag_full" if full else "gpm_hess_lag",
                                            [zs, par, lam_f, lam_g], [H],
                                            ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])

@@ -165,6 +165,15 @@ class MeshRefinement:
         part's error.  Off by default: on bang-bang and saturating controls the
         short low-degree parts are what resolves the arcs, and the existing
         meshes of those problems (the paper's, the torque-rate cases) stay as they are.
+    mode_penalty
+        Weight of the penalty on the highest Legendre mode of every state polynomial
+        (:class:`~ffspace.ocp.transcription.Transcription`, relative to the cost at each
+        mesh's guess; 0: none).  On a coarse mesh an NLP can find motion that meets the
+        dynamics at the LG points only, oscillating between them, far cheaper than any
+        resolved motion (docs/robustness.md, classes 1 and 2: a 5-link arm's least effort at
+        10 % of its true value on 40 points); the refinement then chases it mesh after mesh.
+        The penalty makes such motion pay and vanishes as the mesh resolves the motion.  Off
+        by default here; ``ffspace.space`` sets it (``[solver] mode_penalty``).
     """
 
     tol: float = 1e-6
@@ -175,9 +184,12 @@ class MeshRefinement:
     switch_times: bool = False
     kinks: bool = False
     keep_density: bool = False
+    mode_penalty: float = 0.0
 
     def __post_init__(self) -> None:
-        """Check the tolerance and the degree range."""
+        """Check the tolerance, the degree range and the penalty weight."""
+        if not (self.mode_penalty >= 0.0 and math.isfinite(self.mode_penalty)):
+            raise ProblemDefinitionError(f"MeshRefinement.mode_penalty must be >= 0, got {self.mode_penalty}")
         if not (self.tol > 0):
             raise ProblemDefinitionError(f"MeshRefinement.tol must be positive, got {self.tol}")
         if self.min_degree < 2 or self.max_degree < self.min_degree:

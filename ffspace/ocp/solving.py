@@ -108,9 +108,10 @@ class _MeshSolve:
 
 def _solve_mesh(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, solver: str,
                 scaling: str | Scaling, solver_options: Options | None, expand: bool | str, derivatives: str,
-                verbose: bool, previous: Solution | None = None) -> _MeshSolve:
+                verbose: bool, previous: Solution | None = None, mode_penalty: float = 0.0) -> _MeshSolve:
     t_start = time.perf_counter()
-    tr = Transcription(problem, mesh, nodes0, scaling=scaling, expand=expand, derivatives=derivatives)
+    tr = Transcription(problem, mesh, nodes0, scaling=scaling, expand=expand, derivatives=derivatives,
+                       mode_penalty=mode_penalty)
     lam0: np.ndarray | None = None
     lam_x0: np.ndarray | None = None
     if previous is not None and solver in ("ipopt", "sqp-proxqp"):
@@ -136,7 +137,7 @@ def _solve_mesh(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, 
     success, status, iters = solver_outcome(fn)
     zs = np.array(res["x"]).ravel()
     nodes = tr.unpack(zs)
-    objective = float(res["f"]) * tr.obj_scale
+    objective = float(res["f"]) * tr.obj_scale - tr.penalty_value(zs)
     lam = np.array(res["lam_g"]).ravel()
     return _MeshSolve(tr, fn, zs, nodes, objective, lam, success, status, iters, build_s, solve_s)
 
@@ -358,7 +359,7 @@ def _refine(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, gues
     stall = ""  # why refinement stopped early, when its estimate stopped falling
     while True:
         run = _solve_mesh(problem, mesh, nodes0, solver, scaling, _until(deadline, solver, solver_options),
-                          expand, derivatives, verbose, previous)
+                          expand, derivatives, verbose, previous, settings.mode_penalty if settings else 0.0)
         tr, success = run.transcription, run.success
         totals["build_s"] += run.build_s
         totals["solve_s"] += run.solve_s

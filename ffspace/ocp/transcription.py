@@ -77,11 +77,20 @@ class Transcription:
         (:mod:`ffspace.ocp._derivatives`, attribute ``derivatives``);
         ``"casadi"``: left to CasADi's AD of the whole NLP graph
         (``derivatives`` is None).
+    mode_penalty
+        Weight ``rho`` of a penalty on motion the mesh does not resolve (0: none): the cost
+        gains ``rho |J(guess)| sum_k sum_i (a_ki / s_i)^2``, where ``a_ki`` is the highest
+        Legendre coefficient of state ``i``'s polynomial on interval ``k`` and ``s_i`` its
+        scale.  On a resolved motion these coefficients fall as fast as the error estimate
+        (spectrally), so the penalty vanishes with the mesh (the paper's optimum moves by
+        1e-12 relative); a motion that satisfies the dynamics at the LG points only,
+        oscillating between them, pays for it (see :attr:`MeshRefinement.mode_penalty`).
+        The reported objective leaves it out (:meth:`penalty_value`).
     """
 
     def __init__(self, problem: OptimalControlProblem, mesh: Mesh, guess: NodeValues,
                  scaling: Scaling | str = "auto", expand: bool | str = "auto",
-                 derivatives: str = "auto") -> None:
+                 derivatives: str = "auto", mode_penalty: float = 0.0) -> None:
         if isinstance(scaling, str) and scaling not in ("auto", "none"):
             raise ChoiceError("scaling", scaling, ["auto", "none", "Scaling(...)"])
         if derivatives not in DERIVATIVES:
@@ -91,6 +100,7 @@ class Transcription:
         self.layout = layout_of(mesh)
         given = scaling if isinstance(scaling, Scaling) else Scaling()
         self._scale_variables(guess, scaling, given)
+        self.mode_penalty = float(mode_penalty)
         self.lbz, self.ubz = self._variable_bounds()
         zs = ca.MX.sym("z", self.nz)
         J, g = self._expressions(zs, guess, scaling, given)
@@ -172,6 +182,9 @@ class Transcription:
             J = J + (T / 2) * ca.mtimes(Lv, lay.cost_weights)
         if pr.f_mayer is not None:
             J = J + pr.f_mayer(X[:, 0], t0, X[:, -1], tf, p)
+        self._mode_penalty(zs, X, J, guess, sx)
+        if self.penalty is not None:
+            J = J + self.penalty
         g_blocks = [ca.vec(defect), ca.vec(quad)]
         lbg = [np.zeros(nx * lay.n_lg), np.zeros(nx * lay.K)]
         ubg = [np.zeros(nx * lay.n_lg), np.zeros(nx * lay.K)]
@@ -211,6 +224,37 @@ class Transcription:
         g = ca.vertcat(*g_blocks) / ca.DM(self.g_scale)
         self.rows = {"defect": nx * lay.n_lg, "quad": nx * lay.K, "path": pr.nc * lay.n_lg, "boundary": pr.nb}
         return J, g
+
+    def _mode_penalty(self, zs: ca.MX, X: ca.MX, J: Any, guess: NodeValues, sx: np.ndarray) -> None:
+        """Set ``penalty`` (an MX of ``zs``, or None) and its constant Hessian and gradient at zero.
+
+        ``penalty_Q`` and ``penalty_b``, in the scaled variables: the penalty is quadratic in
+        them, so :class:`~ffspace.ocp._derivatives.StructuredDerivatives` adds it exactly.
+        Only the states: the controls of a bang-bang optimum jump inside an interval until a
+        break lands on the switch, and a penalty on their modes would bias it until then.
+        """
+        self.penalty: Any = None
+        self.penalty_Q: ca.DM | None = None
+        self.penalty_b: ca.DM | None = None
+        rho = self.mode_penalty
+        if not rho > 0.0:
+            return
+        lay = self.layout
+        terms = [ca.sumsqr(ca.mtimes(X[:, lay.start[k]:lay.start[k] + g.n + 1], ca.DM(_top_mode(g.support)))
+                           / ca.DM(sx)) for k, g in enumerate(lay.gm)]
+        # relative to the cost at the guess, so that rho means the same on any problem
+        j_guess = float(ca.Function("j_guess", [zs], [J])(self.pack(guess)))
+        P = rho * max(abs(j_guess), 1e-9) * ca.sum1(ca.vertcat(*terms))
+        self.penalty = P
+        Q, b, c = ca.Function("mode_penalty", [zs], [ca.hessian(P, zs)[0], ca.gradient(P, zs), P])(np.zeros(self.nz))
+        self.penalty_Q, self.penalty_b, self._penalty_c = ca.sparsify(Q), ca.DM(b), float(c)
+
+    def penalty_value(self, zs: np.ndarray) -> float:
+        """The mode penalty at a (scaled) NLP point (0 without one): the cost minus it is the objective."""
+        if self.penalty_Q is None or self.penalty_b is None:
+            return 0.0
+        z = ca.DM(np.asarray(zs, dtype=float).ravel())
+        return float(0.5 * ca.dot(z, ca.mtimes(self.penalty_Q, z)) + ca.dot(self.penalty_b, z)) + self._penalty_c
 
     # ---- packing ------------------------------------------------------------------------
     def pack(self, nodes: NodeValues) -> np.ndarray:
@@ -390,6 +434,13 @@ class Transcription:
             name = "duration tf - t0"
         return {"constraint": name, "index": int(idx), "t": t, "value": float(value),
                 "lower": float(lower), "upper": float(upper), "violation": float(violation)}
+
+
+def _top_mode(tau: np.ndarray) -> np.ndarray:
+    """Weights giving the highest Legendre coefficient of the polynomial through values at ``tau``."""
+    V = np.polynomial.legendre.legvander(np.asarray(tau, dtype=float), tau.size - 1)
+    out: np.ndarray = np.linalg.inv(V)[-1, :]
+    return out
 
 
 def _expand_choice(problem: OptimalControlProblem, layout: MeshLayout, expand: bool | str) -> bool:

@@ -524,7 +524,8 @@ def _solve_once(problem: SpaceProblem, context: SpaceContext, guess: Any, *, pro
     mesh = mesh if mesh is not None else Mesh.uniform(*opts.first_mesh(attitude_bound))
     refinement: bool | MeshRefinement = MeshRefinement(
         tol=opts.tolerance, max_iterations=opts.max_mesh_iterations, switch_times=opts.switch_times,
-        min_degree=min(4, min(mesh.degrees)), keep_density=attitude_bound) if refine else False
+        min_degree=min(4, min(mesh.degrees)), keep_density=attitude_bound,
+        mode_penalty=opts.mode_penalty) if refine else False
     if opts.verify_tolerance is not None and "verify" not in solve_options:
         solve_options["verify"] = VerifyOptions(state_tol=float(opts.verify_tolerance))
     if deadline is not None and "time_limit" not in solve_options:

@@ -98,6 +98,12 @@ class SolverOptions:
         Wall seconds for the whole solve (every mesh, the least-effort reference included), or
         None: no mesh starts after it and IPOPT stops the running one; what was found is written,
         not optimal, with the reason.
+    mode_penalty
+        Weight of the penalty on motion the mesh does not resolve
+        (:attr:`ffspace.ocp.MeshRefinement.mode_penalty`), relative to the cost at each mesh's
+        guess; 0 turns it off.  It vanishes as the mesh resolves the motion (the paper's
+        optimum moves by 1e-12 relative); on the generated arms of ``benchmarks/`` it keeps
+        the first meshes from motions a tenth as costly as the true one (docs/robustness.md).
     """
 
     formulation: str = "reduced"
@@ -109,6 +115,7 @@ class SolverOptions:
     verify_tolerance: float | None = 1e-4
     switch_times: bool = True
     time_limit: float | None = None
+    mode_penalty: float = 1.0
 
     def first_mesh(self, attitude_bound: bool) -> tuple[int, int]:
         """Intervals and LG points per interval of the first mesh, the defaults filled in.

@@ -217,7 +217,7 @@ class _Whole(_Type):
 #: How a number is read: ``angle`` finite, also a multiple of pi; ``real`` finite; ``positive`` > 0
 #: and finite; ``positive_angle`` both; ``bound`` a positive angle worded as a bound (a joint's
 #: entry of a bound table); ``auto_or_nonnegative`` the text "auto" or a finite number >= 0.
-_NumberForm = Literal["angle", "real", "positive", "positive_angle", "bound", "auto_or_nonnegative"]
+_NumberForm = Literal["angle", "real", "positive", "nonnegative", "positive_angle", "bound", "auto_or_nonnegative"]
 
 
 @dataclass(frozen=True)
@@ -242,6 +242,10 @@ class _Number(_Type):
             return float(value)
         if self.form == "positive":
             return _positive(value, path, key, hint)
+        if self.form == "nonnegative":
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value < math.inf:
+                raise ProblemFileError(path, key, f"expected a number >= 0 ({hint}), got {value!r}")
+            return float(value)
         x = parse_angle(value, path, key)
         if self.form == "positive_angle":
             return _positive(x, path, key, hint)
@@ -256,6 +260,8 @@ class _Number(_Type):
             return {"type": "number"}
         if self.form == "positive":
             return {"type": "number", "exclusiveMinimum": 0}
+        if self.form == "nonnegative":
+            return {"type": "number", "minimum": 0}
         if self.form == "angle":
             return {"anyOf": [{"type": "number"}, {"type": "string", "pattern": _ANGLE}]}
         return {"anyOf": [{"type": "number", "exclusiveMinimum": 0}, {"type": "string", "pattern": _POSITIVE_ANGLE}]}
@@ -266,7 +272,7 @@ class _Number(_Type):
             return "number > 0" if self.form != "angle" else "number"
         return {"angle": 'number or `"k*pi/n"`', "real": "number", "positive": "number > 0",
                 "positive_angle": 'number > 0 or `"k*pi/n"`', "bound": 'number > 0 or `"k*pi/n"`',
-                "auto_or_nonnegative": '`"auto"` or number >= 0'}[self.form]
+                "nonnegative": "number >= 0", "auto_or_nonnegative": '`"auto"` or number >= 0'}[self.form]
 
 
 def _positive(value: Any, path: Path | None, key: str, unit: str) -> float:
@@ -682,6 +688,9 @@ _SOLVER = Table((
         default=SolverOptions.switch_times),
     Key("time_limit", _Number("s", "positive"), "Wall time for the whole solve; what was found is then written, "
         "not optimal.", default_text="none"),
+    Key("mode_penalty", _Number("relative weight", "nonnegative"), "Penalty on motion the mesh does not resolve "
+        "(the highest Legendre mode of each state polynomial), relative to the cost; vanishes as the mesh "
+        "resolves the motion; 0 turns it off.", default=SolverOptions.mode_penalty),
 ), doc="Transcription and solver.")
 assert {k.name for k in _SOLVER.keys} == set(SolverOptions.__dataclass_fields__)
 
