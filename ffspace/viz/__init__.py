@@ -6,6 +6,7 @@
 ``ffspace.viz.playback``  the meshcat animation, a live viewer and offline HTML
 ``ffspace.viz.mcap``      the motion as an MCAP file with Foxglove schemas (``ffspace export``)
 ``ffspace.viz.page``      the offline page, recorded without a meshcat server
+``ffspace.viz.notebook``  that page shown inline in a Jupyter notebook
 
 The playback names are importable from here; they are loaded on first use so
 that ``import ffspace.viz.plots`` does not pay for importing meshcat.
@@ -20,8 +21,10 @@ __all__ = [
     "animate",
     "build_robot_scene",
     "export_html",
+    "inline_page",
     "play_live",
     "populate",
+    "show_inline",
 ]
 
 _LAZY = {
@@ -30,6 +33,8 @@ _LAZY = {
     "play_live": "playback",
     "populate": "playback",
     "build_robot_scene": "scene",
+    "inline_page": "notebook",
+    "show_inline": "notebook",
 }
 
 
