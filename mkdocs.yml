@@ -84,6 +84,7 @@ nav:
       - The paper in one command: getting-started/paper.md
       - Your own arm in ten minutes: getting-started/own-arm.md
       - What the outputs mean: getting-started/outputs.md
+      - Notebooks: getting-started/notebooks.md
   - How-to guides:
       - Mount an arm: how-to/mount-an-arm.md
       - Write a problem file: how-to/problem-file.md
