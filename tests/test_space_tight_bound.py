@@ -64,12 +64,12 @@ def test_tight_attitude_bound_on_the_planar_3link_arm_has_no_spurious_mesh(plana
     assert final_j == pytest.approx(fine.solution.objective, rel=1e-5)
 
 
-def test_the_first_mesh_under_an_attitude_bound_is_8_intervals_of_5_points():
-    assert SolverOptions().first_mesh(attitude_bound=False) == (4, 10)
+def test_the_first_mesh_is_8_intervals_of_5_points_with_or_without_an_attitude_bound():
+    assert SolverOptions().first_mesh(attitude_bound=False) == (8, 5)
     assert SolverOptions().first_mesh(attitude_bound=True) == (8, 5)
     # what the problem file sets is kept, each value on its own
     assert SolverOptions(intervals=6).first_mesh(attitude_bound=True) == (6, 5)
-    assert SolverOptions(degree=12).first_mesh(attitude_bound=False) == (4, 12)
+    assert SolverOptions(degree=12).first_mesh(attitude_bound=False) == (8, 12)
 
 
 def test_a_tighter_bound_verifies_after_the_tolerance_is_tightened(planar_context):

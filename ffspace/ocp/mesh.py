@@ -172,8 +172,10 @@ class MeshRefinement:
         dynamics at the LG points only, oscillating between them, far cheaper than any
         resolved motion (docs/robustness.md, classes 1 and 2: a 5-link arm's least effort at
         10 % of its true value on 40 points); the refinement then chases it mesh after mesh.
-        The penalty makes such motion pay and vanishes as the mesh resolves the motion.  Off
-        by default here; ``ffspace.space`` sets it (``[solver] mode_penalty``).
+        The penalty makes such motion pay and vanishes as the mesh resolves the motion; once a
+        mesh's error estimate is below :data:`ffspace.ocp.solving.PENALTY_RESOLVED` the next
+        meshes are solved without it, so the result is the optimum of the problem as posed.
+        Off by default here; ``ffspace.space`` sets it (``[solver] mode_penalty``).
     """
 
     tol: float = 1e-6

@@ -359,7 +359,7 @@ def _refine(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, gues
     stall = ""  # why refinement stopped early, when its estimate stopped falling
     while True:
         run = _solve_mesh(problem, mesh, nodes0, solver, scaling, _until(deadline, solver, solver_options),
-                          expand, derivatives, verbose, previous, settings.mode_penalty if settings else 0.0)
+                          expand, derivatives, verbose, previous, _mode_penalty(settings, history))
         tr, success = run.transcription, run.success
         totals["build_s"] += run.build_s
         totals["solve_s"] += run.solve_s
@@ -492,6 +492,22 @@ def _refine(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, gues
         sol.verification = verification
     sol.timing = dict(totals)
     return sol
+
+
+#: The mode penalty is left out of a mesh once the previous one's error estimate is below this:
+#: the motion is resolved, and the last meshes then solve the problem as posed (penalised to the
+#: end, a 3-link arm under a 1.5 deg bound met the 1e-5 estimate with a re-simulation 4x off,
+#: where the unpenalised refinement verified).
+PENALTY_RESOLVED = 1e-3
+
+
+def _mode_penalty(settings: MeshRefinement | None, history: list[MeshRecord]) -> float:
+    """The mode penalty of the next mesh: the refinement's, until a mesh has resolved the motion."""
+    if settings is None or not settings.mode_penalty > 0.0:
+        return 0.0
+    if history and history[-1].success and history[-1].error < PENALTY_RESOLVED:
+        return 0.0
+    return settings.mode_penalty
 
 
 #: How often a mesh that meets the tolerance but misses the re-simulation tightens the tolerance.

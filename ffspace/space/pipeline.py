@@ -316,7 +316,7 @@ def solve(problem: SpaceProblem, context: SpaceContext | None = None, *,
         of every mesh break (:meth:`ffspace.ocp.Solution.sample_times`).
     mesh
         Initial mesh; default from the problem's solver options, ``intervals`` x ``degree``
-        (4 x 10, or 8 x 5 under an attitude bound: :meth:`SolverOptions.first_mesh`).
+        (8 x 5: :meth:`SolverOptions.first_mesh`).
     refine
         Refine the mesh to the problem's tolerance (at most
         ``max_mesh_iterations`` times).

@@ -78,11 +78,9 @@ class SolverOptions:
         Mesh-refinement tolerance (relative defect of the collocated dynamics);
         default 1e-5.
     intervals
-        Number of mesh intervals of the initial mesh; None (default): 4, or 8 under an
-        attitude bound (see :meth:`first_mesh`).
+        Number of mesh intervals of the initial mesh; None (default): 8 (see :meth:`first_mesh`).
     degree
-        Collocation points per interval of the initial mesh; None (default): 10, or 5 under
-        an attitude bound.
+        Collocation points per interval of the initial mesh; None (default): 5.
     max_mesh_iterations
         Cap on mesh-refinement iterations; default 12 (free where refinement converges earlier).
     verify_tolerance
@@ -120,15 +118,18 @@ class SolverOptions:
     def first_mesh(self, attitude_bound: bool) -> tuple[int, int]:
         """Intervals and LG points per interval of the first mesh, the defaults filled in.
 
-        4 x 10 by default.  Under an attitude bound (``attitude_final_max`` or
-        ``attitude_max``) 8 x 5, the same 40 points: on a 10-point interval least effort
-        under a tight bound meets the bound through aliasing (node torques alternating in
-        sign, the state polynomial off between the nodes, error estimates of 0.5-20 on the
-        first meshes), which 5-point intervals leave no room for.  Measured on six arms
-        (docs/explanation/measured-limits.md, "Tight bounds"): Kinova 140 s -> 14 s, SO-ARM100 112 s -> 7 s,
-        UR3 22 s -> 7.5 s, TALOS and Baxter unchanged, the same optima.
+        8 x 5 (40 points).  On a 10-point interval an NLP finds motion that meets the dynamics
+        at the LG points only, oscillating between them: least effort under a tight attitude
+        bound meets the bound that way (node torques alternating in sign, error estimates of
+        0.5-20 on the first meshes; docs/explanation/measured-limits.md: Kinova 140 s -> 14 s,
+        SO-ARM100 112 s -> 7 s, UR3 22 s -> 7.5 s against 4 x 10), and so do the disturbance
+        objectives and arms of uneven inertia without a bound; 5-point intervals leave it less
+        room.  On the 70 generated cases of ``benchmarks/robustness_servicers.py`` (one run,
+        side by side with 4 x 10, the same load): 47 optimal against 43, six gained and two
+        lost (docs/robustness.md).  ``attitude_bound`` is kept for the callers: the bound
+        also sets :attr:`~ffspace.ocp.MeshRefinement.keep_density`.
         """
-        intervals, degree = (8, 5) if attitude_bound else (4, 10)
+        intervals, degree = 8, 5
         return (self.intervals if self.intervals is not None else intervals,
                 self.degree if self.degree is not None else degree)
 

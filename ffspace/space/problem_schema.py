@@ -677,9 +677,9 @@ _SOLVER = Table((
     Key("tolerance", _Number("relative error", "positive"), "Mesh-refinement tolerance: relative defect of the "
         "collocated dynamics.", default=SolverOptions.tolerance),
     Key("intervals", _Whole(1, MAX_INTERVALS), "Intervals of the first mesh.",
-        default_text="4 (8 under an attitude bound)"),
+        default_text="8"),
     Key("degree", _Whole(2, MAX_DEGREE), "Legendre-Gauss points per interval of the first mesh.",
-        default_text="10 (5 under an attitude bound)"),
+        default_text="5"),
     Key("max_mesh_iterations", _Whole(1, 100), "Cap on mesh-refinement iterations.",
         default=SolverOptions.max_mesh_iterations),
     Key("verify_tolerance", _Number("relative error", "positive"), "Largest relative state error of the "
