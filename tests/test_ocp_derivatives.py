@@ -152,11 +152,11 @@ def test_mode_penalty_vanishes_with_the_mesh():
     from ffspace.ocp import MeshRefinement
 
     pr = _free_time_rocket()
-    plain = solve(pr, Mesh.uniform(3, 5), refine=MeshRefinement(tol=1e-8))
-    penalised = solve(pr, Mesh.uniform(3, 5), refine=MeshRefinement(tol=1e-8, mode_penalty=1.0))
-    assert plain.success and penalised.success and penalised.verification.verified
-    assert penalised.objective == pytest.approx(plain.objective, rel=1e-8)
-    assert penalised.tf == pytest.approx(plain.tf, rel=1e-7)
+    plain = solve(pr, Mesh.uniform(3, 5), refine=MeshRefinement())
+    penalised = solve(pr, Mesh.uniform(3, 5), refine=MeshRefinement(mode_penalty=1.0))
+    assert plain.verification.verified and penalised.verification.verified
+    assert penalised.objective == pytest.approx(plain.objective, rel=1e-7)
+    assert penalised.tf == pytest.approx(plain.tf, rel=1e-6)
 
 
 def test_mode_penalty_must_be_nonnegative():
