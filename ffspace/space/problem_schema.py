@@ -618,7 +618,8 @@ _OBJECTIVE = Table((
         "The same as a table of term weights (instead of `name`)."),
     Key("normalise", _Flag(), "Divide each term by its value at the least-effort motion.", default=False),
     Key("regularisation", _Number("relative size", "auto_or_nonnegative"),
-        "Effort term added to an objective singular in the torques (relative size; 0: none).", default="auto"),
+        "Effort term added to an objective singular in the torques (relative size); with any effort term a "
+        "small joint-acceleration term (`accel`) is added too; 0 turns both off.", default="auto"),
 ), doc="What the motion minimises: give `name` or `weights`, not both.",
     notes="The terms, alone or in a weighted sum such as `\"attitude_final + 0.05*effort\"`:\n\n"
           "| term | what it minimises |\n|---|---|\n"
