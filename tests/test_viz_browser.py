@@ -203,11 +203,11 @@ def _dump_probe(page: Path, tmp_path: Path, budget_ms: int = 5000) -> dict:
     return out
 
 
-def _screenshot(page: Path, tmp_path: Path) -> np.ndarray:
+def _screenshot(page: Path, tmp_path: Path, budget_ms: int = 5000) -> np.ndarray:
     from PIL import Image
 
     png = tmp_path / f"{page.stem}.png"
-    _run_chromium(page, tmp_path, f"--screenshot={png}")
+    _run_chromium(page, tmp_path, f"--screenshot={png}", budget_ms=budget_ms)
     with Image.open(png) as image:
         return np.asarray(image.convert("RGB"), dtype=np.int16)
 
@@ -331,15 +331,27 @@ def test_lean_page_looks_like_the_full_mesh_page(erd_arm_urdfs, tmp_path):
     lean = export_html(ur5, traj, tmp_path / "lean.html")
     full = export_html(ur5, traj, tmp_path / "full.html", mesh_budget=None)
     assert lean.stat().st_size <= 2_000_000 < 5_000_000 < full.stat().st_size
-    shots = {page.stem: _screenshot(_probe_page(page, tmp_path / f"{page.stem}_at_1s.html", [1.0], "freeze",
-                                                zoom=0.4), tmp_path)
-             for page in (lean, full)}
+    probes = {page.stem: _probe_page(page, tmp_path / f"{page.stem}_at_1s.html", [1.0], "freeze", zoom=0.4)
+              for page in (lean, full)}
+    shots = {name: _screenshot(probe, tmp_path) for name, probe in probes.items()}
+    counts = {name: int(_robot_pixels(shot).sum()) for name, shot in shots.items()}
+    for attempt in range(3):
+        if min(counts.values()) >= 0.8 * max(counts.values()):
+            break
+        # now and then (1 run in 8 here, more under load) Chromium shows the 10 MB full-mesh
+        # page at the page's own camera, before or without the probe's zoom (the arm then
+        # covers ~26 000 pixels, grid included, against ~49 000): take that page again
+        name = min(counts, key=counts.__getitem__)
+        for leftover in tmp_path.glob(f"profile-{probes[name].stem}*"):
+            shutil.rmtree(leftover)
+        shots[name] = _screenshot(probes[name], tmp_path, budget_ms=5000 * (attempt + 2))
+        counts[name] = int(_robot_pixels(shots[name]).sum())
     robot = _robot_pixels(shots["full"]) | _robot_pixels(shots["lean"])
     assert robot.sum() > 20_000, f"the arm covers only {robot.sum()} pixels (screenshots in {tmp_path})"
     changed = (np.abs(shots["lean"] - shots["full"]).max(axis=2) > 40).sum()
     assert changed <= 0.005 * robot.sum(), (
-        f"{changed} pixels differ between the lean and the full-mesh page, of {robot.sum()} on the arm "
-        f"(screenshots in {tmp_path})")
+        f"{changed} pixels differ between the lean and the full-mesh page, of {robot.sum()} on the arm; "
+        f"arm pixels per page at the first screenshot {counts} (screenshots in {tmp_path})")
 
 
 def test_a_shared_mesh_is_drawn_on_both_links(tmp_path):
