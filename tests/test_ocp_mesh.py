@@ -159,3 +159,9 @@ def test_refinement_stops_when_its_estimate_stops_falling():
     assert _stalled([*records(plateau[:3]), SimpleNamespace(success=False, error=1.0), *records(plateau[3:6])]) == ""
     # nor is the first mesh's estimate, which can be lower than those of meshes still converging
     assert _stalled(records([2.3e-2, 0.38, 0.91, 0.39, 0.05])) == ""
+    # near the tolerance a plateau is slow convergence, not a chase: within 10x it goes on
+    # (a 7-joint arm's least effort: 3.1e-5 against 1e-5, its optimum found)
+    near = [0.3, 1e-3, 2.0e-5, 3.3e-5, 3.1e-5, 3.2e-5, 3.1e-5]
+    assert _stalled(records(near), tol=1e-5) == ""
+    assert "did not halve" in _stalled(records(near), tol=1e-6)
+    assert "did not halve" in _stalled(records(plateau), tol=1e-5)

@@ -455,7 +455,7 @@ def _refine(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, gues
                     continue
                 if iteration >= settings.max_iterations:
                     break
-        stall = _stalled(history)
+        stall = _stalled(history, user_tol or 0.0)
         if stall:
             break
         new_mesh = refine_mesh(mesh, errors, settings, bound_tol)
@@ -516,15 +516,20 @@ _MAX_TIGHTENINGS = 2
 #: Refinement stops when this many meshes in a row have not halved the best error estimate before them.
 STALL_MESHES = 4
 
+#: ... unless their best estimate is within this factor of the tolerance.
+STALL_NEAR = 10.0
 
-def _stalled(history: list[MeshRecord]) -> str:
+
+def _stalled(history: list[MeshRecord], tol: float = 0.0) -> str:
     """Why refinement should stop (its estimate no longer falls), or ``""``.
 
     The hp estimate of a converging solve falls by a factor each mesh or two, even where it
     alternates (the hypersensitive problem's boundary layers: a new best every second mesh).
     Meshes that go on growing while the best estimate does not halve chase something the
     refinement cannot resolve (chattering on a singular arc, a kink it keeps bracketing):
-    more meshes only cost time.
+    more meshes only cost time.  Within :data:`STALL_NEAR` times the tolerance ``tol`` a
+    refinement is not stopped: it is converging slowly, not chasing (a 7-joint arm's least
+    effort was stopped at 3.1e-5 against a tolerance of 1e-5, its optimum found).
     """
     # the first mesh's estimate is left out: too coarse to see what it has not resolved, it can
     # be lower than the next meshes' while they still converge (a spatial 6-joint arm: 0.023,
@@ -534,7 +539,7 @@ def _stalled(history: list[MeshRecord]) -> str:
         return ""
     best_before = min(errors[:-STALL_MESHES])
     recent = errors[-STALL_MESHES:]
-    if min(recent) > 0.5 * best_before:
+    if min(recent) > 0.5 * best_before and min(recent) > STALL_NEAR * tol:
         return (f"refinement stalled: the error estimate did not halve over the last {STALL_MESHES} meshes "
                 f"(best {best_before:.2g} before them, {min(recent):.2g} since)")
     return ""
