@@ -35,6 +35,14 @@ def _load_command_modules() -> list:
     return [importlib.import_module(f"ffspace.commands.{name}") for name in _COMMAND_MODULES]
 
 
+_RST_ROLE = re.compile(r":[a-z]+:`~?([^`]+)`")
+
+
+def _plain_markup(text: str) -> str:
+    """``x`` and :role:`x` (the docstrings' markup) as `x`, for a terminal."""
+    return _RST_ROLE.sub(r"`\1`", text).replace("``", "`")
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse, with every spelling of a negative number read as a value.
 
@@ -44,6 +52,10 @@ class _Parser(argparse.ArgumentParser):
     then refused by the command with a message); so is a negative multiple
     of pi (``-pi/2``), which angle options accept.
     """
+
+    def format_help(self) -> str:
+        """The help text, its reStructuredText markup (from the module docstrings) as plain quotes."""
+        return _plain_markup(super().format_help())
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
