@@ -67,6 +67,11 @@ def _ipopt(nlp: Options, options: Options | None, verbose: bool) -> ca.Function:
         "print_time": bool(verbose),
         "ipopt": {"print_level": 5 if verbose else 0, "sb": "yes", "tol": 1e-10, "mu_strategy": "adaptive",
                   "max_iter": 1000, "acceptable_tol": 1e-8,
+                  # three iterates at the acceptable level, not IPOPT's 15: a converging solve passes
+                  # 1e-8 to 1e-10 in one or two steps, so only a solve stuck at its rounding floor
+                  # waits (inf_du ~1e-9 on a 5-link planar arm, objective ~300).  Generated servicer
+                  # p5-s3 least effort: 539 -> 384 iterations, 30-36 -> 20-22 s, same optimum to 10 digits.
+                  "acceptable_iter": 3,
                   # MUMPS's QAMD ordering instead of its automatic choice: the same iterates, 10-25 %
                   # less IPOPT time on every arm measured (paper problem 0.268 -> 0.258 s; UR3, G1,
                   # Kinova, Baxter under a tight bound: 1.87 -> 1.53, 1.64 -> 1.25, 10.1 -> 8.4,
