@@ -257,6 +257,18 @@ def test_wheel_over_its_speed_limit_at_t0(wheeled_paper, tmp_path):
     assert "initial.joint_rates.reaction_wheel_1" in message and "150" in message and "100" in message
 
 
+def test_misspelt_joint_lists_arm_joints_and_wheels_apart(wheeled_paper, tmp_path):
+    path = _paper_problem(tmp_path, wheeled_paper, "coordinated", "effort",
+                          **{"joint_rates = { shoulder = 0.0, elbow = 0.0 }   # rad/s\n# DEFAULT: the base CM":
+                             "joint_rates = { shoulder = 0.0, elbow = 0.0, elbo = 0.0 }\n"
+                             "# DEFAULT: the base CM"})
+    message = _bind_error(path)
+    assert "initial.joint_rates.elbo" in message
+    arm, _, wheels = message.partition("its wheels:")
+    assert "its arm joints are: shoulder, elbow" in arm and "reaction_wheel_1" not in arm
+    assert "reaction_wheel_1" in wheels
+
+
 def test_other_bad_actuation(wheeled_paper, tmp_path):
     assert "objective.name" in _bind_error(_paper_problem(tmp_path, PAPER_URDF, "free_floating", "wheel_energy"))
     assert "actuation.thrust_max" in _bind_error(_paper_problem(tmp_path, wheeled_paper, "attitude_controlled",

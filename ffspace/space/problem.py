@@ -488,7 +488,7 @@ class SpaceProblem:
         # the checks against the servicer are independent of each other: every problem they find
         # is reported in one run, one line each (a 6-joint arm without effort limits used to take
         # six runs to learn its six missing torque bounds)
-        problems: list[FFSpaceError] = list(self._unknown_joint_names(joints))
+        problems: list[FFSpaceError] = list(self._unknown_joint_names(joints, tuple(servicer.wheel_joint_names)))
         capture = self.capture
         if (self.tf_bounds is None and any(name == "time" for name, _ in self.objective.terms)
                 and (capture is None or capture.fixed)):
@@ -634,10 +634,14 @@ class SpaceProblem:
                                 "(docs/capture.md); for an end-effector goal at tf give [target] ee_position "
                                 "instead")
 
-    def _unknown_joint_names(self, joint_names: tuple[str, ...]) -> list[ProblemFileError]:
-        """A problem for each joint the file names that the URDF's arm does not have."""
+    def _unknown_joint_names(self, joint_names: tuple[str, ...],
+                             wheel_names: tuple[str, ...] = ()) -> list[ProblemFileError]:
+        """A problem for each joint the file names that the URDF's arm (or its wheels) does not have."""
         known = set(joint_names)
-        listed = ", ".join(joint_names)
+        wheels = set(wheel_names)
+        listed = ", ".join(name for name in joint_names if name not in wheels)
+        if wheels:
+            listed += "; its wheels: " + ", ".join(name for name in joint_names if name in wheels)
         tables = [(f"{side}.{key}", getattr(self, side).get(key, {}))
                   for side in ("initial", "final") for key in ("joints", "joint_rates")]
         tables += [("bounds.torque", {k: v for k, v in self.torque_bounds.items() if k != EVERY_JOINT}),
