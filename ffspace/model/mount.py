@@ -529,9 +529,10 @@ mesh_dirs, fixed_joints, arm_joints, continuous_as_revolute, drop_rest, package_
     with urdf_input(arm_urdf, xacro_args, package_dirs, mesh_dirs) as given:
         # nor over a file a xacro arm includes
         check_replaceable_file(out_path, MOUNT_MARK, inputs=given.files, option="-o")
-        return _mount(given, base_mass_kg, base_inertia_diag, mount_xyz, out_path, mount_rpy, base_kind,
-                      base_size, mesh_dirs, fixed_joints, arm_joints, continuous_as_revolute, drop_rest,
-                      package_dirs, wheels, panel)
+        mounted = _mount_tree(given, base_mass_kg, base_inertia_diag, mount_xyz, out_path, mount_rpy, base_kind,
+                              base_size, mesh_dirs, fixed_joints, arm_joints, continuous_as_revolute, drop_rest,
+                              package_dirs)
+        return _write_mounted(mounted, given, base_mass_kg, base_kind, out_path, wheels, panel)
 
 
 def _mount_tree(
@@ -682,29 +683,10 @@ class _Mounted:
     root_link: str
 
 
-def _mount(
-    given: UrdfInput,
-    base_mass_kg: float,
-    base_inertia_diag: Sequence[float],
-    mount_xyz: Sequence[float],
-    out_path: Path,
-    mount_rpy: Sequence[float],
-    base_kind: str,
-    base_size: Sequence[float] | None,
-    mesh_dirs: Sequence[str | os.PathLike[str]],
-    fixed_joints: Sequence[str] | Mapping[str, float],
-    arm_joints: Sequence[str] | None,
-    continuous_as_revolute: bool,
-    drop_rest: bool,
-    package_dirs: Sequence[str | os.PathLike[str]],
-    wheels: WheelSpec | None = None,
-    panel: Panel | None = None,
-) -> MountReport:
-    """:func:`mount_arm_report` on the URDF to read (``given.path``: the arm file, or its xacro expansion)."""
+def _write_mounted(mounted: _Mounted, given: UrdfInput, base_mass_kg: float, base_kind: str, out_path: Path,
+                   wheels: WheelSpec | None = None, panel: Panel | None = None) -> MountReport:
+    """Write the mounted tree of :func:`_mount_tree` (with the panel and the wheels) to ``out_path``."""
     arm_urdf = given.source
-    mounted = _mount_tree(given, base_mass_kg, base_inertia_diag, mount_xyz, out_path, mount_rpy, base_kind,
-                          base_size, mesh_dirs, fixed_joints, arm_joints, continuous_as_revolute, drop_rest,
-                          package_dirs)
     robot, xyz, rpy, revolute = mounted.robot, mounted.xyz, mounted.rpy, mounted.report.revolute_from_continuous
     out_dir = out_path.parent if str(out_path.parent) else Path(".")
     if panel is not None:
