@@ -89,6 +89,25 @@ def test_hp_refinement_reaches_tolerance_on_bang_bang_with_fewer_variables():
     assert all(r.n_variables > 0 and r.n_constraints > 0 for r in sol.mesh_history)
 
 
+def test_good_enough_stops_at_the_first_mesh_within_it_on_the_full_refinements_meshes():
+    full = solve(bang_bang(), refine=MeshRefinement(tol=1e-5, max_iterations=10), verify=False)
+    errors = [r.error for r in full.mesh_history]
+    assert full.success and errors[-1] <= 1e-5
+    # a threshold that the full refinement passes on an intermediate mesh
+    k = next(i for i, e in enumerate(errors) if e <= 1e-3)
+    assert 0 < k < len(errors) - 1, errors
+    early = solve(bang_bang(), refine=MeshRefinement(tol=1e-5, max_iterations=10, good_enough=1e-3), verify=False)
+    assert early.success and len(early.mesh_history) == k + 1
+    # the same meshes as the full refinement's up to there: the tolerance still sizes each step
+    for a, b in zip(early.mesh_history, full.mesh_history[:k + 1]):
+        assert (a.intervals, a.degrees) == (b.intervals, b.degrees)
+    assert early.mesh_history[-1].error == pytest.approx(errors[k], rel=1e-6)
+    # and it says the tolerance was not reached: not optimal
+    assert early.tolerance_reached is False and not early.optimal
+    with pytest.raises(ProblemDefinitionError, match="good_enough must be None or a finite error >= tol"):
+        MeshRefinement(tol=1e-5, good_enough=1e-6)
+
+
 def test_hp_refinement_on_state_constrained_problem():
     x_max = 1 / 9
     exact = 4 / (9 * x_max)

@@ -58,14 +58,15 @@ def test_regularised_solve_reports_what_it_minimised(paper_context):
     terms = result.record()["objective_terms"]
     assert terms["as_written"] == "base_com"
     assert terms["minimised"].startswith("base_com+") and "effort" in terms["minimised"]
-    assert terms["reference_status"] == "optimal"
+    # the reference is refined until resolved (estimate <= 1e-3), not to the tolerance, nor verified
+    assert terms["reference_status"] == "resolved" and terms["reference_error_estimate"] <= 1e-3
     # the added term is 1 % of the objective at the reference (the least-effort motion)
     ref = terms["reference_values"]
     weight = result.problem.objective.weights["effort"]
     assert weight * ref["effort"] == pytest.approx(AUTO_REGULARISATION * ref["base_com"], rel=1e-9)
-    # the reference values are the least-effort motion's own
+    # the reference values are the least-effort motion's own, to the accuracy it was resolved to
     effort = solve(load_problem(PAPER, objective="effort").with_solver(**quick), context=paper_context)
-    assert ref["effort"] == pytest.approx(term_values(effort.motion, ["effort"])["effort"], rel=1e-4)
+    assert ref["effort"] == pytest.approx(term_values(effort.motion, ["effort"])["effort"], rel=1e-3)
     # and the term it was asked to reduce is below its least-effort value
     assert term_values(result.motion, ["base_com"])["base_com"] < ref["base_com"]
 

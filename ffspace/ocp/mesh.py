@@ -176,6 +176,13 @@ class MeshRefinement:
         mesh's error estimate is below :data:`ffspace.ocp.solving.PENALTY_RESOLVED` the next
         meshes are solved without it, so the result is the optimum of the problem as posed.
         Off by default here; ``ffspace.space`` sets it (``[solver] mode_penalty``).
+    good_enough
+        End the refinement at the first converged mesh whose error estimate is at most this,
+        before ``tol`` is met (bounds overshot between nodes or not); ``None``: refine to ``tol``.  For a solve
+        whose result is only a guess or a scale (``ffspace.space``'s least-effort reference of a
+        disturbance objective): ``tol`` still sizes each refinement, so the meshes up to that one
+        are those of the full refinement (a looser ``tol`` adds fewer points per refinement and
+        can miss the motion altogether), and the result says the tolerance was not reached.
     """
 
     tol: float = 1e-6
@@ -187,9 +194,14 @@ class MeshRefinement:
     kinks: bool = False
     keep_density: bool = False
     mode_penalty: float = 0.0
+    good_enough: float | None = None
 
     def __post_init__(self) -> None:
-        """Check the tolerance, the degree range and the penalty weight."""
+        """Check the tolerance, the degree range, the penalty weight and the early stop."""
+        if self.good_enough is not None and not (self.good_enough >= self.tol and math.isfinite(self.good_enough)):
+            raise ProblemDefinitionError(
+                f"MeshRefinement.good_enough must be None or a finite error >= tol ({self.tol:g}), "
+                f"got {self.good_enough}")
         if not (self.mode_penalty >= 0.0 and math.isfinite(self.mode_penalty)):
             raise ProblemDefinitionError(f"MeshRefinement.mode_penalty must be >= 0, got {self.mode_penalty}")
         if not (self.tol > 0):

@@ -471,6 +471,8 @@ def _refine(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, gues
                 verification = None
         if not settings or not success or converged or iteration >= settings.max_iterations:
             break
+        if settings.good_enough is not None and max_err <= settings.good_enough:
+            break  # resolved enough for its use; the status says the tolerance was not reached
         if deadline is not None and time.perf_counter() >= deadline:
             timed_out = True
             break

@@ -401,10 +401,16 @@ def solve(problem: SpaceProblem, context: SpaceContext | None = None, *,
     reference = _solve_once(replace(problem, objective=regularised_without_reference(
         parse_objective("effort"), problem.regularisation, rate_horizon, inertia_ref), normalise=False,
         regularisation=0.0,
-        torque_state=problem.uses_torque_state), context, guess, **options)
+        torque_state=problem.uses_torque_state), context, guess, good_enough=REFERENCE_RESOLVED,
+        **{**options, "verify": False})
     names = tuple(dict.fromkeys([*problem.objective.weights, "effort"]))
     values = term_values(reference.motion, names)
     start_from = reference if reference.solution.success else guess
+    if options["mesh"] is None and _reference_status(reference) == "resolved":
+        # the mesh that resolved the least-effort motion is the disturbance solve's first: on the
+        # 8 x 5 default a disturbance objective's NLP finds motions faster than the mesh resolves
+        # (s7-s8 under base_com: estimate 0.7 there, 2.6e-3 on the reference's 133 points)
+        options = {**options, "mesh": reference.solution.mesh}
     result, weight, effective, notes = _solve_regularised(
         problem, context, values, rate_horizon, inertia_ref, start_from, progress, options)
     result.info["objective"] = {"as_written": problem.objective.name, "minimised": effective.name,
@@ -412,7 +418,8 @@ def solve(problem: SpaceProblem, context: SpaceContext | None = None, *,
                                 "regularisation": weight,
                                 "added_terms": _added_terms(problem.objective, effective),
                                 "accel_inertia_ref_kg_m2": inertia_ref,
-                                "reference_motion": "effort", "reference_status": reference.status,
+                                "reference_motion": "effort", "reference_status": _reference_status(reference),
+                                "reference_error_estimate": _last_error(reference),
                                 "reference_values": values}
     if notes:
         result.info["objective"]["regularisation_notes"] = notes
@@ -423,6 +430,26 @@ def solve(problem: SpaceProblem, context: SpaceContext | None = None, *,
     result.timing["reference_s"] = reference.timing["total_s"]
     result.timing["total_s"] = time.perf_counter() - start
     return result
+
+
+#: The least-effort reference of a disturbance objective is refined until its error estimate is at
+#: most this, not to the tolerance, and not verified: it only gives the objective's scales (to 1e-3)
+#: and the first guess, which the disturbance solve's first mesh (40 LG points) cannot resolve
+#: better.  The 7-joint generated servicer s7-s8's least effort met 1e-5 on its fourth mesh and
+#: spent six more meshes (41 of its 58 s) on bounds between nodes and the re-simulation.
+REFERENCE_RESOLVED = 1e-3
+
+
+def _reference_status(reference: SpaceSolution) -> str:
+    """``"resolved"`` for a reference that converged on a mesh within :data:`REFERENCE_RESOLVED`."""
+    if reference.solution.success and _last_error(reference) <= REFERENCE_RESOLVED:
+        return "resolved"
+    return reference.status
+
+
+def _last_error(reference: SpaceSolution) -> float:
+    history = reference.solution.mesh_history
+    return float(history[-1].error) if history else math.inf
 
 
 #: A mesh whose error estimate is above this has not resolved its motion at all (the collocated
@@ -483,7 +510,9 @@ def _solve_regularised(problem: SpaceProblem, context: SpaceContext, values: dic
     if progress is not None:
         progress(f"regularisation {weight:g} leaves the first mesh unresolved (error estimate {first_error:.2g}): "
                  f"solving at {strong:g} first")
-    stronger, strong_objective = solve_at(strong, start_from)
+    # refined only until resolved, unverified: it is the start of the default weight's solve, and
+    # is refined to the tolerance below only if it becomes the result
+    stronger, strong_objective = solve_at(strong, start_from, good_enough=REFERENCE_RESOLVED, verify=False)
     _add_timing(stronger, first)
     notes = [f"the default regularisation {weight:g} left the first mesh unresolved (error estimate "
              f"{first_error:.2g}): solved at {strong:g} first"]
@@ -495,7 +524,9 @@ def _solve_regularised(problem: SpaceProblem, context: SpaceContext, values: dic
     if again_error > UNRESOLVED_ERROR:
         notes.append(f"back at {weight:g} from that solution the mesh was unresolved again (error estimate "
                      f"{again_error:.2g}): the result is the solution at {strong:g}")
-        return stronger, strong, strong_objective, notes
+        finished, _ = solve_at(strong, stronger, mesh=stronger.solution.mesh)
+        _add_timing(finished, stronger)
+        return finished, strong, strong_objective, notes
     result, _ = solve_at(None, again, mesh=again.solution.mesh)
     _add_timing(result, stronger)
     notes.append(f"then at {weight:g} from that solution")
@@ -541,8 +572,13 @@ def _arm_inertia_max(context: SpaceContext) -> float | None:
 
 def _solve_once(problem: SpaceProblem, context: SpaceContext, guess: Any, *, progress: Callable[[str], None] | None,
                 n_samples: int, mesh: Mesh | None, refine: bool, deadline: float | None = None,
-                check_collision: bool = True, **solve_options: Any) -> SpaceSolution:
-    """One GPM solve of the problem's objective as written (see :func:`solve`)."""
+                check_collision: bool = True, good_enough: float | None = None,
+                **solve_options: Any) -> SpaceSolution:
+    """One GPM solve of the problem's objective as written (see :func:`solve`).
+
+    ``good_enough`` ends the refinement at a mesh whose error estimate is at most it
+    (:attr:`ffspace.ocp.MeshRefinement.good_enough`; raised to the tolerance if below it).
+    """
     from ..ocp import Mesh, MeshRefinement, Solution, VerifyOptions
     from ..ocp import solve as solve_ocp
 
@@ -561,7 +597,8 @@ def _solve_once(problem: SpaceProblem, context: SpaceContext, guess: Any, *, pro
     refinement: bool | MeshRefinement = MeshRefinement(
         tol=opts.tolerance, max_iterations=opts.max_mesh_iterations, switch_times=opts.switch_times,
         min_degree=min(4, min(mesh.degrees)), keep_density=attitude_bound,
-        mode_penalty=opts.mode_penalty) if refine else False
+        mode_penalty=opts.mode_penalty,
+        good_enough=None if good_enough is None else max(good_enough, opts.tolerance)) if refine else False
     if opts.verify_tolerance is not None and "verify" not in solve_options:
         solve_options["verify"] = VerifyOptions(state_tol=float(opts.verify_tolerance))
     if deadline is not None and "time_limit" not in solve_options:
