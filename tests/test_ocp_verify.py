@@ -132,3 +132,25 @@ def test_a_cvodes_miss_is_confirmed_by_dop853_whose_verdict_stands(monkeypatch):
     bad.nodes.U = bad.nodes.U + 0.05
     v = verify_solution(bad)
     assert not v.verified and v.max_state_error > 1e-3 and "confirming CVODES" in v.integrator
+
+
+def _damped_or_unstable(rate_per_s: float) -> OptimalControlProblem:
+    # v' = a v + u: a < 0 damps, a > 0 amplifies any defect like e^(a t)
+    return OptimalControlProblem(
+        dynamics=lambda x, u, p, t: ca.vertcat(x[1], rate_per_s * x[1] + u[0]), states=["x", "v"],
+        controls=["u"], lagrange=lambda x, u, p, t: u[0] ** 2, t0=0.0, tf=3.0, x0=[0.0, 1.0], xf=[1.0, 0.0])
+
+
+def test_an_open_loop_unstable_motion_is_told_apart_from_a_defective_plan():
+    from ffspace.ocp import MeshRefinement
+
+    stable = solve(_damped_or_unstable(-1.0), refine=MeshRefinement(tol=1e-7))
+    assert stable.optimal and stable.verification.interval_state_error is None
+    # e^(12 * 3) amplifies the collocation's 1e-10 defects beyond any tolerance over the horizon
+    unstable = solve(_damped_or_unstable(12.0), refine=MeshRefinement(tol=1e-7))
+    ver = unstable.verification
+    assert unstable.success and not unstable.optimal
+    assert ver.max_state_error > 1e-2
+    # re-simulated interval by interval from its own states, the plan holds to its own precision
+    assert ver.interval_state_error is not None and ver.interval_state_error < 1e-7
+    assert any("open-loop unstable" in note for note in ver.notes)

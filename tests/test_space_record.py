@@ -156,3 +156,24 @@ def test_a_stalled_disturbance_objective_is_told_to_weigh_effort_more_or_bound_t
     # least effort that stalls (an uneven arm) gets no such advice
     _, advice = diagnose(sol, {}, tolerance=1e-5, max_mesh_iterations=20, objective=parse_objective("effort"))
     assert "weigh effort" not in advice[0] and "more meshes are unlikely to help" in advice[0]
+
+
+def test_an_open_loop_unstable_motion_gets_no_finer_mesh_advice():
+    from types import SimpleNamespace as NS
+
+    from ffspace.space.record import diagnose
+
+    # the 7-joint generated s7-s8 under base_com: estimate 1.6e-9, the re-simulation 1.7e-3 off at tf
+    tolerances = {"state": 1e-4, "path": 1e-5, "boundary": 1e-6}
+    ver = NS(verified=False, tolerances=tolerances, max_state_error=1.7e-3, worst_time=3.5, worst_state="v:joint7",
+             max_path_violation=0.0, max_boundary_violation=0.0, interval_state_error=3e-8)
+    sol = NS(success=True, status="Solve_Succeeded", mesh_history=[], verification=ver)
+    checks = {"ok": False, "pinocchio_max_q_error": 6e-4, "pinocchio_max_v_error": 2e-3, "pinocchio_tol": 1e-4}
+    reason, advice = diagnose(sol, checks, tolerance=1e-5, max_mesh_iterations=20)
+    assert "open-loop unstable" in reason and "at most 3e-08" in reason and "0.0017 over the horizon" in reason
+    assert len(advice) == 1 and "a finer mesh will not close it" in advice[0]
+    assert "verify_tolerance = 0.002" in advice[0]
+    # the same miss with a defective plan (its intervals miss too) keeps the finer-mesh advice
+    sol.verification = NS(**{**vars(ver), "interval_state_error": 1.2e-3})
+    reason, advice = diagnose(sol, checks, tolerance=1e-5, max_mesh_iterations=20)
+    assert "open-loop unstable" not in reason and any("a finer mesh" in line for line in advice)

@@ -92,6 +92,11 @@ class Verification:
     simulated_final : tuple of float or None
         The re-simulated state at ``tf`` (None when the re-simulation failed): where a next
         phase's re-simulation starts from (:func:`ffspace.ocp.solve_phases`).
+    interval_state_error : float or None
+        When ``max_state_error`` misses its tolerance: the same error with every mesh interval
+        re-simulated from the solution's own state at its start (None otherwise).  The plan's
+        own defect; far below ``max_state_error``, the dynamics amplify small defects over the
+        horizon (an open-loop unstable motion), which a finer mesh does not cure.
     """
 
     max_state_error: float
@@ -108,6 +113,7 @@ class Verification:
     worst_time: float | None = None
     worst_state: str | None = None
     simulated_final: tuple[float, ...] | None = None
+    interval_state_error: float | None = None
 
 
 def tolerance_shortfall(record: MeshRecord, tol: float, bound_tol: float) -> str:

@@ -395,6 +395,7 @@ def _refine(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, gues
     user_tol = settings.tol if settings else None
     verification = None  # of ``sol``, when it was computed in the loop
     tightened = 0
+    last_miss: float | None = None  # the re-simulation's miss / tolerance at the last tightening
     stall = ""  # why refinement stopped early, when its estimate stopped falling
     while True:
         built = built_node_functions(problem)
@@ -461,7 +462,12 @@ def _refine(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, gues
             verification = verify_solution(sol, verify_opts)
             totals["verify_s"] += time.perf_counter() - t_start
             miss = verification.max_state_error / verify_opts.state_tol
-            if (not verification.verified and math.isfinite(miss) and miss > 1.0
+            # a tightening that did not halve the miss met a floor (the solver's precision amplified
+            # by an open-loop unstable motion: s7-s8 under base_com, 1.9e-3 at estimates 8e-6 and
+            # 5e-9), not the mesh: another would only cost meshes
+            futile = last_miss is not None and miss > 0.5 * last_miss
+            last_miss = miss
+            if (not verification.verified and math.isfinite(miss) and miss > 1.0 and not futile
                     and verification.max_path_violation <= verify_opts.path_tol
                     and verification.max_boundary_violation <= verify_opts.boundary_tol):
                 # a tenth of the tolerance at the least; the error falls about as the estimate does

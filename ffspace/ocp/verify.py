@@ -171,12 +171,13 @@ def _interval_rhs(f: ca.Function, tau_lg: np.ndarray, U_k: np.ndarray, p: np.nda
 
 
 def _simulate(sol: Solution, opt: VerifyOptions, integrator: str,
-              x0: np.ndarray | None = None) -> tuple[bool, np.ndarray, np.ndarray | None]:
+              x0: np.ndarray | None = None, restart: bool = False) -> tuple[bool, np.ndarray, np.ndarray | None]:
     """Integrate the dynamics under the solution's interpolated controls, interval by interval.
 
-    From ``x0`` (default the solution's ``x(t0)``).  Returns ``(ok, t, x_sim)``: ``ok`` False
-    when the integrator gave up or left the finite numbers (then ``t`` is a uniform grid and
-    ``x_sim`` None).
+    From ``x0`` (default the solution's ``x(t0)``); with ``restart``, each interval from the
+    solution's own state at its start instead of the simulated one.  Returns ``(ok, t, x_sim)``:
+    ``ok`` False when the integrator gave up or left the finite numbers (then ``t`` is a uniform
+    grid and ``x_sim`` None).
     """
     pr = sol.problem
     f = pr.f_dynamics
@@ -190,6 +191,8 @@ def _simulate(sol: Solution, opt: VerifyOptions, integrator: str,
     cvodes = _CvodesIntervals(pr, n_eval, opt.rtol, opt.atol) if integrator == "cvodes" else None
     for k in range(sol.mesh.intervals):
         a, b = breaks[k], breaks[k + 1]
+        if restart:
+            x = np.asarray(sol.x(a), dtype=float).ravel()
         g = gauss_matrices(sol.mesh.degrees[k])
         U_k = sol.nodes.U[:, u_off:u_off + g.n]
         u_off += g.n
@@ -271,6 +274,18 @@ def verify_solution(sol: Solution, options: VerifyOptions | None = None,
             run, errors = confirm, confirmed
     ok, t, x_run = run
     max_state, final_state, worst = errors
+    interval_state = None
+    if math.isfinite(max_state) and max_state > opt.state_tol:
+        # each interval from the solution's own state: the plan's own defect, which the whole
+        # horizon's re-simulation can amplify by orders of magnitude on an open-loop unstable
+        # motion (a 7-joint arm whose light wrist joint runs fast: 1e-8 grows 1.4e5-fold in 3.5 s)
+        local = _state_errors(sol, _simulate(sol, opt, "dop853" if "DOP853" in integrator else opt.integrator,
+                                             start, restart=True))[0]
+        interval_state = local if math.isfinite(local) else None
+        if interval_state is not None and interval_state <= opt.state_tol:
+            notes.append(f"each mesh interval re-simulated from the solution's own state misses by at most "
+                         f"{interval_state:.2g}: the dynamics amplify that over the horizon to "
+                         f"{max_state:.2g} (an open-loop unstable motion), a finer mesh barely changes it")
     p = sol.p
     xs = sol.x(t)
     us = sol.u(t)
@@ -312,4 +327,5 @@ def verify_solution(sol: Solution, options: VerifyOptions | None = None,
                         integrator=integrator,
                         n_samples=int(t.size), tolerance_reached=sol.tolerance_reached, mesh_error=mesh_error,
                         notes=tuple(notes), worst_time=worst[0], worst_state=worst[1],
-                        simulated_final=None if x_run is None else tuple(float(v) for v in x_run[-1]))
+                        simulated_final=None if x_run is None else tuple(float(v) for v in x_run[-1]),
+                        interval_state_error=interval_state)

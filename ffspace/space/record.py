@@ -30,11 +30,13 @@ def verification_record(verification: Any) -> dict[str, float | None]:
         ``max_state_error``, ``final_state_error``,
         ``max_constraint_violation`` (the larger of the path and boundary
         violations), and where the state error is largest: ``max_state_error_t_s``
-        and ``max_state_error_state``; all ``None`` without a verification.
+        and ``max_state_error_state``; ``interval_state_error`` (each mesh interval re-simulated
+        from the plan's own state, when the state error misses its tolerance); all ``None``
+        without a verification.
     """
     if verification is None:
         return {"max_state_error": None, "final_state_error": None, "max_constraint_violation": None,
-                "max_state_error_t_s": None, "max_state_error_state": None}
+                "max_state_error_t_s": None, "max_state_error_state": None, "interval_state_error": None}
     return {
         "max_state_error": float(verification.max_state_error),
         "final_state_error": float(verification.final_state_error),
@@ -42,6 +44,7 @@ def verification_record(verification: Any) -> dict[str, float | None]:
                                               verification.max_boundary_violation)),
         "max_state_error_t_s": verification.worst_time,
         "max_state_error_state": verification.worst_state,
+        "interval_state_error": verification.interval_state_error,
     }
 
 
@@ -119,6 +122,13 @@ def contract_record(problem: Any, solution: Any, status: str, timing: dict, atti
         "ee_frame": ee_frame,
         "problem_file": None if problem.path is None else str(problem.path),
     }
+
+
+def _largest_miss(verification: Any, checks: dict[str, Any] | None) -> float:
+    """The largest re-simulation error, the optimiser's and numeric Pinocchio's (``verify_tolerance`` sets both)."""
+    checks = checks or {}
+    return max(verification.max_state_error, checks.get("pinocchio_max_q_error", 0.0),
+               checks.get("pinocchio_max_v_error", 0.0))
 
 
 def _round_up(x: float) -> float:
@@ -273,6 +283,7 @@ def diagnose(solution: Any, checks: dict[str, Any], tolerance: float, max_mesh_i
             advice.append(f"raise [solver] max_mesh_iterations (now {max_mesh_iterations}) or loosen "
                           f"[solver] tolerance (now {tolerance:g})")
     ver = solution.verification
+    unstable = False
     if ver is not None and not ver.verified:
         tol = ver.tolerances
         parts = []
@@ -286,13 +297,24 @@ def diagnose(solution: Any, checks: dict[str, Any], tolerance: float, max_mesh_i
             parts.append(f"boundary violation {ver.max_boundary_violation:.2g} > {tol['boundary']:.2g}")
         if parts:
             reasons.append("the re-simulation under the solution's torques misses it: " + ", ".join(parts))
+        local = getattr(ver, "interval_state_error", None)
+        unstable = local is not None and local <= tol.get("state", 0.0) and ver.max_state_error > tol["state"]
+        if unstable:
+            # the plan is right to its own precision: the miss is the dynamics', not the mesh's
+            reasons.append(f"the motion is open-loop unstable: each mesh interval re-simulated from the plan's own "
+                           f"state misses by at most {local:.2g}, and the dynamics amplify that to "
+                           f"{ver.max_state_error:.2g} over the horizon")
+            advice.append(f"a finer mesh will not close it: a replay of the torques without feedback drifts from "
+                          f"this motion; execute it with feedback tracking, accept it as planned with [solver] "
+                          f"verify_tolerance = {_round_up(_largest_miss(ver, checks)):g}, or make it less sensitive "
+                          f"(slower joints, e.g. a longer tf or a larger effort weight, may be)")
         # (a stalled refinement or an error far beyond any tolerance: no finer mesh will close it)
-        if parts and not stall and ver.max_state_error > _NEAR_MISS:
+        elif parts and not stall and ver.max_state_error > _NEAR_MISS:
             advice.append(f"a state error of {ver.max_state_error:.2g} is no tolerance question: the torques do "
                           "not produce this motion; where they saturate or chatter, add a small effort term or "
                           "a torque-rate penalty (objective '... + 1e-2*torque_rate'), or start from a related "
                           "solution (ffspace solve --guess DIR)")
-        if parts and not stall and ver.max_state_error <= _NEAR_MISS:
+        if parts and not stall and not unstable and ver.max_state_error <= _NEAR_MISS:
             advice.append("a finer mesh (lower [solver] tolerance, more max_mesh_iterations) usually closes "
                           "it; where torques saturate or chatter, add a small effort term or a torque-rate "
                           "penalty (objective '... + 1e-2*torque_rate'); [solver] verify_tolerance sets the "
@@ -303,7 +325,9 @@ def diagnose(solution: Any, checks: dict[str, Any], tolerance: float, max_mesh_i
                        f"{checks.get('pinocchio_max_v_error', float('nan')):.2g} > "
                        f"{checks.get('pinocchio_tol', float('nan')):.2g}")
         worst = max(checks.get("pinocchio_max_q_error", 0.0), checks.get("pinocchio_max_v_error", 0.0))
-        if worst <= _NEAR_MISS:
+        if unstable:
+            pass  # the same amplification: the advice above stands
+        elif worst <= _NEAR_MISS:
             advice.append(f"a finer mesh (lower [solver] tolerance, now {tolerance:g}) makes the interpolated "
                           f"torques reproduce the states more closely; [solver] verify_tolerance = "
                           f"{_round_up(worst):g} would accept this one (its error is {worst:.2g})")
