@@ -108,6 +108,18 @@ def test_good_enough_stops_at_the_first_mesh_within_it_on_the_full_refinements_m
         MeshRefinement(tol=1e-5, good_enough=1e-6)
 
 
+def test_give_up_above_stops_after_an_unresolved_first_mesh_and_otherwise_refines_on():
+    full = solve(bang_bang(), refine=MeshRefinement(tol=1e-5, max_iterations=10))
+    first_error = full.mesh_history[0].error
+    assert 1e-3 < first_error < 0.1
+    stopped = solve(bang_bang(), refine=MeshRefinement(tol=1e-5, max_iterations=10, give_up_above=1e-3))
+    assert stopped.success and len(stopped.mesh_history) == 1
+    assert stopped.verification is None and not stopped.optimal and stopped.tolerance_reached is False
+    # above the first mesh's estimate: the refinement is the full one, first mesh solved once
+    on = solve(bang_bang(), refine=MeshRefinement(tol=1e-5, max_iterations=10, give_up_above=0.1))
+    assert on.optimal and [r.error for r in on.mesh_history] == pytest.approx([r.error for r in full.mesh_history])
+
+
 def test_hp_refinement_on_state_constrained_problem():
     x_max = 1 / 9
     exact = 4 / (9 * x_max)

@@ -158,3 +158,33 @@ def test_warm_multipliers_invert_the_costate_mapping():
     # x(0) is fixed: its bound multiplier is what stationarity leaves there
     np.testing.assert_allclose(lam_x[0], float(res["lam_x"][0]), rtol=1e-6)
     assert np.all(lam_x[1:-2] == 0.0)  # no other variable is at a bound
+
+
+def test_bound_end_controls_keeps_the_extrapolated_controls_at_t0_and_tf_in_their_box():
+    import casadi as ca
+
+    from ffspace.ocp import Mesh, OptimalControlProblem
+    from ffspace.ocp.guess import guess_nodes
+    from ffspace.ocp.solving import _solve_mesh
+    from ffspace.ocp.transcription import Transcription, end_controls_outside
+
+    # minimum time to rest with |u| <= 1: bang-bang, the control at its bound at both ends, where
+    # a 6-point polynomial through a switch overshoots when extrapolated past the outermost LG points
+    problem = OptimalControlProblem(
+        dynamics=lambda x, u, p, t: ca.vertcat(x[1], u[0]), states=["x", "v"], controls=["u"],
+        mayer=lambda x0, t0, xf, tf, p: tf, t0=0.0, tf=(0.1, 10.0),
+        x0=[1.0, 0.5], xf=[0.0, 0.0], u_lb=-1.0, u_ub=1.0)
+    mesh = Mesh.uniform(1, 6)
+    nodes0, _ = guess_nodes(problem, mesh, None)
+    plain = _solve_mesh(problem, mesh, nodes0, "ipopt", "auto", None, "auto", "auto", False)
+    assert plain.success and end_controls_outside(problem, mesh, plain.nodes.U)
+    bounded = _solve_mesh(problem, mesh, nodes0, "ipopt", "auto", None, "auto", "auto", False,
+                          bound_end_controls=True)
+    assert bounded.success and not end_controls_outside(problem, mesh, bounded.nodes.U, tol=1e-7)
+    # two linear rows (u at t0 and at tf), and the structured Jacobian is CasADi's
+    tr = Transcription(problem, mesh, nodes0, bound_end_controls=True)
+    assert tr.rows["control_ends"] == 2
+    z = tr.z0 + 0.01 * np.random.default_rng(0).standard_normal(tr.nz)
+    exact = np.array(ca.Function("j", [tr.nlp["x"]], [ca.jacobian(tr.nlp["g"], tr.nlp["x"])])(z))
+    assert np.allclose(np.array(tr.derivatives.jac_g(z, [])[1]), exact, rtol=0, atol=1e-12)
+    assert Transcription(problem, mesh, nodes0).rows["control_ends"] == 0

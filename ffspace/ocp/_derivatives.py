@@ -60,6 +60,7 @@ class ScaledNLP(Protocol):
     g_scale: np.ndarray
     obj_scale: float
     has_duration_row: bool
+    control_ends: tuple[np.ndarray, np.ndarray, np.ndarray]  # linear rows after the duration row
     penalty_Q: ca.DM | None  # the mode penalty's constant Hessian and gradient at zero (or None)
     penalty_b: ca.DM | None
 
@@ -578,6 +579,10 @@ class StructuredDerivatives(DerivativeFunctions):
         if tr.has_duration_row:
             Sj.add(r_dur, sl["tf"], one, zsc[sl["tf"]] / gsc[r_dur])
             Sj.add(r_dur, sl["t0"], one, -zsc[sl["t0"]] / gsc[r_dur])
+        e_rows, e_cols, e_wts = tr.control_ends
+        if e_rows.size:
+            rows = r_dur + int(tr.has_duration_row) + e_rows
+            Sj.add(rows, e_cols, one, e_wts * zsc[e_cols] / gsc[rows])
         sp_j, A_j = Sj.build(ng, nz, n_src)
         jac = ca.MX(sp_j, ca.densify(ca.mtimes(A_j, ca.vertcat(*src_parts))))
         self.jac_g = ca.Function("gpm_jac_g", [zs, par], [tr.nlp["g"], jac], ["x", "p"], ["g", "jac_g_x"])

@@ -183,6 +183,11 @@ class MeshRefinement:
         disturbance objective): ``tol`` still sizes each refinement, so the meshes up to that one
         are those of the full refinement (a looser ``tol`` adds fewer points per refinement and
         can miss the motion altogether), and the result says the tolerance was not reached.
+    give_up_above
+        Stop after the first mesh, unverified, when its error estimate is above this (it has not
+        resolved its motion at all); ``None``: refine on.  For a caller that then changes the
+        problem (``ffspace.space``'s regularisation continuation) and otherwise wants the
+        refinement to go on from that mesh without solving it twice.
     """
 
     tol: float = 1e-6
@@ -195,6 +200,7 @@ class MeshRefinement:
     keep_density: bool = False
     mode_penalty: float = 0.0
     good_enough: float | None = None
+    give_up_above: float | None = None
 
     def __post_init__(self) -> None:
         """Check the tolerance, the degree range, the penalty weight and the early stop."""

@@ -97,6 +97,8 @@ class Verification:
         re-simulated from the solution's own state at its start (None otherwise).  The plan's
         own defect; far below ``max_state_error``, the dynamics amplify small defects over the
         horizon (an open-loop unstable motion), which a finer mesh does not cure.
+    interval_state_errors : tuple of float or None
+        The same per mesh interval: where the plan itself misses.
     """
 
     max_state_error: float
@@ -114,6 +116,7 @@ class Verification:
     worst_state: str | None = None
     simulated_final: tuple[float, ...] | None = None
     interval_state_error: float | None = None
+    interval_state_errors: tuple[float, ...] | None = None
 
 
 def tolerance_shortfall(record: MeshRecord, tol: float, bound_tol: float) -> str:

@@ -22,7 +22,7 @@ from .scaling import Scaling
 from .solution import MeshRecord, Solution, tolerance_shortfall
 from .solvers import Options, _merge, make_solver, require_solver, solver_outcome
 from .switching import SwitchTimeProblem, detect_switches
-from .transcription import DERIVATIVES, Transcription
+from .transcription import DERIVATIVES, Transcription, end_controls_outside
 from .verify import VerifyOptions, verify_solution
 
 __all__ = ["solve"]
@@ -117,10 +117,11 @@ class _MeshSolve:
 
 def _solve_mesh(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, solver: str,
                 scaling: str | Scaling, solver_options: Options | None, expand: bool | str, derivatives: str,
-                verbose: bool, previous: Solution | None = None, mode_penalty: float = 0.0) -> _MeshSolve:
+                verbose: bool, previous: Solution | None = None, mode_penalty: float = 0.0,
+                bound_end_controls: bool = False) -> _MeshSolve:
     t_start = time.perf_counter()
     tr = Transcription(problem, mesh, nodes0, scaling=scaling, expand=expand, derivatives=derivatives,
-                       mode_penalty=mode_penalty)
+                       mode_penalty=mode_penalty, bound_end_controls=bound_end_controls)
     transcribe_s = time.perf_counter() - t_start
     # the previous mesh's costates: for the SQP, its first QPs see the constraints' curvature
     # as at the solution (least-squares multipliers at the interpolated guess made those QPs
@@ -396,13 +397,15 @@ def _refine(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, gues
     verification = None  # of ``sol``, when it was computed in the loop
     tightened = 0
     last_miss: float | None = None  # the re-simulation's miss / tolerance at the last tightening
+    gave_up = False  # the first mesh unresolved (MeshRefinement.give_up_above): no verification
+    end_bounded = False  # the controls at t0 and tf kept in their boxes (Transcription.bound_end_controls)
     stall = ""  # why refinement stopped early, when its estimate stopped falling
     while True:
         built = built_node_functions(problem)
         if built is not None:
             built.adopt_compiled()  # compiled since the last mesh (see COMPILE_DURING_SOLVE_S)
         run = _solve_mesh(problem, mesh, nodes0, solver, scaling, _until(deadline, solver, solver_options),
-                          expand, derivatives, verbose, previous, _mode_penalty(settings, history))
+                          expand, derivatives, verbose, previous, _mode_penalty(settings, history), end_bounded)
         tr, success = run.transcription, run.success
         totals["build_s"] += run.build_s
         totals["solve_s"] += run.solve_s
@@ -429,6 +432,10 @@ def _refine(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, gues
             break
         if success:
             good = (sol, tr, run, record)
+        if (success and settings and settings.give_up_above is not None and len(history) == 1
+                and max_err > settings.give_up_above):
+            gave_up = True
+            break
         if not success and iteration == 0 and not restored and (
                 _restorable(run.status) or _horizon_restorable(problem, run.status)):
             restored = True
@@ -467,9 +474,22 @@ def _refine(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, gues
             # 5e-9), not the mesh: another would only cost meshes
             futile = last_miss is not None and miss > 0.5 * last_miss
             last_miss = miss
-            if (not verification.verified and math.isfinite(miss) and miss > 1.0 and not futile
-                    and verification.max_path_violation <= verify_opts.path_tol
-                    and verification.max_boundary_violation <= verify_opts.boundary_tol):
+            bounds_ok = (verification.max_path_violation <= verify_opts.path_tol
+                         and verification.max_boundary_violation <= verify_opts.boundary_tol)
+            local = verification.interval_state_errors
+            if (not verification.verified and not end_bounded and local is not None and bounds_ok
+                    and int(np.argmax(local)) in (0, mesh.intervals - 1) and max(local) > verify_opts.state_tol
+                    and end_controls_outside(problem, mesh, sol.nodes.U)):
+                # the miss is in the first or last interval, whose control leaves its box past the
+                # outermost LG point and is clipped there: this mesh again, with it kept in its box
+                end_bounded = True
+                last_miss = None
+                nodes0, _ = guess_nodes(problem, mesh, sol)
+                previous = sol
+                verification = None
+                iteration += 1
+                continue
+            if not verification.verified and math.isfinite(miss) and miss > 1.0 and not futile and bounds_ok:
                 # a tenth of the tolerance at the least; the error falls about as the estimate does
                 settings = replace(settings, tol=max_err * min(0.1, 0.3 / miss))
                 tightened += 1
@@ -537,7 +557,7 @@ def _refine(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, gues
                 sol.status = f"{sol.status} ({stall})"
     # a failed solve is not re-simulated: its last iterate is no trajectory to
     # check (integrating it floods stderr with the integrator's warnings)
-    if verify_opts is not None and success:
+    if verify_opts is not None and success and not gave_up:
         if verification is None or sol.tolerance_reached is False:
             t_start = time.perf_counter()
             verification = verify_solution(sol, verify_opts)

@@ -45,6 +45,7 @@ from ..errors import ChoiceError
 from ._derivatives import StructuredDerivatives
 from .layout import MeshLayout, NodeValues, layout_of
 from .mesh import Mesh
+from .nodes import gauss_matrices
 from .problem import OptimalControlProblem
 from .scaling import Scaling, auto_scale, constraint_scale
 from .solution import Solution
@@ -86,11 +87,19 @@ class Transcription:
         1e-12 relative); a motion that satisfies the dynamics at the LG points only,
         oscillating between them, pays for it (see :attr:`MeshRefinement.mode_penalty`).
         The reported objective leaves it out (:meth:`penalty_value`).
+    bound_end_controls
+        Keep the control polynomials at ``t0`` and ``tf`` in their boxes (linear rows after the
+        others).  GPM has no LG point there: the interpolant extrapolates past the outermost
+        ones, and a control that leaves its box there is clipped by the interpolant, a kink that
+        the re-simulation meets and the error estimate does not.  Off by default: when the
+        control's bound is active at an end, the rows pull its LG values off their converged
+        ones (the brachistochrone's minimum time by 1e-7); :func:`ffspace.ocp.solve` turns it on
+        when the re-simulation misses in the first or last interval for that reason.
     """
 
     def __init__(self, problem: OptimalControlProblem, mesh: Mesh, guess: NodeValues,
                  scaling: Scaling | str = "auto", expand: bool | str = "auto",
-                 derivatives: str = "auto", mode_penalty: float = 0.0) -> None:
+                 derivatives: str = "auto", mode_penalty: float = 0.0, bound_end_controls: bool = False) -> None:
         if isinstance(scaling, str) and scaling not in ("auto", "none"):
             raise ChoiceError("scaling", scaling, ["auto", "none", "Scaling(...)"])
         if derivatives not in DERIVATIVES:
@@ -101,6 +110,7 @@ class Transcription:
         given = scaling if isinstance(scaling, Scaling) else Scaling()
         self._scale_variables(guess, scaling, given)
         self.mode_penalty = float(mode_penalty)
+        self.bound_end_controls = bool(bound_end_controls)
         self.lbz, self.ubz = self._variable_bounds()
         zs = ca.MX.sym("z", self.nz)
         J, g = self._expressions(zs, guess, scaling, given)
@@ -219,13 +229,58 @@ class Transcription:
             lbg.append(np.array([pr.min_duration]))
             ubg.append(np.array([np.inf]))
             g_scale.append(np.array([st]))
+        # (bound_end_controls) p4-s2 under attitude: its end state 1.4e-4 off at an estimate of
+        # 5.7e-7, 8e-9 with the extrapolated control unclipped.  Not at the interior breaks: a
+        # switching interval's polynomial overshoots its ends by nature, and bounding it there
+        # moved the LG values of bang-bang problems off their converged ones (switch detection).
+        e_rows, e_cols, e_wts, e_ctrl = self._control_end_map()
+        self.control_ends = (e_rows, e_cols, e_wts)
+        n_ends = int(e_ctrl.size)
+        if n_ends:
+            A = ca.DM.triplet(e_rows.tolist(), e_cols.tolist(), ca.DM(e_wts), n_ends, self.nz)
+            g_blocks.append(ca.mtimes(A, z))
+            lbg.append(pr.u_lb[e_ctrl])
+            ubg.append(pr.u_ub[e_ctrl])
+            g_scale.append(self.u_scale[e_ctrl])
         self.g_scale = np.concatenate(g_scale)
         self.lbg = np.concatenate(lbg) / self.g_scale
         self.ubg = np.concatenate(ubg) / self.g_scale
         self.obj_scale = 1.0 if spec == "none" else float(given.objective)
         g = ca.vertcat(*g_blocks) / ca.DM(self.g_scale)
-        self.rows = {"defect": nx * lay.n_lg, "quad": nx * lay.K, "path": pr.nc * lay.n_lg, "boundary": pr.nb}
+        self.rows = {"defect": nx * lay.n_lg, "quad": nx * lay.K, "path": pr.nc * lay.n_lg, "boundary": pr.nb,
+                     "duration": int(self.has_duration_row), "control_ends": n_ends}
         return J, g
+
+    def _control_end_map(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The bounded controls' polynomials at t0 and tf, as a linear map of ``z``.
+
+        Returns ``(rows, cols, weights, control)``: the triplets of the map (columns index the
+        unscaled ``z``) and, per row, the control it bounds.  An interval of one LG point has a
+        constant control, already in its box.
+        """
+        pr, lay = self.problem, self.layout
+        bounded = np.flatnonzero(np.isfinite(pr.u_lb) | np.isfinite(pr.u_ub)) if self.bound_end_controls \
+            else np.zeros(0, dtype=int)
+        rows, cols, wts, ctrl = [], [], [], []
+        r, u0 = 0, self.slices["U"].start
+        last = lay.K - 1
+        offsets = np.cumsum([0] + [g.n for g in lay.gm])
+        for k, end in ((0, -1.0), (last, 1.0)):
+            g = lay.gm[k]
+            if g.n < 2 or not bounded.size:
+                continue
+            weights = _lagrange_at(g.tau, np.array([end]))[0]
+            for j in bounded:
+                rows.append(np.full(g.n, r))
+                cols.append(u0 + (offsets[k] + np.arange(g.n)) * pr.nu + j)
+                wts.append(weights)
+                ctrl.append(j)
+                r += 1
+        if not rows:
+            empty = np.zeros(0, dtype=int)
+            return empty, empty, np.zeros(0), empty
+        return (np.concatenate(rows), np.concatenate(cols), np.concatenate(wts),
+                np.asarray(ctrl, dtype=int))
 
     def _mode_penalty(self, zs: ca.MX, X: ca.MX, J: Any, guess: NodeValues, sx: np.ndarray) -> None:
         """Set ``penalty`` (an MX of ``zs``, or None) and its constant Hessian and gradient at zero.
@@ -352,6 +407,7 @@ class Transcription:
             parts.append(np.asarray(previous.costate_nodes["nu_boundary"], dtype=float).ravel())
         if self.has_duration_row:
             parts.append(np.zeros(1))
+        parts.append(np.zeros(self.rows["control_ends"]))
         lam_g = np.concatenate(parts) * self.g_scale / self.obj_scale
         lam_g = np.where(np.isfinite(lam_g), lam_g, 0.0)
         lam_x = np.zeros(self.nz)
@@ -432,10 +488,39 @@ class Transcription:
             name, t = f"path constraint {i}", nodes.t0 + T * lay.s_lg[j]
         elif (r := r - self.rows["path"]) < self.rows["boundary"]:
             name = f"boundary constraint {r}"
-        else:
+        elif (r := r - self.rows["boundary"]) < self.rows["duration"]:
             name = "duration tf - t0"
+        else:
+            r -= self.rows["duration"]
+            j = int(self._control_end_map()[3][r])
+            name = f"bound of control '{pr.control_names[j]}' extrapolated to t0 or tf"
         return {"constraint": name, "index": int(idx), "t": t, "value": float(value),
                 "lower": float(lower), "upper": float(upper), "violation": float(violation)}
+
+
+def end_controls_outside(problem: OptimalControlProblem, mesh: Mesh, U: np.ndarray, tol: float = 1e-9) -> bool:
+    """Whether a bounded control's polynomial leaves its box at ``t0`` or ``tf`` (see ``bound_end_controls``).
+
+    ``U`` holds the controls at the LG points (``nu x n_lg``).
+    """
+    if not problem.nu:
+        return False
+    first, last = mesh.degrees[0], mesh.degrees[-1]
+    at_t0 = U[:, :first] @ _lagrange_at(gauss_matrices(first).tau, np.array([-1.0]))[0]
+    at_tf = U[:, -last:] @ _lagrange_at(gauss_matrices(last).tau, np.array([1.0]))[0]
+    slack = tol * (1.0 + np.abs(np.where(np.isfinite(problem.u_ub), problem.u_ub, 0.0)))
+    ends = np.stack([at_t0, at_tf])  # 2 x nu
+    return bool(np.any(ends > problem.u_ub + slack) or np.any(ends < problem.u_lb - slack))
+
+
+def _lagrange_at(tau: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """``(len(at), len(tau))``: the Lagrange polynomials through ``tau`` evaluated at ``at``."""
+    out = np.ones((at.size, tau.size))
+    for i in range(tau.size):
+        for j in range(tau.size):
+            if j != i:
+                out[:, i] *= (at - tau[j]) / (tau[i] - tau[j])
+    return out
 
 
 def _top_mode(tau: np.ndarray) -> np.ndarray:

@@ -231,6 +231,19 @@ def _state_errors(sol: Solution, run: tuple[bool, np.ndarray, np.ndarray | None]
     return float(err.max()), float(err[-1].max()), (float(t[i_worst]), sol.problem.state_names[j_worst])
 
 
+def _interval_errors(sol: Solution, run: tuple[bool, np.ndarray, np.ndarray | None]) -> np.ndarray | None:
+    """Per mesh interval, the largest relative state error of a restarted re-simulation (None if it failed)."""
+    ok, t, x_sim = run
+    if not ok or x_sim is None:
+        return None
+    x_int = sol.x(t)
+    scale = np.maximum(1.0, np.max(np.abs(x_int), axis=0))
+    err = (np.abs(x_sim - x_int) / scale).max(axis=1)
+    # _simulate samples every interval at the same number of times
+    per_interval = err.reshape(sol.mesh.intervals, -1).max(axis=1)
+    return per_interval if np.all(np.isfinite(per_interval)) else None
+
+
 def verify_solution(sol: Solution, options: VerifyOptions | None = None,
                     x0: ArrayLike | None = None) -> Verification:
     """Re-simulate a solution and measure its mismatch and violations.
@@ -275,13 +288,16 @@ def verify_solution(sol: Solution, options: VerifyOptions | None = None,
     ok, t, x_run = run
     max_state, final_state, worst = errors
     interval_state = None
+    per_interval: tuple[float, ...] | None = None
     if math.isfinite(max_state) and max_state > opt.state_tol:
         # each interval from the solution's own state: the plan's own defect, which the whole
         # horizon's re-simulation can amplify by orders of magnitude on an open-loop unstable
         # motion (a 7-joint arm whose light wrist joint runs fast: 1e-8 grows 1.4e5-fold in 3.5 s)
-        local = _state_errors(sol, _simulate(sol, opt, "dop853" if "DOP853" in integrator else opt.integrator,
-                                             start, restart=True))[0]
-        interval_state = local if math.isfinite(local) else None
+        local = _interval_errors(sol, _simulate(sol, opt, "dop853" if "DOP853" in integrator else opt.integrator,
+                                                start, restart=True))
+        if local is not None:
+            per_interval = tuple(float(e) for e in local)
+            interval_state = max(per_interval)
         if interval_state is not None and interval_state <= opt.state_tol:
             notes.append(f"each mesh interval re-simulated from the solution's own state misses by at most "
                          f"{interval_state:.2g}: the dynamics amplify that over the horizon to "
@@ -328,4 +344,4 @@ def verify_solution(sol: Solution, options: VerifyOptions | None = None,
                         n_samples=int(t.size), tolerance_reached=sol.tolerance_reached, mesh_error=mesh_error,
                         notes=tuple(notes), worst_time=worst[0], worst_state=worst[1],
                         simulated_final=None if x_run is None else tuple(float(v) for v in x_run[-1]),
-                        interval_state_error=interval_state)
+                        interval_state_error=interval_state, interval_state_errors=per_interval)

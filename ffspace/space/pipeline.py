@@ -406,10 +406,12 @@ def solve(problem: SpaceProblem, context: SpaceContext | None = None, *,
     names = tuple(dict.fromkeys([*problem.objective.weights, "effort"]))
     values = term_values(reference.motion, names)
     start_from = reference if reference.solution.success else guess
-    if options["mesh"] is None and _reference_status(reference) == "resolved":
-        # the mesh that resolved the least-effort motion is the disturbance solve's first: on the
-        # 8 x 5 default a disturbance objective's NLP finds motions faster than the mesh resolves
-        # (s7-s8 under base_com: estimate 0.7 there, 2.6e-3 on the reference's 133 points)
+    history = reference.solution.mesh_history
+    if (options["mesh"] is None and _reference_status(reference) == "resolved" and history
+            and history[0].error > FIRST_MESH_RESOLVED):
+        # a first mesh that did not resolve even the least-effort motion will not resolve the
+        # disturbance one: the mesh that did is the disturbance solve's first (s7-s8 under base_com:
+        # estimate 0.7 on the 8 x 5 default, 2.6e-3 on the reference's 133 points)
         options = {**options, "mesh": reference.solution.mesh}
     result, weight, effective, notes = _solve_regularised(
         problem, context, values, rate_horizon, inertia_ref, start_from, progress, options)
@@ -433,11 +435,15 @@ def solve(problem: SpaceProblem, context: SpaceContext | None = None, *,
 
 
 #: The least-effort reference of a disturbance objective is refined until its error estimate is at
-#: most this, not to the tolerance, and not verified: it only gives the objective's scales (to 1e-3)
-#: and the first guess, which the disturbance solve's first mesh (40 LG points) cannot resolve
-#: better.  The 7-joint generated servicer s7-s8's least effort met 1e-5 on its fourth mesh and
-#: spent six more meshes (41 of its 58 s) on bounds between nodes and the re-simulation.
-REFERENCE_RESOLVED = 1e-3
+#: most this, not to the tolerance, and not verified: it only gives the objective's scales (to
+#: about 1e-4) and the first guess.  The 7-joint generated servicer s7-s8's least effort met 2.4e-5
+#: on its fourth mesh and spent six more meshes (41 of its 58 s) on bounds between nodes and the
+#: re-simulation.
+REFERENCE_RESOLVED = 1e-4
+
+#: A first mesh whose least-effort motion has an error estimate above this did not resolve it: the
+#: disturbance solve then starts on the reference's last mesh instead of the first mesh again.
+FIRST_MESH_RESOLVED = 1e-3
 
 
 def _reference_status(reference: SpaceSolution) -> str:
@@ -499,13 +505,11 @@ def _solve_regularised(problem: SpaceProblem, context: SpaceContext, values: dic
     if not auto or not options.get("refine", True):
         result, effective = solve_at(problem.regularisation, start_from)
         return result, weight, effective, []
-    # the first mesh alone: resolved, it is the warm start of the refinement on the same mesh
-    first, effective = solve_at(None, start_from, refine=False)
+    # refined on from the first mesh when it resolves its motion; given up after it otherwise
+    first, effective = solve_at(None, start_from, give_up_above=UNRESOLVED_ERROR)
+    if not _unresolved_first(first):
+        return first, weight, effective, []
     first_error = _first_error(first)
-    if first_error <= UNRESOLVED_ERROR:
-        result, _ = solve_at(None, first, mesh=first.solution.mesh)
-        _add_timing(result, first)
-        return result, weight, effective, []
     strong = CONTINUATION_REGULARISATION
     if progress is not None:
         progress(f"regularisation {weight:g} leaves the first mesh unresolved (error estimate {first_error:.2g}): "
@@ -518,19 +522,24 @@ def _solve_regularised(problem: SpaceProblem, context: SpaceContext, values: dic
              f"{first_error:.2g}): solved at {strong:g} first"]
     if not stronger.solution.success:
         return stronger, strong, strong_objective, notes
-    again, _ = solve_at(None, stronger, mesh=stronger.solution.mesh, refine=False)
-    again_error = _first_error(again)
-    _add_timing(stronger, again)
-    if again_error > UNRESOLVED_ERROR:
+    again, _ = solve_at(None, stronger, mesh=stronger.solution.mesh, give_up_above=UNRESOLVED_ERROR)
+    _add_timing(again, stronger)
+    if _unresolved_first(again):
         notes.append(f"back at {weight:g} from that solution the mesh was unresolved again (error estimate "
-                     f"{again_error:.2g}): the result is the solution at {strong:g}")
+                     f"{_first_error(again):.2g}): the result is the solution at {strong:g}")
         finished, _ = solve_at(strong, stronger, mesh=stronger.solution.mesh)
-        _add_timing(finished, stronger)
+        _add_timing(finished, again)
         return finished, strong, strong_objective, notes
-    result, _ = solve_at(None, again, mesh=again.solution.mesh)
-    _add_timing(result, stronger)
     notes.append(f"then at {weight:g} from that solution")
-    return result, weight, effective, notes
+    return again, weight, effective, notes
+
+
+def _unresolved_first(run: SpaceSolution) -> bool:
+    """Whether a solve stopped on its first mesh unresolved (``give_up_above``), or failed there."""
+    history = run.solution.mesh_history
+    if not run.solution.success:
+        return len(history) <= 1
+    return len(history) == 1 and _first_error(run) > UNRESOLVED_ERROR
 
 
 def _first_error(run: SpaceSolution) -> float:
@@ -573,11 +582,13 @@ def _arm_inertia_max(context: SpaceContext) -> float | None:
 def _solve_once(problem: SpaceProblem, context: SpaceContext, guess: Any, *, progress: Callable[[str], None] | None,
                 n_samples: int, mesh: Mesh | None, refine: bool, deadline: float | None = None,
                 check_collision: bool = True, good_enough: float | None = None,
-                **solve_options: Any) -> SpaceSolution:
+                give_up_above: float | None = None, **solve_options: Any) -> SpaceSolution:
     """One GPM solve of the problem's objective as written (see :func:`solve`).
 
     ``good_enough`` ends the refinement at a mesh whose error estimate is at most it
-    (:attr:`ffspace.ocp.MeshRefinement.good_enough`; raised to the tolerance if below it).
+    (:attr:`ffspace.ocp.MeshRefinement.good_enough`; raised to the tolerance if below it);
+    ``give_up_above`` stops after a first mesh that does not resolve its motion
+    (:attr:`ffspace.ocp.MeshRefinement.give_up_above`).
     """
     from ..ocp import Mesh, MeshRefinement, Solution, VerifyOptions
     from ..ocp import solve as solve_ocp
@@ -598,7 +609,8 @@ def _solve_once(problem: SpaceProblem, context: SpaceContext, guess: Any, *, pro
         tol=opts.tolerance, max_iterations=opts.max_mesh_iterations, switch_times=opts.switch_times,
         min_degree=min(4, min(mesh.degrees)), keep_density=attitude_bound,
         mode_penalty=opts.mode_penalty,
-        good_enough=None if good_enough is None else max(good_enough, opts.tolerance)) if refine else False
+        good_enough=None if good_enough is None else max(good_enough, opts.tolerance),
+        give_up_above=give_up_above) if refine else False
     if opts.verify_tolerance is not None and "verify" not in solve_options:
         solve_options["verify"] = VerifyOptions(state_tol=float(opts.verify_tolerance))
     if deadline is not None and "time_limit" not in solve_options:
