@@ -411,7 +411,7 @@ def solve(problem: SpaceProblem, context: SpaceContext | None = None, *,
             and history[0].error > FIRST_MESH_RESOLVED):
         # a first mesh that did not resolve even the least-effort motion will not resolve the
         # disturbance one: the mesh that did is the disturbance solve's first (s7-s8 under base_com:
-        # estimate 0.7 on the 8 x 5 default, 2.6e-3 on the reference's 133 points)
+        # estimate 0.7 on the 8 x 5 default, 2.1e-4 on the reference's 163 points)
         options = {**options, "mesh": reference.solution.mesh}
     result, weight, effective, notes = _solve_regularised(
         problem, context, values, rate_horizon, inertia_ref, start_from, progress, options)
