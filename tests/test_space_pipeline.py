@@ -133,8 +133,13 @@ def test_solver_options_of_the_file_reach_the_optimiser(base_kind, context, spat
     from ffspace.space.problem_file import parse_problem
 
     seen = {}
+    real_solve = ffspace.ocp.solve
 
     def spy(ocp, **kwargs):
+        if kwargs.get("verify") is False:
+            # the least-effort reference of a disturbance objective: unverified by design
+            assert kwargs["refine"].switch_times is seen.get("expect_switch")
+            return real_solve(ocp, **kwargs)
         seen.update(kwargs)
         raise RuntimeError("stop after the call")
 
@@ -149,6 +154,7 @@ def test_solver_options_of_the_file_reach_the_optimiser(base_kind, context, spat
             "bounds": {"torque": {j: 5.0 for j in joints}}})
         ctx = load_context(problem, servicer=servicer)
     for switch in (True, False):
+        seen["expect_switch"] = switch
         problem = problem.with_solver(switch_times=switch, verify_tolerance=3e-4)
         with pytest.raises(RuntimeError, match="stop after the call"):
             solve(problem, context=ctx)
