@@ -108,6 +108,7 @@ class Background:
         from concurrent.futures import ProcessPoolExecutor
 
         if "fork" in multiprocessing.get_all_start_methods():
+            before = {proc.pid for proc in multiprocessing.active_children()}
             try:
                 self._pool = ProcessPoolExecutor(max_workers=workers,
                                                  mp_context=multiprocessing.get_context("fork"),
@@ -115,10 +116,18 @@ class Background:
                                                  initargs=(os.getpid(), tuple(preload)))
                 # the first submit forks every helper (the 'fork' context launches them all up front)
                 self._pool.submit(_noop)
-            except BaseException:
+            except BaseException as exc:
                 # Ctrl-C while the helpers start: no `with` block will stop
                 # them, and at exit Python would wait for their imports
+                if isinstance(exc, KeyboardInterrupt):
+                    from ._interrupt import settle
+
+                    settle()  # no second delivery into the clean-up below
                 self.terminate()
+                # a helper forked but not yet registered with the pool (the signal landed between
+                # the two) is stopped too: at exit multiprocessing joins it, and it waits for work
+                # forever (an `ffspace solve` SIGTERMed at start-up hung that way in CI)
+                _stop_processes([proc for proc in multiprocessing.active_children() if proc.pid not in before])
                 raise
 
     @property
@@ -153,15 +162,7 @@ class Background:
             return
         # ProcessPoolExecutor has no public way to stop running tasks before
         # Python 3.14; its worker processes are terminated directly.
-        processes = list((getattr(self._pool, "_processes", None) or {}).values())
-        for proc in processes:
-            if proc.is_alive():
-                proc.terminate()
-        for proc in processes:
-            proc.join(timeout=2.0)
-            if proc.is_alive():
-                proc.kill()
-                proc.join()
+        _stop_processes(list((getattr(self._pool, "_processes", None) or {}).values()))
         self._pool.shutdown(wait=False, cancel_futures=True)
         self._pool = None
 
@@ -179,6 +180,18 @@ class Background:
             self.terminate()
         else:
             self.shutdown()
+
+
+def _stop_processes(processes: Sequence[Any]) -> None:
+    """Terminate multiprocessing processes, killing those still alive after 2 s."""
+    for proc in processes:
+        if proc.is_alive():
+            proc.terminate()
+    for proc in processes:
+        proc.join(timeout=2.0)
+        if proc.is_alive():
+            proc.kill()
+            proc.join()
 
 
 def collect(futures: dict[str, Future]) -> dict[str, Any]:

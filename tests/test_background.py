@@ -104,3 +104,32 @@ def test_an_exception_stops_busy_helpers_at_once():
             raise KeyboardInterrupt
     assert time.monotonic() - start < 5.0  # not the 60 s the tasks would take
     assert _gone_within(pids, 5.0) == []
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the helpers are forked on Linux only")
+def test_an_interrupt_between_a_helpers_fork_and_its_registration_leaves_no_helper(monkeypatch):
+    # the window in which a SIGTERMed `ffspace solve` hung at exit: multiprocessing joined a
+    # helper that the pool did not know yet, and the helper waited for work forever
+    import multiprocessing
+    import time
+    from concurrent.futures import process
+
+    real_spawn = process.ProcessPoolExecutor._spawn_process
+    spawned = []
+
+    def interrupted_spawn(self):
+        real_spawn(self)
+        pid = max(self._processes)
+        spawned.append(self._processes.pop(pid))  # forked, not yet registered
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(process.ProcessPoolExecutor, "_spawn_process", interrupted_spawn)
+    before = {p.pid for p in multiprocessing.active_children()}
+    with pytest.raises(KeyboardInterrupt):
+        Background(workers=2)
+    assert spawned
+    deadline = time.monotonic() + 5.0
+    while time.monotonic() < deadline and any(p.is_alive() for p in spawned):
+        time.sleep(0.05)
+    assert not [p for p in spawned if p.is_alive()]
+    assert not [p for p in multiprocessing.active_children() if p.pid not in before]
