@@ -218,15 +218,20 @@ def _simulate(sol: Solution, opt: VerifyOptions, integrator: str,
     return True, np.concatenate(t_all), np.vstack(xs_all)
 
 
+def _relative_errors(sol: Solution, t: np.ndarray, x_sim: np.ndarray) -> np.ndarray:
+    """``|x_sim - x| / max(1, max_t |x_i|)`` at the times ``t`` (one row per time)."""
+    x_int = sol.x(t)
+    scale = np.maximum(1.0, np.max(np.abs(x_int), axis=0))
+    return np.asarray(np.abs(x_sim - x_int) / scale, dtype=float)
+
+
 def _state_errors(sol: Solution, run: tuple[bool, np.ndarray, np.ndarray | None]
                   ) -> tuple[float, float, tuple[float | None, str | None]]:
     """Largest and final relative state error of a re-simulation, and where the largest is."""
     ok, t, x_sim = run
     if not ok or x_sim is None:
         return math.inf, math.inf, (None, None)
-    x_int = sol.x(t)
-    scale = np.maximum(1.0, np.max(np.abs(x_int), axis=0))
-    err = np.abs(x_sim - x_int) / scale
+    err = _relative_errors(sol, t, x_sim)
     i_worst, j_worst = np.unravel_index(int(err.argmax()), err.shape)
     return float(err.max()), float(err[-1].max()), (float(t[i_worst]), sol.problem.state_names[j_worst])
 
@@ -236,11 +241,8 @@ def _interval_errors(sol: Solution, run: tuple[bool, np.ndarray, np.ndarray | No
     ok, t, x_sim = run
     if not ok or x_sim is None:
         return None
-    x_int = sol.x(t)
-    scale = np.maximum(1.0, np.max(np.abs(x_int), axis=0))
-    err = (np.abs(x_sim - x_int) / scale).max(axis=1)
     # _simulate samples every interval at the same number of times
-    per_interval = err.reshape(sol.mesh.intervals, -1).max(axis=1)
+    per_interval = _relative_errors(sol, t, x_sim).max(axis=1).reshape(sol.mesh.intervals, -1).max(axis=1)
     return per_interval if np.all(np.isfinite(per_interval)) else None
 
 
