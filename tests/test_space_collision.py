@@ -116,8 +116,11 @@ def test_smooth_rows_never_promise_more_clearance_than_coal_measures(write_urdf)
         q[:3] *= 0.3  # the base moves: world obstacles are met in every base pose
         exact.append(configuration_distances(scene, q))
         smooth.append(np.array(rows(q)).ravel())
-    exact, smooth = np.array(exact), np.array(smooth)
-    # conservative, every pair: where the rows see clearance, coal finds at least as much...
+    # one row per pair of bodies: coal's least distance over the row's shape pairs is what it bounds
+    exact = np.array([[e[list(group)].min() for group in scene.row_groups] for e in exact])
+    smooth = np.array(smooth)
+    assert smooth.shape == exact.shape and len(scene.row_groups) < len(scene.pairs)
+    # conservative, every row: where the rows see clearance, coal finds at least as much...
     assert (exact - smooth)[smooth >= 0.0].min() >= -1e-9
     # ...and every overlap coal finds, the rows see (depths are measured differently inside)
     assert np.all(smooth[exact < 0.0] < 0.0) and np.sum(exact < 0.0) > 10
@@ -432,7 +435,75 @@ def test_self_collision_of_a_7_dof_arm_is_checked_on_its_meshes(erd_robots_dir, 
     exact = configuration_distances(scene, q)
     k = int(np.argmin(exact))
     assert exact[k] < -0.005 and set(scene.pair_name(k)) == {"panda_link2_0", "panda_rightfinger_2"}
-    assert np.array(rows(q)).ravel()[k] < 0.0  # the optimiser's rows see it too
+    row = next(r for r, group in enumerate(scene.row_groups) if k in group)
+    assert np.array(rows(q)).ravel()[row] < 0.0  # the optimiser's rows see it too
+    assert set(scene.row_name(row)) == {"panda_link2", "panda_link7"}  # the fingers are fixed to the 7th joint
+
+
+def test_shapes_that_move_as_one_share_one_clearance_row(erd_robots_dir, tmp_path):
+    from ffspace.model.mount import mount_arm
+
+    urdf = mount_arm(erd_robots_dir / "panda_description/urdf/panda.urdf", 200.0, (30.0, 30.0, 30.0), (0, 0, 0.6),
+                     out_path=tmp_path / "panda.urdf", base_kind="spatial",
+                     fixed_joints=["panda_finger_joint1", "panda_finger_joint2"])
+    servicer = load_servicer(urdf)
+    scene = build_scene(servicer, CollisionSpec(obstacles=(ALL_SHAPES[0], ALL_SHAPES[1])))
+    objs = scene.geometry.geometryObjects
+    groups = scene.row_groups
+    # every pair in exactly one row ...
+    assert sorted(k for group in groups for k in group) == list(range(len(scene.pairs)))
+
+    def bodies(k: int) -> tuple:
+        a, b = scene.pairs[k]
+        return (objs[a].parentJoint, ("obstacle", b) if b in scene.obstacles else objs[b].parentJoint)
+
+    # ... with the pairs of the same two bodies (joints, or a joint and one obstacle), and only those
+    keys = [{frozenset(map(str, bodies(k))) for k in group} for group in groups]
+    assert all(len(key) == 1 for key in keys) and len({next(iter(key)) for key in keys}) == len(groups)
+    # the hand, its eight finger pieces and link 7 sit on the seventh joint: one row against the bus
+    assert len(scene.pairs) > 100 and len(groups) < len(scene.pairs) / 3
+    wall = [r for r in range(len(groups)) if scene.row_name(r)[1] == "obstacle:wall"]
+    assert len(wall) == servicer.n_arm + 1  # the bus (with link 0) and each of the seven moving joints
+    rows = _spatial_rows(servicer, scene)
+    q = pin.neutral(servicer.model)
+    q[7:] = [0, 0.3, 0, -3.0, 0, 0.3, 0.785]
+    exact = configuration_distances(scene, q)
+    smooth = np.array(rows(q)).ravel()
+    assert smooth.size == len(groups)
+    assert all(smooth[r] <= exact[list(group)].min() + 1e-9 for r, group in enumerate(groups))
+
+
+@pytest.mark.slow
+def test_self_collision_kept_on_the_panda_with_defaults(erd_robots_dir, tmp_path, capsys):
+    # examples/panda_self_collision.toml as a user runs it: without [collision] the least-effort hand
+    # motion folds the fingers into link 2; with self = true the plan keeps the margin everywhere
+    from ffspace.cli import main
+    from ffspace.space.collision import check_solution
+
+    sys.path.insert(0, str(REPO_DIR / "examples"))
+    try:
+        import panda_servicer
+    finally:
+        sys.path.remove(str(REPO_DIR / "examples"))
+    urdf = tmp_path / "servicer.urdf"
+    assert main(["mount", str(erd_robots_dir / "panda_description/urdf/panda.urdf"), *panda_servicer.MOUNT,
+                 "--spatial", "-o", str(urdf)]) == 0
+    problem = load_problem(REPO_DIR / "examples" / "panda_self_collision.toml", urdf=urdf)
+    free = solve(replace(problem, collision=None))
+    scene = build_scene(free.context.servicer, problem.collision)
+    naive = check_solution(scene, free.space_ocp, free.context.formulation, free.solution)
+    assert free.status == "optimal" and not naive.ok and naive.min_clearance_m < -0.005
+    kept = solve(problem, free.context)
+    record = kept.record()
+    assert kept.status == "optimal" and record["verified"] is True
+    assert record["collision"]["ok"] and record["collision"]["min_clearance_m"] >= problem.collision.margin
+    assert record["collision"]["rows"] == len(scene.row_groups) < record["collision"]["pairs"] == len(scene.pairs)
+    # an independent check at other samples than the pipeline's: coal on the meshes, 1777 samples
+    t = np.linspace(kept.solution.t0, kept.solution.tf, 1777)
+    again = check_configurations(scene, t, solution_configurations(kept.space_ocp, kept.context.formulation,
+                                                                    kept.solution, t))
+    assert again.ok and again.min_clearance_m >= problem.collision.margin - 1e-6
+    assert kept.solution.objective > free.solution.objective  # keeping apart costs effort
 
 
 def test_play_draws_the_closest_pair_of_the_check_in_red(tmp_path):

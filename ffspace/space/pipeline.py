@@ -670,7 +670,7 @@ def _clearance_continuation(problem: SpaceProblem, context: SpaceContext, space_
     then feasible for them), then half-way to the real margin, each from the last solution on the
     first mesh; the real solve starts from the last one that converged.
     """
-    n_pairs = len(scene.pairs)
+    n_pairs = len(scene.row_groups)  # the clearance rows, last among the path rows
     ocp = space_ocp.ocp
     if n_pairs == 0 or ocp.f_path is None:
         return guess

@@ -26,6 +26,7 @@ import math
 import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -151,6 +152,36 @@ class CollisionScene:
         """The two shapes of pair ``k`` by name (a link's ``LINK_0``, an obstacle's ``obstacle:NAME``)."""
         a, b = self.pairs[k]
         return self.geometry.geometryObjects[a].name, self.geometry.geometryObjects[b].name
+
+    @cached_property
+    def row_groups(self) -> tuple[tuple[int, ...], ...]:
+        """The pairs (indices into :attr:`pairs`) that share one clearance row: those of the same two bodies.
+
+        A body is what moves as one: the shapes of one joint (a link, the links fixed to it, such as
+        a Panda's hand and its eight finger pieces on the seventh joint), or one obstacle.  The rows
+        of one body pair are nearly the same function of the state, so one row per shape pair makes
+        the constraint Jacobian nearly rank-deficient: IPOPT's multipliers on such rows can cancel in
+        pairs at any size, and their curvature does not (a Panda's 90 rows under self-collision:
+        multipliers at 1e8 on inactive finger-bus rows, Hessian regularisation at 1e11, 117 iterations
+        of 1.2 s on a 40-point mesh).  One soft minimum over every sphere distance of the two bodies
+        is the same bound on their clearance.  In the order of the pairs' first appearance.
+        """
+        objs = self.geometry.geometryObjects
+        groups: dict[tuple[int, ...], list[int]] = {}
+        for k, (a, b) in enumerate(self.pairs):
+            if b in self.obstacles:
+                key: tuple[int, ...] = (int(objs[a].parentJoint), -1 - b)
+            else:
+                key = tuple(sorted((int(objs[a].parentJoint), int(objs[b].parentJoint))))
+            groups.setdefault(key, []).append(k)
+        return tuple(tuple(ks) for ks in groups.values())
+
+    def row_name(self, r: int) -> tuple[str, str]:
+        """The two bodies of clearance row ``r`` by the names of their first pair's shapes' links (or obstacle)."""
+        a, b = self.pairs[self.row_groups[r][0]]
+        objs = self.geometry.geometryObjects
+        name_b = objs[b].name if b in self.obstacles else _link_of(self.model, objs[b])
+        return _link_of(self.model, objs[a]), name_b
 
 
 def _pose(xyz: Any, rpy: Any) -> pin.SE3:

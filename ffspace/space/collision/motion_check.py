@@ -153,7 +153,8 @@ def scene_record(scene: CollisionScene, report: ClearanceReport | None, extra: d
     """The ``collision`` entry of ``solution.json``: the exact check and how the constraints were built."""
     out: dict[str, Any] = {"checked_with": "coal (pinocchio.computeDistances) on the URDF collision shapes",
                            "smooth_model": "sphere chains covering each link shape; obstacles as primitives",
-                           "pairs": len(scene.pairs), "notes": list(scene.notes), **extra}
+                           "pairs": len(scene.pairs), "rows": len(scene.row_groups), "notes": list(scene.notes),
+                           **extra}
     if report is not None:
         out.update(report.record())
     return out

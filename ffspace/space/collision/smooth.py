@@ -14,7 +14,8 @@ to a convex set, continuously differentiable outside it, and written in CasADi S
 exact first and second derivatives of the expression.  Norms are ``sqrt(|d|^2 + eps^2) - eps``
 (smooth at ``d = 0``, where a plain norm's gradient does not exist).
 
-One row per checked pair: the soft minimum of its sphere distances,
+One row per checked pair of bodies (:attr:`.geometry.CollisionScene.row_groups`: the shapes of one
+joint move as one): the soft minimum of all their sphere distances,
 ``m - log(sum exp(-beta (d_i - m))) / beta`` with ``m = min d_i`` (exact algebra: the shift
 cancels), which is below the true minimum by at most ``log(n) / beta``; ``beta`` is chosen so that
 this is :data:`SOFTMIN_BIAS_M`.  Below means conservative, like the covering spheres.
@@ -105,7 +106,7 @@ def _signed_distance(local: Any, obstacle: SmoothObstacle) -> Any:
 
 def clearance_rows(scene: CollisionScene, frame_in_base: FrameInBase, base_in_world: tuple[Any, Any] | None,
                    margin_m: float) -> list[tuple[Any, float, float]]:
-    """Path-constraint rows ``clearance(pair) >= margin`` for every checked pair of a scene.
+    """Path-constraint rows ``clearance(bodies) >= margin`` for every checked pair of bodies of a scene.
 
     Parameters
     ----------
@@ -122,7 +123,7 @@ def clearance_rows(scene: CollisionScene, frame_in_base: FrameInBase, base_in_wo
     Returns
     -------
     list
-        ``(expression, margin_m, inf)`` rows, in the order of ``scene.pairs``.
+        ``(expression, margin_m, inf)`` rows, one per ``scene.row_groups`` entry, in its order.
     """
     cache: dict[str, tuple[Any, Any]] = {}
 
@@ -143,8 +144,7 @@ def clearance_rows(scene: CollisionScene, frame_in_base: FrameInBase, base_in_wo
             cache[box.frame] = frame_in_base(box.frame)
         return cache[box.frame]
 
-    rows: list[tuple[Any, float, float]] = []
-    for a, b in scene.pairs:
+    def pair_distances(a: int, b: int) -> list[Any]:
         chain_a = scene.chains[a]
         if b in scene.obstacles:
             obstacle = scene.obstacles[b]
@@ -162,5 +162,8 @@ def clearance_rows(scene: CollisionScene, frame_in_base: FrameInBase, base_in_wo
             distances = [_norm(ca_ - cb) - float(ra + rb)
                          for ca_, ra in zip(centers(a, False), chain_a.radii)
                          for cb, rb in zip(centers(b, False), chain_b.radii)]
-        rows.append((softmin(distances), float(margin_m), math.inf))
-    return rows
+        return distances
+
+    # one row per pair of bodies (CollisionScene.row_groups), not per pair of shapes
+    return [(softmin([d for k in group for d in pair_distances(*scene.pairs[k])]), float(margin_m), math.inf)
+            for group in scene.row_groups]

@@ -260,7 +260,7 @@ def collision_rows(bound: BoundProblem, servicer: ServicerModel, dynamics: Symbo
     for k, value in enumerate(values):
         if value < smooth_margin:
             rows[k] = (rows[k][0], float(value) - START_SLACK_M, rows[k][2])
-            relaxed.append({"pair": list(scene.pair_name(k)), "smooth_clearance_t0_m": float(value),
+            relaxed.append({"pair": list(scene.row_name(k)), "smooth_clearance_t0_m": float(value),
                             "bound_m": float(value) - START_SLACK_M})
     return rows, relaxed
 
