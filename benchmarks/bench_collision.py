@@ -1,12 +1,14 @@
 """Benchmark: the cost of collision constraints (issue 23, item 5).
 
-Two problems, each solved with and without its collision constraints (``[[obstacles]]`` and
+Three problems, each solved with and without its collision constraints (``[[obstacles]]`` and
 ``[collision]`` dropped), in this process with one shared model context per servicer, medians
 over ``--repeat`` runs:
 
 * ``ur5_panel``: ``examples/ur5_panel.toml``, a UR5 on a 100 kg servicer with a solar panel on
   the bus (mounted here, as ``examples/ur5_panel.py`` mounts it; needs example-robot-data);
-* ``planar``: ``examples/planar_obstacle.toml``, the paper's robot past debris, 6 s.
+* ``planar``: ``examples/planar_obstacle.toml``, the paper's robot past debris, 6 s;
+* ``panda_self``: ``examples/panda_self_collision.toml``, a Panda on a 300 kg servicer with
+  self-collision kept (90 shape pairs in 21 rows; mounted as ``examples/panda_servicer.py`` does).
 
 Each row: status, the exact (coal) least clearance of the motion against the problem's scene
 (m; also for the solve without constraints), the smooth rows per collocation point, the
@@ -15,7 +17,7 @@ solve without collision constraints.
 
 Run from the repository root::
 
-    python benchmarks/bench_collision.py [--repeat 3] [--cases ur5_panel,planar] [--json rows.json]
+    python benchmarks/bench_collision.py [--repeat 3] [--cases ur5_panel,planar,panda_self] [--json rows.json]
 """
 
 from __future__ import annotations
@@ -46,13 +48,27 @@ def _ur5_problem(folder: Path) -> Any:
     return load_problem(ROOT / "examples" / "ur5_panel.toml", urdf=urdf)
 
 
+def _panda_problem(folder: Path) -> Any:
+    from _spatial_example import robots_dir
+    from panda_servicer import MOUNT
+
+    from ffspace.cli import main as ffspace_main
+    from ffspace.space import load_problem
+
+    urdf = folder / "servicer.urdf"
+    if ffspace_main(["mount", str(robots_dir() / "panda_description/urdf/panda.urdf"), *MOUNT, "--spatial",
+                     "-o", str(urdf)]):
+        raise SystemExit("mount failed")
+    return load_problem(ROOT / "examples" / "panda_self_collision.toml", urdf=urdf)
+
+
 def _planar_problem(folder: Path) -> Any:
     from ffspace.space import load_problem
 
     return load_problem(ROOT / "examples" / "planar_obstacle.toml")
 
 
-CASES = {"ur5_panel": _ur5_problem, "planar": _planar_problem}
+CASES = {"ur5_panel": _ur5_problem, "planar": _planar_problem, "panda_self": _panda_problem}
 
 
 def run_case(name: str, repeat: int) -> list[dict[str, Any]]:
