@@ -383,6 +383,35 @@ def test_an_optimised_build_is_tried_once_per_process_and_not_by_forked_children
     assert os.WEXITSTATUS(status) == 0
 
 
+
+@needs_cc
+def test_a_large_first_mesh_starts_the_compile_before_it_is_solved(cache, monkeypatch):
+    # a big problem (above EAGER_INSTRUCTIONS) at its first solve, on a first mesh whose Hessian
+    # work (instructions x LG points) is above COMPILE_BEFORE_MESH; its meshes count as fast, so
+    # only the size can have started the compiler
+    from ffspace.ocp import MeshRefinement, solving
+
+    monkeypatch.setattr(_compiled, "EAGER_INSTRUCTIONS", 10)
+    monkeypatch.setattr(solving, "COMPILE_DURING_SOLVE_S", float("inf"))
+    started: list[int] = []
+    real_start = _compiled.start
+
+    def counting_start(*args, **kwargs):
+        ok = real_start(*args, **kwargs)
+        started.append(int(ok))
+        return ok
+
+    monkeypatch.setattr(_compiled, "start", counting_start)
+    problem = _problem(5.0)
+    nf = NodeFunctions(problem)  # the interpreted functions' size, as the solve will see it
+    monkeypatch.setattr(solving, "COMPILE_BEFORE_MESH", nf.interpreted_instructions * 8 + 1)
+    started.clear()
+    small = solve(problem, Mesh.uniform(2, 4), refine=False, verify=False)  # 8 LG points: below
+    assert small.success and sum(started) == 0 and _compiled.pending(optimised=True) == 0
+    large = solve(_problem(6.0), Mesh.uniform(3, 4), refine=MeshRefinement(tol=1e-9), verify=False)
+    assert large.success and sum(started) == 1  # 12 LG points: started before the first mesh ...
+    assert _compiled.pending() == 0  # ... and, like a compile during a slow solve, not waited for at exit
+
 @needs_cc
 def test_a_slow_refinement_compiles_during_the_solve_and_its_later_meshes_use_the_library(cache, monkeypatch):
     # a big problem (above EAGER_INSTRUCTIONS) at its first solve, whose meshes count as slow

@@ -177,6 +177,13 @@ class NodeFunctions:
             self.end_hess = ca.Function("gpm_end_hess", [w, mult_e], [simplify(ca.vec(He.nz[:]))])
             self.end_hess_rc = _pattern(He)
 
+    @property
+    def interpreted_instructions(self) -> int:
+        """Instructions of the node Hessian in CasADi's virtual machine (0 once compiled)."""
+        if self.compiled or not self.hess.is_a("SXFunction"):
+            return 0
+        return int(self.hess.n_instructions())
+
     def compile_during_solve(self) -> bool:
         """Start compiling the interpreted node functions now, for this solve's later meshes.
 

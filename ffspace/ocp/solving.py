@@ -68,6 +68,14 @@ def _multiplier_estimate(tr: Any) -> np.ndarray:
 #: takes 6-15 s on the other core, so it pays from the second or third slow mesh on.
 COMPILE_DURING_SOLVE_S = 2.0
 
+#: Interpreted node-Hessian instructions per evaluation (instructions x LG points) from which a mesh
+#: starts that compile before it is solved rather than after: about 0.1 s per Hessian evaluation
+#: in the virtual machine, so that mesh is slow whatever its iteration count, and the next one can
+#: be compiled (``s7-s9`` under ``attitude``: the first disturbance mesh of 208 points took 66 s
+#: interpreted, 111 iterations; the -O0 library of its 7-joint node functions lands 8-10 s after
+#: its start).
+COMPILE_BEFORE_MESH = 15_000_000
+
 
 #: IPOPT options on a mesh warm-started from the previous mesh's primal-dual
 #: solution: start near the central path instead of at mu = 0.1 (paper problem:
@@ -123,6 +131,10 @@ def _solve_mesh(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, 
     tr = Transcription(problem, mesh, nodes0, scaling=scaling, expand=expand, derivatives=derivatives,
                        mode_penalty=mode_penalty, bound_end_controls=bound_end_controls)
     transcribe_s = time.perf_counter() - t_start
+    built = built_node_functions(problem)
+    if built is not None and built.interpreted_instructions * tr.layout.n_lg >= COMPILE_BEFORE_MESH:
+        # a mesh this large is slow interpreted whatever its iterations: compile from now, for the next
+        built.compile_during_solve()
     # the previous mesh's costates: for the SQP, its first QPs see the constraints' curvature
     # as at the solution (least-squares multipliers at the interpolated guess made those QPs
     # indefinite)
