@@ -352,20 +352,32 @@ def test_mount_writes_the_bus_collision_box_and_a_solar_panel(write_urdf, tmp_pa
         assert not (tmp_path / "bad.urdf").exists()
 
 
+def _example_module(name: str):
+    """An ``examples/`` script imported as a module (for its MOUNT arguments)."""
+    import importlib
+
+    sys.path.insert(0, str(REPO_DIR / "examples"))
+    try:
+        return importlib.import_module(name)
+    finally:
+        sys.path.remove(str(REPO_DIR / "examples"))
+
+
+def _mounted(arm_urdf, mount_args: list[str], folder) -> object:
+    """``ffspace mount ARM *mount_args -o folder/servicer.urdf``, as a user runs it; the servicer URDF's path."""
+    from ffspace.cli import main
+
+    urdf = folder / "servicer.urdf"
+    assert main(["mount", str(arm_urdf), *mount_args, "-o", str(urdf)]) == 0
+    return urdf
+
+
 @pytest.mark.slow
 def test_the_ur5_straight_tool_line_clear_on_a_fixed_base_hits_the_panel_once_the_base_moves(erd_robots_dir,
                                                                                             tmp_path):
     # examples/ur5_panel.py's comparison, on the UR5 collision meshes (package:// resolved by the mesh policy)
-    from ffspace.cli import main
-
-    sys.path.insert(0, str(REPO_DIR / "examples"))
-    try:
-        import ur5_panel
-    finally:
-        sys.path.remove(str(REPO_DIR / "examples"))
-    urdf = tmp_path / "servicer.urdf"
-    assert main(["mount", str(erd_robots_dir / "ur_description/urdf/ur5_robot.urdf"), *ur5_panel.MOUNT,
-                 "-o", str(urdf)]) == 0
+    ur5_panel = _example_module("ur5_panel")
+    urdf = _mounted(erd_robots_dir / "ur_description/urdf/ur5_robot.urdf", ur5_panel.MOUNT, tmp_path)
     problem = load_problem(REPO_DIR / "examples" / "ur5_panel.toml", urdf=urdf)
     servicer = load_servicer(problem.urdf, ee_frame=problem.ee_frame)
     scene = build_scene(servicer, replace(problem.collision, obstacles=()))
@@ -477,17 +489,10 @@ def test_shapes_that_move_as_one_share_one_clearance_row(erd_robots_dir, tmp_pat
 def test_self_collision_kept_on_the_panda_with_defaults(erd_robots_dir, tmp_path, capsys):
     # examples/panda_self_collision.toml as a user runs it: without [collision] the least-effort hand
     # motion folds the fingers into link 2; with self = true the plan keeps the margin everywhere
-    from ffspace.cli import main
     from ffspace.space.collision import check_solution
 
-    sys.path.insert(0, str(REPO_DIR / "examples"))
-    try:
-        import panda_servicer
-    finally:
-        sys.path.remove(str(REPO_DIR / "examples"))
-    urdf = tmp_path / "servicer.urdf"
-    assert main(["mount", str(erd_robots_dir / "panda_description/urdf/panda.urdf"), *panda_servicer.MOUNT,
-                 "--spatial", "-o", str(urdf)]) == 0
+    urdf = _mounted(erd_robots_dir / "panda_description/urdf/panda.urdf",
+                    [*_example_module("panda_servicer").MOUNT, "--spatial"], tmp_path)
     problem = load_problem(REPO_DIR / "examples" / "panda_self_collision.toml", urdf=urdf)
     free = solve(replace(problem, collision=None))
     scene = build_scene(free.context.servicer, problem.collision)
