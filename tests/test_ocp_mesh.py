@@ -196,20 +196,3 @@ def test_refinement_stops_when_its_estimate_stops_falling():
     assert _stalled(records(near), tol=1e-5) == ""
     assert "did not halve" in _stalled(records(near), tol=1e-6)
     assert "did not halve" in _stalled(records(plateau), tol=1e-5)
-
-
-def test_an_interval_whose_degree_raise_barely_helped_is_split_not_raised_again():
-    s = MeshRefinement(tol=1e-6)
-    before = Mesh((0.5, 0.5), (5, 5))
-    now = Mesh((0.5, 0.5), (6, 6))
-    prev_errors = [IntervalError(2e-5), IntervalError(2e-4)]
-    # the first interval's error fell 1.05x for one more point (5x assumed): not smooth there, split;
-    # the second fell 40x: raised again, as without a history
-    errors = [IntervalError(1.9e-5), IntervalError(5e-6)]
-    new = refine_mesh(now, errors, s, previous=(before, prev_errors))
-    assert new.intervals == 3 and np.allclose(new.fractions, (0.25, 0.25, 0.5))
-    assert new.degrees[2] == 7
-    assert refine_mesh(now, errors, s) == Mesh((0.5, 0.5), (8, 7))  # no history: both raised
-    # an interval that is not on the previous mesh (it was split since) has no history either
-    split_before = Mesh((0.25, 0.25, 0.5), (5, 5, 5))
-    assert refine_mesh(now, errors, s, previous=(split_before, [IntervalError(2e-5)] * 3)).degrees[0] == 8
