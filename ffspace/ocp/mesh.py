@@ -269,32 +269,8 @@ def _share(degree: int, part: float, settings: MeshRefinement) -> int:
     return max(settings.min_degree, min(degree, math.ceil(degree * part - 1e-9)))
 
 
-#: An interval whose last raise in degree cut its error estimate by less than this power of the
-#: factor Patterson et al.'s count assumes (``N`` per added point) is split instead of raised again:
-#: its solution is not smooth enough there for exponential convergence (UR5 under clearance rows:
-#: one interval 5.3e-5, 2.4e-5, 1.8e-5, 1.1e-5 at degrees 6 to 9, a mesh per point).
-SLOW_RAISE_POWER = 0.5
-
-
-def _raised_slowly(k_break: tuple[float, float], deg: int, error: float,
-                   previous: tuple[Mesh, Sequence[IntervalError]] | None) -> bool:
-    """Whether the same interval, on the previous mesh at a lower degree, had an error that fell too little since."""
-    if previous is None:
-        return False
-    prev_mesh, prev_errors = previous
-    breaks = prev_mesh.breaks
-    for j in range(prev_mesh.intervals):
-        if abs(breaks[j] - k_break[0]) < 1e-12 and abs(breaks[j + 1] - k_break[1]) < 1e-12:
-            d_prev, e_prev = prev_mesh.degrees[j], prev_errors[j].error
-            if d_prev >= deg or not (np.isfinite(e_prev) and e_prev > 0.0 and error > 0.0):
-                return False
-            assumed = (deg - d_prev) * math.log(max(d_prev, 2))
-            return math.log(e_prev / error) < SLOW_RAISE_POWER * assumed
-    return False
-
-
 def refine_mesh(mesh: Mesh, errors: Sequence[IntervalError], settings: MeshRefinement,
-                bound_tol: float = math.inf, previous: tuple[Mesh, Sequence[IntervalError]] | None = None) -> Mesh:
+                bound_tol: float = math.inf) -> Mesh:
     """Choose the next mesh from the error estimate of each interval.
 
     Parameters
@@ -311,10 +287,6 @@ def refine_mesh(mesh: Mesh, errors: Sequence[IntervalError], settings: MeshRefin
         refined until the re-simulation's bound check can pass.  An interval above
         it is treated as not smooth (an active bound is a kink) and split at its
         bracket.  The default ignores violations.
-    previous
-        The mesh before ``mesh`` and its estimates: an interval that was raised in degree since,
-        and whose error fell by less than :data:`SLOW_RAISE_POWER` of the assumed rate, is split
-        rather than raised again.  None: no such test.
 
     Returns
     -------
@@ -325,8 +297,7 @@ def refine_mesh(mesh: Mesh, errors: Sequence[IntervalError], settings: MeshRefin
         raise ValueError(f"{len(errors)} error estimates for {mesh.intervals} intervals")
     fractions: list[float] = []
     degrees: list[int] = []
-    breaks = mesh.breaks
-    for k, (frac, deg, est) in enumerate(zip(mesh.fractions, mesh.degrees, errors)):
+    for frac, deg, est in zip(mesh.fractions, mesh.degrees, errors):
         e = est.error
         if not np.isfinite(e):
             e = 1.0
@@ -345,8 +316,7 @@ def refine_mesh(mesh: Mesh, errors: Sequence[IntervalError], settings: MeshRefin
         extra = max(1, math.ceil(math.log(max(e, settings.tol) / settings.tol) / math.log(max(deg, 2))))
         # a bound that the polynomial overshoots is active there: a kink in the
         # solution, which more points on the same interval resolve only slowly
-        smooth = est.smooth and not _raised_slowly((breaks[k], breaks[k + 1]), deg, e, previous)
-        if smooth and not violated and deg + extra <= settings.max_degree:
+        if est.smooth and not violated and deg + extra <= settings.max_degree:
             fractions.append(frac)
             degrees.append(deg + extra)
             continue

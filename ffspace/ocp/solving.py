@@ -412,7 +412,6 @@ def _refine(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, gues
     gave_up = False  # the first mesh unresolved (MeshRefinement.give_up_above): no verification
     end_bounded = False  # the controls at t0 and tf kept in their boxes (Transcription.bound_end_controls)
     stall = ""  # why refinement stopped early, when its estimate stopped falling
-    last_refined: tuple[Mesh, list[IntervalError]] | None = None  # the mesh refined last, and its estimates
     while True:
         built = built_node_functions(problem)
         if built is not None:
@@ -544,10 +543,9 @@ def _refine(problem: OptimalControlProblem, mesh: Mesh, nodes0: NodeValues, gues
         built = built_node_functions(problem)
         if built is not None and run.build_s + run.solve_s >= COMPILE_DURING_SOLVE_S:
             built.compile_during_solve()
-        new_mesh = refine_mesh(mesh, errors, settings, bound_tol, previous=last_refined)
+        new_mesh = refine_mesh(mesh, errors, settings, bound_tol)
         if new_mesh == mesh:
             break
-        last_refined = (mesh, errors)
         mesh = new_mesh
         nodes0, _ = guess_nodes(problem, mesh, sol)  # warm start from the last mesh
         previous = sol
