@@ -11,6 +11,7 @@ import math
 import sys
 import warnings
 from dataclasses import replace
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -363,7 +364,7 @@ def _example_module(name: str):
         sys.path.remove(str(REPO_DIR / "examples"))
 
 
-def _mounted(arm_urdf, mount_args: list[str], folder) -> object:
+def _mounted(arm_urdf: Path, mount_args: list[str], folder: Path) -> Path:
     """``ffspace mount ARM *mount_args -o folder/servicer.urdf``, as a user runs it; the servicer URDF's path."""
     from ffspace.cli import main
 

@@ -670,15 +670,15 @@ def _clearance_continuation(problem: SpaceProblem, context: SpaceContext, space_
     then feasible for them), then half-way to the real margin, each from the last solution on the
     first mesh; the real solve starts from the last one that converged.
     """
-    n_pairs = len(scene.row_groups)  # the clearance rows, last among the path rows
+    n_rows = len(scene.row_groups)  # the clearance rows, last among the path rows
     ocp = space_ocp.ocp
-    if n_pairs == 0 or ocp.f_path is None:
+    if n_rows == 0 or ocp.f_path is None:
         return guess
     p = np.zeros(ocp.np)
-    values = np.array([np.asarray(ocp.f_path(x, u, p, t), dtype=float).ravel()[-n_pairs:]
+    values = np.array([np.asarray(ocp.f_path(x, u, p, t), dtype=float).ravel()[-n_rows:]
                        for x, u, t in zip(guess["x"], guess["u"], guess["t"])])
     # against each row's own bound (a pair relaxed at t0 has its start value as bound)
-    shortfall = float(np.min(values - np.asarray(ocp.path_lb, dtype=float)[-n_pairs:]))
+    shortfall = float(np.min(values - np.asarray(ocp.path_lb, dtype=float)[-n_rows:]))
     if shortfall >= 0.0:
         return guess
     spec = problem.collision
